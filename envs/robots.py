@@ -1,0 +1,99 @@
+"""PyBullet HalfCheetah, Ant and Humanoid (paper §8.3, appendix A.4) with per-joint factored policy graphs.
+
+The physics is pybullet-envs-gymnasium's (the maintained gymnasium port of ``pybullet_envs``). Every robot's
+observation is laid out the same way (``WalkerBase.calc_state``):
+
+    obs[0:8]            global: height, sin/cos of the angle to the target, 3 body velocities, roll, pitch
+    obs[8+2k], [9+2k]   joint k: position scaled to [-1, 1], 0.1 x angular velocity
+    obs[8+2J+f]         foot f's ground contact (``robot.foot_list`` order)
+
+and action k drives joint k (``robot.ordered_joints`` order). :class:`RobotLayout` writes this down per robot,
+with each joint's limb and each foot's limb. Graph kinds:
+
+``policy``       action k <- global, joint k, the foot contacts of its limb (the paper's graph)
+``policy_limb``  action k <- global, every joint of its limb, the foot contacts of its limb
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from pybullet_envs_gymnasium.gym_locomotion_envs import AntBulletEnv, HalfCheetahBulletEnv, HumanoidBulletEnv
+
+from rllib_factored.envs.base import FactoredEnv
+from rllib_factored.graph import FactoredGraph
+
+N_GLOBAL = 8
+
+
+@dataclass(frozen=True)
+class RobotLayout:
+    """Joint names in action order, grouped by limb, and foot names in contact order with their limbs."""
+
+    limbs: dict[str, tuple[str, ...]]
+    feet: dict[str, str]  # foot (contact) name -> limb, in robot.foot_list order
+
+    @property
+    def joints(self) -> tuple[str, ...]:
+        return tuple(j for joints in self.limbs.values() for j in joints)
+
+    @property
+    def n_obs(self) -> int:
+        return N_GLOBAL + 2 * len(self.joints) + len(self.feet)
+
+    def limb_of(self, joint: str) -> str:
+        return next(limb for limb, joints in self.limbs.items() if joint in joints)
+
+    def policy_graph(self, whole_limb: bool = False) -> FactoredGraph:
+        inputs = {"global": list(range(N_GLOBAL))}
+        inputs.update({f"joint_{j}": [N_GLOBAL + 2 * k, N_GLOBAL + 2 * k + 1] for k, j in enumerate(self.joints)})
+        first_contact = N_GLOBAL + 2 * len(self.joints)
+        inputs.update({f"contact_{f}": [first_contact + i] for i, f in enumerate(self.feet)})
+        parents = {}
+        for j in self.joints:
+            limb = self.limb_of(j)
+            joints = self.limbs[limb] if whole_limb else (j,)
+            contacts = [f"contact_{f}" for f, foot_limb in self.feet.items() if foot_limb == limb]
+            parents[f"action_{j}"] = ["global", *(f"joint_{o}" for o in joints), *contacts]
+        return FactoredGraph(inputs, {f"action_{j}": [k] for k, j in enumerate(self.joints)}, parents)
+
+
+HALF_CHEETAH = RobotLayout(
+    limbs={"back_leg": ("bthigh", "bshin", "bfoot"), "front_leg": ("fthigh", "fshin", "ffoot")},
+    feet={"ffoot": "front_leg", "fshin": "front_leg", "fthigh": "front_leg",  # every link touches the ground
+          "bfoot": "back_leg", "bshin": "back_leg", "bthigh": "back_leg"})
+ANT = RobotLayout(
+    limbs={"front_left_leg": ("hip_1", "ankle_1"), "front_right_leg": ("hip_2", "ankle_2"),
+           "left_back_leg": ("hip_3", "ankle_3"), "right_back_leg": ("hip_4", "ankle_4")},
+    feet={"front_left_foot": "front_left_leg", "front_right_foot": "front_right_leg",
+          "left_back_foot": "left_back_leg", "right_back_foot": "right_back_leg"})
+HUMANOID = RobotLayout(
+    limbs={"abdomen": ("abdomen_z", "abdomen_y", "abdomen_x"),
+           "right_leg": ("right_hip_x", "right_hip_z", "right_hip_y", "right_knee"),
+           "left_leg": ("left_hip_x", "left_hip_z", "left_hip_y", "left_knee"),
+           "right_arm": ("right_shoulder1", "right_shoulder2", "right_elbow"),
+           "left_arm": ("left_shoulder1", "left_shoulder2", "left_elbow")},
+    feet={"right_foot": "right_leg", "left_foot": "left_leg"})
+
+
+class _FactoredRobot(FactoredEnv):
+    layout: RobotLayout
+    graph_kinds = ("policy", "policy_limb")
+
+    def _policy_graph(self) -> FactoredGraph:
+        return self.layout.policy_graph()
+
+    def _policy_limb_graph(self) -> FactoredGraph:
+        return self.layout.policy_graph(whole_limb=True)
+
+
+class HalfCheetahEnv(_FactoredRobot, HalfCheetahBulletEnv):
+    layout = HALF_CHEETAH
+
+
+class AntEnv(_FactoredRobot, AntBulletEnv):
+    layout = ANT
+
+
+class HumanoidEnv(_FactoredRobot, HumanoidBulletEnv):
+    layout = HUMANOID

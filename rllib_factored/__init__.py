@@ -1,0 +1,10 @@
+"""rllib-factored: factored graphs for deep RL on Ray RLlib.
+
+Importing the package registers the paper's environments with gymnasium and RLlib (``rllib_factored.envs``).
+"""
+
+from rllib_factored.graph import FactoredGraph, transition_graph
+from rllib_factored.nn import FactoredMLP
+from rllib_factored import envs  # noqa: E402  (registers the environments)
+
+__all__ = ["FactoredGraph", "FactoredMLP", "envs", "transition_graph"]
