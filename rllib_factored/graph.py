@@ -82,7 +82,7 @@ class FactoredGraph:
         bad = np.argwhere((m != 0) & (m != 1))
         if len(bad):
             i, j = bad[0]
-            raise ValueError(f"A factored graph matrix must be 0/1; entry [{i}, {j}] is {m[i, j]!r}")
+            raise ValueError(f"A factored graph matrix must be 0/1; entry [{i}, {j}] is {m[i, j].item()!r}")
         n_out, n_in = m.shape
         input_names = list(input_names) if input_names is not None else [f"in{j}" for j in range(n_in)]
         output_names = list(output_names) if output_names is not None else [f"out{i}" for i in range(n_out)]

@@ -1,0 +1,152 @@
+"""FactoredMLP: every output depends on exactly its parents, in every mode, for many random graphs."""
+
+import numpy as np
+import pytest
+import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from torch import nn
+
+from rllib_factored import FactoredGraph, FactoredMLP
+from rllib_factored.nn import MODES
+from rllib_factored.envs.multi_cartpole import MultiCartPoleEnv
+from rllib_factored.envs.robots import HUMANOID
+
+
+def dependencies(net: FactoredMLP, x: torch.Tensor) -> np.ndarray:
+    """``dep[i, j]`` = 1 where ``d out_i / d in_j`` is non-zero on some row of x (made.py's test, batched)."""
+    x = x.clone().requires_grad_(True)
+    rows = []
+    for i in range(net.n_outputs):
+        (grad,) = torch.autograd.grad(net(x)[:, i].sum(), x)
+        rows.append((grad != 0).any(0))
+    return torch.stack(rows).numpy().astype(np.float32)
+
+
+@st.composite
+def graphs(draw):
+    n_in_groups = draw(st.integers(1, 6))
+    in_sizes = draw(st.lists(st.integers(1, 3), min_size=n_in_groups, max_size=n_in_groups))
+    out_sizes = draw(st.lists(st.integers(1, 3), min_size=1, max_size=5))
+    perm_in = draw(st.permutations(range(sum(in_sizes))))
+    perm_out = draw(st.permutations(range(sum(out_sizes))))
+    split = lambda perm, sizes: [list(perm[sum(sizes[:k]):sum(sizes[:k + 1])]) for k in range(len(sizes))]
+    inputs = {f"i{k}": idx for k, idx in enumerate(split(perm_in, in_sizes))}
+    outputs = {f"o{k}": idx for k, idx in enumerate(split(perm_out, out_sizes))}
+    parents = {o: draw(st.lists(st.sampled_from(list(inputs)), min_size=1, unique=True)) for o in outputs}
+    return FactoredGraph(inputs, outputs, parents)
+
+
+@pytest.mark.parametrize("mode", MODES)
+@settings(max_examples=40, deadline=None)
+@given(graph=graphs(), hidden=st.sampled_from([(), (7,), (5, 6), (4, 4, 4)]), seed=st.integers(0, 2**16))
+def test_outputs_depend_on_exactly_their_parents(mode, graph, hidden, seed):
+    torch.manual_seed(seed)
+    net = FactoredMLP(graph, hidden, mode=mode).double()
+    x = torch.randn(3, graph.n_inputs, dtype=torch.float64)
+    assert np.array_equal(dependencies(net, x), graph.mask())
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_masked_inputs_get_exactly_zero_gradient_under_relu_and_training(mode):
+    graph = MultiCartPoleEnv(4).factored_graph("transition")
+    torch.manual_seed(0)
+    net = FactoredMLP(graph, (32, 32), mode=mode, activation="relu")
+    opt = torch.optim.Adam(net.parameters(), lr=1e-2)
+    for _ in range(20):  # the structure survives optimisation: masking is in the forward, not the init
+        loss = net(torch.randn(64, graph.n_inputs)).square().mean()
+        opt.zero_grad(), loss.backward(), opt.step()
+    assert np.array_equal(dependencies(net, torch.randn(256, graph.n_inputs)), graph.mask())
+
+
+def test_masked_mode_equals_a_loop_over_groups():
+    graph = MultiCartPoleEnv(3).factored_graph("transition")
+    torch.manual_seed(1)
+    net = FactoredMLP(graph, (16, 16), mode="masked")
+    x = torch.randn(10, graph.n_inputs)
+    expected = torch.empty(10, graph.n_outputs)
+    for out, idx in graph.outputs.items():  # the paper's description: one masked input per output group
+        keep = torch.zeros(graph.n_inputs)
+        keep[list(graph.parent_indices(out))] = 1
+        expected[:, list(idx)] = net._run(net.net, x * keep)[:, list(idx)]
+    torch.testing.assert_close(net(x), expected, rtol=1e-6, atol=1e-6)
+
+
+def ordinary_mlp(sizes):
+    layers = []
+    for a, b in zip(sizes[:-1], sizes[1:]):
+        layers += [nn.Linear(a, b), nn.Tanh()]
+    return nn.Sequential(*layers[:-1])
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_dense_graph_is_an_ordinary_mlp(mode):
+    graph = MultiCartPoleEnv(3).factored_graph("policy").dense()
+    torch.manual_seed(2)
+    net = FactoredMLP(graph, (16, 8), mode=mode)
+    mlp = ordinary_mlp([12, 16, 8, 3])
+    assert len(net.blocks) == 1
+    assert sum(p.numel() for p in net.parameters()) == sum(p.numel() for p in mlp.parameters())
+    linears = [m for m in mlp if isinstance(m, nn.Linear)]
+    with torch.no_grad():
+        if mode == "independent":
+            params = [(net.w_in, net.b_in), *((w[0], b[0]) for w, b in zip(net.w_hidden, net.b_hidden)),
+                      (net.w_out, net.b_out)]
+        else:
+            layers = net.net if mode == "masked" else net.shared[0]
+            params = [(layer.weight, layer.bias) for layer in layers]
+        for linear, (w, b) in zip(linears, params):
+            linear.weight.copy_(w), linear.bias.copy_(b)
+    x = torch.randn(5, 12)
+    torch.testing.assert_close(net(x), mlp(x))
+
+
+def test_shared_mode_shares_weights_across_cartpoles():
+    graph = MultiCartPoleEnv(4).factored_graph("policy")
+    net = FactoredMLP(graph, (16,), mode="shared")
+    assert len(net.shared) == 1  # one sub-network for the four cartpoles
+    x = torch.randn(6, 16)
+    swapped = x.clone()
+    swapped[:, 0:4], swapped[:, 4:8] = x[:, 4:8], x[:, 0:4]
+    y, y_swapped = net(x), net(swapped)
+    torch.testing.assert_close(y_swapped[:, [1, 0, 2, 3]], y)  # swapping two carts swaps their actions
+
+
+def test_shared_mode_groups_humanoid_joints_by_layout():
+    net = FactoredMLP(HUMANOID.policy_graph(), (8,), mode="shared")
+    # abdomen and arm joints see (global, joint); leg joints also see their foot contact
+    sizes = sorted(int(getattr(net, f"gather_{c}").shape[1]) for c in range(len(net.shared)))
+    assert sizes == [10, 11]
+
+
+def test_independent_blocks_do_not_share_parameters():
+    graph = MultiCartPoleEnv(2).factored_graph("policy")
+    torch.manual_seed(3)
+    net = FactoredMLP(graph, (8, 8), mode="independent")
+    x = torch.randn(4, 8)
+    net(x)[:, 0].sum().backward()
+    # output 0 is block 0: no gradient reaches block 1's hidden layer
+    assert net.w_hidden[0].grad[0].abs().sum() > 0 and net.w_hidden[0].grad[1].abs().sum() == 0
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_leading_dims_dtype_and_mask_input(mode):
+    mask = np.array([[1, 0, 0], [0, 1, 1]])
+    net = FactoredMLP(mask, (4,), mode=mode).double()  # masks are buffers: they follow .double() / .to(device)
+    x = torch.randn(2, 5, 3, dtype=torch.float64)
+    y = net(x)
+    assert y.shape == (2, 5, 2) and y.dtype == torch.float64
+    torch.testing.assert_close(y.reshape(10, 2), net(x.reshape(10, 3)))
+    assert np.array_equal(dependencies(net, x.reshape(10, 3)), mask)
+
+
+def test_bad_arguments_are_named():
+    mask = np.ones((2, 3))
+    with pytest.raises(ValueError, match="mode 'fancy' is not one of"):
+        FactoredMLP(mask, mode="fancy")
+    with pytest.raises(ValueError, match="activation 'sigmoidal'"):
+        FactoredMLP(mask, activation="sigmoidal")
+    with pytest.raises(ValueError, match="hidden_sizes must be positive"):
+        FactoredMLP(mask, hidden_sizes=[0])
+    with pytest.raises(ValueError, match=r"inputs of size 3 in the last dim, got \(4, 5\)"):
+        FactoredMLP(mask)(torch.zeros(4, 5))
