@@ -36,40 +36,40 @@ class MultiCartPoleEnv(FactoredEnv, gym.Env):
                                             np.tile(reference.observation_space.high, d), dtype=np.float32)
         self.action_space = spaces.MultiDiscrete([2] * d)
         self.render_mode = render_mode
-        self.state = None  # (d, 4) float64, like CartPole's
+        self._forces = np.array([-self.force_mag, self.force_mag])
+        self._limits = np.array([[self.x_threshold], [self.theta_threshold_radians]])
+        self.state = None  # (4, d) float64: CartPole's state, one column per cartpole
         self.upright = None  # (d,) bool
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
-        self.state = self.np_random.uniform(-0.05, 0.05, size=(self.num_cartpoles, 4))
+        self.state = self.np_random.uniform(-0.05, 0.05, size=(self.num_cartpoles, 4)).T.copy()
         self.upright = np.ones(self.num_cartpoles, dtype=bool)
-        return self.state.astype(np.float32).ravel(), {}
+        return self._obs(), {}
 
     def step(self, action):
-        action = np.asarray(action)
-        x, x_dot, theta, theta_dot = self.state.T
-        force = np.where(action == 1, self.force_mag, -self.force_mag)
+        # CartPole-v1's arithmetic, term for term, on rows (x, x_dot, theta, theta_dot) of d columns.
+        x, x_dot, theta, theta_dot = self.state
+        force = self._forces[np.asarray(action)]
         costheta, sintheta = np.cos(theta), np.sin(theta)
-        temp = (force + self.polemass_length * np.square(theta_dot) * sintheta) / self.total_mass
+        temp = (force + self.polemass_length * (theta_dot * theta_dot) * sintheta) / self.total_mass
         thetaacc = (self.gravity * sintheta - costheta * temp) / (
-            self.length * (4.0 / 3.0 - self.masspole * np.square(costheta) / self.total_mass))
+            self.length * (4.0 / 3.0 - self.masspole * (costheta * costheta) / self.total_mass))
         xacc = temp - self.polemass_length * thetaacc * costheta / self.total_mass
         if self.kinematics_integrator == "euler":
-            x, x_dot = x + self.tau * x_dot, x_dot + self.tau * xacc
-            theta, theta_dot = theta + self.tau * theta_dot, theta_dot + self.tau * thetaacc
+            moved = self.state + self.tau * np.array((x_dot, xacc, theta_dot, thetaacc))
         else:
-            x_dot = x_dot + self.tau * xacc
-            x = x + self.tau * x_dot
-            theta_dot = theta_dot + self.tau * thetaacc
-            theta = theta + self.tau * theta_dot
-        moved = np.stack([x, x_dot, theta, theta_dot], axis=1)
-        rewards = np.where(self.upright, 1.0 / self.num_cartpoles, 0.0)
-        self.state = np.where(self.upright[:, None], moved, self.state)  # a fallen cartpole stays where it fell
-        self.upright &= ~((np.abs(self.state[:, 0]) > self.x_threshold)
-                          | (np.abs(self.state[:, 2]) > self.theta_threshold_radians))
-        terminated = not self.upright.any()
-        return (self.state.astype(np.float32).ravel(), float(rewards.sum()), terminated, False,
-                {"reward_components": rewards})
+            v = self.state[1::2] + self.tau * np.array((xacc, thetaacc))
+            moved = np.array((x + self.tau * v[0], v[0], theta + self.tau * v[1], v[1]))
+        rewards = self.upright / self.num_cartpoles
+        if not self.upright.all():  # a fallen cartpole stays where it fell
+            moved[:, ~self.upright] = self.state[:, ~self.upright]
+        self.state = moved
+        self.upright = self.upright & (np.abs(moved[::2]) <= self._limits).all(0)
+        return self._obs(), float(rewards.sum()), not self.upright.any(), False, {"reward_components": rewards}
+
+    def _obs(self):
+        return self.state.T.astype(np.float32, order="C").ravel()
 
     # ---------------------------------------------------------------- factored graphs (appendix A.1)
     def _groups(self):

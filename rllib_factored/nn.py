@@ -6,8 +6,8 @@ blocks share:
 
 ``masked``       the paper's form. One network ``f: R^n_in -> R^n_out``; block ``b`` reads ``f(x * m_b)``
                  at its outputs. All blocks run as one batch of ``G`` masked copies of the input.
-``independent``  a separate sub-network per block, all ``G`` fused: the first layer is one linear layer with a
-                 block-masked weight, hidden layers are one batched matmul, the last layer is block-masked.
+``independent``  a separate sub-network per block, all ``G`` fused: every layer is one batched matmul over the
+                 blocks, each reading its own parents (zero-padded to the largest block's count).
 ``shared``       blocks whose parents have the same layout (group sizes, in order) and the same number of
                  outputs share one sub-network: the cartpoles of Multi-CartPole, the bits of BitFlip, the
                  joints of a robot. Each sharing class is one MLP run over a batch of its blocks.
@@ -61,48 +61,58 @@ class FactoredMLP(nn.Module):
     def _setup_masked(self):
         self.net = _mlp([self.n_inputs, *self.hidden_sizes, self.n_outputs])
         masks = torch.zeros(len(self.blocks), self.n_inputs)
-        block_of = torch.empty(self.n_outputs, dtype=torch.long)
+        read = torch.empty(self.n_outputs, dtype=torch.long)  # output i = flat (block, i) of the (G, n_out) result
         for b, (outs, ins, _) in enumerate(self.blocks):
             masks[b, list(ins)] = 1.0
-            block_of[list(outs)] = b
+            read[list(outs)] = b * self.n_outputs + torch.tensor(outs)
         self.register_buffer("input_masks", masks, persistent=False)
-        self.register_buffer("block_of", block_of, persistent=False)
-        self.register_buffer("output_index", torch.arange(self.n_outputs), persistent=False)
+        self.register_buffer("read", read, persistent=False)
 
     def _setup_independent(self):
-        g, sizes = len(self.blocks), self.hidden_sizes
-        if not sizes:  # a factored linear map: one masked layer
-            self.w_in, self.b_in = _block_linear([(outs, ins) for outs, ins, _ in self.blocks], self.n_inputs,
-                                                 self.n_outputs, fan_in=[len(ins) for _, ins, _ in self.blocks])
-            self.register_buffer("mask_in", torch.as_tensor(self.graph.mask()), persistent=False)
-            return
-        h0, hl = sizes[0], sizes[-1]
-        rows = [(range(b * h0, (b + 1) * h0), ins) for b, (_, ins, _) in enumerate(self.blocks)]
-        self.w_in, self.b_in = _block_linear(rows, self.n_inputs, g * h0, fan_in=[len(ins) for _, ins, _ in self.blocks])
-        self.register_buffer("mask_in", _rows_mask(rows, g * h0, self.n_inputs), persistent=False)
-        self.w_hidden = nn.ParameterList()
-        self.b_hidden = nn.ParameterList()
-        for h_in, h_out in zip(sizes[:-1], sizes[1:]):
-            bound = 1.0 / math.sqrt(h_in)
-            self.w_hidden.append(nn.Parameter(torch.empty(g, h_out, h_in).uniform_(-bound, bound)))
-            self.b_hidden.append(nn.Parameter(torch.empty(g, h_out).uniform_(-bound, bound)))
-        rows = [(outs, range(b * hl, (b + 1) * hl)) for b, (outs, _, _) in enumerate(self.blocks)]
-        self.w_out, self.b_out = _block_linear(rows, g * hl, self.n_outputs, fan_in=[hl] * g)
-        self.register_buffer("mask_out", _rows_mask(rows, self.n_outputs, g * hl), persistent=False)
+        g = len(self.blocks)
+        d = max(len(ins) for _, ins, _ in self.blocks)
+        k = max(len(outs) for outs, _, _ in self.blocks)
+        pad = self.n_inputs  # blocks with fewer parents read a zero appended to the input there
+        gather = [[*ins, *[pad] * (d - len(ins))] for _, ins, _ in self.blocks]
+        self._pad = any(len(ins) < d for _, ins, _ in self.blocks)
+        self._register_index("gather", [j for row in gather for j in row], self.n_inputs + self._pad)
+        read = torch.empty(self.n_outputs, dtype=torch.long)
+        for b, (outs, _, _) in enumerate(self.blocks):
+            read[list(outs)] = torch.arange(b * k, b * k + len(outs))
+        self._register_index("read", read.tolist(), g * k)
+        sizes = [d, *self.hidden_sizes, k]
+        self.weights, self.biases = nn.ParameterList(), nn.ParameterList()
+        for layer, (n_in, n_out) in enumerate(zip(sizes[:-1], sizes[1:])):
+            w, b = torch.zeros(g, n_out, n_in), torch.zeros(g, n_out, 1)
+            for blk, (outs, ins, _) in enumerate(self.blocks):  # each block starts as nn.Linear over its own inputs
+                cols = len(ins) if layer == 0 else n_in
+                rows = len(outs) if layer == len(sizes) - 2 else n_out
+                bound = 1.0 / math.sqrt(cols)
+                w[blk, :rows, :cols].uniform_(-bound, bound)
+                b[blk, :rows].uniform_(-bound, bound)
+            self.weights.append(nn.Parameter(w))
+            self.biases.append(nn.Parameter(b))
 
     def _setup_shared(self):
         classes: dict[tuple, list[int]] = {}
         for b, (_, _, layout) in enumerate(self.blocks):
             classes.setdefault(layout, []).append(b)
         self.shared = nn.ModuleList()
+        self._class_sizes = []  # inputs per block of each sharing class
         order = []
         for c, members in enumerate(classes.values()):
             ins = [self.blocks[b][1] for b in members]
             outs = [self.blocks[b][0] for b in members]
-            self.register_buffer(f"gather_{c}", torch.tensor(ins, dtype=torch.long), persistent=False)
+            self._register_index(f"gather_{c}", [j for row in ins for j in row], self.n_inputs)
+            self._class_sizes.append(len(ins[0]))
             self.shared.append(_mlp([len(ins[0]), *self.hidden_sizes, len(outs[0])]))
             order.extend(i for o in outs for i in o)
-        self.register_buffer("unpermute", torch.as_tensor(np.argsort(order)), persistent=False)
+        self._register_index("read", np.argsort(order).tolist(), self.n_outputs)
+
+    def _register_index(self, name: str, index: list[int], identity_size: int):
+        """An index buffer, or None where it would select everything in order (skipped in forward)."""
+        identity = index == list(range(identity_size))
+        self.register_buffer(name, None if identity else torch.tensor(index, dtype=torch.long), persistent=False)
 
     # ------------------------------------------------------------------ forward
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -113,22 +123,35 @@ class FactoredMLP(nn.Module):
         return y.reshape(*lead, self.n_outputs)
 
     def _forward_masked(self, x):
-        y = self._run(self.net, x.unsqueeze(1) * self.input_masks)  # (N, G, n_out)
-        return y[:, self.block_of, self.output_index]
+        masked = (x.unsqueeze(1) * self.input_masks).view(-1, self.n_inputs)  # (N * G, n_in)
+        return self._run(self.net, masked).view(x.shape[0], -1).index_select(1, self.read)
 
     def _forward_independent(self, x):
-        h = F.linear(x, self.w_in * self.mask_in, self.b_in)
-        if not self.hidden_sizes:
-            return h
-        h = self._act(h).view(x.shape[0], len(self.blocks), -1).transpose(0, 1)  # (G, N, h0)
-        for w, b in zip(self.w_hidden, self.b_hidden):
-            h = self._act(torch.baddbmm(b.unsqueeze(1), h, w.transpose(1, 2)))
-        h = h.transpose(0, 1).reshape(x.shape[0], -1)  # (N, G * h_last)
-        return F.linear(h, self.w_out * self.mask_out, self.b_out)
+        n, g = x.shape[0], len(self.blocks)
+        h = x.t()  # (n_in, N): blocks are the batch of the matmuls, samples the columns
+        if self._pad:
+            h = F.pad(h, (0, 0, 0, 1))
+        if self.gather is not None:
+            h = h.index_select(0, self.gather)
+        h = h.reshape(g, -1, n)
+        last = len(self.weights) - 1
+        for k, (w, b) in enumerate(zip(self.weights, self.biases)):
+            h = torch.baddbmm(b, w, h)
+            if k < last:
+                h = self._act(h)
+        h = h.reshape(-1, n)  # (G * k, N)
+        if self.read is not None:
+            h = h.index_select(0, self.read)
+        return h.t()
 
     def _forward_shared(self, x):
-        parts = [self._run(net, x[:, getattr(self, f"gather_{c}")]).flatten(1) for c, net in enumerate(self.shared)]
-        return torch.cat(parts, dim=1)[:, self.unpermute]
+        parts = []
+        for c, net in enumerate(self.shared):
+            index = getattr(self, f"gather_{c}")
+            h = x if index is None else x.index_select(1, index)
+            parts.append(self._run(net, h.reshape(-1, self._class_sizes[c])).view(x.shape[0], -1))
+        y = parts[0] if len(parts) == 1 else torch.cat(parts, dim=1)
+        return y if self.read is None else y.index_select(1, self.read)
 
     def _run(self, layers: nn.ModuleList, h):
         for k, layer in enumerate(layers):
@@ -174,21 +197,3 @@ def _blocks(graph: FactoredGraph) -> list[tuple[tuple[int, ...], tuple[int, ...]
 
 def _mlp(sizes: Sequence[int]) -> nn.ModuleList:
     return nn.ModuleList(nn.Linear(a, b) for a, b in zip(sizes[:-1], sizes[1:]))
-
-
-def _rows_mask(rows, n_rows: int, n_cols: int) -> torch.Tensor:
-    mask = torch.zeros(n_rows, n_cols)
-    for r, c in rows:
-        mask[np.ix_(list(r), list(c))] = 1.0
-    return mask
-
-
-def _block_linear(rows, n_cols: int, n_rows: int, fan_in: Sequence[int]):
-    """A weight and bias where each block of rows is initialised as ``nn.Linear`` over its own columns."""
-    w, b = torch.zeros(n_rows, n_cols), torch.zeros(n_rows)
-    for (r, c), fan in zip(rows, fan_in):
-        bound = 1.0 / math.sqrt(fan)
-        r, c = list(r), list(c)
-        w[np.ix_(r, c)] = torch.empty(len(r), len(c)).uniform_(-bound, bound)
-        b[r] = torch.empty(len(r)).uniform_(-bound, bound)
-    return nn.Parameter(w), nn.Parameter(b)

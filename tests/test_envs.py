@@ -108,7 +108,7 @@ def test_cartpoles_are_independent_and_fallen_ones_freeze():
     for k in range(3):
         single = gym.make("CartPole-v1").unwrapped
         single.reset(seed=0)
-        single.state = env.state[k].copy()
+        single.state = env.state[:, k].copy()
         singles.append(single)
     alive = np.ones(3, bool)
     frozen = [None] * 3

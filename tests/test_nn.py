@@ -90,8 +90,7 @@ def test_dense_graph_is_an_ordinary_mlp(mode):
     linears = [m for m in mlp if isinstance(m, nn.Linear)]
     with torch.no_grad():
         if mode == "independent":
-            params = [(net.w_in, net.b_in), *((w[0], b[0]) for w, b in zip(net.w_hidden, net.b_hidden)),
-                      (net.w_out, net.b_out)]
+            params = [(w[0], b[0, :, 0]) for w, b in zip(net.weights, net.biases)]
         else:
             layers = net.net if mode == "masked" else net.shared[0]
             params = [(layer.weight, layer.bias) for layer in layers]
@@ -115,8 +114,7 @@ def test_shared_mode_shares_weights_across_cartpoles():
 def test_shared_mode_groups_humanoid_joints_by_layout():
     net = FactoredMLP(HUMANOID.policy_graph(), (8,), mode="shared")
     # abdomen and arm joints see (global, joint); leg joints also see their foot contact
-    sizes = sorted(int(getattr(net, f"gather_{c}").shape[1]) for c in range(len(net.shared)))
-    assert sizes == [10, 11]
+    assert sorted(net.shared[c][0].in_features for c in range(len(net.shared))) == [10, 11]
 
 
 def test_independent_blocks_do_not_share_parameters():
@@ -125,8 +123,9 @@ def test_independent_blocks_do_not_share_parameters():
     net = FactoredMLP(graph, (8, 8), mode="independent")
     x = torch.randn(4, 8)
     net(x)[:, 0].sum().backward()
-    # output 0 is block 0: no gradient reaches block 1's hidden layer
-    assert net.w_hidden[0].grad[0].abs().sum() > 0 and net.w_hidden[0].grad[1].abs().sum() == 0
+    # output 0 is block 0: no gradient reaches block 1's weights in any layer
+    for w in net.weights:
+        assert w.grad[0].abs().sum() > 0 and w.grad[1].abs().sum() == 0
 
 
 @pytest.mark.parametrize("mode", MODES)

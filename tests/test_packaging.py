@@ -1,0 +1,33 @@
+"""``pip install .`` and ``pip install -e .`` both give ``rllib_factored.envs`` (the repo's envs/ folder), and
+no top-level ``envs`` package (that name belongs to another project on PyPI)."""
+
+import subprocess
+import sys
+import venv
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+CHECK = ("import importlib.util, rllib_factored.envs as e, gymnasium as gym; "
+         "assert importlib.util.find_spec('envs') is None, 'a top-level envs package is installed'; "
+         "print(e.__file__); gym.make('rllib_factored/BitFlip-v0').reset(seed=0)")
+
+
+@pytest.mark.parametrize("editable", [False, True], ids=["install", "editable"])
+def test_install_gives_rllib_factored_envs(tmp_path, editable):
+    venv.create(tmp_path / "venv", system_site_packages=True)  # pip, setuptools and dependencies: the host's
+    python = str(tmp_path / "venv" / "bin" / "python")
+    source = tmp_path / "src"
+    source.mkdir()
+    for name in ("pyproject.toml", "README.md", "rllib_factored", "envs"):  # what a source distribution holds
+        subprocess.run(["cp", "-r", str(REPO / name), str(source)], check=True)
+    cmd = [python, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation", *(["-e"] if editable else []),
+           str(source)]
+    built = subprocess.run(cmd, capture_output=True, text=True)
+    assert built.returncode == 0, built.stderr[-2000:]
+    out = subprocess.run([python, "-c", CHECK], cwd=tmp_path, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-2000:]
+    location = Path(out.stdout.strip().splitlines()[-1])
+    expected = source / "envs" if editable else tmp_path / "venv"
+    assert location.is_relative_to(expected), location
