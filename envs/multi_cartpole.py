@@ -61,12 +61,15 @@ class MultiCartPoleEnv(FactoredEnv, gym.Env):
         else:
             v = self.state[1::2] + self.tau * np.array((xacc, thetaacc))
             moved = np.array((x + self.tau * v[0], v[0], theta + self.tau * v[1], v[1]))
+        upright = np.count_nonzero(self.upright)  # reductions cost ~1 us here: count, don't .all()/.sum()
         rewards = self.upright / self.num_cartpoles
-        if not self.upright.all():  # a fallen cartpole stays where it fell
+        if upright < self.num_cartpoles:  # a fallen cartpole stays where it fell
             moved[:, ~self.upright] = self.state[:, ~self.upright]
         self.state = moved
-        self.upright = self.upright & (np.abs(moved[::2]) <= self._limits).all(0)
-        return self._obs(), float(rewards.sum()), not self.upright.any(), False, {"reward_components": rewards}
+        within = np.abs(moved[::2]) <= self._limits
+        self.upright = self.upright & within[0] & within[1]
+        terminated = not np.count_nonzero(self.upright)
+        return self._obs(), upright / self.num_cartpoles, terminated, False, {"reward_components": rewards}
 
     def _obs(self):
         return self.state.T.astype(np.float32, order="C").ravel()

@@ -174,10 +174,6 @@ class FactoredGraph:
 
         Saves a PNG when ``path`` is given; returns the matplotlib figure.
         """
-        import matplotlib
-
-        if path is not None and matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.backend_inline"):
-            matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
         ins, outs = list(self.inputs), list(self.outputs)
