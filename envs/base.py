@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from rllib_factored.graph import FactoredGraph
+from rllib_factored.graph import FactoredGraph, value_graph
 
 
 class FactoredEnv:
@@ -10,12 +10,17 @@ class FactoredEnv:
 
     ``policy``      observation -> action components (PPO's policy, DQN's decomposed Q).
     ``transition``  observation ‖ action -> next observation ‖ reward components ‖ done (MCTS's model).
+    ``value``       observation -> one value per reward component (PPO's factored critic), derived from
+                    ``transition`` by :func:`rllib_factored.graph.value_graph`.
     """
 
-    graph_kinds: tuple[str, ...] = ("policy", "transition")
+    graph_kinds: tuple[str, ...] = ("policy", "transition", "value")
 
     def factored_graph(self, kind: str = "policy") -> FactoredGraph:
         if kind not in self.graph_kinds:
             raise ValueError(f"{type(self).__name__} has no {kind!r} factored graph; "
                              f"its kinds are {list(self.graph_kinds)}")
         return getattr(self, f"_{kind}_graph")()
+
+    def _value_graph(self) -> FactoredGraph:
+        return value_graph(self._transition_graph())

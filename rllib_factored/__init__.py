@@ -3,8 +3,8 @@
 Importing the package registers the paper's environments with gymnasium and RLlib (``rllib_factored.envs``).
 """
 
-from rllib_factored.graph import FactoredGraph, transition_graph
+from rllib_factored.graph import FactoredGraph, transition_graph, value_graph
 from rllib_factored.nn import FactoredMLP
 from rllib_factored import envs  # noqa: E402  (registers the environments)
 
-__all__ = ["FactoredGraph", "FactoredMLP", "envs", "transition_graph"]
+__all__ = ["FactoredGraph", "FactoredMLP", "envs", "transition_graph", "value_graph"]

@@ -261,3 +261,26 @@ def transition_graph(observation: Mapping[str, Sequence[int]], action: Mapping[s
     parents.update({name: list(p) for name, p in reward_parents.items()})
     parents["done"] = list(done_parents)
     return FactoredGraph(inputs, outputs, parents)
+
+
+def value_graph(transition: FactoredGraph) -> FactoredGraph:
+    """Observation -> one value per reward component, from a :func:`transition_graph`.
+
+    The value of reward component r depends on every observation group that can reach r's parents through
+    the dynamics (the backward closure over ``next_<group>`` parents); actions drop out, since a value is a
+    function of the state alone. For Multi-CartPole that is cartpole k for reward k.
+    """
+    observation = [name for name in transition.inputs if f"next_{name}" in transition.outputs]
+    rewards = [name for name in transition.outputs if not name.startswith("next_") and name != "done"]
+    if not observation or not rewards:
+        raise ValueError("value_graph needs a transition graph with next_<group>, reward and done outputs")
+    parents = {}
+    for r in rewards:
+        reach = {p for p in transition.parents[r] if p in observation}
+        frontier = set(reach)
+        while frontier:
+            frontier = {p for g in frontier for p in transition.parents[f"next_{g}"] if p in observation} - reach
+            reach |= frontier
+        parents[r] = [g for g in observation if g in reach]
+    inputs = {name: list(transition.inputs[name]) for name in observation}
+    return FactoredGraph(inputs, {r: [k] for k, r in enumerate(rewards)}, parents)

@@ -1,0 +1,97 @@
+"""RLlib new-API-stack RLModules whose networks are Factored NNs (model_config keys: rllib_factored.model_config).
+
+    from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+    config.rl_module(rl_module_spec=RLModuleSpec(module_class=FactoredPPOModule, model_config={
+        "env": "rllib_factored/MultiCartPole-v0", "env_config": {"num_cartpoles": 4},
+        "mode": "shared", "fcnet_hiddens": [64, 64], "dense": tune.grid_search([False, True])}))
+
+``dense: true`` is the ordinary-NN baseline through the same module.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+from ray.rllib.algorithms.dqn.default_dqn_rl_module import QF_PREDS
+from ray.rllib.algorithms.dqn.torch.default_dqn_torch_rl_module import DefaultDQNTorchRLModule
+from ray.rllib.core.columns import Columns
+from ray.rllib.core.learner.utils import make_target_network
+from ray.rllib.core.rl_module.apis import InferenceOnlyAPI, ValueFunctionAPI
+from ray.rllib.core.rl_module.torch import TorchRLModule
+from ray.rllib.utils.schedules.scheduler import Scheduler
+
+from rllib_factored.model_config import FactoredModelConfig
+from rllib_factored.networks import FactoredQ, action_dist_cls, critic_network, policy_network
+
+_PPO_ONLY = ("critic", "value_graph", "critic_hiddens")
+
+
+class FactoredPPOModule(TorchRLModule, ValueFunctionAPI, InferenceOnlyAPI):
+    """PPO: a factored policy pi(a|s) = prod_k pi(a^k | s^k) and an ordinary, factored or no critic."""
+
+    def setup(self):
+        if self.model_config.get("vf_share_layers"):
+            raise ValueError("FactoredPPOModule keeps policy and critic apart: set vf_share_layers=False")
+        self.factored = FactoredModelConfig.from_model_config(self.model_config, ignore=frozenset({"action_nvec"}))
+        self.pi = policy_network(self.factored, self.observation_space, self.action_space)
+        self.action_dist_cls = action_dist_cls(self.action_space)
+        self.vf = None if self.inference_only else critic_network(self.factored, self.observation_space)
+
+    def _forward(self, batch: dict[str, Any], **kwargs) -> dict[str, Any]:
+        return {Columns.ACTION_DIST_INPUTS: self.pi(batch[Columns.OBS])}
+
+    def compute_values(self, batch: dict[str, Any], embeddings: Any = None) -> torch.Tensor:
+        obs = batch[Columns.OBS]
+        if self.vf is None:  # critic "none": no baseline (run PPO with use_critic=False)
+            return torch.zeros(obs.shape[:-1], device=obs.device)
+        return self.vf(obs)
+
+    def get_non_inference_attributes(self) -> list[str]:
+        return ["vf"] if self.factored.critic != "none" else []
+
+
+class FactoredDQNModule(DefaultDQNTorchRLModule):
+    """DQN: Q(s, a) = sum_k Q_k(s^k, a^k) over a joint ``Discrete(prod n_k)`` action, with RLlib's double-Q
+    and target network. Needs ``dueling=False`` (an additive Q has no separate value stream) and
+    ``num_atoms=1``; wrap a MultiDiscrete env with ``env_config={"joint_action": True}``."""
+
+    def setup(self):
+        import gymnasium as gym
+
+        if self.model_config.get("dueling"):
+            raise ValueError("FactoredDQNModule's Q is a sum over action components: set "
+                             "config.training(dueling=False)")
+        if self.model_config.get("num_atoms", 1) != 1:
+            raise ValueError("FactoredDQNModule learns expected Q values: set config.training(num_atoms=1)")
+        if not isinstance(self.action_space, gym.spaces.Discrete):
+            raise ValueError(f"RLlib's DQN needs one Discrete action, got {self.action_space}: wrap the env with "
+                             f"env_config={{'joint_action': True}} (rllib_factored.envs.JointDiscreteAction)")
+        unused = sorted(set(_PPO_ONLY) & set(self.model_config))
+        if unused:
+            raise ValueError(f"model_config key(s) {unused} are for PPO; FactoredDQNModule has no critic")
+        self.uses_dueling, self.num_atoms = False, 1
+        self.uses_double_q = bool(self.model_config.get("double_q"))
+        self.epsilon_schedule = Scheduler(fixed_value_or_schedule=self.model_config["epsilon"],
+                                          framework=self.framework)
+        self.factored = FactoredModelConfig.from_model_config(self.model_config)
+        self.q = FactoredQ(self.factored, self.observation_space,
+                           self.factored.component_sizes(int(self.action_space.n)))
+
+    def get_non_inference_attributes(self) -> list[str]:
+        return ["_target_q"]
+
+    def make_target_networks(self) -> None:
+        self._target_q = make_target_network(self.q)
+
+    def get_target_network_pairs(self):
+        return [(self.q, self._target_q)]
+
+    def forward_target(self, batch: dict[str, Any]) -> dict[str, Any]:
+        return {QF_PREDS: self._target_q(batch[Columns.OBS])}
+
+    def compute_q_values(self, batch: dict[str, Any]) -> dict[str, Any]:
+        return {QF_PREDS: self.q(batch[Columns.OBS])}
+
+    def get_initial_state(self) -> dict:
+        return {}

@@ -1,0 +1,131 @@
+"""The new-stack RLModules: what each output depends on, the critics, the additive Q, errors, checkpoints."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from ray.rllib.algorithms.dqn.dqn import DQNConfig
+from ray.rllib.algorithms.ppo import PPOConfig
+from ray.rllib.core.columns import Columns
+from ray.rllib.core.rl_module.rl_module import RLModule, RLModuleSpec
+
+import rllib_factored  # noqa: F401
+from rllib_factored.envs import make_env
+from rllib_factored.rl_modules import FactoredDQNModule, FactoredPPOModule
+
+CARTS = {"env_id": "rllib_factored/MultiCartPole-v0", "env_config": {"num_cartpoles": 3}}
+
+
+def build(module_class, env_id, env_config, inference_only=False, **model_config):
+    env = make_env(env_id, env_config)
+    algo_config = PPOConfig() if module_class is FactoredPPOModule else DQNConfig().training(dueling=False)
+    spec = RLModuleSpec(module_class=module_class, observation_space=env.observation_space,
+                        action_space=env.action_space, inference_only=inference_only,
+                        model_config={**algo_config.model_config, "env": env_id, "env_config": env_config,
+                                      "fcnet_hiddens": [16, 16], **model_config})
+    return spec.build(), env
+
+
+def jacobian_support(fn, n_in, n=64):
+    x = torch.randn(n, n_in, requires_grad=True)
+    out = fn(x)
+    rows = []
+    for i in range(out.shape[1]):
+        (g,) = torch.autograd.grad(out[:, i].sum(), x, retain_graph=True)
+        rows.append((g != 0).any(0))
+    return torch.stack(rows).numpy()
+
+
+@pytest.mark.parametrize("mode", ["masked", "independent", "shared"])
+def test_ppo_logits_follow_the_policy_graph(mode):
+    module, env = build(FactoredPPOModule, **CARTS, mode=mode)
+    support = jacobian_support(lambda x: module.forward_train({Columns.OBS: x})[Columns.ACTION_DIST_INPUTS], 12)
+    expected = np.repeat(env.unwrapped.factored_graph("policy").mask(), 2, axis=0)  # two logits per cartpole
+    assert np.array_equal(support, expected.astype(bool))
+
+
+def test_ppo_gaussian_means_and_log_stds_follow_each_joint():
+    module, env = build(FactoredPPOModule, "rllib_factored/AntBullet-v0", {})
+    support = jacobian_support(lambda x: module.forward_train({Columns.OBS: x})[Columns.ACTION_DIST_INPUTS], 28)
+    mask = env.unwrapped.factored_graph("policy").mask().astype(bool)
+    assert np.array_equal(support[:8], mask) and np.array_equal(support[8:], mask)  # means, then log-stds
+    dist = module.get_train_action_dist_cls().from_logits(module.forward_train(
+        {Columns.OBS: torch.randn(5, 28)})[Columns.ACTION_DIST_INPUTS])
+    assert dist.sample().shape == (5, 8)
+
+
+def test_ppo_dense_is_the_ordinary_mlp():
+    module, _ = build(FactoredPPOModule, **CARTS, dense=True)
+    support = jacobian_support(lambda x: module.forward_train({Columns.OBS: x})[Columns.ACTION_DIST_INPUTS], 12)
+    assert support.all() and len(module.pi.blocks) == 1
+
+
+def test_ppo_critics():
+    ordinary, _ = build(FactoredPPOModule, **CARTS)
+    factored, env = build(FactoredPPOModule, **CARTS, critic="factored")
+    none, _ = build(FactoredPPOModule, **CARTS, critic="none")
+    obs = torch.randn(7, 12)
+    assert ordinary.compute_values({Columns.OBS: obs}).shape == (7,)
+    assert factored.vf.net.n_outputs == 3  # one value per cartpole's reward, summed
+    parts = jacobian_support(lambda x: factored.vf.net(x), 12)
+    assert np.array_equal(parts, env.unwrapped.factored_graph("value").mask().astype(bool))
+    assert torch.equal(none.compute_values({Columns.OBS: obs}), torch.zeros(7))
+    inference, _ = build(FactoredPPOModule, **CARTS, inference_only=True)
+    assert inference.vf is None and ordinary.get_non_inference_attributes() == ["vf"]
+
+
+@pytest.mark.parametrize("dense", [False, True])
+def test_dqn_q_is_a_sum_over_components(dense):
+    module, env = build(FactoredDQNModule, "rllib_factored/BitFlip-v0", {"n_bits": 3, "joint_action": True},
+                        dense=dense)
+    obs = torch.randn(64, 6, requires_grad=True)
+    q = module.compute_q_values({Columns.OBS: obs})["qf_preds"]
+    assert q.shape == (64, 8)
+    # flipping bit 0 only (joint 0 -> 4): with an additive Q the difference depends on bit 0 and its target only
+    (g,) = torch.autograd.grad((q[:, 4] - q[:, 0]).sum(), obs)
+    touched = (g != 0).any(0).numpy()
+    if dense:
+        assert touched.all()
+    else:
+        assert touched.tolist() == [True, False, False, True, False, False]
+        assert torch.allclose(q[:, 7] - q[:, 3], q[:, 4] - q[:, 0], atol=1e-5)  # the same bit-0 term
+    module.make_target_networks()
+    torch.testing.assert_close(module.forward_target({Columns.OBS: obs})["qf_preds"], q)
+
+
+def test_errors_name_the_key():
+    with pytest.raises(ValueError, match=r"Unknown factored model_config key\(s\) \['hidden'\]"):
+        build(FactoredPPOModule, **CARTS, hidden=[8])
+    with pytest.raises(ValueError, match="'mode' must be one of"):
+        build(FactoredPPOModule, **CARTS, mode="fused")
+    with pytest.raises(ValueError, match="set vf_share_layers=False"):
+        build(FactoredPPOModule, **CARTS, vf_share_layers=True)
+    with pytest.raises(ValueError, match="names the graph kind 'policy', but no 'env'"):
+        RLModuleSpec(module_class=FactoredPPOModule, observation_space=gym.spaces.Box(-1, 1, (4,)),
+                     action_space=gym.spaces.Discrete(2), model_config={}).build()
+    with pytest.raises(ValueError, match="8 inputs but for the env's spaces there are 12"):
+        build(FactoredPPOModule, **CARTS, graph={"inputs": {"a": list(range(8))}, "outputs": {"x": [0, 1, 2]},
+                                                 "parents": {"x": ["a"]}})
+    with pytest.raises(ValueError, match="set config.training\\(dueling=False\\)"):
+        build(FactoredDQNModule, "rllib_factored/BitFlip-v0", {"joint_action": True}, dueling=True)
+    with pytest.raises(ValueError, match="wrap the env with env_config=\\{'joint_action': True\\}"):
+        build(FactoredDQNModule, "rllib_factored/BitFlip-v0", {})
+    with pytest.raises(ValueError, match="'action_nvec' \\[2, 2\\] has 4 joint actions, but the action space is"):
+        build(FactoredDQNModule, "rllib_factored/BitFlip-v0", {"n_bits": 3, "joint_action": True},
+              action_nvec=[2, 2])
+    with pytest.raises(ValueError, match="are for PPO"):
+        build(FactoredDQNModule, "rllib_factored/BitFlip-v0", {"joint_action": True}, critic="factored")
+
+
+@pytest.mark.parametrize("module_class, env_id, env_config", [
+    (FactoredPPOModule, "rllib_factored/MultiCartPole-v0", {"num_cartpoles": 2}),
+    (FactoredDQNModule, "rllib_factored/BitFlip-v0", {"n_bits": 3, "joint_action": True})])
+def test_module_checkpoint_round_trip(tmp_path, module_class, env_id, env_config):
+    module, env = build(module_class, env_id, env_config, mode="shared")
+    obs = torch.randn(4, env.observation_space.shape[0])
+    module.save_to_path(tmp_path / "module")
+    restored = RLModule.from_checkpoint(tmp_path / "module")
+    assert type(restored) is module_class and restored.factored == module.factored
+    before, after = module.forward_inference({Columns.OBS: obs}), restored.forward_inference({Columns.OBS: obs})
+    for key in before:
+        torch.testing.assert_close(before[key], after[key])
