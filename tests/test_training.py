@@ -1,0 +1,86 @@
+"""Real, short, seeded RLlib trainings with the factored modules: returns must rise."""
+
+import numpy as np
+import pytest
+import ray
+from ray.rllib.algorithms.ppo import PPOConfig
+from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+
+import rllib_factored  # noqa: F401
+from rllib_factored.fast_dqn import FastDQNConfig
+from rllib_factored.rl_modules import FactoredDQNModule, FactoredPPOModule
+
+
+@pytest.fixture(scope="module", autouse=True)
+def ray_session():
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield
+    ray.shutdown()
+
+
+def ppo_results(env, env_config, iterations, lr=1e-3, batch=1000, **model_config):
+    config = (PPOConfig().environment(env, env_config=env_config)
+              .env_runners(num_env_runners=0)
+              .training(train_batch_size=batch, minibatch_size=128, num_epochs=8, lr=lr,
+                        use_critic=model_config.get("critic") != "none")
+              .rl_module(rl_module_spec=RLModuleSpec(module_class=FactoredPPOModule, model_config={
+                  "env": env, "env_config": env_config, "fcnet_hiddens": [32, 32], "mode": "shared", **model_config}))
+              .debugging(seed=0))
+    algo = config.build_algo()
+    try:
+        return [algo.train() for _ in range(iterations)]
+    finally:
+        algo.stop()
+
+
+def ppo(env, env_config, iterations, **kwargs):
+    return [r["env_runners"]["episode_return_mean"] for r in ppo_results(env, env_config, iterations, **kwargs)]
+
+
+def test_factored_ppo_multicartpole_2_return_rises():
+    returns = ppo("rllib_factored/MultiCartPole-v0", {"num_cartpoles": 2}, 6, lr=3e-3)
+    assert np.mean(returns[-2:]) > returns[0] + 15, returns
+
+
+def test_factored_ppo_bitflip_4_return_rises():
+    returns = ppo("rllib_factored/BitFlip-v0", {"n_bits": 4}, 6)
+    assert np.mean(returns[-3:]) > returns[0] + 0.2, returns
+
+
+@pytest.mark.parametrize("critic", ["factored", "none"])
+def test_ppo_critic_variants_train(critic):
+    returns = ppo("rllib_factored/MultiCartPole-v0", {"num_cartpoles": 2}, 3, lr=3e-3, critic=critic)
+    assert returns[-1] > returns[0], returns
+
+
+def test_factored_ppo_trains_a_gaussian_policy_on_pybullet_ant():
+    (result,) = ppo_results("rllib_factored/AntBullet-v0", {}, 1, batch=256)
+    learner = result["learners"]["default_policy"]
+    assert result["env_runners"]["num_env_steps_sampled"] == 256
+    assert np.isfinite(learner["policy_loss"]) and learner["entropy"] > 0
+
+
+def dqn_returns(dense):
+    env, env_config = "rllib_factored/BitFlip-v0", {"n_bits": 4, "joint_action": True}
+    config = (FastDQNConfig().environment(env, env_config=env_config)
+              .env_runners(num_env_runners=0, rollout_fragment_length=8)
+              .training(train_batch_size=128, lr=1e-3, gamma=0.99, dueling=False, target_network_update_freq=10,
+                        num_steps_sampled_before_learning_starts=256, training_intensity=128,
+                        epsilon=[(0, 0.3), (2000, 0.05)])
+              .reporting(min_sample_timesteps_per_iteration=400)
+              .rl_module(rl_module_spec=RLModuleSpec(module_class=FactoredDQNModule, model_config={
+                  "env": env, "env_config": env_config, "fcnet_hiddens": [64, 64, 64], "mode": "shared",
+                  "dense": dense}))
+              .debugging(seed=0))
+    algo = config.build_algo()
+    try:
+        return [algo.train()["env_runners"]["episode_return_mean"] for _ in range(8)]
+    finally:
+        algo.stop()
+
+
+def test_factored_dqn_learns_bitflip_4_and_beats_the_ordinary_nn():
+    factored, ordinary = dqn_returns(dense=False), dqn_returns(dense=True)
+    # the optimum flips every wrong bit at once: about 2.1 on average for 4 bits
+    assert np.mean(factored[-3:]) > 1.9 and factored[-1] > factored[0] + 0.8, factored
+    assert np.mean(factored[-3:]) > np.mean(ordinary[-3:]) + 0.5, (factored, ordinary)
