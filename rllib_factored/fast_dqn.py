@@ -1,5 +1,8 @@
 """FastDQN: RLlib's new-stack DQN with a flat-array transition replay that hands the learner a ready batch.
 
+(On the old API stack FastDQN is RLlib's DQN as it is, with the replay buffer built without the crash of
+ray-project/ray#60491.)
+
 RLlib 2.60's DQN stores episodes, slices ``SingleAgentEpisode`` objects for every sampled transition and
 rebuilds the train batch through learner connectors: most of an update's time. FastDQN keeps what DQN computes
 - RLlib's env runners, learner, loss, double-Q, target network updates, epsilon schedule and RLModule, the
@@ -31,7 +34,9 @@ from ray.rllib.utils.metrics import (ENV_RUNNER_RESULTS, ENV_RUNNER_SAMPLING_TIM
                                      LEARNER_UPDATE_TIMER, NUM_AGENT_STEPS_SAMPLED_LIFETIME,
                                      NUM_ENV_STEPS_SAMPLED_LIFETIME, REPLAY_BUFFER_ADD_DATA_TIMER,
                                      REPLAY_BUFFER_SAMPLE_TIMER, SYNCH_WORKER_WEIGHTS_TIMER, TD_ERROR_KEY, TIMERS)
+from ray.rllib.utils.from_config import from_config
 from ray.rllib.utils.numpy import convert_to_numpy
+from ray.rllib.utils.replay_buffers import ReplayBuffer
 
 
 class TransitionReplay:
@@ -106,6 +111,11 @@ class FastDQNConfig(DQNConfig):
 
     def validate(self) -> None:
         super().validate()
+        if not self.enable_env_runner_and_connector_v2:  # RLlib's own old-stack DQN, see FastDQN below
+            if self.model.get("custom_model") == "factored_q" and (self.hiddens or self.dueling):
+                raise ValueError("The factored_q model is the whole Q-function; RLlib would add layers on top: "
+                                 "set config.training(hiddens=[], dueling=False)")
+            return
         if self.n_step not in (1, (1, 1)):
             raise ValueError(f"FastDQN's replay stores 1-step transitions: n_step must be 1, got {self.n_step!r}")
         kind = self.replay_buffer_config.get("type")
@@ -122,6 +132,13 @@ class FastDQN(DQN):
         return FastDQNConfig()
 
     def _create_local_replay_buffer_if_necessary(self, config):
+        if not config.enable_env_runner_and_connector_v2:
+            # RLlib 2.60 tests `"EpisodeReplayBuffer" in config["replay_buffer_config"]["type"]` here, which is a
+            # TypeError once the old stack has resolved the type to a class (ray-project/ray#60491).
+            buffer_config = config.get("replay_buffer_config")
+            if not buffer_config or buffer_config.get("no_local_replay_buffer"):
+                return None
+            return from_config(ReplayBuffer, buffer_config)
         buffer = config.replay_buffer_config
         return TransitionReplay(capacity=buffer.get("capacity", 50000),
                                 prioritized=buffer.get("type") == "PrioritizedEpisodeReplayBuffer",

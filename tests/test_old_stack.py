@@ -1,0 +1,82 @@
+"""The ModelCatalog models on RLlib's old API stack: PPO with factored_policy, DQN with factored_q."""
+
+import numpy as np
+import pytest
+import ray
+import torch
+from ray.rllib.algorithms.dqn import DQNConfig
+from ray.rllib.algorithms.ppo import PPOConfig
+
+import rllib_factored  # noqa: F401  (registers the models)
+from rllib_factored.catalog_models import FactoredPolicyModel, FactoredQModel
+from rllib_factored.fast_dqn import FastDQNConfig
+
+OLD = dict(enable_rl_module_and_learner=False, enable_env_runner_and_connector_v2=False)
+BITS = ("rllib_factored/BitFlip-v0", {"n_bits": 4, "joint_action": True})
+
+
+@pytest.fixture(scope="module", autouse=True)
+def ray_session():
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield
+    ray.shutdown()
+
+
+def test_old_stack_ppo_with_the_factored_policy_model_learns():
+    env, env_config = "rllib_factored/MultiCartPole-v0", {"num_cartpoles": 2}
+    config = (PPOConfig().api_stack(**OLD).environment(env, env_config=env_config).env_runners(num_env_runners=0)
+              .training(train_batch_size=1000, minibatch_size=128, num_epochs=8, lr=3e-3,
+                        model={"custom_model": "factored_policy", "custom_model_config": {
+                            "env": env, "env_config": env_config, "fcnet_hiddens": [32, 32], "mode": "shared"}})
+              .debugging(seed=0))
+    algo = config.build_algo()
+    try:
+        model = algo.get_policy().model
+        assert isinstance(model, FactoredPolicyModel)
+        obs = torch.randn(16, 8, requires_grad=True)
+        logits, _ = model({"obs": obs, "obs_flat": obs})
+        (grad,) = torch.autograd.grad(logits[:, 0:2].sum(), obs)  # cartpole 0's two logits
+        assert (grad[:, 4:] == 0).all() and (grad[:, :4] != 0).any()
+        returns = [algo.train()["env_runners"]["episode_return_mean"] for _ in range(5)]
+        assert np.mean(returns[-2:]) > returns[0] + 4, returns
+    finally:
+        algo.stop()
+
+
+def dqn_config(config_class, **training):
+    env, env_config = BITS
+    return (config_class().api_stack(**OLD).environment(env, env_config=env_config).env_runners(num_env_runners=0)
+            .training(train_batch_size=64, lr=1e-3, target_network_update_freq=10,
+                      num_steps_sampled_before_learning_starts=64,
+                      replay_buffer_config={"type": "MultiAgentPrioritizedReplayBuffer", "capacity": 10000},
+                      model={"custom_model": "factored_q", "custom_model_config": {
+                          "env": env, "env_config": env_config, "fcnet_hiddens": [32, 32]}}, **training)
+            .reporting(min_sample_timesteps_per_iteration=100)
+            .debugging(seed=0))
+
+
+def test_rllib_old_stack_dqn_still_crashes_while_building():
+    """ray-project/ray#60491, which FastDQN works around. When this fails, RLlib fixed it: drop the workaround."""
+    with pytest.raises(TypeError, match="argument of type 'ABCMeta' is not iterable"):
+        dqn_config(DQNConfig, hiddens=[], dueling=False).build_algo()
+
+
+def test_old_stack_fast_dqn_with_the_factored_q_model_trains():
+    algo = dqn_config(FastDQNConfig, hiddens=[], dueling=False).build_algo()
+    try:
+        model = algo.get_policy().model
+        assert isinstance(model, FactoredQModel)
+        q, _ = model({"obs": torch.zeros(1, 8), "obs_flat": torch.zeros(1, 8)})
+        assert q.shape == (1, 16)
+        before = [p.detach().clone() for p in model.parameters()]
+        result = algo.train()
+        assert result["num_env_steps_sampled_lifetime"] >= 100
+        assert any(not torch.equal(a, b) for a, b in zip(before, model.parameters()))  # it trained
+    finally:
+        algo.stop()
+
+
+@pytest.mark.parametrize("training", [{"dueling": False}, {"hiddens": [], "dueling": True}])
+def test_old_stack_dqn_needs_hiddens_and_dueling_off(training):
+    with pytest.raises(ValueError, match=r"set config.training\(hiddens=\[\], dueling=False\)"):
+        dqn_config(FastDQNConfig, **training).build_algo()
