@@ -10,6 +10,8 @@ import gymnasium as gym
 
 from rllib_factored.envs.joint_action import JointDiscreteAction
 
+# Importing the package (rllib_factored) calls register_envs() and again after every ray.init().
+
 #: gymnasium id -> (entry point, max_episode_steps); BitFlip truncates itself at 3n steps.
 ENV_SPECS = {
     "rllib_factored/BitFlip-v0": ("rllib_factored.envs.bitflip:BitFlipEnv", None),
@@ -45,8 +47,5 @@ def register_envs() -> None:
         if env_id not in gym.registry:
             gym.register(env_id, entry_point=entry_point, max_episode_steps=max_steps)
         register_env(env_id, partial(make_env, env_id))
-
-
-register_envs()
 
 __all__ = ["ENV_SPECS", "JointDiscreteAction", "make_env", "register_envs"]

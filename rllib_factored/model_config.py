@@ -144,13 +144,15 @@ def _action_components(env) -> tuple[int, ...]:
 
 
 def _with_env(env_id: str, env_config: Mapping | None, read):
-    """Makes the env as RLlib would (its registered creator, else gymnasium), reads it, closes it."""
+    """Makes the env as RLlib would (this library's creator, a registered one, else gymnasium), reads it, closes it."""
     from ray.tune.registry import ENV_CREATOR, _global_registry
 
-    import rllib_factored.envs  # noqa: F401  (registers this library's ids)
+    from rllib_factored.envs import ENV_SPECS, make_env
 
     try:
-        if _global_registry.contains(ENV_CREATOR, env_id):
+        if env_id in ENV_SPECS:
+            env = make_env(env_id, env_config)
+        elif _global_registry.contains(ENV_CREATOR, env_id):
             env = _global_registry.get(ENV_CREATOR, env_id)(dict(env_config or {}))
         else:
             env = gym.make(env_id, **dict(env_config or {}))

@@ -28,8 +28,8 @@ def test_check_env_and_graph_sizes(env_id, kwargs):
     n_obs, n_act = env.observation_space.shape[0], components(env.action_space)
     env.unwrapped.factored_graph("policy").check_sizes(n_obs, n_act)
     env.unwrapped.factored_graph("transition").check_sizes(n_obs + n_act, n_obs + len(info["reward_components"]) + 1)
-    with pytest.raises(ValueError, match="has no 'value' factored graph; its kinds are"):
-        env.unwrapped.factored_graph("value")
+    with pytest.raises(ValueError, match="has no 'reward' factored graph; its kinds are"):
+        env.unwrapped.factored_graph("reward")
 
 
 def test_every_id_is_registered_with_gymnasium_and_rllib():
@@ -38,6 +38,17 @@ def test_every_id_is_registered_with_gymnasium_and_rllib():
         assert _global_registry.contains(ENV_CREATOR, env_id)
     env = _global_registry.get(ENV_CREATOR, "rllib_factored/BitFlip-v0")({"n_bits": 3, "joint_action": True})
     assert isinstance(env, JointDiscreteAction) and env.action_space == gym.spaces.Discrete(8)
+
+
+def test_rllib_registration_survives_a_ray_restart():
+    import ray
+
+    for _ in range(2):  # Tune's registry is per Ray session
+        ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
+        try:
+            assert all(_global_registry.contains(ENV_CREATOR, env_id) for env_id in ENV_SPECS)
+        finally:
+            ray.shutdown()
 
 
 # ------------------------------------------------------------------------------------------------ BitFlip

@@ -1,10 +1,12 @@
 """Real, short, seeded RLlib trainings with the factored modules: returns must rise."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import ray
 from ray.rllib.algorithms.ppo import PPOConfig
-from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+from ray.rllib.core.rl_module.rl_module import RLModule, RLModuleSpec
 
 import rllib_factored  # noqa: F401
 from rllib_factored.fast_dqn import FastDQNConfig
@@ -84,3 +86,25 @@ def test_factored_dqn_learns_bitflip_4_and_beats_the_ordinary_nn():
     # the optimum flips every wrong bit at once: about 2.1 on average for 4 bits
     assert np.mean(factored[-3:]) > 1.9 and factored[-1] > factored[0] + 0.8, factored
     assert np.mean(factored[-3:]) > np.mean(ordinary[-3:]) + 0.5, (factored, ordinary)
+
+
+def test_one_tune_grid_search_compares_factored_and_ordinary(tmp_path):
+    from ray import tune
+    from ray.rllib.algorithms.ppo import PPO
+
+    env, env_config = "rllib_factored/BitFlip-v0", {"n_bits": 3}
+    config = (PPOConfig().environment(env, env_config=env_config).env_runners(num_env_runners=0)
+              .training(train_batch_size=200, minibatch_size=100, num_epochs=1)
+              .rl_module(rl_module_spec=RLModuleSpec(module_class=FactoredPPOModule),
+                         model_config={"env": env, "env_config": env_config, "fcnet_hiddens": [8],
+                                       "dense": tune.grid_search([False, True])}))
+    results = tune.Tuner(PPO, param_space=config, run_config=tune.RunConfig(
+        storage_path=str(tmp_path), stop={"training_iteration": 1}, verbose=0,
+        checkpoint_config=tune.CheckpointConfig(checkpoint_at_end=True))).fit()
+    assert not results.errors and len(results) == 2
+    assert sorted(r.config["_model_config"]["dense"] for r in results) == [False, True]
+    for r in results:  # each trial trained the module its grid point asked for
+        path = Path(r.checkpoint.path) / "learner_group" / "learner" / "rl_module" / "default_policy"
+        module = RLModule.from_checkpoint(path)
+        assert isinstance(module, FactoredPPOModule)
+        assert module.pi.graph.is_dense() == r.config["_model_config"]["dense"]

@@ -1,0 +1,208 @@
+"""Env steps per second of RLlib DQN and PPO with the factored modules, against a pure-PyTorch floor, in one run.
+
+    python benchmarks/rllib_speed.py [--seconds 15] [--only dqn|ppo] [--profile]
+
+DQN: BitFlip-4 as one Discrete(16) action, Q network [64, 64, 64] (appendix Table 3), batch 128, one update
+per env step, target every 10 steps, double Q, Adam 1e-3, RLlib's Huber loss and grad clip 40.
+  rllib       RLlib's DQN pipeline as RLlib runs it (episode replay, learner connectors), rollout_fragment_length 1
+  fast k=1    FastDQN with the same schedule as rllib (one sampled step, one update)
+  fast k=8    FastDQN sampling 8 steps then doing 8 updates in one learner call: the same ratio
+  floor       a minimal PyTorch loop: the same network and update, a numpy uniform replay, no RLlib
+PPO: Multi-CartPole-8, policy [64, 64], train batch 2000, minibatch 250, 5 epochs, single env.
+  rllib       RLlib's own default PPO module (an MLP policy and critic) with the same hidden sizes
+  factored / ordinary   FactoredPPOModule (mode shared) with the policy graph / the dense graph
+  floor       a minimal PyTorch PPO loop with the same network, batch, epochs and minibatches
+Each row runs after one warm-up iteration; steps/s counts env steps sampled in the timed iterations.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import pstats
+import time
+
+import gymnasium as gym
+import numpy as np
+import ray
+import torch
+import torch.nn.functional as F
+from ray.rllib.algorithms.dqn import DQNConfig
+from ray.rllib.algorithms.ppo import PPOConfig
+from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+
+import rllib_factored  # noqa: F401
+from rllib_factored.envs import make_env
+from rllib_factored.fast_dqn import FastDQNConfig
+from rllib_factored.model_config import FactoredModelConfig
+from rllib_factored.networks import FactoredQ, critic_network, policy_network
+from rllib_factored.rl_modules import FactoredDQNModule, FactoredPPOModule
+
+BITS = ("rllib_factored/BitFlip-v0", {"n_bits": 4, "joint_action": True})
+CARTS = ("rllib_factored/MultiCartPole-v0", {"num_cartpoles": 8})
+DQN_NET = {"fcnet_hiddens": [64, 64, 64], "mode": "shared"}
+PPO_NET = {"fcnet_hiddens": [64, 64], "mode": "shared"}
+
+
+def timed(algo, seconds: float) -> float:
+    algo.train()  # warm-up
+    start, steps0 = time.perf_counter(), None
+    while True:
+        result = algo.train()
+        steps = result["num_env_steps_sampled_lifetime"]
+        steps0 = steps0 if steps0 is not None else steps - result["env_runners"]["num_env_steps_sampled"]
+        if time.perf_counter() - start > seconds:
+            return (steps - steps0) / (time.perf_counter() - start)
+
+
+def dqn_algo(config_class, dense: bool, k: int):
+    env, env_config = BITS
+    return (config_class().environment(env, env_config=env_config)
+            .env_runners(num_env_runners=0, rollout_fragment_length=k)
+            .training(train_batch_size=128, lr=1e-3, dueling=False, double_q=True, target_network_update_freq=10,
+                      num_steps_sampled_before_learning_starts=256, training_intensity=128 if k > 1 else None)
+            .reporting(min_sample_timesteps_per_iteration=256)
+            .rl_module(rl_module_spec=RLModuleSpec(module_class=FactoredDQNModule, model_config={
+                "env": env, "env_config": env_config, "dense": dense, **DQN_NET}))
+            .debugging(seed=0)).build_algo()
+
+
+def dqn_floor(dense: bool, seconds: float) -> float:
+    env = make_env(*BITS)
+    config = FactoredModelConfig(env=BITS[0], env_config=BITS[1], dense=dense, **{
+        "fcnet_hiddens": (64, 64, 64), "mode": "shared"})
+    q = FactoredQ(config, env.observation_space, env.nvec)
+    target = FactoredQ(config, env.observation_space, env.nvec)
+    target.load_state_dict(q.state_dict())
+    opt = torch.optim.Adam(q.parameters(), lr=1e-3)
+    n_obs, cap = env.observation_space.shape[0], 50000
+    obs_buf, next_buf = np.zeros((cap, n_obs), np.float32), np.zeros((cap, n_obs), np.float32)
+    act_buf, rew_buf, done_buf = np.zeros(cap, np.int64), np.zeros(cap, np.float32), np.zeros(cap, np.float32)
+    rng, size, steps = np.random.default_rng(0), 0, 0
+    obs, _ = env.reset(seed=0)
+    start = None
+    while True:
+        with torch.no_grad():
+            action = int(q(torch.as_tensor(obs)[None]).argmax()) if rng.random() > 0.1 else int(rng.integers(16))
+        nxt, reward, terminated, truncated, _ = env.step(action)
+        i = steps % cap
+        obs_buf[i], next_buf[i], act_buf[i], rew_buf[i], done_buf[i] = obs, nxt, action, reward, terminated
+        size, steps = min(size + 1, cap), steps + 1
+        obs = env.reset()[0] if terminated or truncated else nxt
+        if steps >= 256:
+            start = start or time.perf_counter()
+            idx = rng.integers(0, size, 128)
+            o, n = torch.as_tensor(obs_buf[idx]), torch.as_tensor(next_buf[idx])
+            both = q(torch.cat([o, n]))
+            q_sa = both[:128].gather(1, torch.as_tensor(act_buf[idx])[:, None]).squeeze(1)
+            with torch.no_grad():
+                best = both[128:].argmax(1, keepdim=True)
+                y = torch.as_tensor(rew_buf[idx]) + 0.99 * (1 - torch.as_tensor(done_buf[idx])) * \
+                    target(n).gather(1, best).squeeze(1)
+            loss = F.huber_loss(q_sa, y)
+            opt.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(q.parameters(), 40.0)
+            opt.step()
+            if steps % 10 == 0:
+                target.load_state_dict(q.state_dict())
+            if time.perf_counter() - start > seconds:
+                return (steps - 256) / (time.perf_counter() - start)
+
+
+def ppo_algo(kind: str):
+    env, env_config = CARTS
+    config = (PPOConfig().environment(env, env_config=env_config).env_runners(num_env_runners=0)
+              .training(train_batch_size=2000, minibatch_size=250, num_epochs=5, lr=5e-4)
+              .debugging(seed=0))
+    if kind == "rllib":
+        config.rl_module(model_config={"fcnet_hiddens": PPO_NET["fcnet_hiddens"], "fcnet_activation": "tanh"})
+    else:
+        config.rl_module(rl_module_spec=RLModuleSpec(module_class=FactoredPPOModule, model_config={
+            "env": env, "env_config": env_config, "dense": kind == "ordinary", **PPO_NET}))
+    return config.build_algo()
+
+
+def ppo_floor(seconds: float) -> float:
+    env = make_env(*CARTS)
+    config = FactoredModelConfig(env=CARTS[0], env_config=CARTS[1], fcnet_hiddens=(64, 64), mode="shared")
+    pi, vf = policy_network(config, env.observation_space, env.action_space), critic_network(config, env.observation_space)
+    opt = torch.optim.Adam([*pi.parameters(), *vf.parameters()], lr=5e-4)
+    obs, _ = env.reset(seed=0)
+    steps, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        batch_obs, batch_act, batch_logp, rewards, dones = [], [], [], [], []
+        for _ in range(2000):
+            with torch.no_grad():
+                logits = pi(torch.as_tensor(obs)[None]).view(8, 2)
+                dist = torch.distributions.Categorical(logits=logits)
+                action = dist.sample()
+            nxt, reward, terminated, truncated, _ = env.step(action.numpy())
+            batch_obs.append(obs), batch_act.append(action), batch_logp.append(dist.log_prob(action).sum())
+            rewards.append(reward), dones.append(terminated or truncated)
+            obs = env.reset()[0] if terminated or truncated else nxt
+        steps += 2000
+        o = torch.as_tensor(np.array(batch_obs))
+        with torch.no_grad():
+            values = vf(o).numpy()
+        adv, last = np.zeros(2000, np.float32), 0.0
+        for t in reversed(range(2000)):
+            next_value = 0.0 if dones[t] or t == 1999 else values[t + 1]
+            delta = rewards[t] + 0.99 * next_value - values[t]
+            last = delta + 0.99 * 0.95 * (0.0 if dones[t] else last)
+            adv[t] = last
+        adv, ret = torch.as_tensor(adv), torch.as_tensor(adv + values)
+        act, old_logp = torch.stack(batch_act), torch.stack(batch_logp)
+        for _ in range(5):
+            for mb in torch.randperm(2000).split(250):
+                dist = torch.distributions.Categorical(logits=pi(o[mb]).view(-1, 8, 2))
+                ratio = (dist.log_prob(act[mb]).sum(1) - old_logp[mb]).exp()
+                a = (adv[mb] - adv[mb].mean()) / (adv[mb].std() + 1e-8)
+                loss = -torch.min(ratio * a, ratio.clamp(0.8, 1.2) * a).mean() + (vf(o[mb]) - ret[mb]).pow(2).mean()
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+    return steps / (time.perf_counter() - start)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=15)
+    parser.add_argument("--only", choices=["dqn", "ppo"])
+    parser.add_argument("--profile", action="store_true", help="profile one FastDQN k=8 iteration")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    if args.only != "ppo":
+        print("DQN, BitFlip-4 (Discrete(16)), one update of 128 per env step")
+        rows = {}
+        for dense in (False, True):
+            name = "ordinary" if dense else "factored"
+            for label, config_class, k in (("rllib", DQNConfig, 1), ("fast k=1", FastDQNConfig, 1),
+                                           ("fast k=8", FastDQNConfig, 8)):
+                algo = dqn_algo(config_class, dense, k)
+                rows[(name, label)] = timed(algo, args.seconds)
+                if args.profile and (name, label) == ("factored", "fast k=8"):
+                    cProfile.runctx("algo.train()", globals(), locals(), "/tmp/fast_dqn.prof")
+                    pstats.Stats("/tmp/fast_dqn.prof").sort_stats("cumulative").print_stats(25)
+                algo.stop()
+            rows[(name, "floor")] = dqn_floor(dense, args.seconds)
+            for label in ("rllib", "fast k=1", "fast k=8", "floor"):
+                sps = rows[(name, label)]
+                print(f"  {name:>8} {label:>9}: {sps:7.1f} steps/s   x rllib {sps / rows[(name, 'rllib')]:5.2f}"
+                      f"   x floor {sps / rows[(name, 'floor')]:5.2f}")
+    if args.only != "dqn":
+        print("PPO, Multi-CartPole-8, train batch 2000, 5 epochs of minibatch 250")
+        rows = {}
+        for kind in ("rllib", "factored", "ordinary"):
+            algo = ppo_algo(kind)
+            rows[kind] = timed(algo, args.seconds)
+            algo.stop()
+        rows["floor"] = ppo_floor(args.seconds)
+        for kind, sps in rows.items():
+            print(f"  {kind:>8}: {sps:7.1f} steps/s   x rllib {sps / rows['rllib']:5.2f}   x floor {sps / rows['floor']:5.2f}")
+    ray.shutdown()
+
+
+if __name__ == "__main__":
+    main()
