@@ -1,0 +1,155 @@
+"""The ``rllib`` command: ``rllib train -f FILE.yaml`` runs RLlib's classic tuned examples through Ray Tune.
+
+    rllib train -f tuned_examples/ant.yaml [--stop JSON] [--config JSON] [--storage-path DIR]
+                [--num-samples N] [--address ADDR]
+    rllib train --run PPO --env rllib_factored/BitFlip-v0 --config '{"rl_module": "factored"}' --stop '{...}'
+
+Without ``--address`` it attaches to the cluster in ``RAY_ADDRESS`` if set, else starts Ray on this machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+from rllib_factored.experiment import Experiment, from_spec, load_file
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        experiments = _experiments(args)
+    except ValueError as e:
+        print(f"rllib: error: {e}", file=sys.stderr)
+        return 2
+    import ray
+
+    attached = bool(args.address or os.environ.get("RAY_ADDRESS"))
+    ray.init(address=args.address, include_dashboard=False, log_to_driver=False)  # address None -> RAY_ADDRESS
+    try:
+        for experiment in experiments:
+            check_resources(experiment, ray.cluster_resources(), strict=not attached)
+            train(experiment)
+    except ValueError as e:
+        print(f"rllib: error: {e}", file=sys.stderr)
+        return 2
+    finally:
+        ray.shutdown()
+    return 0
+
+
+def check_resources(experiment: Experiment, cluster: dict, strict: bool) -> None:
+    """A trial that asks more than the cluster has would wait forever in Tune: say so, naming the setting.
+
+    On an attached cluster (which an autoscaler may grow) this is a warning, on a local Ray an error.
+    """
+    for config in experiment.trial_configs():
+        need = experiment.trainable.default_resource_request(config).required_resources
+        for resource, amount in need.items():
+            if amount > cluster.get(resource, 0):
+                message = (f"experiment {experiment.name!r}: a trial needs {amount:g} {resource} "
+                           f"(num_env_runners={config.num_env_runners}, plus the learner), but Ray has "
+                           f"{cluster.get(resource, 0):g}; lower it, e.g. --config '{{\"num_env_runners\": 0}}'")
+                if strict:
+                    raise ValueError(message)
+                print(f"rllib: warning: {message}", file=sys.stderr)
+                return
+
+
+def train(experiment: Experiment):
+    """Runs one experiment with Tune; prints a line per iteration and, at the end, where the results are."""
+    from ray import tune
+
+    storage = os.path.abspath(experiment.storage_path or os.path.expanduser("~/ray_results"))
+    tuner = tune.Tuner(
+        experiment.trainable, param_space=experiment.config,
+        tune_config=tune.TuneConfig(num_samples=experiment.num_samples),
+        run_config=tune.RunConfig(
+            name=experiment.name, storage_path=storage, stop=experiment.stop, verbose=0,
+            callbacks=[_make_progress_callback()()],
+            checkpoint_config=tune.CheckpointConfig(checkpoint_frequency=experiment.checkpoint_freq,
+                                                    checkpoint_at_end=experiment.checkpoint_at_end,
+                                                    num_to_keep=experiment.keep_checkpoints_num)))
+    results = tuner.fit()
+    path = os.path.join(storage, experiment.name)
+    errors = [r for r in results if r.error]
+    print(f"{experiment.name}: {len(results)} trial(s), {len(errors)} failed; results in {path}", flush=True)
+    for r in errors:
+        print(f"  failed: {r.path}: {type(r.error).__name__}: {r.error}", file=sys.stderr)
+    return results
+
+
+def _make_progress_callback():
+    from ray.tune import Callback
+
+    class ProgressLines(Callback):
+        """A line per trial start (its grid point) and per training iteration (steps, return, time)."""
+
+        def __init__(self):
+            self._start = time.time()
+
+        def on_trial_result(self, iteration, trials, trial, result, **info):
+            ret = result.get("env_runners", {}).get("episode_return_mean")
+            ret = f"{ret:9.3f}" if isinstance(ret, (int, float)) else "        -"
+            steps = result.get("num_env_steps_sampled_lifetime", 0)
+            print(f"[{time.time() - self._start:7.1f}s] {trial.trial_id} iter {result.get('training_iteration', 0):4d}"
+                  f"  steps {int(steps):>9,}  return {ret}  ({result.get('time_this_iter_s', 0):.1f}s/iter)",
+                  flush=True)
+
+        def on_trial_start(self, iteration, trials, trial, **info):
+            point = ", ".join(f"{k}={v}" for k, v in (trial.evaluated_params or {}).items())
+            print(f"{trial.trial_id} started{': ' + point if point else ''}", flush=True)
+
+        def on_trial_error(self, iteration, trials, trial, **info):
+            print(f"{trial.trial_id} failed", flush=True)
+
+    return ProgressLines
+
+
+def _experiments(args) -> list[Experiment]:
+    config, stop = _json(args.config, "--config"), _json(args.stop, "--stop")
+    if args.file:
+        if args.run or args.env:
+            raise ValueError("give either -f FILE or --run/--env, not both")
+        return load_file(args.file, overrides=config, stop=stop, num_samples=args.num_samples,
+                         storage_path=args.storage_path)
+    if not (args.run and args.env):
+        raise ValueError("give -f FILE.yaml, or --run ALGORITHM and --env ID")
+    name = args.experiment_name or f"{args.run}_{args.env.replace('/', '_')}"
+    return [from_spec(name, {"run": args.run, "env": args.env, "config": config}, stop=stop,
+                      num_samples=args.num_samples, storage_path=args.storage_path)]
+
+
+def _json(text: str | None, flag: str) -> dict:
+    if text is None:
+        return {}
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{flag} is not valid JSON ({e.msg} at character {e.pos}): {text!r}") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"{flag} must be a JSON object, got {text!r}")
+    return value
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="rllib", description="RLlib's tuned-example runner, for RLlib 2.60.")
+    commands = parser.add_subparsers(dest="command", required=True)
+    train_cmd = commands.add_parser("train", help="run experiments through Ray Tune")
+    train_cmd.add_argument("-f", "--file", help="a tuned-example YAML file")
+    train_cmd.add_argument("--run", help="the algorithm, without a file (PPO, DQN, FastDQN, ...)")
+    train_cmd.add_argument("--env", help="the env id, without a file")
+    train_cmd.add_argument("--experiment-name", help="the experiment's name, without a file")
+    train_cmd.add_argument("--config", help="JSON merged over each experiment's config")
+    train_cmd.add_argument("--stop", help="JSON stop criteria, merged over each experiment's")
+    train_cmd.add_argument("--storage-path", help="where Tune writes results (default ~/ray_results)")
+    train_cmd.add_argument("--num-samples", type=int, help="repeat each grid point this many times")
+    train_cmd.add_argument("--address", help="an existing Ray cluster (default: $RAY_ADDRESS, else a local one)")
+    return parser
+
+
+if __name__ == "__main__":
+    sys.exit(main())

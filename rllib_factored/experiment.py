@@ -1,0 +1,270 @@
+"""RLlib's classic tuned-example format, read into Ray Tune runs for RLlib 2.60 (whose CLI is gone).
+
+    experiment-name:
+      run: PPO                       # an RLlib algorithm, or this library's FastDQN
+      env: rllib_factored/AntBullet-v0
+      stop: {timesteps_total: 1000000}
+      checkpoint_freq: 10
+      num_samples: 1
+      config: {...}                  # AlgorithmConfig keys; the appendix's old names are translated
+
+Config keys of RLlib's older releases (the paper's appendix uses them) are translated to their RLlib 2.60
+names (:data:`RENAMED`), a few become settings (``horizon`` -> the env's episode limit, ``observation_filter:
+MeanStdFilter`` -> RLlib's mean-std env-to-module connector, ``exploration_config`` -> the epsilon schedule,
+``use_gae: false`` -> ``lambda_ = 1``: the new stack always runs GAE, and GAE with lambda 1 is the old
+no-GAE advantage, the discounted return minus the value),
+and any other key RLlib does not know is an error naming it: RLlib 2.60 itself stores unknown keys silently.
+This library's own keys: ``rl_module: factored`` (the factored RLModule for the algorithm) and
+``model_config`` (see :mod:`rllib_factored.model_config`). ``{grid_search: [...]}`` values are Tune's.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import importlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+#: Old config key -> RLlib 2.60 name.
+RENAMED = {
+    "num_sgd_iter": "num_epochs", "sgd_minibatch_size": "minibatch_size", "lambda": "lambda_",
+    "num_workers": "num_env_runners", "num_envs_per_worker": "num_envs_per_env_runner",
+    "timesteps_per_iteration": "min_sample_timesteps_per_iteration",
+    "learning_starts": "num_steps_sampled_before_learning_starts", "GAE": "use_gae", "gae": "use_gae",
+}
+#: Keys with no RLlib 2.60 counterpart.
+REMOVED = {
+    "soft_horizon": "episodes end with the env's own truncation", "no_done_at_end": "use the env's terminations",
+    "simple_optimizer": "the new stack always uses its Learner", "sample_async": "removed in RLlib 2.x",
+    "batch_mode_truncate": "use batch_mode", "monitor": "use a gymnasium RecordVideo wrapper",
+}
+#: Old stop keys -> result keys of the new stack.
+STOP_RENAMED = {"timesteps_total": "num_env_steps_sampled_lifetime",
+                "episode_reward_mean": "env_runners/episode_return_mean"}
+STOP_KEYS = {"training_iteration", "time_total_s", "num_env_steps_sampled_lifetime",
+             "num_env_steps_trained_lifetime", "env_runners/episode_return_mean"}
+EXPERIMENT_KEYS = {"run", "env", "stop", "config", "checkpoint_freq", "checkpoint_at_end", "keep_checkpoints_num",
+                   "num_samples", "storage_path"}
+OWN_TRAINERS = {"FastDQN": "rllib_factored.fast_dqn:FastDQN"}
+FACTORED_MODULES = {"PPO": "rllib_factored.rl_modules:FactoredPPOModule",
+                    "DQN": "rllib_factored.rl_modules:FactoredDQNModule",
+                    "FastDQN": "rllib_factored.rl_modules:FactoredDQNModule"}
+
+
+def algorithm_class(run: str):
+    """The trainable for ``run:``, imported lazily (``Tuner("PPO")`` would import every algorithm RLlib has)."""
+    if run in OWN_TRAINERS:
+        return _load(OWN_TRAINERS[run])
+    from ray.rllib.algorithms.registry import ALGORITHMS
+
+    if run not in ALGORITHMS:
+        raise ValueError(f"Unknown 'run' {run!r}: RLlib's algorithms are {sorted(ALGORITHMS)}, "
+                         f"this library's trainers {sorted(OWN_TRAINERS)}")
+    return ALGORITHMS[run]()[0]
+
+
+@dataclass
+class Experiment:
+    """One named experiment of a tuned-example file, translated."""
+
+    name: str
+    run: str
+    config: Any  # the AlgorithmConfig (grid_search values still inside, for Tune)
+    stop: dict = field(default_factory=dict)
+    checkpoint_freq: int = 0
+    checkpoint_at_end: bool = True
+    keep_checkpoints_num: int | None = None
+    num_samples: int = 1
+    storage_path: str | None = None
+
+    @property
+    def trainable(self):
+        return algorithm_class(self.run)
+
+    def trial_configs(self) -> list:
+        """Every trial's AlgorithmConfig (the grid expanded, times num_samples), built without training."""
+        from ray.tune.search.variant_generator import generate_variants
+
+        configs = []
+        for _, resolved in generate_variants({"config": self.config.to_dict()}):  # Tune's spec layout
+            for _ in range(self.num_samples):
+                configs.append(type(self.config).from_dict(resolved["config"]))
+        return configs
+
+
+def load_file(path, overrides: Mapping | None = None, stop: Mapping | None = None,
+              num_samples: int | None = None, storage_path: str | None = None) -> list[Experiment]:
+    """Reads a tuned-example YAML file; ``overrides`` (``--config``) is merged over every experiment's config."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"Tuned-example file {str(path)!r} does not exist")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        raise ValueError(f"{path}: not valid YAML: {e}") from None
+    if not isinstance(data, dict) or not data:
+        raise ValueError(f"{path}: expected {{experiment_name: {{run: ..., env: ..., config: ...}}}}")
+    return [from_spec(name, spec, overrides=overrides, stop=stop, num_samples=num_samples,
+                      storage_path=storage_path, where=f"{path}: experiment {name!r}")
+            for name, spec in data.items()]
+
+
+def from_spec(name: str, spec: Mapping, overrides: Mapping | None = None, stop: Mapping | None = None,
+              num_samples: int | None = None, storage_path: str | None = None, where: str = "") -> Experiment:
+    where = where or f"experiment {name!r}"
+    if not isinstance(spec, Mapping):
+        raise ValueError(f"{where}: expected a mapping with 'run', 'env' and 'config'")
+    unknown = sorted(set(spec) - EXPERIMENT_KEYS - {"local_dir"})
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {unknown}; the keys are {sorted(EXPERIMENT_KEYS)}")
+    if "run" not in spec:
+        raise ValueError(f"{where}: 'run' is missing (PPO, DQN, FastDQN, ...)")
+    run = spec["run"]
+    raw = _deep_merge(dict(spec.get("config") or {}), dict(overrides or {}))
+    env = raw.pop("env", spec.get("env"))
+    if env is None:
+        raise ValueError(f"{where}: 'env' is missing")
+    config = translate(run, env, raw, where)
+    merged_stop = {**(spec.get("stop") or {}), **(stop or {})}
+    return Experiment(name=name, run=run, config=config, stop=translate_stop(merged_stop, where),
+                      checkpoint_freq=int(spec.get("checkpoint_freq", 0)),
+                      checkpoint_at_end=bool(spec.get("checkpoint_at_end", True)),
+                      keep_checkpoints_num=spec.get("keep_checkpoints_num"),
+                      num_samples=int(num_samples if num_samples is not None else spec.get("num_samples", 1)),
+                      storage_path=storage_path or spec.get("storage_path") or spec.get("local_dir"))
+
+
+def translate(run: str, env: str, raw: Mapping, where: str = "config"):
+    """The AlgorithmConfig for ``run`` on ``env`` from a config dict in old or new key names."""
+    config = algorithm_class(run).get_default_config()
+    known = set(config.to_dict())
+    raw = copy.deepcopy(dict(raw))
+    env_config = dict(raw.pop("env_config", {}) or {})
+    settings: dict[str, Any] = {}
+
+    module = raw.pop("rl_module", None)
+    model_config = raw.pop("model_config", None)
+    if "horizon" in raw:
+        env_config["max_episode_steps"] = raw.pop("horizon")
+    observation_filter = raw.pop("observation_filter", "NoFilter")
+    if observation_filter not in ("NoFilter", "MeanStdFilter"):
+        raise ValueError(f"{where}: 'observation_filter' {observation_filter!r} is not supported; "
+                         f"use 'MeanStdFilter' or 'NoFilter'")
+    exploration = raw.pop("exploration_config", None)
+    if exploration is not None:
+        settings["epsilon"] = _epsilon_schedule(exploration, where)
+    if "buffer_size" in raw:
+        settings["replay_buffer_config"] = {**config.replay_buffer_config, "capacity": raw.pop("buffer_size")}
+    new_stack = raw.get("enable_rl_module_and_learner", config.enable_rl_module_and_learner)
+    if "model" in raw and new_stack:
+        raise ValueError(f"{where}: config key 'model' is the old API stack's; on the new stack use "
+                         f"'model_config' (and 'rl_module: factored' for the factored networks)")
+    if module is not None and not new_stack:
+        raise ValueError(f"{where}: 'rl_module' is the new API stack's; on the old stack use "
+                         f"model: {{custom_model: factored_policy | factored_q, custom_model_config: ...}}")
+    for key, value in raw.items():
+        if key in REMOVED:
+            raise ValueError(f"{where}: config key {key!r} was removed from RLlib ({REMOVED[key]})")
+        new = RENAMED.get(key, key)
+        if new not in known and new != "lambda_":
+            hint = difflib.get_close_matches(key, sorted(known | set(RENAMED)), n=1)
+            raise ValueError(f"{where}: unknown config key {key!r}" + (f"; did you mean {hint[0]!r}?" if hint else ""))
+        settings[new] = value
+
+    lambda_ = settings.pop("lambda_", None)
+    if settings.get("use_gae") is False and new_stack:
+        # The new stack always runs GAE; without it (old RLlib) the advantage was the discounted return minus V,
+        # which is exactly GAE with lambda = 1.
+        if lambda_ not in (None, 1, 1.0):
+            raise ValueError(f"{where}: 'use_gae: false' means lambda = 1 on the new stack, but 'lambda' is {lambda_}")
+        settings.pop("use_gae")
+        lambda_ = 1.0
+    config.update_from_dict(settings)
+    if lambda_ is not None:
+        config.lambda_ = lambda_
+    config.environment(env, env_config=env_config)
+    if observation_filter == "MeanStdFilter":
+        config.env_runners(env_to_module_connector=mean_std_filter)
+    if model_config is not None or module is not None:
+        _set_module(config, run, env, env_config, module, model_config, where)
+    return config
+
+
+def mean_std_filter(env=None, spaces=None, device=None):
+    """``observation_filter: MeanStdFilter`` on the new stack: RLlib's mean-std env-to-module connector."""
+    from ray.rllib.connectors.env_to_module.mean_std_filter import MeanStdFilter
+
+    return MeanStdFilter()
+
+
+def translate_stop(stop: Mapping, where: str) -> dict:
+    out = {}
+    for key, value in stop.items():
+        new = STOP_RENAMED.get(key, key)
+        if new not in STOP_KEYS and "/" not in new:
+            raise ValueError(f"{where}: unknown stop key {key!r}; use one of {sorted(STOP_KEYS | set(STOP_RENAMED))} "
+                             f"or a nested result key such as 'env_runners/episode_return_mean'")
+        out[new] = value
+    return out
+
+
+def _set_module(config, run, env, env_config, module, model_config, where):
+    from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+
+    model_config = dict(model_config or {})
+    if module is not None:
+        if module == "factored":
+            if run not in FACTORED_MODULES:
+                raise ValueError(f"{where}: 'rl_module: factored' has no module for {run!r}; "
+                                 f"it has {sorted(FACTORED_MODULES)}")
+            module = FACTORED_MODULES[run]
+            model_config.setdefault("env", env)
+            if _searched(env_config):  # follow the trial's env_config, not a second, independent grid
+                from ray import tune
+
+                model_config.setdefault("env_config", tune.sample_from(_trial_env_config))
+            else:
+                model_config.setdefault("env_config", env_config)
+        config.rl_module(rl_module_spec=RLModuleSpec(module_class=_load(module, where)))
+    config.rl_module(model_config=model_config)
+
+
+def _trial_env_config(spec) -> dict:
+    return dict(spec["config"]["env_config"])
+
+
+def _searched(value) -> bool:
+    if isinstance(value, Mapping):
+        return "grid_search" in value or any(_searched(v) for v in value.values())
+    return False
+
+
+def _epsilon_schedule(exploration: Mapping, where: str):
+    kind = exploration.get("type", "EpsilonGreedy")
+    unknown = set(exploration) - {"type", "initial_epsilon", "final_epsilon", "epsilon_timesteps"}
+    if kind != "EpsilonGreedy" or unknown:
+        raise ValueError(f"{where}: 'exploration_config' becomes the new stack's epsilon schedule; only "
+                         f"EpsilonGreedy with initial_epsilon, final_epsilon, epsilon_timesteps translates")
+    return [[0, float(exploration.get("initial_epsilon", 1.0))],
+            [int(exploration.get("epsilon_timesteps", 10000)), float(exploration.get("final_epsilon", 0.05))]]
+
+
+def _deep_merge(base: dict, over: Mapping) -> dict:
+    for key, value in over.items():
+        if isinstance(value, Mapping) and isinstance(base.get(key), Mapping) and "grid_search" not in value:
+            base[key] = _deep_merge(dict(base[key]), value)
+        else:
+            base[key] = value
+    return base
+
+
+def _load(target: str, where: str = "rl_module"):
+    module_name, _, attr = target.replace(":", ".").rpartition(".")
+    try:
+        return getattr(importlib.import_module(module_name), attr)
+    except (ImportError, AttributeError, ValueError):
+        raise ValueError(f"{where}: cannot import {target!r} (write 'package.module:Class')") from None

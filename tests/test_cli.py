@@ -1,0 +1,57 @@
+"""The ``rllib`` console script, run as a user runs it."""
+
+import json
+import subprocess
+from pathlib import Path
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "tuned_examples"
+
+
+def rllib(*args, cwd=None):
+    return subprocess.run(["rllib", *args], capture_output=True, text=True, timeout=600, cwd=cwd)
+
+
+def test_train_file_writes_results_and_a_checkpoint_and_prints_progress(tmp_path):
+    out = rllib("train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
+                "--stop", '{"timesteps_total": 600}',
+                "--config", json.dumps({"env_config": {"n_bits": 3}, "seed": 0, "model_config": {"dense": False},
+                                        "min_sample_timesteps_per_iteration": 200,
+                                        "num_steps_sampled_before_learning_starts": 100}))
+    assert out.returncode == 0, out.stderr[-3000:]
+    progress = [line for line in out.stdout.splitlines() if " iter " in line]
+    assert len(progress) == 3 and "steps       600" in progress[-1], out.stdout
+    assert f"results in {tmp_path / 'bitflip-dqn'}" in out.stdout
+    (trial,) = [p for p in (tmp_path / "bitflip-dqn").iterdir() if p.is_dir() and p.name.startswith("FastDQN")]
+    results = [json.loads(line) for line in (trial / "result.json").read_text().splitlines()]
+    assert results[-1]["num_env_steps_sampled_lifetime"] == 600
+    assert list(trial.glob("checkpoint_*/algorithm_state.pkl"))
+    params = json.loads((trial / "params.json").read_text())
+    assert params["_model_config"]["env_config"] == {"n_bits": 3, "joint_action": True}
+
+
+def test_train_without_a_file(tmp_path):
+    out = rllib("train", "--run", "PPO", "--env", "rllib_factored/BitFlip-v0", "--storage-path", str(tmp_path),
+                "--config", '{"env_config": {"n_bits": 3}, "rl_module": "factored", "train_batch_size": 200,'
+                            ' "minibatch_size": 100, "num_sgd_iter": 1, "model_config": {"fcnet_hiddens": [8]},'
+                            ' "num_workers": 0}',
+                "--stop", '{"training_iteration": 1}')
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "iter    1" in out.stdout and "PPO_rllib_factored_BitFlip-v0" in out.stdout
+    (trial,) = [p for p in (tmp_path / "PPO_rllib_factored_BitFlip-v0").iterdir() if p.is_dir()]
+    assert json.loads((trial / "params.json").read_text())["num_epochs"] == 1
+
+
+def test_errors_are_one_line_and_exit_2(tmp_path):
+    cases = [
+        (["train", "-f", str(tmp_path / "nope.yaml")], "does not exist"),
+        (["train", "-f", str(EXAMPLES / "ant.yaml"), "--config", "{num_sgd_iter: 3}"], "--config is not valid JSON"),
+        (["train", "-f", str(EXAMPLES / "ant.yaml"), "--stop", "[1]"], "--stop must be a JSON object"),
+        (["train", "-f", str(EXAMPLES / "ant.yaml"), "--config", '{"sgd_minibatch": 3}'],
+         "unknown config key 'sgd_minibatch'; did you mean 'sgd_minibatch_size'"),
+        (["train", "--run", "PPO"], "give -f FILE.yaml, or --run ALGORITHM and --env ID"),
+        (["train", "--run", "PPO", "--env", "CartPole-v1", "--config", '{"num_env_runners": 8}'],
+         "a trial needs 9 CPU (num_env_runners=8, plus the learner), but Ray has"),
+    ]
+    for args, message in cases:
+        out = rllib(*args)
+        assert out.returncode == 2 and message in out.stderr and "Traceback" not in out.stderr, (args, out.stderr)

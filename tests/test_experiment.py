@@ -1,0 +1,146 @@
+"""The tuned-example format: old keys reach RLlib under their new names, bad input gets a named error, and every
+tuned example builds every trial's config with the appendix's values."""
+
+import glob
+from pathlib import Path
+
+import pytest
+
+from rllib_factored.experiment import from_spec, load_file, mean_std_filter
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "tuned_examples"
+
+
+def build(config, run="PPO", env="rllib_factored/MultiCartPole-v0", **spec):
+    return from_spec("test", {"run": run, "env": env, "config": config, **spec})
+
+
+def test_old_ppo_keys_reach_rllib_under_their_new_names():
+    c = build({"num_sgd_iter": 7, "sgd_minibatch_size": 64, "lambda": 0.9, "horizon": 123, "num_workers": 0,
+               "num_envs_per_worker": 2, "timesteps_per_iteration": 50, "observation_filter": "MeanStdFilter",
+               "GAE": True, "env_config": {"num_cartpoles": 3}}).config
+    assert (c.num_epochs, c.minibatch_size, c.lambda_, c.num_env_runners, c.num_envs_per_env_runner) == (7, 64, 0.9, 0, 2)
+    assert c.min_sample_timesteps_per_iteration == 50 and c.use_gae is True
+    assert c.env_config == {"num_cartpoles": 3, "max_episode_steps": 123}
+    assert c._env_to_module_connector is mean_std_filter
+    assert type(mean_std_filter()).__name__ == "MeanStdFilter"
+
+
+def test_use_gae_false_is_lambda_one_on_the_new_stack():
+    c = build({"use_gae": False}).config
+    assert c.lambda_ == 1.0 and c.use_gae is True
+    with pytest.raises(ValueError, match="'use_gae: false' means lambda = 1"):
+        build({"use_gae": False, "lambda": 0.95})
+
+
+def test_old_dqn_keys_reach_rllib_under_their_new_names():
+    c = build({"learning_starts": 300, "buffer_size": 1234, "dueling": False,
+               "exploration_config": {"type": "EpsilonGreedy", "initial_epsilon": 0.3, "final_epsilon": 0.2,
+                                      "epsilon_timesteps": 5000}}, run="FastDQN",
+              env="rllib_factored/BitFlip-v0").config
+    assert c.num_steps_sampled_before_learning_starts == 300
+    assert c.replay_buffer_config["capacity"] == 1234 and c.replay_buffer_config["type"] == "PrioritizedEpisodeReplayBuffer"
+    assert c.epsilon == [[0, 0.3], [5000, 0.2]]
+
+
+def test_factored_module_and_its_model_config():
+    experiment = build({"rl_module": "factored", "model_config": {"mode": "shared", "dense": {"grid_search": [False, True]}},
+                        "env_config": {"num_cartpoles": {"grid_search": [2, 4]}}, "seed": {"grid_search": [0, 1]}})
+    trials = experiment.trial_configs()
+    assert len(trials) == 8
+    for t in trials:
+        assert t._rl_module_spec.module_class.__name__ == "FactoredPPOModule"
+        assert t._model_config["env"] == "rllib_factored/MultiCartPole-v0"
+        assert t._model_config["env_config"] == t.env_config  # the graph follows the trial's env
+    assert {(t.env_config["num_cartpoles"], t._model_config["dense"], t.seed) for t in trials} == {
+        (n, d, s) for n in (2, 4) for d in (False, True) for s in (0, 1)}
+
+
+def test_stop_keys_are_translated():
+    e = build({}, stop={"timesteps_total": 10, "episode_reward_mean": 5, "training_iteration": 2})
+    assert e.stop == {"num_env_steps_sampled_lifetime": 10, "env_runners/episode_return_mean": 5,
+                      "training_iteration": 2}
+
+
+@pytest.mark.parametrize("config, spec, message", [
+    ({"num_sgd_iters": 3}, {}, "unknown config key 'num_sgd_iters'; did you mean 'num_sgd_iter'"),
+    ({"soft_horizon": True}, {}, "config key 'soft_horizon' was removed"),
+    ({"model": {"fcnet_hiddens": [8]}}, {}, "'model' is the old API stack's; on the new stack use 'model_config'"),
+    ({"observation_filter": "ConcurrentMeanStdFilter"}, {}, "'observation_filter' 'ConcurrentMeanStdFilter' is not"),
+    ({"exploration_config": {"type": "SoftQ"}}, {}, "only EpsilonGreedy"),
+    ({"rl_module": "factored"}, {"run": "SAC"}, "'rl_module: factored' has no module for 'SAC'"),
+    ({"rl_module": "nowhere.Module"}, {}, "cannot import 'nowhere.Module'"),
+    ({}, {"run": "PPOO"}, "Unknown 'run' 'PPOO'"),
+    ({}, {"stop": {"reward": 1}}, "unknown stop key 'reward'"),
+    ({}, {"checkpoint_frequency": 3}, r"unknown key\(s\) \['checkpoint_frequency'\]"),
+])
+def test_bad_input_names_the_key(config, spec, message):
+    with pytest.raises(ValueError, match=message):
+        from_spec("bad", {"run": "PPO", "env": "rllib_factored/BitFlip-v0", "config": config, **spec})
+
+
+def test_bad_files(tmp_path):
+    with pytest.raises(ValueError, match="does not exist"):
+        load_file(tmp_path / "missing.yaml")
+    (tmp_path / "broken.yaml").write_text("a: [1, 2\n")
+    with pytest.raises(ValueError, match="broken.yaml: not valid YAML"):
+        load_file(tmp_path / "broken.yaml")
+    (tmp_path / "norun.yaml").write_text("exp:\n  env: CartPole-v1\n")
+    with pytest.raises(ValueError, match="norun.yaml: experiment 'exp': 'run' is missing"):
+        load_file(tmp_path / "norun.yaml")
+
+
+# ------------------------------------------------------------------------------------- the appendix's tables
+PPO_TABLES = {  # experiment -> (gamma, num_epochs, minibatch_size, train_batch_size, lr, extra checks)
+    "halfcheetah-ppo": (0.99, 32, 1024, 16384, 3e-4, {"kl_coeff": 1.0, "vf_loss_coeff": 0.5, "grad_clip": 0.5,
+                                                      "clip_param": 0.2, "use_gae": True}),
+    "ant-ppo": (0.995, 20, 8192, 40000, 1e-4, {"kl_coeff": 1.0, "clip_param": 0.2, "use_gae": True}),
+    "humanoid-ppo-table5": (0.995, 20, 1000, 25000, 5e-4, {"kl_coeff": 1.0, "lambda_": 0.95, "clip_param": 0.2}),
+    "humanoid-ppo-table7": (0.995, 20, 1024, 10000, 1e-4, {"kl_coeff": 1.0, "lambda_": 0.95, "clip_param": 0.2,
+                                                           "clip_actions": True, "normalize_actions": True}),
+    "multi-cartpole-8-ppo": (0.995, 5, 1000, 25000, 5e-4, {"kl_coeff": 1.0}),
+    "multi-cartpole-8-ppo-no-critic": (0.995, 5, 1000, 25000, 5e-4, {"use_critic": False}),
+    "multi-cartpole-ppo": (0.995, 20, 1000, 25000, 5e-4, {"kl_coeff": 1.0}),
+    "multi-cartpole-ppo-no-critic": (0.995, 20, 1000, 25000, 5e-4, {"use_critic": False}),
+    "bitflip-ppo": (0.995, 20, 1000, 25000, 5e-4, {"kl_coeff": 1.0}),
+    "bitflip-ppo-no-critic": (0.995, 20, 1000, 25000, 5e-4, {"use_critic": False}),
+    "halfcheetah-ppo-no-gae": (0.995, 20, 1000, 25000, 5e-4, {"lambda_": 1.0}),
+    "ant-ppo-no-gae": (0.995, 20, 1000, 25000, 5e-4, {"lambda_": 1.0}),
+    "humanoid-ppo-no-gae": (0.995, 20, 1000, 25000, 5e-4, {"lambda_": 1.0}),
+}
+DQN_TABLE = {"bitflip-dqn": 0.05, "multi-cartpole-dqn": 0.2}  # Table 3: final epsilon (BitFlip / Multi-CartPole)
+
+
+def all_experiments():
+    return [e for path in sorted(glob.glob(str(EXAMPLES / "*.yaml"))) for e in load_file(path)]
+
+
+def test_every_table_has_its_experiments():
+    assert sorted(e.name for e in all_experiments()) == sorted([*PPO_TABLES, *DQN_TABLE])
+
+
+@pytest.mark.parametrize("experiment", all_experiments(), ids=lambda e: e.name)
+def test_tuned_example_trials_carry_the_tables_values(experiment):
+    trials = experiment.trial_configs()
+    seeds_per_variant = {}
+    for t in trials:
+        assert t._model_config["dense"] in (False, True)
+        key = (t._model_config["dense"], tuple(sorted((k, v) for k, v in t.env_config.items() if k != "joint_action")))
+        seeds_per_variant.setdefault(key, set()).add(t.seed)
+        if experiment.name in PPO_TABLES:
+            gamma, epochs, minibatch, batch, lr, extra = PPO_TABLES[experiment.name]
+            assert (t.gamma, t.num_epochs, t.minibatch_size, t.train_batch_size, t.lr) == (gamma, epochs, minibatch, batch, lr)
+            assert t._model_config["fcnet_hiddens"] == [256, 256]
+            assert t.env_config.get("max_episode_steps") == 1000
+            for name, value in extra.items():
+                assert getattr(t, name) == value, name
+            assert (t._model_config.get("critic") == "none") == (not t.use_critic)
+        else:
+            assert (t.gamma, t.train_batch_size, t.lr, t.target_network_update_freq) == (0.99, 128, 1e-3, 10)
+            assert t.epsilon == [[0, 0.3], [10000, DQN_TABLE[experiment.name]]]
+            assert t._model_config["fcnet_hiddens"] == [64, 64, 64] and t.env_config["joint_action"] is True
+        assert t._model_config["env_config"] == t.env_config
+    assert all(seeds == {0, 1, 2, 3, 4} for seeds in seeds_per_variant.values())  # 5 seeds per grid point
+    assert {dense for dense, _ in seeds_per_variant} == {False, True}  # factored vs ordinary
+    if experiment.name == "ant-ppo":
+        assert all(t._env_to_module_connector is mean_std_filter for t in trials)
