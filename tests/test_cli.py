@@ -55,3 +55,33 @@ def test_errors_are_one_line_and_exit_2(tmp_path):
     for args, message in cases:
         out = rllib(*args)
         assert out.returncode == 2 and message in out.stderr and "Traceback" not in out.stderr, (args, out.stderr)
+
+
+def test_attaches_to_an_existing_cluster_by_address_and_by_ray_address(tmp_path):
+    import os
+    import socket
+
+    with socket.socket() as s:  # a free port on loopback for the head's GCS
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    address = f"127.0.0.1:{port}"
+    # Ray 2.60 turns 127.0.0.1 into the machine's interface address unless it runs as a one-node cluster
+    # (RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0 on Linux), and enables token auth by default: keep both explicit.
+    ray_env = {**os.environ, "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_AUTH_MODE": "token"}
+    subprocess.run(["ray", "start", "--head", f"--port={port}", "--num-cpus=2", "--include-dashboard=false",
+                    "--disable-usage-stats"], check=True, capture_output=True, timeout=120, env=ray_env)
+    try:
+        args = ["train", "--run", "PPO", "--env", "rllib_factored/BitFlip-v0", "--stop", '{"training_iteration": 1}',
+                "--config", '{"env_config": {"n_bits": 2}, "num_env_runners": 0, "train_batch_size": 64,'
+                            ' "minibatch_size": 64, "num_epochs": 1}']
+        by_flag = subprocess.run(["rllib", *args, "--address", address, "--storage-path", str(tmp_path / "flag")],
+                                 capture_output=True, text=True, timeout=600, env=ray_env)
+        assert by_flag.returncode == 0, by_flag.stderr[-3000:]
+        env = {**ray_env, "RAY_ADDRESS": address}
+        by_env = subprocess.run(["rllib", *args, "--storage-path", str(tmp_path / "env")], capture_output=True,
+                                text=True, timeout=600, env=env)
+        assert by_env.returncode == 0, by_env.stderr[-3000:]
+        for out in (by_flag, by_env):  # both ran on the cluster we started, not on a new local one
+            assert f"Connecting to existing Ray cluster at address: {address}" in out.stderr + out.stdout
+    finally:
+        subprocess.run(["ray", "stop", "--force"], capture_output=True, timeout=120, env=ray_env)
