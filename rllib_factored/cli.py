@@ -47,7 +47,10 @@ def check_resources(experiment: Experiment, cluster: dict, strict: bool) -> None
     On an attached cluster (which an autoscaler may grow) this is a warning, on a local Ray an error.
     """
     for config in experiment.trial_configs():
-        need = experiment.trainable.default_resource_request(config).required_resources
+        request = experiment.trainable.default_resource_request(config)
+        if request is None:  # a plain Tune trainable: one CPU
+            continue
+        need = request.required_resources
         for resource, amount in need.items():
             if amount > cluster.get(resource, 0):
                 message = (f"experiment {experiment.name!r}: a trial needs {amount:g} {resource} "

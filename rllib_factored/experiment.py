@@ -49,7 +49,10 @@ STOP_KEYS = {"training_iteration", "time_total_s", "num_env_steps_sampled_lifeti
              "num_env_steps_trained_lifetime", "env_runners/episode_return_mean"}
 EXPERIMENT_KEYS = {"run", "env", "stop", "config", "checkpoint_freq", "checkpoint_at_end", "keep_checkpoints_num",
                    "num_samples", "storage_path"}
-OWN_TRAINERS = {"FastDQN": "rllib_factored.fast_dqn:FastDQN"}
+OWN_TRAINERS = {"FastDQN": "rllib_factored.fast_dqn:FastDQN",
+                "FactoredMCTS": "rllib_factored.factored_mcts:FactoredMCTS"}
+#: Trainers configured by a plain dict, checked by their own config class, rather than an AlgorithmConfig.
+DICT_CONFIGS = {"FactoredMCTS": "rllib_factored.factored_mcts:MCTSConfig"}
 FACTORED_MODULES = {"PPO": "rllib_factored.rl_modules:FactoredPPOModule",
                     "DQN": "rllib_factored.rl_modules:FactoredDQNModule",
                     "FastDQN": "rllib_factored.rl_modules:FactoredDQNModule"}
@@ -73,7 +76,7 @@ class Experiment:
 
     name: str
     run: str
-    config: Any  # the AlgorithmConfig (grid_search values still inside, for Tune)
+    config: Any  # the AlgorithmConfig, or a dict for DICT_CONFIGS trainers (grid_search values still inside)
     stop: dict = field(default_factory=dict)
     checkpoint_freq: int = 0
     checkpoint_at_end: bool = True
@@ -89,10 +92,12 @@ class Experiment:
         """Every trial's AlgorithmConfig (the grid expanded, times num_samples), built without training."""
         from ray.tune.search.variant_generator import generate_variants
 
+        plain = isinstance(self.config, dict)
         configs = []
-        for _, resolved in generate_variants({"config": self.config.to_dict()}):  # Tune's spec layout
+        for _, resolved in generate_variants({"config": self.config if plain else self.config.to_dict()}):
             for _ in range(self.num_samples):
-                configs.append(type(self.config).from_dict(resolved["config"]))
+                configs.append(_load(DICT_CONFIGS[self.run]).from_dict(resolved["config"]) if plain
+                               else type(self.config).from_dict(resolved["config"]))
         return configs
 
 
@@ -140,6 +145,12 @@ def from_spec(name: str, spec: Mapping, overrides: Mapping | None = None, stop: 
 
 def translate(run: str, env: str, raw: Mapping, where: str = "config"):
     """The AlgorithmConfig for ``run`` on ``env`` from a config dict in old or new key names."""
+    if run in DICT_CONFIGS:
+        fields = set(_load(DICT_CONFIGS[run]).__dataclass_fields__)
+        unknown = sorted(set(raw) - fields)
+        if unknown:
+            raise ValueError(f"{where}: unknown {run} config key(s) {unknown}; the keys are {sorted(fields)}")
+        return {**copy.deepcopy(dict(raw)), "env": env}
     config = algorithm_class(run).get_default_config()
     known = set(config.to_dict())
     raw = copy.deepcopy(dict(raw))

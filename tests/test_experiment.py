@@ -109,6 +109,11 @@ PPO_TABLES = {  # experiment -> (gamma, num_epochs, minibatch_size, train_batch_
     "humanoid-ppo-no-gae": (0.995, 20, 1000, 25000, 5e-4, {"lambda_": 1.0}),
 }
 DQN_TABLE = {"bitflip-dqn": 0.05, "multi-cartpole-dqn": 0.2}  # Table 3: final epsilon (BitFlip / Multi-CartPole)
+MCTS_TABLES = {  # Tables 1 and 2: rollouts, gamma, UCB constant, batch size, lr, horizon, warm-up steps, buffer size
+    "mcts-cartpole": (50, 0.9, 6.4, 64, 5e-4, 2, 100, 1_000_000),
+    "mcts-cartpole-8": (200, 0.9, 6.4, 64, 5e-4, 2, 100, 1_000_000),
+    "mcts-taxi": (200, 0.9, 6.4, 16, 5e-4, 5, 10000, 1_000_000),
+}
 
 
 def all_experiments():
@@ -116,10 +121,23 @@ def all_experiments():
 
 
 def test_every_table_has_its_experiments():
-    assert sorted(e.name for e in all_experiments()) == sorted([*PPO_TABLES, *DQN_TABLE])
+    assert sorted(e.name for e in all_experiments()) == sorted([*PPO_TABLES, *DQN_TABLE, *MCTS_TABLES])
 
 
-@pytest.mark.parametrize("experiment", all_experiments(), ids=lambda e: e.name)
+@pytest.mark.parametrize("experiment", [e for e in all_experiments() if e.name in MCTS_TABLES], ids=lambda e: e.name)
+def test_mcts_tuned_examples_carry_tables_1_and_2(experiment):
+    trials = experiment.trial_configs()
+    for t in trials:
+        assert (t.rollouts, t.gamma, t.ucb_constant, t.batch_size, t.lr, t.horizon, t.warmup_steps,
+                t.buffer_size) == MCTS_TABLES[experiment.name]
+        assert t.fcnet_hiddens == (100, 100)
+    assert {(t.dense, t.seed) for t in trials} == {(d, s) for d in (False, True) for s in range(5)}
+    if experiment.name == "mcts-cartpole":
+        assert {t.env_config["num_cartpoles"] for t in trials} == {2, 4}
+
+
+@pytest.mark.parametrize("experiment", [e for e in all_experiments() if e.name not in MCTS_TABLES],
+                         ids=lambda e: e.name)
 def test_tuned_example_trials_carry_the_tables_values(experiment):
     trials = experiment.trial_configs()
     seeds_per_variant = {}

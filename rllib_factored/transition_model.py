@@ -1,0 +1,59 @@
+"""A learned environment model: a FactoredMLP over the env's transition graph (paper §5, Fig. 2b).
+
+Input: observation ‖ action components. Output, in the transition graph's layout: the next observation (learned
+as a change from the current one), the reward components, and a termination logit. Inputs and targets are
+standardised per entry with statistics of the training data, which keeps every output's parents as the graph
+says (a per-entry affine map mixes nothing). ``graph.dense()`` gives the ordinary-NN baseline.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from rllib_factored.graph import FactoredGraph
+from rllib_factored.nn import FactoredMLP
+
+
+class TransitionModel(nn.Module):
+    def __init__(self, graph: FactoredGraph, n_obs: int, hidden_sizes=(100, 100), mode: str = "masked"):
+        super().__init__()
+        self.n_obs, self.n_rewards = n_obs, graph.n_outputs - n_obs - 1
+        if self.n_rewards < 1 or graph.n_inputs <= n_obs:
+            raise ValueError(f"A transition graph maps obs ‖ action to next obs ‖ rewards ‖ done; got "
+                             f"{graph.n_inputs} inputs and {graph.n_outputs} outputs for {n_obs} observations")
+        self.net = FactoredMLP(graph, hidden_sizes, mode=mode, activation="relu")
+        for name, size in (("in_mean", graph.n_inputs), ("in_std", graph.n_inputs),
+                           ("out_mean", graph.n_outputs - 1), ("out_std", graph.n_outputs - 1)):
+            self.register_buffer(name, torch.zeros(size) if "mean" in name else torch.ones(size))
+
+    def set_normalisation(self, inputs: np.ndarray, targets: np.ndarray) -> None:
+        """Per-entry mean and std of the inputs and of the (delta-obs ‖ reward) targets."""
+        t = self._targets(torch.as_tensor(inputs), torch.as_tensor(targets))[:, :-1]
+        x = torch.as_tensor(inputs)
+        self.in_mean.copy_(x.mean(0)), self.in_std.copy_(x.std(0).clamp_min(1e-3))
+        self.out_mean.copy_(t.mean(0)), self.out_std.copy_(t.std(0).clamp_min(1e-3))
+
+    def forward(self, inputs: torch.Tensor) -> torch.Tensor:
+        """Raw network outputs in normalised units: (delta obs ‖ rewards) and the termination logit."""
+        return self.net((inputs - self.in_mean) / self.in_std)
+
+    def loss(self, inputs: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
+        """MSE on the standardised next-state change and rewards, plus BCE on termination."""
+        out, t = self(inputs), self._targets(inputs, targets)
+        regression = F.mse_loss(out[:, :-1], (t[:, :-1] - self.out_mean) / self.out_std)
+        return regression + F.binary_cross_entropy_with_logits(out[:, -1], t[:, -1])
+
+    @torch.no_grad()
+    def predict(self, inputs: torch.Tensor):
+        """(next obs, total reward, terminated) in env units."""
+        out = self(inputs)
+        values = out[:, :-1] * self.out_std + self.out_mean
+        next_obs = inputs[:, :self.n_obs] + values[:, :self.n_obs]
+        return next_obs, values[:, self.n_obs:].sum(1), out[:, -1] > 0
+
+    def _targets(self, inputs: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
+        delta = targets[:, :self.n_obs] - inputs[:, :self.n_obs]
+        return torch.cat([delta, targets[:, self.n_obs:]], dim=1)

@@ -1,0 +1,143 @@
+"""Factored MCTS: the search itself, the factored model's advantage, and the trainer end to end."""
+
+import json
+import subprocess
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+import rllib_factored  # noqa: F401
+from rllib_factored.envs.multi_cartpole import MultiCartPoleEnv
+from rllib_factored.factored_mcts import FactoredMCTS, MCTSConfig
+from rllib_factored.transition_model import TransitionModel
+from rllib_factored.uct import search
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "tuned_examples"
+
+
+class TrueMultiCartPole:
+    """The real dynamics as a batched model: B states of d cartpoles are one Multi-CartPole of B * d."""
+
+    def __init__(self, d):
+        self.d, self.sims = d, {}
+
+    def __call__(self, obs, actions):
+        b, d = len(obs), self.d
+        sim = self.sims.get(b) or self.sims.setdefault(b, MultiCartPoleEnv(b * d))
+        sim.state = obs.reshape(b * d, 4).T.astype(np.float64)
+        sim.upright = (np.abs(sim.state[0]) <= sim.x_threshold) & (np.abs(sim.state[2]) <= sim.theta_threshold_radians)
+        nxt, _, _, _, info = sim.step(actions.reshape(b * d).astype(int))
+        return nxt.reshape(b, -1), info["reward_components"].reshape(b, d).sum(1), ~sim.upright.reshape(b, d).any(1)
+
+
+def episode_return(env, policy, seed):
+    obs, _ = env.reset(seed=seed)
+    total, done = 0.0, False
+    while not done:
+        obs, reward, terminated, truncated, _ = env.step(policy(obs))
+        total, done = total + reward, terminated or truncated
+    return total
+
+
+def test_search_with_the_true_simulator_balances_multicartpole_2():
+    env = gym.make("rllib_factored/MultiCartPole-v0", num_cartpoles=2)
+    joint = np.array([[0, 0], [0, 1], [1, 0], [1, 1]], np.float32)
+    rng = np.random.default_rng(0)
+    model = TrueMultiCartPole(2)
+    planned = episode_return(env, lambda o: joint[search(o, model, joint, 40, 8, 0.9, 6.4, rng)[0]].astype(int), 0)
+    env.action_space.seed(0)
+    random = np.mean([episode_return(env, lambda o: env.action_space.sample(), s) for s in range(20)])
+    assert planned > 4 * random and planned > 150, (planned, random)
+
+
+def test_search_batches_all_children_in_one_model_call():
+    calls = []
+
+    def model(obs, actions):
+        calls.append(len(obs))
+        return obs + actions.sum(1, keepdims=True), actions.sum(1), np.zeros(len(obs), bool)
+
+    joint = np.array(np.meshgrid(*[np.arange(2)] * 3, indexing="ij")).reshape(3, -1).T.astype(np.float32)
+    action, root = search(np.zeros(2, np.float32), model, joint, rollouts=30, horizon=3, gamma=0.9,
+                          ucb_constant=1.0, rng=np.random.default_rng(0))
+    assert set(calls) == {8} and len(calls) <= 30 * 3  # every call evaluates all 8 children of one node
+    assert joint[action].tolist() == [1, 1, 1] and root.visits == 30  # the reward is the number of pushes
+
+
+def transitions(n, seed):
+    env = gym.make("rllib_factored/MultiCartPole-v0", num_cartpoles=4)
+    env.action_space.seed(seed)
+    obs, _ = env.reset(seed=seed)
+    rows_in, rows_out = [], []
+    while len(rows_in) < n:
+        action = env.action_space.sample()
+        nxt, _, terminated, truncated, info = env.step(action)
+        rows_in.append(np.concatenate([obs, action]))
+        rows_out.append(np.concatenate([nxt, info["reward_components"], [float(terminated)]]))
+        obs = env.reset()[0] if terminated or truncated else nxt
+    return env.unwrapped.factored_graph("transition"), np.array(rows_in, np.float32), np.array(rows_out, np.float32)
+
+
+def test_factored_model_beats_the_dense_one_on_held_out_multicartpole_4():
+    graph, x, y = transitions(1500, seed=0)
+    train, test = slice(0, 500), slice(500, None)
+    losses = {}
+    for name, g in (("factored", graph), ("dense", graph.dense())):
+        torch.manual_seed(0)
+        model = TransitionModel(g, 16, (100, 100))
+        model.set_normalisation(x[train], y[train])
+        opt = torch.optim.Adam(model.parameters(), lr=5e-4)
+        gen = torch.Generator().manual_seed(0)
+        xt, yt = torch.as_tensor(x[train]), torch.as_tensor(y[train])
+        for _ in range(600):
+            batch = torch.randint(0, 500, (64,), generator=gen)
+            loss = model.loss(xt[batch], yt[batch])
+            opt.zero_grad(), loss.backward(), opt.step()
+        with torch.no_grad():
+            losses[name] = float(model.loss(torch.as_tensor(x[test]), torch.as_tensor(y[test])))
+    assert losses["factored"] < 0.8 * losses["dense"], losses
+
+
+def test_config_errors_name_the_key():
+    with pytest.raises(ValueError, match=r"Unknown FactoredMCTS config key\(s\) \['rollout'\]"):
+        MCTSConfig.from_dict({"rollout": 5})
+    with pytest.raises(ValueError, match="'horizon' must be a positive int"):
+        MCTSConfig.from_dict({"horizon": 0})
+
+
+def test_trainer_reports_and_restores_from_its_checkpoint(tmp_path):
+    config = {"env_config": {"num_cartpoles": 2}, "env_steps_per_iteration": 60, "updates_per_iteration": 20,
+              "warmup_steps": 30, "rollouts": 5, "seed": 1}
+    trainer = FactoredMCTS(config=config)
+    result = trainer.train()
+    assert result["num_env_steps_sampled_lifetime"] == 60 and np.isfinite(result["model_loss_held_out"])
+    assert result["search_time_per_step_s"] > 0
+    path = trainer.save(str(tmp_path / "ckpt"))
+    expected = trainer.model.state_dict()
+    restored = FactoredMCTS(config=config)
+    restored.restore(path)
+    assert restored.steps == 60 and restored.returns == trainer.returns
+    for key, value in expected.items():
+        torch.testing.assert_close(restored.model.state_dict()[key], value)
+    assert restored.train()["num_env_steps_sampled_lifetime"] == 120
+    trainer.stop(), restored.stop()
+
+
+def test_rllib_train_runs_factored_mcts_from_a_tuned_example(tmp_path):
+    out = subprocess.run(["rllib", "train", "-f", str(EXAMPLES / "mcts_cartpole.yaml"), "--storage-path", str(tmp_path),
+                          "--stop", '{"training_iteration": 2}',
+                          "--config", json.dumps({"env_config": {"num_cartpoles": 2}, "seed": 0, "dense": False,
+                                                  "env_steps_per_iteration": 50, "updates_per_iteration": 10,
+                                                  "warmup_steps": 50, "rollouts": 5})],
+                         capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+    # the file's two experiments (2-4 and 8 cartpoles, whose rollouts differ), narrowed to one trial each
+    assert len([line for line in out.stdout.splitlines() if " iter " in line]) == 4
+    assert "mcts-cartpole-8: 1 trial(s), 0 failed" in out.stdout
+    (trial,) = [p for p in (tmp_path / "mcts-cartpole").iterdir() if p.is_dir()]
+    rows = [json.loads(line) for line in (trial / "result.json").read_text().splitlines()]
+    assert rows[-1]["num_env_steps_sampled_lifetime"] == 100 and "model_loss_held_out" in rows[-1]
+    assert list(trial.glob("checkpoint_*/factored_mcts.pt"))
