@@ -48,8 +48,19 @@ class MultiCartPoleEnv(FactoredEnv, gym.Env):
         return self._obs(), {}
 
     def step(self, action):
-        # CartPole-v1's arithmetic, term for term, on rows (x, x_dot, theta, theta_dot) of d columns.
-        x, x_dot, theta, theta_dot = self.state
+        upright = np.count_nonzero(self.upright)  # reductions cost ~1 us here: count, don't .all()/.sum()
+        rewards = self.upright / self.num_cartpoles
+        moved = self._dynamics(self.state, action)
+        if upright < self.num_cartpoles:  # a fallen cartpole stays where it fell
+            moved[:, ~self.upright] = self.state[:, ~self.upright]
+        self.state = moved
+        self.upright = self.upright & self._within(moved)
+        terminated = not np.count_nonzero(self.upright)
+        return self._obs(), upright / self.num_cartpoles, terminated, False, {"reward_components": rewards}
+
+    def _dynamics(self, state: np.ndarray, action) -> np.ndarray:
+        """CartPole-v1's arithmetic, term for term, on rows (x, x_dot, theta, theta_dot) of any number of columns."""
+        x, x_dot, theta, theta_dot = state
         force = self._forces[np.asarray(action)]
         costheta, sintheta = np.cos(theta), np.sin(theta)
         temp = (force + self.polemass_length * (theta_dot * theta_dot) * sintheta) / self.total_mass
@@ -57,22 +68,29 @@ class MultiCartPoleEnv(FactoredEnv, gym.Env):
             self.length * (4.0 / 3.0 - self.masspole * (costheta * costheta) / self.total_mass))
         xacc = temp - self.polemass_length * thetaacc * costheta / self.total_mass
         if self.kinematics_integrator == "euler":
-            moved = self.state + self.tau * np.array((x_dot, xacc, theta_dot, thetaacc))
-        else:
-            v = self.state[1::2] + self.tau * np.array((xacc, thetaacc))
-            moved = np.array((x + self.tau * v[0], v[0], theta + self.tau * v[1], v[1]))
-        upright = np.count_nonzero(self.upright)  # reductions cost ~1 us here: count, don't .all()/.sum()
-        rewards = self.upright / self.num_cartpoles
-        if upright < self.num_cartpoles:  # a fallen cartpole stays where it fell
-            moved[:, ~self.upright] = self.state[:, ~self.upright]
-        self.state = moved
-        within = np.abs(moved[::2]) <= self._limits
-        self.upright = self.upright & within[0] & within[1]
-        terminated = not np.count_nonzero(self.upright)
-        return self._obs(), upright / self.num_cartpoles, terminated, False, {"reward_components": rewards}
+            return state + self.tau * np.array((x_dot, xacc, theta_dot, thetaacc))
+        v = state[1::2] + self.tau * np.array((xacc, thetaacc))
+        return np.array((x + self.tau * v[0], v[0], theta + self.tau * v[1], v[1]))
+
+    def _within(self, state: np.ndarray) -> np.ndarray:
+        within = np.abs(state[::2]) <= self._limits
+        return within[0] & within[1]
 
     def _obs(self):
         return self.state.T.astype(np.float32, order="C").ravel()
+
+    def simulate(self, obs: np.ndarray, actions: np.ndarray):
+        """The true dynamics as a batched model (``rllib_factored.uct.Model``): B observations and component
+        actions -> next observations, rewards, terminations, by this env's own rules. A cartpole counts as
+        fallen when its observation is past the thresholds."""
+        b, d = len(obs), self.num_cartpoles
+        state = obs.reshape(b * d, 4).T.astype(np.float64)
+        upright = self._within(state)
+        moved = self._dynamics(state, np.asarray(actions).reshape(b * d).astype(np.int64))
+        moved[:, ~upright] = state[:, ~upright]
+        still = (upright & self._within(moved)).reshape(b, d)
+        rewards = upright.reshape(b, d).sum(1) / d
+        return moved.T.astype(np.float32).reshape(b, -1), rewards, ~still.any(1)
 
     # ---------------------------------------------------------------- factored graphs (appendix A.1)
     def _groups(self):

@@ -216,3 +216,22 @@ def test_joint_action_round_trip_and_same_steps():
         JointDiscreteAction(gym.make("CartPole-v1"))
     with pytest.raises(ValueError, match="'joint_action' must be true or false"):
         make_env("rllib_factored/BitFlip-v0", {"joint_action": "yes"})
+
+
+def test_multicartpole_simulate_is_step_in_a_batch():
+    env = gym.make("rllib_factored/MultiCartPole-v0", num_cartpoles=3).unwrapped
+    rng = np.random.default_rng(0)
+    obs_rows, action_rows, expected = [], [], []
+    for seed in range(6):
+        obs, _ = env.reset(seed=seed)
+        for _ in range(int(rng.integers(0, 40))):  # some states with fallen cartpoles
+            obs, *_ = env.step(rng.integers(0, 2, 3))
+        env.state = obs.reshape(3, 4).T.astype(np.float64)  # what simulate sees: the observation
+        env.upright = env._within(env.state)
+        action = rng.integers(0, 2, 3)
+        nxt, reward, terminated, _, _ = env.step(action)
+        obs_rows.append(obs), action_rows.append(action), expected.append((nxt, reward, terminated))
+    nxt, reward, terminated = env.simulate(np.array(obs_rows), np.array(action_rows))
+    for k, (n, r, t) in enumerate(expected):
+        np.testing.assert_allclose(nxt[k], n, atol=1e-6)
+        assert reward[k] == pytest.approx(r) and terminated[k] == t

@@ -10,27 +10,11 @@ import pytest
 import torch
 
 import rllib_factored  # noqa: F401
-from rllib_factored.envs.multi_cartpole import MultiCartPoleEnv
 from rllib_factored.factored_mcts import FactoredMCTS, MCTSConfig
 from rllib_factored.transition_model import TransitionModel
 from rllib_factored.uct import search
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "tuned_examples"
-
-
-class TrueMultiCartPole:
-    """The real dynamics as a batched model: B states of d cartpoles are one Multi-CartPole of B * d."""
-
-    def __init__(self, d):
-        self.d, self.sims = d, {}
-
-    def __call__(self, obs, actions):
-        b, d = len(obs), self.d
-        sim = self.sims.get(b) or self.sims.setdefault(b, MultiCartPoleEnv(b * d))
-        sim.state = obs.reshape(b * d, 4).T.astype(np.float64)
-        sim.upright = (np.abs(sim.state[0]) <= sim.x_threshold) & (np.abs(sim.state[2]) <= sim.theta_threshold_radians)
-        nxt, _, _, _, info = sim.step(actions.reshape(b * d).astype(int))
-        return nxt.reshape(b, -1), info["reward_components"].reshape(b, d).sum(1), ~sim.upright.reshape(b, d).any(1)
 
 
 def episode_return(env, policy, seed):
@@ -46,7 +30,7 @@ def test_search_with_the_true_simulator_balances_multicartpole_2():
     env = gym.make("rllib_factored/MultiCartPole-v0", num_cartpoles=2)
     joint = np.array([[0, 0], [0, 1], [1, 0], [1, 1]], np.float32)
     rng = np.random.default_rng(0)
-    model = TrueMultiCartPole(2)
+    model = env.unwrapped.simulate
     planned = episode_return(env, lambda o: joint[search(o, model, joint, 40, 8, 0.9, 6.4, rng)[0]].astype(int), 0)
     env.action_space.seed(0)
     random = np.mean([episode_return(env, lambda o: env.action_space.sample(), s) for s in range(20)])
@@ -140,4 +124,9 @@ def test_rllib_train_runs_factored_mcts_from_a_tuned_example(tmp_path):
     (trial,) = [p for p in (tmp_path / "mcts-cartpole").iterdir() if p.is_dir()]
     rows = [json.loads(line) for line in (trial / "result.json").read_text().splitlines()]
     assert rows[-1]["num_env_steps_sampled_lifetime"] == 100 and "model_loss_held_out" in rows[-1]
-    assert list(trial.glob("checkpoint_*/factored_mcts.pt"))
+    (checkpoint,) = trial.glob("checkpoint_*")  # Tune's checkpoint at the end: a sweep resumes from it
+    params = json.loads((trial / "params.json").read_text())
+    restored = FactoredMCTS(config=params)
+    restored.restore(str(checkpoint))
+    assert restored.steps == 100 and restored.train()["num_env_steps_sampled_lifetime"] == 150
+    restored.stop()
