@@ -1,0 +1,117 @@
+"""Tune experiment folders read back as one tidy table, curves over seeds, and the paper's sample-efficiency figure.
+
+    df = load_experiments(["~/ray_results/bitflip-dqn"])      # one row per trial per reported iteration
+    curves = learning_curves(df)                               # mean and std over seeds on a common step grid
+    sample_efficiency(curves)                                  # the paper's "x% of the time" per experiment
+    plot_learning_curves(curves, "curves.png")
+
+Results are read with Tune's own ``ExperimentAnalysis``. A trial's variant comes from its config: ``dense``
+(this library's ordinary-NN switch) gives ``factored`` / ``ordinary``; ``mode``, ``critic`` and the env's
+config (``num_cartpoles``, ``n_bits``, ...) are columns too, so one folder with a grid over them splits by them.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Iterable
+
+import numpy as np
+import pandas as pd
+
+STEPS, RETURN, LOSS = "num_env_steps_sampled_lifetime", "env_runners/episode_return_mean", "model_loss_held_out"
+VARIANT_KEYS = ("experiment", "env_config", "variant", "mode", "critic")
+
+
+def load_experiments(paths: Iterable) -> pd.DataFrame:
+    """Columns: experiment, trial, variant, mode, critic, env_config, seed, env_steps, episode_return, model_loss."""
+    from ray.tune import ExperimentAnalysis
+
+    frames = []
+    for path in paths:
+        path = Path(path).expanduser().resolve()
+        if not path.is_dir():
+            raise ValueError(f"Experiment folder {str(path)!r} does not exist")
+        analysis = ExperimentAnalysis(str(path))
+        configs = analysis.get_all_configs()
+        for trial, progress in analysis.trial_dataframes.items():
+            if progress.empty or STEPS not in progress or RETURN not in progress:
+                continue
+            config = configs[trial]
+            model_config = config.get("_model_config") or config  # RLlib algorithms, else FactoredMCTS's dict
+            frames.append(pd.DataFrame({
+                "experiment": path.name, "trial": Path(trial).name,
+                "variant": "ordinary" if model_config.get("dense") else "factored",
+                "mode": model_config.get("mode", "masked"), "critic": model_config.get("critic", "-"),
+                "env_config": _describe(config.get("env_config") or {}), "seed": config.get("seed"),
+                "env_steps": progress[STEPS].to_numpy(float), "episode_return": progress[RETURN].to_numpy(float),
+                "model_loss": progress[LOSS].to_numpy(float) if LOSS in progress else np.nan}))
+    if not frames:
+        raise ValueError(f"No trial results with {STEPS!r} and {RETURN!r} under {list(map(str, paths))}")
+    return pd.concat(frames, ignore_index=True)
+
+
+def learning_curves(df: pd.DataFrame, points: int = 50, value: str = "episode_return") -> pd.DataFrame:
+    """Mean and std over seeds of ``value`` on a common grid of env steps, per experiment and variant.
+
+    Each seed's curve is interpolated onto the grid, which ends at the fewest steps any of the group's seeds
+    reached, so every point averages the same seeds.
+    """
+    rows = []
+    for key, group in df.dropna(subset=[value]).groupby(list(VARIANT_KEYS)):
+        runs = [g.sort_values("env_steps") for _, g in group.groupby("trial")]
+        grid = np.linspace(max(r["env_steps"].iloc[0] for r in runs), min(r["env_steps"].iloc[-1] for r in runs), points)
+        values = np.array([np.interp(grid, r["env_steps"], r[value]) for r in runs])
+        rows.append(pd.DataFrame({**dict(zip(VARIANT_KEYS, key)), "env_steps": grid, "mean": values.mean(0),
+                                  "std": values.std(0), "seeds": len(runs)}))
+    return pd.concat(rows, ignore_index=True)
+
+
+def sample_efficiency(curves: pd.DataFrame) -> pd.DataFrame:
+    """Per experiment: the fraction of the ordinary NN's budget at which the factored NN's mean curve first
+    reaches the ordinary NN's final mean return (the paper's "achieves the final score in x% of the time").
+    ``fraction`` is NaN and ``reached`` False where the factored curve never gets there."""
+    rows = []
+    keys = [k for k in VARIANT_KEYS if k != "variant"]
+    for key, group in curves.groupby(keys):
+        by = dict(tuple(group.groupby("variant")))
+        if not {"factored", "ordinary"} <= set(by):
+            continue
+        ordinary, factored = by["ordinary"], by["factored"]
+        target, budget = ordinary["mean"].iloc[-1], ordinary["env_steps"].iloc[-1]
+        hits = factored["env_steps"][factored["mean"].to_numpy() >= target]
+        first = float(hits.iloc[0]) if len(hits) else np.nan
+        rows.append({**dict(zip(keys, key)), "ordinary_final": target, "factored_final": factored["mean"].iloc[-1],
+                     "steps_to_match": first, "fraction": first / budget if len(hits) else np.nan,
+                     "reached": bool(len(hits))})
+    return pd.DataFrame(rows)
+
+
+def final_returns(df: pd.DataFrame) -> pd.DataFrame:
+    """Each trial's last reported return, then mean, std and count over seeds, per experiment and variant."""
+    last = df.sort_values("env_steps").groupby("trial").tail(1)
+    return last.groupby(list(VARIANT_KEYS))["episode_return"].agg(["mean", "std", "count"]).reset_index()
+
+
+def plot_learning_curves(curves: pd.DataFrame, path=None):
+    """One panel per experiment (and env config), a mean line and a ±1 std band per variant, like the paper."""
+    import matplotlib.pyplot as plt
+
+    panels = list(curves.groupby(["experiment", "env_config", "mode", "critic"]))
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.2), squeeze=False)
+    for ax, (key, panel) in zip(axes[0], panels):
+        for variant, curve in panel.groupby("variant"):
+            ax.plot(curve["env_steps"], curve["mean"], label=f"{variant} ({curve['seeds'].iloc[0]} seeds)")
+            ax.fill_between(curve["env_steps"], curve["mean"] - curve["std"], curve["mean"] + curve["std"], alpha=0.25)
+        ax.set_title(" ".join(str(k) for k in key if k not in ("-", "masked", "")), fontsize=9)
+        ax.set_xlabel("env steps")
+        ax.set_ylabel("episode return")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=120)
+        plt.close(fig)
+    return fig
+
+
+def _describe(env_config: dict) -> str:
+    return ", ".join(f"{k}={v}" for k, v in sorted(env_config.items()) if k not in ("joint_action",)) or "-"

@@ -1,0 +1,61 @@
+"""Analysis on real Tune experiment folders whose learning curves have known answers."""
+
+import numpy as np
+import pytest
+import ray
+from ray import tune
+
+from rllib_factored.analysis import (final_returns, learning_curves, load_experiments, plot_learning_curves,
+                                     sample_efficiency)
+
+
+@pytest.fixture(scope="module")
+def experiments(tmp_path_factory):
+    root = tmp_path_factory.mktemp("results")
+
+    def trainable(config):
+        """Ordinary NN: return = steps/1000 (+0.1 per seed); factored: `speed` times faster."""
+        speed = 1.0 if config["_model_config"]["dense"] else config["speed"]
+        for it in range(1, 21):
+            steps = 500 * it
+            tune.report({"num_env_steps_sampled_lifetime": steps,
+                         "env_runners": {"episode_return_mean": speed * steps / 1000 + 0.1 * config["seed"]}})
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        for name, speed in (("twice-as-fast", 2.0), ("slower", 0.5)):
+            space = {"_model_config": {"dense": tune.grid_search([False, True])}, "seed": tune.grid_search([0, 1]),
+                     "speed": speed, "env_config": {"n_bits": 4}}
+            tune.Tuner(trainable, param_space=space,
+                       run_config=tune.RunConfig(name=name, storage_path=str(root), verbose=0)).fit()
+    finally:
+        ray.shutdown()
+    return [root / "twice-as-fast", root / "slower"]
+
+
+def test_tidy_table(experiments):
+    df = load_experiments(experiments)
+    assert len(df) == 2 * 4 * 20
+    assert set(df["variant"]) == {"factored", "ordinary"} and set(df["seed"]) == {0, 1}
+    assert set(df["env_config"]) == {"n_bits=4"} and set(df["experiment"]) == {"twice-as-fast", "slower"}
+
+
+def test_curves_efficiency_and_final_returns(experiments, tmp_path):
+    curves = learning_curves(load_experiments(experiments))
+    ordinary = curves[(curves.experiment == "slower") & (curves.variant == "ordinary")]
+    np.testing.assert_allclose(ordinary["mean"], ordinary["env_steps"] / 1000 + 0.05)  # mean over seeds 0 and 1
+    np.testing.assert_allclose(ordinary["std"], 0.05)
+    eff = sample_efficiency(curves).set_index("experiment")
+    # factored at twice the speed reaches the ordinary final (10.05) at 5025 steps: half the budget, on the grid
+    assert eff.loc["twice-as-fast", "reached"] and eff.loc["twice-as-fast", "fraction"] == pytest.approx(0.5, abs=0.03)
+    assert not eff.loc["slower", "reached"] and np.isnan(eff.loc["slower", "fraction"])
+    table = final_returns(load_experiments(experiments)).set_index(["experiment", "variant"])
+    assert table.loc[("twice-as-fast", "factored"), "mean"] == pytest.approx(20.05)
+    assert table.loc[("twice-as-fast", "factored"), "count"] == 2
+    fig = plot_learning_curves(curves, tmp_path / "curves.png")
+    assert (tmp_path / "curves.png").stat().st_size > 0 and len(fig.axes) == 2
+
+
+def test_missing_folder_is_named(tmp_path):
+    with pytest.raises(ValueError, match="does not exist"):
+        load_experiments([tmp_path / "nope"])
