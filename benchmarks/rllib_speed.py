@@ -22,7 +22,6 @@ import cProfile
 import pstats
 import time
 
-import gymnasium as gym
 import numpy as np
 import ray
 import torch

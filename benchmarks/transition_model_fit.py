@@ -12,27 +12,12 @@ from __future__ import annotations
 
 import argparse
 
-import gymnasium as gym
-import numpy as np
 import torch
 
 import rllib_factored  # noqa: F401  (registers the env)
 from rllib_factored import FactoredMLP
 from rllib_factored.nn import MODES
-
-
-def collect(env_id: str, n: int, seed: int, **kwargs):
-    env = gym.make(env_id, **kwargs)
-    env.action_space.seed(seed)
-    obs, _ = env.reset(seed=seed)
-    inputs, targets = [], []
-    while len(inputs) < n:
-        action = env.action_space.sample()
-        nxt, _, terminated, truncated, info = env.step(action)
-        inputs.append(np.concatenate([obs, action]))
-        targets.append(np.concatenate([nxt, info["reward_components"], [float(terminated)]]))
-        obs = env.reset()[0] if terminated or truncated else nxt
-    return env.unwrapped.factored_graph("transition"), np.array(inputs, np.float32), np.array(targets, np.float32)
+from rllib_factored.transition_model import random_transitions
 
 
 def fit(graph, mode, x, y, x_test, y_test, steps, seed):
@@ -58,7 +43,7 @@ def main():
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     env_id = "rllib_factored/MultiCartPole-v0"
-    graph, x_all, y_all = collect(env_id, max(args.sizes) + 5000, args.seed, num_cartpoles=args.cartpoles)
+    graph, x_all, y_all = random_transitions(env_id, max(args.sizes) + 5000, args.seed, num_cartpoles=args.cartpoles)
     x_all, y_all = torch.as_tensor(x_all), torch.as_tensor(y_all)
     train, test = slice(0, max(args.sizes)), slice(max(args.sizes), None)
     mu_x, sd_x = x_all[train].mean(0), x_all[train].std(0).clamp_min(1e-6)

@@ -21,7 +21,7 @@ import torch
 from ray import tune
 
 from rllib_factored.envs import make_env
-from rllib_factored.transition_model import TransitionModel
+from rllib_factored.transition_model import TransitionModel, transition_row
 from rllib_factored.uct import search
 
 
@@ -113,8 +113,7 @@ class FactoredMCTS(tune.Trainable):
         components = self.joint_actions[joint]
         action = components.astype(np.int64) if len(self.nvec) > 1 else int(components[0])
         next_obs, reward, terminated, truncated, info = self.env.step(action)
-        row_in = np.concatenate([self.obs, components])
-        row_out = np.concatenate([next_obs, np.asarray(info["reward_components"], np.float32), [float(terminated)]])
+        row_in, row_out = transition_row(self.obs, components, next_obs, info, terminated)
         buffer = self.held_out if self.steps % self.cfg.held_out_every == self.cfg.held_out_every - 1 else self.train_data
         buffer.add(row_in, row_out)
         self.steps += 1

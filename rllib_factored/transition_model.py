@@ -57,3 +57,27 @@ class TransitionModel(nn.Module):
     def _targets(self, inputs: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
         delta = targets[:, :self.n_obs] - inputs[:, :self.n_obs]
         return torch.cat([delta, targets[:, self.n_obs:]], dim=1)
+
+
+def transition_row(obs, action, next_obs, info, terminated) -> tuple[np.ndarray, np.ndarray]:
+    """One (model input, model target) pair in the transition graph's layout."""
+    return (np.concatenate([obs, np.atleast_1d(action)]).astype(np.float32),
+            np.concatenate([next_obs, info["reward_components"], [float(terminated)]]).astype(np.float32))
+
+
+def random_transitions(env_id: str, n: int, seed: int, **env_kwargs):
+    """``n`` random-action transitions of ``env_id``: (its transition graph, inputs, targets)."""
+    import gymnasium as gym
+
+    env = gym.make(env_id, **env_kwargs)
+    env.action_space.seed(seed)
+    obs, _ = env.reset(seed=seed)
+    rows = []
+    while len(rows) < n:
+        action = env.action_space.sample()
+        next_obs, _, terminated, truncated, info = env.step(action)
+        rows.append(transition_row(obs, action, next_obs, info, terminated))
+        obs = env.reset()[0] if terminated or truncated else next_obs
+    inputs, targets = map(np.array, zip(*rows))
+    return env.unwrapped.factored_graph("transition"), inputs, targets
+

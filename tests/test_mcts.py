@@ -11,7 +11,7 @@ import torch
 
 import rllib_factored  # noqa: F401
 from rllib_factored.factored_mcts import FactoredMCTS, MCTSConfig
-from rllib_factored.transition_model import TransitionModel
+from rllib_factored.transition_model import TransitionModel, random_transitions
 from rllib_factored.uct import search
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "tuned_examples"
@@ -51,22 +51,8 @@ def test_search_batches_all_children_in_one_model_call():
     assert joint[action].tolist() == [1, 1, 1] and root.visits == 30  # the reward is the number of pushes
 
 
-def transitions(n, seed):
-    env = gym.make("rllib_factored/MultiCartPole-v0", num_cartpoles=4)
-    env.action_space.seed(seed)
-    obs, _ = env.reset(seed=seed)
-    rows_in, rows_out = [], []
-    while len(rows_in) < n:
-        action = env.action_space.sample()
-        nxt, _, terminated, truncated, info = env.step(action)
-        rows_in.append(np.concatenate([obs, action]))
-        rows_out.append(np.concatenate([nxt, info["reward_components"], [float(terminated)]]))
-        obs = env.reset()[0] if terminated or truncated else nxt
-    return env.unwrapped.factored_graph("transition"), np.array(rows_in, np.float32), np.array(rows_out, np.float32)
-
-
 def test_factored_model_beats_the_dense_one_on_held_out_multicartpole_4():
-    graph, x, y = transitions(1500, seed=0)
+    graph, x, y = random_transitions("rllib_factored/MultiCartPole-v0", 1500, seed=0, num_cartpoles=4)
     train, test = slice(0, 500), slice(500, None)
     losses = {}
     for name, g in (("factored", graph), ("dense", graph.dense())):

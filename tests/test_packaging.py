@@ -2,7 +2,6 @@
 no top-level ``envs`` package (that name belongs to another project on PyPI)."""
 
 import subprocess
-import sys
 import venv
 from pathlib import Path
 
