@@ -1,0 +1,119 @@
+"""The paper's experiments as Tune sweeps, at a budget preset, on this machine or an existing Ray cluster.
+
+    python benchmarks/suite.py SUITE [--preset smoke|local|paper] [--storage-path DIR] [--address ADDR]
+
+Every experiment is a tuned example (tuned_examples/, one source of truth for hyperparameters), narrowed to the
+figure's env sizes; a preset only changes the budget and the number of seeds:
+
+  smoke   minutes: 2 seeds, a few hundred env steps, the smallest env size; checks that a suite runs end to end
+  local   this 2-core machine: 5 seeds, the discrete suites in a few hours in total (budgets below)
+  paper   the tuned examples' own budgets and 5 seeds, meant for a cluster (--address or RAY_ADDRESS)
+
+Results go to ``<storage-path>/<experiment>``; ``rllib_factored.analysis`` reads them back.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "tuned_examples"
+
+# figure -> (tuned-example file, experiment, the env sizes the figure shows, env size key)
+EXPERIMENTS = {
+    "mcts-cartpole": ("mcts_cartpole.yaml", "mcts-cartpole", [4], "num_cartpoles"),          # Fig. 3a
+    "mcts-cartpole-8": ("mcts_cartpole.yaml", "mcts-cartpole-8", [8], "num_cartpoles"),      # Fig. 3b
+    "mcts-taxi": ("mcts_taxi.yaml", "mcts-taxi", None, None),                                 # Fig. 3c
+    "dqn-bitflip": ("bitflip_dqn.yaml", "bitflip-dqn", [2, 4, 8], "n_bits"),                  # Fig. 4a, 7a-c
+    "dqn-multi-cartpole": ("multi_cartpole_dqn.yaml", "multi-cartpole-dqn", [2, 4, 8], "num_cartpoles"),  # 4b-c, 7d-f
+    "ppo-bitflip": ("bitflip_ppo.yaml", "bitflip-ppo", [2, 4, 8], "n_bits"),                  # Fig. 5a, 8, 10
+    "ppo-bitflip-no-critic": ("bitflip_ppo.yaml", "bitflip-ppo-no-critic", [2, 4, 8], "n_bits"),  # Fig. 9
+    "ppo-multi-cartpole": ("multi_cartpole_ppo_table9.yaml", "multi-cartpole-ppo", [2, 4], "num_cartpoles"),  # 12a-b
+    "ppo-multi-cartpole-no-critic": ("multi_cartpole_ppo_table9.yaml", "multi-cartpole-ppo-no-critic", [2, 4],
+                                     "num_cartpoles"),                                        # Fig. 11a-b
+    "ppo-multi-cartpole-8": ("multi_cartpole_ppo.yaml", "multi-cartpole-8-ppo", None, None),  # Fig. 5c, 12c
+    "ppo-multi-cartpole-8-no-critic": ("multi_cartpole_ppo.yaml", "multi-cartpole-8-ppo-no-critic", None, None),
+    "ppo-halfcheetah": ("halfcheetah.yaml", "halfcheetah-ppo", None, None),                   # Fig. 6a
+    "ppo-ant": ("ant.yaml", "ant-ppo", None, None),                                           # Fig. 6b
+    "ppo-humanoid": ("humanoid.yaml", "humanoid-ppo-table5", None, None),                     # Fig. 6c
+}
+SUITES = {
+    "mcts": ["mcts-cartpole", "mcts-cartpole-8", "mcts-taxi"],
+    "dqn": ["dqn-bitflip", "dqn-multi-cartpole"],
+    "ppo-discrete": ["ppo-bitflip", "ppo-bitflip-no-critic", "ppo-multi-cartpole", "ppo-multi-cartpole-no-critic",
+                     "ppo-multi-cartpole-8", "ppo-multi-cartpole-8-no-critic"],
+    "ppo-robots": ["ppo-halfcheetah", "ppo-ant", "ppo-humanoid"],
+}
+SUITES["discrete"] = SUITES["mcts"] + SUITES["dqn"] + SUITES["ppo-discrete"]
+SUITES["all"] = SUITES["discrete"] + SUITES["ppo-robots"]
+# preset -> (env steps per trial by algorithm, seeds); None keeps the tuned example's budget
+PRESETS = {
+    "smoke": ({"FactoredMCTS": 200, "FastDQN": 400, "PPO": 400}, 2),
+    "local": ({"FactoredMCTS": 5000, "FastDQN": 20000, "PPO": 200000}, 5),
+    "paper": (None, 5),
+}
+# a 2-core machine runs PPO on the learner's process (RLlib's default asks 2 more CPUs per trial)
+LOCAL_CONFIG = {"FactoredMCTS": {}, "FastDQN": {}, "PPO": {"num_env_runners": 0}}
+# smoke runs also shrink the per-iteration work so that each trial finishes in seconds
+SMOKE_CONFIG = {
+    "FactoredMCTS": {"env_steps_per_iteration": 100, "updates_per_iteration": 10, "warmup_steps": 100,
+                     "rollouts": 5},
+    "FastDQN": {"min_sample_timesteps_per_iteration": 200, "num_steps_sampled_before_learning_starts": 100},
+    "PPO": {"train_batch_size": 200, "minibatch_size": 100, "num_epochs": 1, "num_env_runners": 0},
+}
+
+
+def experiments(suite: str, preset: str, storage_path: str | None = None):
+    """The suite's experiments at the preset's budget, as rllib_factored.experiment.Experiment objects."""
+    from rllib_factored.experiment import load_file
+
+    if suite not in SUITES:
+        raise ValueError(f"Unknown suite {suite!r}; the suites are {sorted(SUITES)}")
+    if preset not in PRESETS:
+        raise ValueError(f"Unknown preset {preset!r}; the presets are {sorted(PRESETS)}")
+    budgets, seeds = PRESETS[preset]
+    out = []
+    for name in SUITES[suite]:
+        filename, experiment, sizes, size_key = EXPERIMENTS[name]
+        (spec,) = [e for e in load_file(EXAMPLES / filename) if e.name == experiment]
+        overrides: dict = {"seed": {"grid_search": list(range(seeds))}}
+        if sizes:
+            overrides["env_config"] = {size_key: {"grid_search": sizes[:1] if preset == "smoke" else sizes}}
+        if preset in ("smoke", "local"):
+            overrides.update((SMOKE_CONFIG if preset == "smoke" else LOCAL_CONFIG)[spec.run])
+        stop = {"timesteps_total": budgets[spec.run]} if budgets else None
+        (narrowed,) = [e for e in load_file(EXAMPLES / filename, overrides=overrides, stop=stop,
+                                            storage_path=storage_path) if e.name == experiment]
+        narrowed.name = f"{name}-{preset}"
+        out.append(narrowed)
+    return out
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("suite", choices=sorted(SUITES))
+    parser.add_argument("--preset", choices=sorted(PRESETS), default="smoke")
+    parser.add_argument("--storage-path", default=os.path.expanduser("~/ray_results"))
+    parser.add_argument("--address", help="an existing Ray cluster (default: $RAY_ADDRESS, else a local one)")
+    args = parser.parse_args(argv)
+    import ray
+
+    from rllib_factored.cli import check_resources, train
+
+    runs = experiments(args.suite, args.preset, args.storage_path)
+    ray.init(address=args.address, include_dashboard=False, log_to_driver=False)
+    try:
+        for experiment in runs:
+            check_resources(experiment, ray.cluster_resources(), strict=not (args.address or os.environ.get("RAY_ADDRESS")))
+            train(experiment)
+    finally:
+        ray.shutdown()
+    print(f"suite {args.suite} ({args.preset}): results in " + ", ".join(
+        str(Path(args.storage_path) / e.name) for e in runs))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,49 @@
+"""The benchmark suite: every suite and preset builds from the tuned examples; a smoke suite runs end to end."""
+
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from rllib_factored.analysis import learning_curves, load_experiments, sample_efficiency
+from rllib_factored.factored_mcts import MCTSConfig
+
+SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "suite.py"
+spec = importlib.util.spec_from_file_location("suite", SCRIPT)
+suite = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(suite)
+
+
+@pytest.mark.parametrize("preset", sorted(suite.PRESETS))
+def test_every_suite_builds_factored_vs_ordinary_over_the_presets_seeds(preset):
+    budget, seeds = suite.PRESETS[preset]
+    runs = {e.name: e for e in suite.experiments("all", preset)}
+    assert set(runs) == {f"{name}-{preset}" for name in suite.SUITES["all"]}
+    for name, experiment in runs.items():
+        trials = experiment.trial_configs()
+        variants = {(t.dense, t.seed) if isinstance(t, MCTSConfig) else (t._model_config["dense"], t.seed)
+                    for t in trials}
+        assert variants == {(d, s) for d in (False, True) for s in range(seeds)}, name
+        if budget:
+            assert experiment.stop == {"num_env_steps_sampled_lifetime": budget[experiment.run]}, name
+
+
+def test_unknown_suite_or_preset():
+    with pytest.raises(ValueError, match="Unknown suite 'dq'"):
+        suite.experiments("dq", "smoke")
+    with pytest.raises(ValueError, match="Unknown preset 'huge'"):
+        suite.experiments("dqn", "huge")
+
+
+def test_smoke_dqn_suite_runs_and_reads_back(tmp_path):
+    out = subprocess.run([sys.executable, str(SCRIPT), "dqn", "--preset", "smoke", "--storage-path", str(tmp_path)],
+                         capture_output=True, text=True, timeout=900)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "suite dqn (smoke): results in" in out.stdout
+    df = load_experiments([tmp_path / "dqn-bitflip-smoke", tmp_path / "dqn-multi-cartpole-smoke"])
+    assert set(df["variant"]) == {"factored", "ordinary"} and set(df["seed"]) == {0, 1}
+    assert df.groupby("trial")["env_steps"].max().min() >= 400
+    efficiency = sample_efficiency(learning_curves(df))
+    assert set(efficiency["experiment"]) == {"dqn-bitflip-smoke", "dqn-multi-cartpole-smoke"}
