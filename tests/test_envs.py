@@ -32,12 +32,18 @@ def test_check_env_and_graph_sizes(env_id, kwargs):
         env.unwrapped.factored_graph("reward")
 
 
-def test_every_id_is_registered_with_gymnasium_and_rllib():
-    for env_id in ENV_SPECS:
-        assert env_id in gym.registry
-        assert _global_registry.contains(ENV_CREATOR, env_id)
-    env = _global_registry.get(ENV_CREATOR, "rllib_factored/BitFlip-v0")({"n_bits": 3, "joint_action": True})
-    assert isinstance(env, JointDiscreteAction) and env.action_space == gym.spaces.Discrete(8)
+def test_every_id_is_registered_with_gymnasium_and_rllib_on_import():
+    # In a fresh process: Tune's registry in this one depends on which Ray sessions earlier tests ran.
+    import subprocess
+    import sys
+
+    check = ("import gymnasium as gym, rllib_factored; from ray.tune.registry import ENV_CREATOR, _global_registry; "
+             "from rllib_factored.envs import ENV_SPECS, JointDiscreteAction; "
+             "assert all(i in gym.registry and _global_registry.contains(ENV_CREATOR, i) for i in ENV_SPECS); "
+             "env = _global_registry.get(ENV_CREATOR, 'rllib_factored/BitFlip-v0')({'n_bits': 3, 'joint_action': True}); "
+             "assert isinstance(env, JointDiscreteAction) and env.action_space == gym.spaces.Discrete(8)")
+    out = subprocess.run([sys.executable, "-c", check], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
 
 
 def test_rllib_registration_survives_a_ray_restart():

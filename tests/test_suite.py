@@ -47,3 +47,13 @@ def test_smoke_dqn_suite_runs_and_reads_back(tmp_path):
     assert df.groupby("trial")["env_steps"].max().min() >= 400
     efficiency = sample_efficiency(learning_curves(df))
     assert set(efficiency["experiment"]) == {"dqn-bitflip-smoke", "dqn-multi-cartpole-smoke"}
+
+
+def test_cluster_launcher_config_passes_rays_schema():
+    import yaml
+    from ray.autoscaler._private.util import fillout_defaults, validate_config
+
+    config = yaml.safe_load((SCRIPT.parent / "cluster" / "aws.yaml").read_text())
+    validate_config(fillout_defaults(config))  # Ray's launcher defaults merged in, then its schema check
+    assert config["provider"]["type"] == "aws" and config["head_node_type"] in config["available_node_types"]
+    assert "pip install -q -e ~/rllib-factored" in config["setup_commands"][0]
