@@ -9,10 +9,20 @@ from nbclient import NotebookClient
 NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "analysis").glob("*.ipynb"))
 
 
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
-def test_notebook_runs_and_is_stored_without_outputs(path, tmp_path):
+def run_notebook(path, cwd):
+    """Executes a notebook stored without outputs; returns it with its outputs."""
     nb = nbformat.read(path, as_version=4)
     assert all(not cell.get("outputs") for cell in nb.cells if cell.cell_type == "code"), "strip the outputs"
-    NotebookClient(nb, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}).execute()
-    images = [o for cell in nb.cells for o in cell.get("outputs", []) if "image/png" in o.get("data", {})]
-    assert len(images) >= 3  # the graph drawing, the mask, the robot drawing
+    NotebookClient(nb, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(cwd)}}).execute()
+    return nb
+
+
+def images(nb):
+    return [o for cell in nb.cells for o in cell.get("outputs", []) if "image/png" in o.get("data", {})]
+
+
+@pytest.mark.parametrize("path", [p for p in NOTEBOOKS if not nbformat.read(p, as_version=4).metadata.get(
+    "rllib_factored", {}).get("needs_results")], ids=lambda p: p.name)
+def test_notebook_runs_and_is_stored_without_outputs(path, tmp_path):
+    nb = run_notebook(path, tmp_path)
+    assert len(images(nb)) >= 3  # the graph drawing, the mask, the robot drawing

@@ -47,6 +47,21 @@ def test_smoke_dqn_suite_runs_and_reads_back(tmp_path):
     assert df.groupby("trial")["env_steps"].max().min() >= 400
     efficiency = sample_efficiency(learning_curves(df))
     assert set(efficiency["experiment"]) == {"dqn-bitflip-smoke", "dqn-multi-cartpole-smoke"}
+    # the results notebook, run on these smoke results (as a user points it at a suite's folders)
+    import os
+
+    from test_notebooks import images, run_notebook
+
+    folders = os.pathsep.join(str(tmp_path / name) for name in ("dqn-bitflip-smoke", "dqn-multi-cartpole-smoke"))
+    os.environ["RLLIB_FACTORED_RESULTS"] = folders
+    try:
+        nb = run_notebook(SCRIPT.parents[1] / "analysis" / "results.ipynb", tmp_path)
+    finally:
+        del os.environ["RLLIB_FACTORED_RESULTS"]
+    assert len(images(nb)) == 1
+    tables = [o["data"]["text/plain"] for cell in nb.cells for o in cell.get("outputs", []) if "data" in o
+              and "text/plain" in o["data"]]
+    assert any("fraction" in t and "dqn-bitflip-smoke" in t for t in tables)
 
 
 def test_cluster_launcher_config_passes_rays_schema():
