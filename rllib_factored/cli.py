@@ -15,6 +15,8 @@ import os
 import sys
 import time
 
+from ray.tune import Callback
+
 from rllib_factored.experiment import Experiment, from_spec, load_file
 
 
@@ -72,7 +74,7 @@ def train(experiment: Experiment):
         tune_config=tune.TuneConfig(num_samples=experiment.num_samples),
         run_config=tune.RunConfig(
             name=experiment.name, storage_path=storage, stop=experiment.stop, verbose=0,
-            callbacks=[_make_progress_callback()()],
+            callbacks=[ProgressLines()],
             checkpoint_config=tune.CheckpointConfig(checkpoint_frequency=experiment.checkpoint_freq,
                                                     checkpoint_at_end=experiment.checkpoint_at_end,
                                                     num_to_keep=experiment.keep_checkpoints_num)))
@@ -85,31 +87,25 @@ def train(experiment: Experiment):
     return results
 
 
-def _make_progress_callback():
-    from ray.tune import Callback
+class ProgressLines(Callback):
+    """A line per trial start (its grid point) and per training iteration (steps, return, time)."""
 
-    class ProgressLines(Callback):
-        """A line per trial start (its grid point) and per training iteration (steps, return, time)."""
+    def __init__(self):
+        self._start = time.time()
 
-        def __init__(self):
-            self._start = time.time()
+    def on_trial_start(self, iteration, trials, trial, **info):
+        point = ", ".join(f"{k}={v}" for k, v in (trial.evaluated_params or {}).items())
+        print(f"{trial.trial_id} started{': ' + point if point else ''}", flush=True)
 
-        def on_trial_result(self, iteration, trials, trial, result, **info):
-            ret = result.get("env_runners", {}).get("episode_return_mean")
-            ret = f"{ret:9.3f}" if isinstance(ret, (int, float)) else "        -"
-            steps = result.get("num_env_steps_sampled_lifetime", 0)
-            print(f"[{time.time() - self._start:7.1f}s] {trial.trial_id} iter {result.get('training_iteration', 0):4d}"
-                  f"  steps {int(steps):>9,}  return {ret}  ({result.get('time_this_iter_s', 0):.1f}s/iter)",
-                  flush=True)
+    def on_trial_result(self, iteration, trials, trial, result, **info):
+        ret = result.get("env_runners", {}).get("episode_return_mean")
+        ret = f"{ret:9.3f}" if isinstance(ret, (int, float)) else "        -"
+        steps = result.get("num_env_steps_sampled_lifetime", 0)
+        print(f"[{time.time() - self._start:7.1f}s] {trial.trial_id} iter {result.get('training_iteration', 0):4d}"
+              f"  steps {int(steps):>9,}  return {ret}  ({result.get('time_this_iter_s', 0):.1f}s/iter)", flush=True)
 
-        def on_trial_start(self, iteration, trials, trial, **info):
-            point = ", ".join(f"{k}={v}" for k, v in (trial.evaluated_params or {}).items())
-            print(f"{trial.trial_id} started{': ' + point if point else ''}", flush=True)
-
-        def on_trial_error(self, iteration, trials, trial, **info):
-            print(f"{trial.trial_id} failed", flush=True)
-
-    return ProgressLines
+    def on_trial_error(self, iteration, trials, trial, **info):
+        print(f"{trial.trial_id} failed", flush=True)
 
 
 def _experiments(args) -> list[Experiment]:

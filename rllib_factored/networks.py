@@ -83,7 +83,8 @@ def critic_network(config: FactoredModelConfig, obs_space: gym.Space) -> Critic 
     if config.critic == "ordinary":
         graph = FactoredGraph({"observation": list(range(n))}, {"value": [0]}, {"value": ["observation"]})
     else:
-        graph = config.critic_graph().check_sizes(n, config.critic_graph().n_outputs, "for the observation space")
+        graph = config.critic_graph()
+        graph.check_sizes(n, graph.n_outputs, "for the observation space")
     hidden = config.critic_hiddens if config.critic_hiddens is not None else config.fcnet_hiddens
     return Critic(FactoredMLP(graph, hidden, config.mode, config.fcnet_activation))
 
