@@ -1,15 +1,18 @@
 """The paper's experiments as Tune sweeps, at a budget preset, on this machine or an existing Ray cluster.
 
-    python benchmarks/suite.py SUITE [--preset smoke|local|paper] [--storage-path DIR] [--address ADDR]
+    python benchmarks/suite.py SUITE|EXPERIMENT [--preset smoke|local|paper] [--sizes N ...] [--storage-path DIR]
+                               [--address ADDR]
 
 Every experiment is a tuned example (tuned_examples/, one source of truth for hyperparameters), narrowed to the
 figure's env sizes; a preset only changes the budget and the number of seeds:
 
   smoke   minutes: 2 seeds, a few hundred env steps, the smallest env size; checks that a suite runs end to end
-  local   this 2-core machine: 5 seeds, the discrete suites in a few hours in total (budgets below)
+  local   this 2-core machine: 5 seeds at the budgets below (DQN: Table 3's 20,000 steps), PPO sampling from 8
+          envs on the learner's process
   paper   the tuned examples' own budgets and 5 seeds, meant for a cluster (--address or RAY_ADDRESS)
 
-Results go to ``<storage-path>/<experiment>``; ``rllib_factored.analysis`` reads them back.
+``--sizes`` narrows the env sizes of the figures that have several (``--sizes 8``: the 8-bit / 8-cartpole
+panels). Results go to ``<storage-path>/<experiment>-<preset>``; ``rllib_factored.analysis`` reads them back.
 """
 
 from __future__ import annotations
@@ -54,8 +57,11 @@ PRESETS = {
     "local": ({"FactoredMCTS": 5000, "FastDQN": 20000, "PPO": 200000}, 5),
     "paper": (None, 5),
 }
+# local budgets that differ from the algorithm's: Taxi acts randomly for Table 2's 10,000 warmup steps before it
+# searches; a search step over 8 cartpoles' 256 joint actions costs ~0.5 s (benchmarks/RESULTS-mcts.md)
+LOCAL_BUDGETS = {"mcts-taxi": 15000, "mcts-cartpole-8": 1000}
 # a 2-core machine runs PPO on the learner's process (RLlib's default asks 2 more CPUs per trial)
-LOCAL_CONFIG = {"FactoredMCTS": {}, "FastDQN": {}, "PPO": {"num_env_runners": 0}}
+LOCAL_CONFIG = {"FactoredMCTS": {}, "FastDQN": {}, "PPO": {"num_env_runners": 0, "num_envs_per_env_runner": 8}}
 # smoke runs also shrink the per-iteration work so that each trial finishes in seconds
 SMOKE_CONFIG = {
     "FactoredMCTS": {"env_steps_per_iteration": 100, "updates_per_iteration": 10, "warmup_steps": 100,
@@ -65,25 +71,36 @@ SMOKE_CONFIG = {
 }
 
 
-def experiments(suite: str, preset: str, storage_path: str | None = None):
-    """The suite's experiments at the preset's budget, as rllib_factored.experiment.Experiment objects."""
+def experiments(suite: str, preset: str, storage_path: str | None = None, sizes: list[int] | None = None):
+    """The suite's (or one experiment's) runs at the preset's budget, as rllib_factored.experiment.Experiment
+    objects; ``sizes`` keeps only those env sizes of the figures that have several."""
     from rllib_factored.experiment import load_file
 
-    if suite not in SUITES:
-        raise ValueError(f"Unknown suite {suite!r}; the suites are {sorted(SUITES)}")
+    if suite not in SUITES and suite not in EXPERIMENTS:
+        raise ValueError(f"Unknown suite {suite!r}; the suites are {sorted(SUITES)}, the experiments "
+                         f"{sorted(EXPERIMENTS)}")
     if preset not in PRESETS:
         raise ValueError(f"Unknown preset {preset!r}; the presets are {sorted(PRESETS)}")
+    names = SUITES.get(suite, [suite])
+    if sizes:
+        for name in names:
+            offered = EXPERIMENTS[name][2]
+            if offered and not set(sizes) <= set(offered):
+                raise ValueError(f"--sizes {sizes}: experiment {name!r} has the env sizes {offered}")
     budgets, seeds = PRESETS[preset]
     out = []
-    for name in SUITES[suite]:
-        filename, experiment, sizes, size_key = EXPERIMENTS[name]
+    for name in names:
+        filename, experiment, figure_sizes, size_key = EXPERIMENTS[name]
         (spec,) = [e for e in load_file(EXAMPLES / filename) if e.name == experiment]
         overrides: dict = {"seed": {"grid_search": list(range(seeds))}}
-        if sizes:
-            overrides["env_config"] = {size_key: {"grid_search": sizes[:1] if preset == "smoke" else sizes}}
+        if figure_sizes:
+            chosen = sorted(sizes) if sizes else figure_sizes[:1] if preset == "smoke" else figure_sizes
+            overrides["env_config"] = {size_key: {"grid_search": chosen}}
         if preset in ("smoke", "local"):
             overrides.update((SMOKE_CONFIG if preset == "smoke" else LOCAL_CONFIG)[spec.run])
-        stop = {"timesteps_total": budgets[spec.run]} if budgets else None
+        budget = LOCAL_BUDGETS.get(name) if preset == "local" else None
+        budget = budget or (budgets[spec.run] if budgets else None)
+        stop = {"timesteps_total": budget} if budget else None
         (narrowed,) = [e for e in load_file(EXAMPLES / filename, overrides=overrides, stop=stop,
                                             storage_path=storage_path) if e.name == experiment]
         narrowed.name = f"{name}-{preset}"
@@ -93,8 +110,10 @@ def experiments(suite: str, preset: str, storage_path: str | None = None):
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("suite", choices=sorted(SUITES))
+    parser.add_argument("suite", choices=sorted(SUITES) + sorted(EXPERIMENTS), metavar="SUITE|EXPERIMENT",
+                        help=f"a suite ({', '.join(sorted(SUITES))}) or one experiment ({', '.join(EXPERIMENTS)})")
     parser.add_argument("--preset", choices=sorted(PRESETS), default="smoke")
+    parser.add_argument("--sizes", type=int, nargs="+", help="only these env sizes (bits, cartpoles)")
     parser.add_argument("--storage-path", default=os.path.expanduser("~/ray_results"))
     parser.add_argument("--address", help="an existing Ray cluster (default: $RAY_ADDRESS, else a local one)")
     args = parser.parse_args(argv)
@@ -102,7 +121,10 @@ def main(argv=None) -> int:
 
     from rllib_factored.cli import check_resources, train
 
-    runs = experiments(args.suite, args.preset, args.storage_path)
+    try:
+        runs = experiments(args.suite, args.preset, args.storage_path, args.sizes)
+    except ValueError as e:
+        parser.error(str(e))
     ray.init(address=args.address, include_dashboard=False, log_to_driver=False)
     try:
         for experiment in runs:

@@ -92,7 +92,7 @@ def final_returns(df: pd.DataFrame) -> pd.DataFrame:
     return last.groupby(list(VARIANT_KEYS))["episode_return"].agg(["mean", "std", "count"]).reset_index()
 
 
-def plot_learning_curves(curves: pd.DataFrame, path=None):
+def plot_learning_curves(curves: pd.DataFrame, path=None, ylabel: str = "episode return"):
     """One panel per experiment (and env config), a mean line and a ±1 std band per variant, like the paper."""
     import matplotlib.pyplot as plt
 
@@ -104,7 +104,7 @@ def plot_learning_curves(curves: pd.DataFrame, path=None):
             ax.fill_between(curve["env_steps"], curve["mean"] - curve["std"], curve["mean"] + curve["std"], alpha=0.25)
         ax.set_title(" ".join(str(k) for k in key if k not in ("-", "masked", "")), fontsize=9)
         ax.set_xlabel("env steps")
-        ax.set_ylabel("episode return")
+        ax.set_ylabel(ylabel)
         ax.legend(fontsize=8)
     fig.tight_layout()
     if path is not None:

@@ -27,11 +27,29 @@ def test_every_suite_builds_factored_vs_ordinary_over_the_presets_seeds(preset):
                     for t in trials}
         assert variants == {(d, s) for d in (False, True) for s in range(seeds)}, name
         if budget:
-            assert experiment.stop == {"num_env_steps_sampled_lifetime": budget[experiment.run]}, name
+            steps = suite.LOCAL_BUDGETS.get(name.removesuffix("-local"), budget[experiment.run]) \
+                if preset == "local" else budget[experiment.run]
+            assert experiment.stop == {"num_env_steps_sampled_lifetime": steps}, name
+
+
+def test_local_taxi_budget_searches_after_table2s_warmup():
+    (taxi,) = suite.experiments("mcts-taxi", "local")
+    (config, *_) = taxi.trial_configs()
+    assert config.warmup_steps == 10000 and taxi.stop["num_env_steps_sampled_lifetime"] > config.warmup_steps
+
+
+def test_one_experiment_narrowed_to_sizes():
+    (run,) = suite.experiments("ppo-bitflip", "local", sizes=[8])
+    trials = run.trial_configs()
+    assert run.name == "ppo-bitflip-local" and len(trials) == 10
+    assert {t.env_config["n_bits"] for t in trials} == {8}
+    assert {(t.num_env_runners, t.num_envs_per_env_runner) for t in trials} == {(0, 8)}
+    with pytest.raises(ValueError, match="'ppo-multi-cartpole' has the env sizes \\[2, 4\\]"):
+        suite.experiments("ppo-discrete", "local", sizes=[8])
 
 
 def test_unknown_suite_or_preset():
-    with pytest.raises(ValueError, match="Unknown suite 'dq'"):
+    with pytest.raises(ValueError, match="Unknown suite 'dq'.*the experiments"):
         suite.experiments("dq", "smoke")
     with pytest.raises(ValueError, match="Unknown preset 'huge'"):
         suite.experiments("dqn", "huge")
@@ -47,6 +65,16 @@ def test_smoke_dqn_suite_runs_and_reads_back(tmp_path):
     assert df.groupby("trial")["env_steps"].max().min() >= 400
     efficiency = sample_efficiency(learning_curves(df))
     assert set(efficiency["experiment"]) == {"dqn-bitflip-smoke", "dqn-multi-cartpole-smoke"}
+    # the report that benchmarks/RESULTS.md is written from
+    report = subprocess.run([sys.executable, str(SCRIPT.parent / "report.py"), str(tmp_path / "dqn-bitflip-smoke"),
+                             "--plots", str(tmp_path / "plots")], capture_output=True, text=True, timeout=300)
+    assert report.returncode == 0, report.stderr[-3000:]
+    assert "4 trials, seeds [0, 1], env steps per trial" in report.stdout
+    assert report.stdout.count("n_bits=2 factored") == 1 and "n_bits=2 ordinary" in report.stdout
+    assert (tmp_path / "plots" / "dqn-bitflip-smoke.png").stat().st_size > 10_000
+    missing = subprocess.run([sys.executable, str(SCRIPT.parent / "report.py"), str(tmp_path / "nowhere")],
+                             capture_output=True, text=True, timeout=300)
+    assert missing.returncode == 2 and "nowhere' does not exist" in missing.stderr
     # the results notebook, run on these smoke results (as a user points it at a suite's folders)
     import os
 

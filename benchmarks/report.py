@@ -1,0 +1,83 @@
+"""The benchmark report's figures for suite results: budget, final returns, sample efficiency, and plots.
+
+    python benchmarks/report.py ~/ray_results/suite/dqn-bitflip-local [...] [--plots DIR]
+
+Prints, per results folder, what ran (trials, seeds, env steps, wall time per trial), the final return of each
+variant (mean ± std over seeds) and the paper's sample-efficiency figure (the fraction of the ordinary NN's budget
+at which the factored NN's mean curve first reaches the ordinary NN's final mean return). With ``--plots`` it
+saves ``<folder name>.png`` (returns; MCTS also ``<folder name>-loss.png``, the held-out model loss, like the
+paper's Fig. 3 top row). benchmarks/RESULTS.md is written from this output.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+from rllib_factored.analysis import (final_returns, learning_curves, load_experiments, plot_learning_curves,
+                                     sample_efficiency)
+
+
+def report(folder: Path, plots: Path | None) -> str:
+    df = load_experiments([folder])
+    last = df.sort_values("env_steps").groupby("trial").tail(1)
+    lines = [f"## {folder.name}",
+             f"{df['trial'].nunique()} trials, seeds {sorted(set(df['seed']))}, env steps per trial "
+             f"{int(last['env_steps'].min()):,}-{int(last['env_steps'].max()):,}, "
+             f"wall time per trial {_wall_times(folder)}"]
+    finals = final_returns(df)
+    lines += ["final return (mean ± std over seeds):"]
+    for _, row in finals.iterrows():
+        lines.append(f"  {row['env_config']:<32} {row['variant']:<9} {row['mean']:9.3f} ± {row['std']:7.3f}"
+                     f"  ({int(row['count'])} seeds)")
+    curves = learning_curves(df)
+    lines += ["sample efficiency (factored reaches the ordinary NN's final mean return):"]
+    for _, row in sample_efficiency(curves).iterrows():
+        when = (f"at {row['steps_to_match']:,.0f} steps = {row['fraction']:.0%} of the budget" if row["reached"]
+                else "never within the budget")
+        lines.append(f"  {row['env_config']:<32} ordinary final {row['ordinary_final']:.3f}, factored final "
+                     f"{row['factored_final']:.3f}: {when}")
+    if df["model_loss"].notna().any():
+        loss = df.dropna(subset=["model_loss"]).sort_values("env_steps").groupby("trial").tail(1)
+        agg = loss.groupby(["env_config", "variant"])["model_loss"].agg(["mean", "std"]).reset_index()
+        lines += ["final held-out model loss (mean ± std over seeds):"]
+        lines += [f"  {r['env_config']:<32} {r['variant']:<9} {r['mean']:.4g} ± {r['std']:.2g}"
+                  for _, r in agg.iterrows()]
+    if plots is not None:
+        plots.mkdir(parents=True, exist_ok=True)
+        plot_learning_curves(curves, plots / f"{folder.name}.png")
+        lines.append(f"plot: {plots / (folder.name + '.png')}")
+        if df["model_loss"].notna().any():
+            plot_learning_curves(learning_curves(df, value="model_loss"), plots / f"{folder.name}-loss.png",
+                                 ylabel="held-out model loss")
+            lines.append(f"plot: {plots / (folder.name + '-loss.png')}")
+    return "\n".join(lines)
+
+
+def _wall_times(folder: Path) -> str:
+    from ray.tune import ExperimentAnalysis
+
+    seconds = [frame["time_total_s"].iloc[-1] for frame in ExperimentAnalysis(str(folder)).trial_dataframes.values()
+               if "time_total_s" in frame and len(frame)]
+    return f"{min(seconds):.0f}-{max(seconds):.0f} s" if seconds else "unknown"
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("folders", nargs="+", type=Path, help="Tune experiment folders written by benchmarks/suite.py")
+    parser.add_argument("--plots", type=Path, help="save a PNG per folder here")
+    args = parser.parse_args(argv)
+    pd.set_option("display.width", 160)
+    for folder in args.folders:
+        try:
+            print(report(folder.expanduser(), args.plots), end="\n\n", flush=True)
+        except ValueError as e:
+            parser.error(str(e))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
