@@ -4,7 +4,8 @@
 
 Prints, per results folder, what ran (trials, seeds, env steps, wall time per trial), the final return of each
 variant (mean ± std over seeds) and the paper's sample-efficiency figure (the fraction of the ordinary NN's budget
-at which the factored NN's mean curve first reaches the ordinary NN's final mean return). With ``--plots`` it
+at which the factored NN's mean curve first reaches the ordinary NN's final mean return, and from which it stays
+there). With ``--plots`` it
 saves ``<folder name>.png`` (returns; MCTS also ``<folder name>-loss.png``, the held-out model loss, like the
 paper's Fig. 3 top row). benchmarks/RESULTS.md is written from this output.
 """
@@ -36,8 +37,11 @@ def report(folder: Path, plots: Path | None) -> str:
     curves = learning_curves(df)
     lines += ["sample efficiency (factored reaches the ordinary NN's final mean return):"]
     for _, row in sample_efficiency(curves).iterrows():
-        when = (f"at {row['steps_to_match']:,.0f} steps = {row['fraction']:.0%} of the budget" if row["reached"]
+        when = (f"first at {row['steps_to_match']:,.0f} steps = {row['fraction']:.0%} of the budget" if row["reached"]
                 else "never within the budget")
+        if row["reached"]:
+            when += (f", for good from {row['steps_to_stay']:,.0f} = {row['fraction_to_stay']:.0%}"
+                     if row["steps_to_stay"] == row["steps_to_stay"] else ", but ends below it")
         lines.append(f"  {row['env_config']:<32} ordinary final {row['ordinary_final']:.3f}, factored final "
                      f"{row['factored_final']:.3f}: {when}")
     if df["model_loss"].notna().any():

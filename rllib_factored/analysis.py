@@ -69,7 +69,11 @@ def learning_curves(df: pd.DataFrame, points: int = 50, value: str = "episode_re
 def sample_efficiency(curves: pd.DataFrame) -> pd.DataFrame:
     """Per experiment: the fraction of the ordinary NN's budget at which the factored NN's mean curve first
     reaches the ordinary NN's final mean return (the paper's "achieves the final score in x% of the time").
-    ``fraction`` is NaN and ``reached`` False where the factored curve never gets there."""
+    ``fraction`` is NaN and ``reached`` False where the factored curve never gets there.
+
+    A curve can touch the target early and fall back (an exploring policy that starts above a poor final
+    score); ``fraction_to_stay`` is the fraction from which the factored mean stays at or above the target to
+    the end of the budget, NaN where it ends below."""
     rows = []
     keys = [k for k in VARIANT_KEYS if k != "variant"]
     for key, group in curves.groupby(keys):
@@ -78,11 +82,14 @@ def sample_efficiency(curves: pd.DataFrame) -> pd.DataFrame:
             continue
         ordinary, factored = by["ordinary"], by["factored"]
         target, budget = ordinary["mean"].iloc[-1], ordinary["env_steps"].iloc[-1]
-        hits = factored["env_steps"][factored["mean"].to_numpy() >= target]
-        first = float(hits.iloc[0]) if len(hits) else np.nan
+        above = factored["mean"].to_numpy() >= target
+        steps = factored["env_steps"].to_numpy()
+        first = float(steps[above][0]) if above.any() else np.nan
+        below = np.flatnonzero(~above)
+        stays = np.nan if not above[-1] else float(steps[below[-1] + 1] if len(below) else steps[0])
         rows.append({**dict(zip(keys, key)), "ordinary_final": target, "factored_final": factored["mean"].iloc[-1],
-                     "steps_to_match": first, "fraction": first / budget if len(hits) else np.nan,
-                     "reached": bool(len(hits))})
+                     "steps_to_match": first, "fraction": first / budget, "reached": bool(above.any()),
+                     "steps_to_stay": stays, "fraction_to_stay": stays / budget})
     return pd.DataFrame(rows)
 
 

@@ -1,6 +1,7 @@
 """Analysis on real Tune experiment folders whose learning curves have known answers."""
 
 import numpy as np
+import pandas as pd
 import pytest
 import ray
 from ray import tune
@@ -54,6 +55,20 @@ def test_curves_efficiency_and_final_returns(experiments, tmp_path):
     assert table.loc[("twice-as-fast", "factored"), "count"] == 2
     fig = plot_learning_curves(curves, tmp_path / "curves.png")
     assert (tmp_path / "curves.png").stat().st_size > 0 and len(fig.axes) == 2
+
+
+def test_efficiency_of_a_curve_that_touches_the_target_and_falls_back():
+    steps = np.arange(1, 11) * 100.0
+    factored = [0.5, 0.1, 0.0, 0.0, 0.3, 0.6, 0.9, 1.0, 1.0, 1.0]   # above 0.4 at 100 steps, stays from 600
+    curves = pd.DataFrame({"experiment": "dip", "env_config": "-", "mode": "masked", "critic": "-", "seeds": 5,
+                           "variant": ["factored"] * 10 + ["ordinary"] * 10, "env_steps": np.r_[steps, steps],
+                           "mean": np.r_[factored, np.linspace(0.0, 0.4, 10)], "std": 0.0})
+    (row,) = sample_efficiency(curves).to_dict("records")
+    assert row["steps_to_match"] == 100 and row["fraction"] == pytest.approx(0.1)
+    assert row["steps_to_stay"] == 600 and row["fraction_to_stay"] == pytest.approx(0.6)
+    ends_below = curves.assign(mean=np.r_[factored[:9], 0.2, np.linspace(0.0, 0.4, 10)])
+    (row,) = sample_efficiency(ends_below).to_dict("records")
+    assert row["reached"] and np.isnan(row["steps_to_stay"]) and np.isnan(row["fraction_to_stay"])
 
 
 def test_missing_folder_is_named(tmp_path):
