@@ -1,6 +1,7 @@
 """The benchmark suite: every suite and preset builds from the tuned examples; a smoke suite runs end to end."""
 
 import importlib.util
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -70,7 +71,8 @@ def test_smoke_dqn_suite_runs_and_reads_back(tmp_path):
                              "--plots", str(tmp_path / "plots")], capture_output=True, text=True, timeout=300)
     assert report.returncode == 0, report.stderr[-3000:]
     assert "4 trials, seeds [0, 1], env steps per trial" in report.stdout
-    assert report.stdout.count("n_bits=2 factored") == 1 and "n_bits=2 ordinary" in report.stdout
+    assert len(re.findall(r"n_bits=2 +factored +-?\d", report.stdout)) == 1
+    assert len(re.findall(r"n_bits=2 +ordinary +-?\d", report.stdout)) == 1
     assert (tmp_path / "plots" / "dqn-bitflip-smoke.png").stat().st_size > 10_000
     missing = subprocess.run([sys.executable, str(SCRIPT.parent / "report.py"), str(tmp_path / "nowhere")],
                              capture_output=True, text=True, timeout=300)
