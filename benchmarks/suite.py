@@ -59,7 +59,7 @@ PRESETS = {
 }
 # local budgets that differ from the algorithm's: Taxi acts randomly for Table 2's 10,000 warmup steps before it
 # searches; a search step over 8 cartpoles' 256 joint actions costs ~0.5 s (benchmarks/RESULTS-mcts.md)
-LOCAL_BUDGETS = {"mcts-taxi": 15000, "mcts-cartpole-8": 1000}
+LOCAL_BUDGETS = {"mcts-taxi": 15000, "mcts-cartpole-8": 800}
 # a 2-core machine runs PPO on the learner's process (RLlib's default asks 2 more CPUs per trial)
 LOCAL_CONFIG = {"FactoredMCTS": {}, "FastDQN": {}, "PPO": {"num_env_runners": 0, "num_envs_per_env_runner": 8}}
 # smoke runs also shrink the per-iteration work so that each trial finishes in seconds
