@@ -109,7 +109,8 @@ def plot_learning_curves(curves: pd.DataFrame, path=None, ylabel: str = "episode
         for variant, curve in panel.groupby("variant"):
             ax.plot(curve["env_steps"], curve["mean"], label=f"{variant} ({curve['seeds'].iloc[0]} seeds)")
             ax.fill_between(curve["env_steps"], curve["mean"] - curve["std"], curve["mean"] + curve["std"], alpha=0.25)
-        ax.set_title(" ".join(str(k) for k in key if k not in ("-", "masked", "")), fontsize=9)
+        experiment, *rest = (str(k) for k in key if k not in ("-", "masked", ""))
+        ax.set_title("\n".join([experiment, *rest]), fontsize=9)
         ax.set_xlabel("env steps")
         ax.set_ylabel(ylabel)
         ax.legend(fontsize=8)
