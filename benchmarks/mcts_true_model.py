@@ -48,7 +48,7 @@ def main():
         start = time.perf_counter()
         returns = run(lambda obs: joint[search(obs, env.unwrapped.simulate, joint, args.rollouts, horizon, 0.9, 6.4,
                                                rng)[0]].astype(np.int64), args.episodes)
-        print(f"  horizon {horizon:2d}, {args.rollouts} rollouts: returns {[round(r, 1) for r in returns]} "
+        print(f"  horizon {horizon:2d}, {args.rollouts} rollouts: returns {[round(float(r), 1) for r in returns]} "
               f"(mean {np.mean(returns):.1f}) in {time.perf_counter() - start:.0f} s")
 
 
