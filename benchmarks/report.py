@@ -5,9 +5,8 @@
 Prints, per results folder, what ran (trials, seeds, env steps, wall time per trial), the final return of each
 variant (mean ± std over seeds) and the paper's sample-efficiency figure (the fraction of the ordinary NN's budget
 at which the factored NN's mean curve first reaches the ordinary NN's final mean return, and from which it stays
-there). With ``--plots`` it
-saves ``<folder name>.png`` (returns; MCTS also ``<folder name>-loss.png``, the held-out model loss, like the
-paper's Fig. 3 top row). benchmarks/RESULTS.md is written from this output.
+there). With ``--plots`` it saves ``<folder name>.png`` (returns; MCTS also ``<folder name>-loss.png``, the
+held-out model loss, like the paper's Fig. 3 top row). benchmarks/RESULTS.md is written from this output.
 """
 
 from __future__ import annotations
@@ -28,45 +27,35 @@ def report(folder: Path, plots: Path | None) -> str:
     lines = [f"## {folder.name}",
              f"{df['trial'].nunique()} trials, seeds {sorted(set(df['seed']))}, env steps per trial "
              f"{int(last['env_steps'].min()):,}-{int(last['env_steps'].max()):,}, "
-             f"wall time per trial {_wall_times(folder)}"]
-    finals = final_returns(df)
-    lines += ["final return (mean ± std over seeds):"]
-    for _, row in finals.iterrows():
-        lines.append(f"  {row['env_config']:<32} {row['variant']:<9} {row['mean']:9.3f} ± {row['std']:7.3f}"
-                     f"  ({int(row['count'])} seeds)")
+             f"wall time per trial {last['time_s'].min():.0f}-{last['time_s'].max():.0f} s",
+             "final return (mean ± std over seeds):"]
+    lines += [f"  {r['env_config']:<32} {r['variant']:<9} {r['mean']:9.3f} ± {r['std']:7.3f}  ({int(r['count'])} seeds)"
+              for _, r in final_returns(df).iterrows()]
     curves = learning_curves(df)
     lines += ["sample efficiency (factored reaches the ordinary NN's final mean return):"]
     for _, row in sample_efficiency(curves).iterrows():
-        when = (f"first at {row['steps_to_match']:,.0f} steps = {row['fraction']:.0%} of the budget" if row["reached"]
-                else "never within the budget")
-        if row["reached"]:
+        if not row["reached"]:
+            when = "never within the budget"
+        else:
+            when = f"first at {row['steps_to_match']:,.0f} steps = {row['fraction']:.0%} of the budget"
             when += (f", for good from {row['steps_to_stay']:,.0f} = {row['fraction_to_stay']:.0%}"
-                     if row["steps_to_stay"] == row["steps_to_stay"] else ", but ends below it")
+                     if pd.notna(row["steps_to_stay"]) else ", but ends below it")
         lines.append(f"  {row['env_config']:<32} ordinary final {row['ordinary_final']:.3f}, factored final "
                      f"{row['factored_final']:.3f}: {when}")
-    if df["model_loss"].notna().any():
-        loss = df.dropna(subset=["model_loss"]).sort_values("env_steps").groupby("trial").tail(1)
-        agg = loss.groupby(["env_config", "variant"])["model_loss"].agg(["mean", "std"]).reset_index()
+    has_loss = df["model_loss"].notna().any()
+    if has_loss:
         lines += ["final held-out model loss (mean ± std over seeds):"]
         lines += [f"  {r['env_config']:<32} {r['variant']:<9} {r['mean']:.4g} ± {r['std']:.2g}"
-                  for _, r in agg.iterrows()]
+                  for _, r in final_returns(df, "model_loss").iterrows()]
     if plots is not None:
         plots.mkdir(parents=True, exist_ok=True)
         plot_learning_curves(curves, plots / f"{folder.name}.png")
         lines.append(f"plot: {plots / (folder.name + '.png')}")
-        if df["model_loss"].notna().any():
+        if has_loss:
             plot_learning_curves(learning_curves(df, value="model_loss"), plots / f"{folder.name}-loss.png",
                                  ylabel="held-out model loss")
             lines.append(f"plot: {plots / (folder.name + '-loss.png')}")
     return "\n".join(lines)
-
-
-def _wall_times(folder: Path) -> str:
-    from ray.tune import ExperimentAnalysis
-
-    seconds = [frame["time_total_s"].iloc[-1] for frame in ExperimentAnalysis(str(folder)).trial_dataframes.values()
-               if "time_total_s" in frame and len(frame)]
-    return f"{min(seconds):.0f}-{max(seconds):.0f} s" if seconds else "unknown"
 
 
 def main(argv=None) -> int:
@@ -74,7 +63,6 @@ def main(argv=None) -> int:
     parser.add_argument("folders", nargs="+", type=Path, help="Tune experiment folders written by benchmarks/suite.py")
     parser.add_argument("--plots", type=Path, help="save a PNG per folder here")
     args = parser.parse_args(argv)
-    pd.set_option("display.width", 160)
     for folder in args.folders:
         try:
             print(report(folder.expanduser(), args.plots), end="\n\n", flush=True)

@@ -51,15 +51,14 @@ SUITES = {
 }
 SUITES["discrete"] = SUITES["mcts"] + SUITES["dqn"] + SUITES["ppo-discrete"]
 SUITES["all"] = SUITES["discrete"] + SUITES["ppo-robots"]
-# preset -> (env steps per trial by algorithm, seeds); None keeps the tuned example's budget
+# preset -> (env steps per trial by algorithm, or by experiment where it differs; seeds); None keeps the tuned
+# example's budget. Local: Taxi acts randomly for Table 2's 10,000 warmup steps before it searches; a search step
+# over 8 cartpoles' 256 joint actions costs ~0.5 s (benchmarks/RESULTS-mcts.md).
 PRESETS = {
     "smoke": ({"FactoredMCTS": 200, "FastDQN": 400, "PPO": 400}, 2),
-    "local": ({"FactoredMCTS": 5000, "FastDQN": 20000, "PPO": 200000}, 5),
+    "local": ({"FactoredMCTS": 5000, "FastDQN": 20000, "PPO": 200000, "mcts-taxi": 15000, "mcts-cartpole-8": 800}, 5),
     "paper": (None, 5),
 }
-# local budgets that differ from the algorithm's: Taxi acts randomly for Table 2's 10,000 warmup steps before it
-# searches; a search step over 8 cartpoles' 256 joint actions costs ~0.5 s (benchmarks/RESULTS-mcts.md)
-LOCAL_BUDGETS = {"mcts-taxi": 15000, "mcts-cartpole-8": 800}
 # a 2-core machine runs PPO on the learner's process (RLlib's default asks 2 more CPUs per trial)
 LOCAL_CONFIG = {"FactoredMCTS": {}, "FastDQN": {}, "PPO": {"num_env_runners": 0, "num_envs_per_env_runner": 8}}
 # smoke runs also shrink the per-iteration work so that each trial finishes in seconds
@@ -98,9 +97,7 @@ def experiments(suite: str, preset: str, storage_path: str | None = None, sizes:
             overrides["env_config"] = {size_key: {"grid_search": chosen}}
         if preset in ("smoke", "local"):
             overrides.update((SMOKE_CONFIG if preset == "smoke" else LOCAL_CONFIG)[spec.run])
-        budget = LOCAL_BUDGETS.get(name) if preset == "local" else None
-        budget = budget or (budgets[spec.run] if budgets else None)
-        stop = {"timesteps_total": budget} if budget else None
+        stop = {"timesteps_total": budgets.get(name, budgets[spec.run])} if budgets else None
         (narrowed,) = [e for e in load_file(EXAMPLES / filename, overrides=overrides, stop=stop,
                                             storage_path=storage_path) if e.name == experiment]
         narrowed.name = f"{name}-{preset}"

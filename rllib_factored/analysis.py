@@ -18,12 +18,14 @@ from typing import Iterable
 import numpy as np
 import pandas as pd
 
-STEPS, RETURN, LOSS = "num_env_steps_sampled_lifetime", "env_runners/episode_return_mean", "model_loss_held_out"
+STEPS, RETURN, LOSS, TIME = ("num_env_steps_sampled_lifetime", "env_runners/episode_return_mean", "model_loss_held_out",
+                             "time_total_s")
 VARIANT_KEYS = ("experiment", "env_config", "variant", "mode", "critic")
 
 
 def load_experiments(paths: Iterable) -> pd.DataFrame:
-    """Columns: experiment, trial, variant, mode, critic, env_config, seed, env_steps, episode_return, model_loss."""
+    """Columns: experiment, trial, variant, mode, critic, env_config, seed, env_steps, episode_return, model_loss,
+    time_s (the trial's wall time so far)."""
     from ray.tune import ExperimentAnalysis
 
     frames = []
@@ -44,7 +46,8 @@ def load_experiments(paths: Iterable) -> pd.DataFrame:
                 "mode": model_config.get("mode", "masked"), "critic": model_config.get("critic", "-"),
                 "env_config": _describe(config.get("env_config") or {}), "seed": config.get("seed"),
                 "env_steps": progress[STEPS].to_numpy(float), "episode_return": progress[RETURN].to_numpy(float),
-                "model_loss": progress[LOSS].to_numpy(float) if LOSS in progress else np.nan}))
+                "model_loss": progress[LOSS].to_numpy(float) if LOSS in progress else np.nan,
+                "time_s": progress[TIME].to_numpy(float) if TIME in progress else np.nan}))
     if not frames:
         raise ValueError(f"No trial results with {STEPS!r} and {RETURN!r} under {list(map(str, paths))}")
     return pd.concat(frames, ignore_index=True)
@@ -93,10 +96,11 @@ def sample_efficiency(curves: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def final_returns(df: pd.DataFrame) -> pd.DataFrame:
-    """Each trial's last reported return, then mean, std and count over seeds, per experiment and variant."""
-    last = df.sort_values("env_steps").groupby("trial").tail(1)
-    return last.groupby(list(VARIANT_KEYS))["episode_return"].agg(["mean", "std", "count"]).reset_index()
+def final_returns(df: pd.DataFrame, value: str = "episode_return") -> pd.DataFrame:
+    """Each trial's last reported ``value`` (the return unless told), then mean, std and count over seeds, per
+    experiment and variant."""
+    last = df.dropna(subset=[value]).sort_values("env_steps").groupby("trial").tail(1)
+    return last.groupby(list(VARIANT_KEYS))[value].agg(["mean", "std", "count"]).reset_index()
 
 
 def plot_learning_curves(curves: pd.DataFrame, path=None, ylabel: str = "episode return"):

@@ -39,6 +39,7 @@ def test_tidy_table(experiments):
     assert len(df) == 2 * 4 * 20
     assert set(df["variant"]) == {"factored", "ordinary"} and set(df["seed"]) == {0, 1}
     assert set(df["env_config"]) == {"n_bits=4"} and set(df["experiment"]) == {"twice-as-fast", "slower"}
+    assert df["time_s"].gt(0).all() and df.groupby("trial")["time_s"].apply(lambda t: t.is_monotonic_increasing).all()
 
 
 def test_curves_efficiency_and_final_returns(experiments, tmp_path):
@@ -53,6 +54,8 @@ def test_curves_efficiency_and_final_returns(experiments, tmp_path):
     table = final_returns(load_experiments(experiments)).set_index(["experiment", "variant"])
     assert table.loc[("twice-as-fast", "factored"), "mean"] == pytest.approx(20.05)
     assert table.loc[("twice-as-fast", "factored"), "count"] == 2
+    steps = final_returns(load_experiments(experiments), "env_steps")  # any column's final value
+    assert (steps["mean"] == 10000).all() and (steps["std"] == 0).all()
     fig = plot_learning_curves(curves, tmp_path / "curves.png")
     assert (tmp_path / "curves.png").stat().st_size > 0 and len(fig.axes) == 2
 

@@ -28,8 +28,7 @@ def test_every_suite_builds_factored_vs_ordinary_over_the_presets_seeds(preset):
                     for t in trials}
         assert variants == {(d, s) for d in (False, True) for s in range(seeds)}, name
         if budget:
-            steps = suite.LOCAL_BUDGETS.get(name.removesuffix("-local"), budget[experiment.run]) \
-                if preset == "local" else budget[experiment.run]
+            steps = budget.get(name.removesuffix(f"-{preset}"), budget[experiment.run])
             assert experiment.stop == {"num_env_steps_sampled_lifetime": steps}, name
 
 
