@@ -12,7 +12,8 @@ figure's env sizes; a preset only changes the budget and the number of seeds:
   paper   the tuned examples' own budgets and 5 seeds, meant for a cluster (--address or RAY_ADDRESS)
 
 ``--sizes`` narrows the env sizes of the figures that have several (``--sizes 8``: the 8-bit / 8-cartpole
-panels). Results go to ``<storage-path>/<experiment>-<preset>``; ``rllib_factored.analysis`` reads them back.
+panels). Results go to ``<storage-path>/<experiment>-<preset>``, or ``<experiment>-<sizes>-<preset>`` when
+narrowed (``ppo-bitflip-8-local``); ``rllib_factored.analysis`` reads them back.
 """
 
 from __future__ import annotations
@@ -100,7 +101,9 @@ def experiments(suite: str, preset: str, storage_path: str | None = None, sizes:
         stop = {"timesteps_total": budgets.get(name, budgets[spec.run])} if budgets else None
         (narrowed,) = [e for e in load_file(EXAMPLES / filename, overrides=overrides, stop=stop,
                                             storage_path=storage_path) if e.name == experiment]
-        narrowed.name = f"{name}-{preset}"
+        # one folder per choice of sizes, so that runs of other sizes never land in (and hide) each other's results
+        chosen_sizes = "".join(f"-{n}" for n in sorted(sizes)) if sizes and figure_sizes else ""
+        narrowed.name = f"{name}{chosen_sizes}-{preset}"
         out.append(narrowed)
     return out
 

@@ -41,11 +41,13 @@ def test_local_taxi_budget_searches_after_table2s_warmup():
 def test_one_experiment_narrowed_to_sizes():
     (run,) = suite.experiments("ppo-bitflip", "local", sizes=[8])
     trials = run.trial_configs()
-    assert run.name == "ppo-bitflip-local" and len(trials) == 10
+    assert run.name == "ppo-bitflip-8-local" and len(trials) == 10
     assert {t.env_config["n_bits"] for t in trials} == {8}
     assert {(t.num_env_runners, t.num_envs_per_env_runner) for t in trials} == {(0, 8)}
     with pytest.raises(ValueError, match="'ppo-multi-cartpole' has the env sizes \\[2, 4\\]"):
         suite.experiments("ppo-discrete", "local", sizes=[8])
+    assert [e.name for e in suite.experiments("dqn-bitflip", "local", sizes=[4, 2])] == ["dqn-bitflip-2-4-local"]
+    assert [e.name for e in suite.experiments("dqn-bitflip", "local")] == ["dqn-bitflip-local"]
 
 
 def test_unknown_suite_or_preset():
