@@ -1,12 +1,12 @@
 """Factored DQN on BitFlip by discount: final return and how far the learned Q is from the optimal one.
 
     python benchmarks/dqn_bitflip_gamma.py [--bits 2] [--gammas 0.99 0.9] [--seeds 0 1 2 3 4] [--steps 20000]
-                                           [--ordinary | --mode masked|independent|shared]
+                                           [--ordinary | --mode masked|independent|shared] [--lr LR]
 
-Table 3's values (tuned_examples/bitflip_dqn.yaml) except the discount. BitFlip's optimal value is the number
-of mismatched bits (flip them all at once, +1 each), so the table shows, per run, the final return and the
-largest overestimate max_s (max_a Q(s, a) - V*(s)) over all unsolved states. Written to find why the
-factored Q fails BitFlip-2 at gamma 0.99 in 4 of 5 seeds (benchmarks/RESULTS.md).
+Table 3's values (tuned_examples/bitflip_dqn.yaml) except the discount (and ``--lr`` where given). BitFlip's
+optimal value is the number of mismatched bits (flip them all at once, +1 each), so the table shows, per run,
+the final return and the largest overestimate max_s (max_a Q(s, a) - V*(s)) over all unsolved states. Written
+to find why the factored Q fails BitFlip-2 at gamma 0.99 in 4 of 5 seeds (benchmarks/RESULTS.md).
 """
 
 from __future__ import annotations
@@ -34,9 +34,9 @@ def states(n_bits: int) -> tuple[np.ndarray, np.ndarray]:
     return obs, (obs[:, :n_bits] != obs[:, n_bits:]).sum(1).astype(np.float32)
 
 
-def run(n_bits: int, gamma: float, seed: int, steps: int, model_config: dict) -> tuple[float, float]:
+def run(n_bits: int, gamma: float, seed: int, steps: int, overrides: dict) -> tuple[float, float]:
     (experiment,) = load_file(EXAMPLE, overrides={"env_config": {"n_bits": n_bits}, "gamma": gamma, "seed": seed,
-                                                  "model_config": model_config})
+                                                  **overrides})
     (config,) = experiment.trial_configs()
     algo = config.build_algo()
     try:
@@ -59,18 +59,19 @@ def main():
     parser.add_argument("--steps", type=int, default=20000)
     parser.add_argument("--ordinary", action="store_true", help="the ordinary NN (dense graph) instead")
     parser.add_argument("--mode", choices=MODES, default="masked", help="the Factored NN's form (rllib_factored.nn)")
+    parser.add_argument("--lr", type=float, help="the learning rate (default: Table 3's)")
     args = parser.parse_args()
     ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
     variant = "ordinary" if args.ordinary else f"factored ({args.mode})"
-    model_config = {"dense": args.ordinary, "mode": args.mode}
-    print(f"{variant} DQN, BitFlip-{args.bits}, {args.steps} env steps; optimal return "
+    overrides = {"model_config": {"dense": args.ordinary, "mode": args.mode}, **({"lr": args.lr} if args.lr else {})}
+    print(f"{variant} DQN, BitFlip-{args.bits}, {args.steps} env steps, lr {args.lr or 'of Table 3'}; optimal return "
           f"{args.bits / 2 / (1 - 2 ** -args.bits):.2f} on average")
     print(f"{'gamma':>6} {'seed':>4} {'final return':>12} {'max overestimate of Q':>22}")
     try:
         for gamma in args.gammas:
             finals = []
             for seed in args.seeds:
-                final, over = run(args.bits, gamma, seed, args.steps, model_config)
+                final, over = run(args.bits, gamma, seed, args.steps, overrides)
                 finals.append(final)
                 print(f"{gamma:>6} {seed:>4} {final:>12.2f} {over:>22.2f}", flush=True)
             print(f"{gamma:>6} mean {np.mean(finals):>7.2f} ± {np.std(finals):.2f}", flush=True)
