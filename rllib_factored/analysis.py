@@ -113,7 +113,10 @@ def plot_learning_curves(curves: pd.DataFrame, path=None, ylabel: str = "episode
         for variant, curve in panel.groupby("variant"):
             ax.plot(curve["env_steps"], curve["mean"], label=f"{variant} ({curve['seeds'].iloc[0]} seeds)")
             ax.fill_between(curve["env_steps"], curve["mean"] - curve["std"], curve["mean"] + curve["std"], alpha=0.25)
-        experiment, *rest = (str(k) for k in key if k not in ("-", "masked", ""))
+        experiment, env_config, mode, critic = key
+        rest = [env_config] if env_config else []
+        rest += [f"mode: {mode}"] if mode != "masked" else []
+        rest += [f"critic: {critic}"] if critic != "-" else []
         ax.set_title("\n".join([experiment, *rest]), fontsize=9)
         ax.set_xlabel("env steps")
         ax.set_ylabel(ylabel)
