@@ -28,10 +28,12 @@ def run(n_bits: int, gamma: float, alpha: float, seed: int, steps: int, additive
     bit = np.arange(n_bits)
     tables = np.zeros((n_bits, 2, 2, 2)) if additive else {}
 
+    def rows(obs):  # each bit's table row: (bit index, its value, its target)
+        return bit, obs[:n_bits].astype(int), obs[n_bits:].astype(int)
+
     def q_values(obs):
-        b, t = obs[:n_bits].astype(int), obs[n_bits:].astype(int)
         if additive:
-            return tables[bit, b, t][bit[:, None], actions.T].sum(0)
+            return tables[rows(obs)][bit[:, None], actions.T].sum(0)
         return tables.setdefault(obs.tobytes(), np.zeros(len(actions)))
 
     obs, _ = env.reset(seed=seed)
@@ -44,8 +46,7 @@ def run(n_bits: int, gamma: float, alpha: float, seed: int, steps: int, additive
         target = reward + (0.0 if terminated else gamma * q_values(next_obs).max())
         delta = target - q[a]
         if additive:
-            b, t = obs[:n_bits].astype(int), obs[n_bits:].astype(int)
-            tables[bit, b, t, actions[a]] += alpha * delta
+            tables[(*rows(obs), actions[a])] += alpha * delta
         else:
             q[a] += alpha * delta
         episode_return += reward

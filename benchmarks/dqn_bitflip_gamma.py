@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import itertools
+from pathlib import Path
 
 import numpy as np
 import ray
@@ -24,7 +25,7 @@ from rllib_factored.analysis import STEPS
 from rllib_factored.experiment import load_file
 from rllib_factored.nn import MODES
 
-EXAMPLE = "tuned_examples/bitflip_dqn.yaml"
+EXAMPLE = Path(__file__).resolve().parents[1] / "tuned_examples" / "bitflip_dqn.yaml"
 
 
 def states(n_bits: int) -> tuple[np.ndarray, np.ndarray]:

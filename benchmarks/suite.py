@@ -93,17 +93,17 @@ def experiments(suite: str, preset: str, storage_path: str | None = None, sizes:
         filename, experiment, figure_sizes, size_key = EXPERIMENTS[name]
         (spec,) = [e for e in load_file(EXAMPLES / filename) if e.name == experiment]
         overrides: dict = {"seed": {"grid_search": list(range(seeds))}}
+        folder = name  # narrowed runs get a folder per choice of sizes, so that they never overwrite each other
         if figure_sizes:
             chosen = sorted(sizes) if sizes else figure_sizes[:1] if preset == "smoke" else figure_sizes
             overrides["env_config"] = {size_key: {"grid_search": chosen}}
+            folder += "".join(f"-{n}" for n in chosen) if sizes else ""
         if preset in ("smoke", "local"):
             overrides.update((SMOKE_CONFIG if preset == "smoke" else LOCAL_CONFIG)[spec.run])
         stop = {"timesteps_total": budgets.get(name, budgets[spec.run])} if budgets else None
         (narrowed,) = [e for e in load_file(EXAMPLES / filename, overrides=overrides, stop=stop,
                                             storage_path=storage_path) if e.name == experiment]
-        # one folder per choice of sizes, so that runs of other sizes never land in (and hide) each other's results
-        chosen_sizes = "".join(f"-{n}" for n in sorted(sizes)) if sizes and figure_sizes else ""
-        narrowed.name = f"{name}{chosen_sizes}-{preset}"
+        narrowed.name = f"{folder}-{preset}"
         out.append(narrowed)
     return out
 

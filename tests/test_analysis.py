@@ -74,6 +74,16 @@ def test_efficiency_of_a_curve_that_touches_the_target_and_falls_back():
     assert row["reached"] and np.isnan(row["steps_to_stay"]) and np.isnan(row["fraction_to_stay"])
 
 
+def test_panel_titles_name_what_differs_from_the_defaults():
+    grid = np.array([0.0, 1.0])
+    curves = pd.DataFrame([{"experiment": e, "env_config": "n_bits=2", "variant": v, "mode": m, "critic": c,
+                            "env_steps": x, "mean": 1.0, "std": 0.1, "seeds": 5}
+                           for e, m, c in (("default", "masked", "-"), ("other", "independent", "none"))
+                           for v in ("factored", "ordinary") for x in grid])
+    fig = plot_learning_curves(curves)
+    assert [ax.get_title() for ax in fig.axes] == ["default\nn_bits=2", "other\nn_bits=2\nmode: independent\ncritic: none"]
+
+
 def test_missing_folder_is_named(tmp_path):
     with pytest.raises(ValueError, match="does not exist"):
         load_experiments([tmp_path / "nope"])
