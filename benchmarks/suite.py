@@ -26,18 +26,20 @@ from pathlib import Path
 EXAMPLES = Path(__file__).resolve().parents[1] / "tuned_examples"
 
 # figure -> (tuned-example file, experiment, the env sizes the figure shows, env size key)
+# The paper's GAE-off "Critic" runs (Fig. 10, 12) are ppo-bitflip and ppo-multi-cartpole(-8) themselves: at Tables
+# 8 and 9's lambda (unset, so 1) the advantage with GAE is the one without (tests/test_suite.py).
 EXPERIMENTS = {
     "mcts-cartpole": ("mcts_cartpole.yaml", "mcts-cartpole", [4], "num_cartpoles"),          # Fig. 3a
     "mcts-cartpole-8": ("mcts_cartpole.yaml", "mcts-cartpole-8", [8], "num_cartpoles"),      # Fig. 3b
     "mcts-taxi": ("mcts_taxi.yaml", "mcts-taxi", None, None),                                 # Fig. 3c
     "dqn-bitflip": ("bitflip_dqn.yaml", "bitflip-dqn", [2, 4, 8], "n_bits"),                  # Fig. 4a, 7a-c
     "dqn-multi-cartpole": ("multi_cartpole_dqn.yaml", "multi-cartpole-dqn", [2, 4, 8], "num_cartpoles"),  # 4b-c, 7d-f
-    "ppo-bitflip": ("bitflip_ppo.yaml", "bitflip-ppo", [2, 4, 8], "n_bits"),                  # Fig. 5a, 8
+    "ppo-bitflip": ("bitflip_ppo.yaml", "bitflip-ppo", [2, 4, 8], "n_bits"),                  # Fig. 5a, 8, 10
     "ppo-bitflip-no-critic": ("bitflip_ppo.yaml", "bitflip-ppo-no-critic", [2, 4, 8], "n_bits"),  # Fig. 9
-    "ppo-multi-cartpole": ("multi_cartpole_ppo_table9.yaml", "multi-cartpole-ppo", [2, 4], "num_cartpoles"),  # 5b, 8
+    "ppo-multi-cartpole": ("multi_cartpole_ppo_table9.yaml", "multi-cartpole-ppo", [2, 4], "num_cartpoles"),  # 5b, 8, 12a-b
     "ppo-multi-cartpole-no-critic": ("multi_cartpole_ppo_table9.yaml", "multi-cartpole-ppo-no-critic", [2, 4],
                                      "num_cartpoles"),                                        # Fig. 11a-b
-    "ppo-multi-cartpole-8": ("multi_cartpole_ppo.yaml", "multi-cartpole-8-ppo", None, None),  # Fig. 5c
+    "ppo-multi-cartpole-8": ("multi_cartpole_ppo.yaml", "multi-cartpole-8-ppo", None, None),  # 5c, 12c
     "ppo-multi-cartpole-8-no-critic": ("multi_cartpole_ppo.yaml", "multi-cartpole-8-ppo-no-critic", None, None),
     "ppo-halfcheetah": ("halfcheetah.yaml", "halfcheetah-ppo", None, None),                   # Fig. 6a
     "ppo-ant": ("ant.yaml", "ant-ppo", None, None),                                           # Fig. 6b

@@ -4,7 +4,11 @@ tuned example builds every trial's config with the appendix's values."""
 import glob
 from pathlib import Path
 
+import numpy as np
 import pytest
+from ray.rllib.evaluation.postprocessing import Postprocessing, compute_advantages
+from ray.rllib.policy.sample_batch import SampleBatch
+from ray.rllib.utils.postprocessing.value_predictions import compute_value_targets
 
 from rllib_factored.experiment import from_spec, load_file, mean_std_filter
 
@@ -31,6 +35,24 @@ def test_use_gae_false_is_lambda_one_on_the_new_stack():
     assert c.lambda_ == 1.0 and c.use_gae is True
     with pytest.raises(ValueError, match="'use_gae: false' means lambda = 1"):
         build({"use_gae": False, "lambda": 0.95})
+
+
+@pytest.mark.parametrize("terminated", [False, True])
+def test_old_no_gae_targets_are_the_new_stacks_gae_at_lambda_one(terminated):
+    """Why ``use_gae: false`` becomes lambda = 1: old RLlib's no-GAE value targets (the discounted return,
+    bootstrapped with V at a truncation) are what RLlib 2.60's GAE computes at lambda 1, and not at 0.95."""
+    rng = np.random.default_rng(0)
+    steps, gamma = 20, 0.995
+    rewards, values = rng.normal(size=steps), rng.normal(size=steps + 1)  # values[-1]: V of the last next-obs
+    old = compute_advantages(SampleBatch({SampleBatch.REWARDS: rewards, SampleBatch.VF_PREDS: values[:-1]}),
+                             last_r=0.0 if terminated else values[-1], gamma=gamma, use_gae=False, use_critic=True)
+    # the rows that RLlib's AddOneTsToEpisodesAndTruncate makes: the episode, then one bootstrap row
+    last_real = np.eye(steps + 1)[steps - 1]
+    flags = {"terminateds": last_real if terminated else 0 * last_real,
+             "truncateds": 0 * last_real if terminated else last_real}
+    for lambda_, same in ((1.0, True), (0.95, False)):
+        new = compute_value_targets(values, np.append(rewards, 0.0), **flags, gamma=gamma, lambda_=lambda_)
+        assert np.allclose(new[:-1], old[Postprocessing.VALUE_TARGETS], atol=1e-5) is same
 
 
 def test_old_dqn_keys_reach_rllib_under_their_new_names():

@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from rllib_factored.analysis import learning_curves, load_experiments, sample_efficiency
+from rllib_factored.experiment import load_file
 from rllib_factored.factored_mcts import MCTSConfig
 
 SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "suite.py"
@@ -30,6 +31,21 @@ def test_every_suite_builds_factored_vs_ordinary_over_the_presets_seeds(preset):
         if budget:
             steps = budget.get(name.removesuffix(f"-{preset}"), budget[experiment.run])
             assert experiment.stop == {"num_env_steps_sampled_lifetime": steps}, name
+
+
+@pytest.mark.parametrize("name", ["ppo-bitflip", "ppo-multi-cartpole", "ppo-multi-cartpole-8"])
+def test_the_papers_gae_off_runs_are_the_suites_ppo_runs(name):
+    """Fig. 10 and 12 ("Critic": GAE off) need no experiments of their own: at Tables 8 and 9's lambda (unset,
+    RLlib's 1.0) turning GAE off builds exactly the same trials."""
+    filename, experiment = suite.EXPERIMENTS[name][:2]
+    (with_gae,) = [e for e in load_file(suite.EXAMPLES / filename) if e.name == experiment]
+    (without,) = [e for e in load_file(suite.EXAMPLES / filename, overrides={"use_gae": False})
+                  if e.name == experiment]
+    configs = [[t.to_dict() for t in e.trial_configs()] for e in (with_gae, without)]
+    assert configs[0] == configs[1] and {c["lambda"] for c in configs[0]} == {1.0}
+    (lower,) = [e for e in load_file(suite.EXAMPLES / filename, overrides={"use_gae": True, "lambda": 0.95})
+                if e.name == experiment]
+    assert [t.to_dict() for t in lower.trial_configs()] != configs[0]
 
 
 def test_local_taxi_budget_searches_after_table2s_warmup():

@@ -1,8 +1,9 @@
 # Appendix B, Table 9 ("the rest of the Factored PPO experiments"): Factored PPO on BitFlip with 2, 4 and 8 bits
-# (paper Fig. 5a, 8; Fig. 10 with a critic but no GAE, Fig. 9 without). Values as in the table, in its own
-# (RLlib 0.8) key names, which `rllib train` translates; where the table is silent, RLlib's default stands. Each
-# experiment is a Tune grid: bits x the factored policy vs the ordinary NN (the same module with a dense graph)
-# x 5 seeds.
+# (paper Fig. 5a and 8; Fig. 9 without a critic). Fig. 10, with a critic but GAE off, is `bitflip-ppo` itself:
+# the table leaves lambda at RLlib's 1, where the advantage with GAE is the one without. Values as in the table,
+# in its own (RLlib 0.8) key names, which `rllib train` translates; where the table is silent, RLlib's default
+# stands. Each experiment is a Tune grid: bits x the factored policy vs the ordinary NN (the same module with a
+# dense graph) x 5 seeds.
 bitflip-ppo:
   run: PPO
   env: rllib_factored/BitFlip-v0

@@ -1,7 +1,8 @@
-# Appendix B, Table 8: Factored PPO on Multi-CartPole with 8 cartpoles (paper Fig. 5c; Fig. 11c/12c without and
-# with a critic). Values as in the table, in its own (RLlib 0.8) key names, which `rllib train` translates;
-# where the table is silent, RLlib's default stands. Each experiment is a Tune grid: the factored policy vs the
-# ordinary NN (the same module with a dense graph), 5 seeds each.
+# Appendix B, Table 8: Factored PPO on Multi-CartPole with 8 cartpoles (paper Fig. 5c; Fig. 11c without a
+# critic). Fig. 12c, with a critic but GAE off, is `multi-cartpole-8-ppo` itself: the table leaves lambda at
+# RLlib's 1, where the advantage with GAE is the one without. Values as in the table, in its own (RLlib 0.8) key
+# names, which `rllib train` translates; where the table is silent, RLlib's default stands. Each experiment is a
+# Tune grid: the factored policy vs the ordinary NN (the same module with a dense graph), 5 seeds each.
 multi-cartpole-8-ppo:
   run: PPO
   env: rllib_factored/MultiCartPole-v0

@@ -1,8 +1,9 @@
 # Appendix B, Table 9 ("the rest of the Factored PPO experiments"): Factored PPO on Multi-CartPole with 2 and 4
-# cartpoles (paper Fig. 5b, 8; Fig. 12 with a critic but no GAE, Fig. 11 without). 8 cartpoles use Table 8:
-# multi_cartpole_ppo.yaml. Values as in the table, in its own (RLlib 0.8) key names, which `rllib train`
-# translates; where the table is silent, RLlib's default stands. Each experiment is a Tune grid: cartpoles x
-# the factored policy vs the ordinary NN (the same module with a dense graph) x 5 seeds.
+# cartpoles (paper Fig. 5b and 8; Fig. 11 without a critic). Fig. 12, with a critic but GAE off, is
+# `multi-cartpole-ppo` itself: the table leaves lambda at RLlib's 1, where the advantage with GAE is the one
+# without. 8 cartpoles use Table 8: multi_cartpole_ppo.yaml. Values as in the table, in its own (RLlib 0.8) key
+# names, which `rllib train` translates; where the table is silent, RLlib's default stands. Each experiment is a
+# Tune grid: cartpoles x the factored policy vs the ordinary NN (the same module with a dense graph) x 5 seeds.
 multi-cartpole-ppo:
   run: PPO
   env: rllib_factored/MultiCartPole-v0
