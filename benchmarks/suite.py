@@ -1,7 +1,7 @@
 """The paper's experiments as Tune sweeps, at a budget preset, on this machine or an existing Ray cluster.
 
     python benchmarks/suite.py SUITE|EXPERIMENT [--preset smoke|local|paper] [--sizes N ...] [--storage-path DIR]
-                               [--address ADDR]
+                               [--address ADDR] [--resume]
 
 Every experiment is a tuned example (tuned_examples/, one source of truth for hyperparameters), narrowed to the
 figure's env sizes; a preset only changes the budget and the number of seeds:
@@ -13,7 +13,8 @@ figure's env sizes; a preset only changes the budget and the number of seeds:
 
 ``--sizes`` narrows the env sizes of the figures that have several (``--sizes 8``: the 8-bit / 8-cartpole
 panels). Results go to ``<storage-path>/<experiment>-<preset>``, or ``<experiment>-<sizes>-<preset>`` when
-narrowed (``ppo-bitflip-8-local``); ``rllib_factored.analysis`` reads them back.
+narrowed (``ppo-bitflip-8-local``); ``rllib_factored.analysis`` reads them back. ``--resume`` goes on with an
+interrupted run of the same command (Ctrl-C, a lost node, a session's end): finished trials stay.
 """
 
 from __future__ import annotations
@@ -118,6 +119,7 @@ def main(argv=None) -> int:
     parser.add_argument("--sizes", type=int, nargs="+", help="only these env sizes (bits, cartpoles)")
     parser.add_argument("--storage-path", default=os.path.expanduser("~/ray_results"))
     parser.add_argument("--address", help="an existing Ray cluster (default: $RAY_ADDRESS, else a local one)")
+    parser.add_argument("--resume", action="store_true", help="go on with an interrupted run of this command")
     args = parser.parse_args(argv)
     import ray
 
@@ -131,7 +133,10 @@ def main(argv=None) -> int:
     try:
         for experiment in runs:
             check_resources(experiment, ray.cluster_resources(), strict=not (args.address or os.environ.get("RAY_ADDRESS")))
-            train(experiment)
+            train(experiment, resume=args.resume)
+    except ValueError as e:
+        print(f"suite: error: {e}", file=sys.stderr)
+        return 2
     finally:
         ray.shutdown()
     print(f"suite {args.suite} ({args.preset}): results in " + ", ".join(

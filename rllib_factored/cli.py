@@ -1,10 +1,12 @@
 """The ``rllib`` command: ``rllib train -f FILE.yaml`` runs RLlib's classic tuned examples through Ray Tune.
 
     rllib train -f tuned_examples/ant.yaml [--stop JSON] [--config JSON] [--storage-path DIR]
-                [--num-samples N] [--address ADDR]
+                [--num-samples N] [--address ADDR] [--resume]
     rllib train --run PPO --env rllib_factored/BitFlip-v0 --config '{"rl_module": "factored"}' --stop '{...}'
 
 Without ``--address`` it attaches to the cluster in ``RAY_ADDRESS`` if set, else starts Ray on this machine.
+``--resume`` continues an interrupted run of the same experiments where Tune saved it (Tune's ``Tuner.restore``):
+finished trials stay, unfinished and errored ones go on from their last checkpoint, or from the start without one.
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         for experiment in experiments:
             check_resources(experiment, ray.cluster_resources(), strict=not attached)
-            train(experiment)
+            train(experiment, resume=args.resume)
     except ValueError as e:
         print(f"rllib: error: {e}", file=sys.stderr)
         return 2
@@ -64,22 +66,28 @@ def check_resources(experiment: Experiment, cluster: dict, strict: bool) -> None
                 return
 
 
-def train(experiment: Experiment):
-    """Runs one experiment with Tune; prints a line per iteration and, at the end, where the results are."""
+def train(experiment: Experiment, resume: bool = False):
+    """Runs one experiment with Tune, or with ``resume`` goes on with its interrupted run; prints a line per
+    iteration and, at the end, where the results are."""
     from ray import tune
 
     storage = os.path.abspath(experiment.storage_path or os.path.expanduser("~/ray_results"))
-    tuner = tune.Tuner(
-        experiment.trainable, param_space=experiment.config,
-        tune_config=tune.TuneConfig(num_samples=experiment.num_samples),
-        run_config=tune.RunConfig(
-            name=experiment.name, storage_path=storage, stop=experiment.stop, verbose=0,
-            callbacks=[ProgressLines()],
-            checkpoint_config=tune.CheckpointConfig(checkpoint_frequency=experiment.checkpoint_freq,
-                                                    checkpoint_at_end=experiment.checkpoint_at_end,
-                                                    num_to_keep=experiment.keep_checkpoints_num)))
-    results = tuner.fit()
     path = os.path.join(storage, experiment.name)
+    if resume:
+        if not tune.Tuner.can_restore(path):
+            raise ValueError(f"experiment {experiment.name!r}: no run to resume in {path}")
+        tuner = tune.Tuner.restore(path, experiment.trainable, resume_errored=True)
+    else:
+        tuner = tune.Tuner(
+            experiment.trainable, param_space=experiment.config,
+            tune_config=tune.TuneConfig(num_samples=experiment.num_samples),
+            run_config=tune.RunConfig(
+                name=experiment.name, storage_path=storage, stop=experiment.stop, verbose=0,
+                callbacks=[ProgressLines()],
+                checkpoint_config=tune.CheckpointConfig(checkpoint_frequency=experiment.checkpoint_freq,
+                                                        checkpoint_at_end=experiment.checkpoint_at_end,
+                                                        num_to_keep=experiment.keep_checkpoints_num)))
+    results = tuner.fit()
     errors = [r for r in results if r.error]
     print(f"{experiment.name}: {len(results)} trial(s), {len(errors)} failed; results in {path}", flush=True)
     for r in errors:
@@ -147,6 +155,8 @@ def _parser() -> argparse.ArgumentParser:
     train_cmd.add_argument("--storage-path", help="where Tune writes results (default ~/ray_results)")
     train_cmd.add_argument("--num-samples", type=int, help="repeat each grid point this many times")
     train_cmd.add_argument("--address", help="an existing Ray cluster (default: $RAY_ADDRESS, else a local one)")
+    train_cmd.add_argument("--resume", action="store_true",
+                           help="go on with an interrupted run of these experiments in --storage-path")
     return parser
 
 

@@ -1,6 +1,7 @@
 """The ``rllib`` console script, run as a user runs it."""
 
 import json
+import signal
 import subprocess
 from pathlib import Path
 
@@ -27,6 +28,36 @@ def test_train_file_writes_results_and_a_checkpoint_and_prints_progress(tmp_path
     assert list(trial.glob("checkpoint_*/algorithm_state.pkl"))
     params = json.loads((trial / "params.json").read_text())
     assert params["_model_config"]["env_config"] == {"n_bits": 3, "joint_action": True}
+
+
+def test_resume_goes_on_with_an_interrupted_run(tmp_path):
+    args = ["train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
+            "--stop", '{"timesteps_total": 1000}',
+            "--config", json.dumps({"env_config": {"n_bits": 3}, "seed": {"grid_search": [0, 1, 2]},
+                                    "model_config": {"dense": False}, "min_sample_timesteps_per_iteration": 100,
+                                    "num_steps_sampled_before_learning_starts": 100})]
+    first = subprocess.Popen(["rllib", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    for line in first.stdout:  # interrupt as a user does, once the first iteration has reported
+        if " iter " in line:
+            first.send_signal(signal.SIGINT)
+            break
+    first.communicate(timeout=300)
+    experiment = tmp_path / "bitflip-dqn"
+
+    def steps_per_trial():
+        steps = []
+        for trial in experiment.glob("FastDQN*"):
+            rows = (trial / "result.json").read_text().splitlines() if (trial / "result.json").exists() else []
+            steps.append(json.loads(rows[-1])["num_env_steps_sampled_lifetime"] if rows else 0)
+        return sorted(steps)
+
+    assert len(steps_per_trial()) == 3 and steps_per_trial()[0] < 1000  # 2 CPUs: the third trial waited
+    resumed = rllib(*args, "--resume")
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert len(steps_per_trial()) == 3 and steps_per_trial()[0] >= 1000, resumed.stdout
+    assert "bitflip-dqn: 3 trial(s), 0 failed" in resumed.stdout
+    missing = rllib(*args[:3], "--storage-path", str(tmp_path / "elsewhere"), "--resume")
+    assert missing.returncode == 2 and "experiment 'bitflip-dqn': no run to resume in" in missing.stderr
 
 
 def test_train_without_a_file(tmp_path):

@@ -66,6 +66,13 @@ def test_one_experiment_narrowed_to_sizes():
     assert [e.name for e in suite.experiments("dqn-bitflip", "local")] == ["dqn-bitflip-local"]
 
 
+def test_resume_without_a_run_to_resume_is_an_error(tmp_path):
+    out = subprocess.run([sys.executable, str(SCRIPT), "dqn-bitflip", "--storage-path", str(tmp_path), "--resume"],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 2 and "Traceback" not in out.stderr
+    assert f"experiment 'dqn-bitflip-smoke': no run to resume in {tmp_path / 'dqn-bitflip-smoke'}" in out.stderr
+
+
 def test_unknown_suite_or_preset():
     with pytest.raises(ValueError, match="Unknown suite 'dq'.*the experiments"):
         suite.experiments("dq", "smoke")
