@@ -14,7 +14,8 @@ figure's env sizes; a preset only changes the budget and the number of seeds:
 ``--sizes`` narrows the env sizes of the figures that have several (``--sizes 8``: the 8-bit / 8-cartpole
 panels). Results go to ``<storage-path>/<experiment>-<preset>``, or ``<experiment>-<sizes>-<preset>`` when
 narrowed (``ppo-bitflip-8-local``); ``rllib_factored.analysis`` reads them back. ``--resume`` goes on with an
-interrupted run of the same command (Ctrl-C, a lost node, a session's end): finished trials stay.
+interrupted run of the same command (Ctrl-C, a lost node, a session's end): finished trials and experiments
+stay, the interrupted one goes on, those not started yet start.
 """
 
 from __future__ import annotations
@@ -123,7 +124,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     import ray
 
-    from rllib_factored.cli import check_resources, train
+    from rllib_factored.cli import check_resources, check_resumable, train
 
     try:
         runs = experiments(args.suite, args.preset, args.storage_path, args.sizes)
@@ -131,6 +132,8 @@ def main(argv=None) -> int:
         parser.error(str(e))
     ray.init(address=args.address, include_dashboard=False, log_to_driver=False)
     try:
+        if args.resume:
+            check_resumable(runs)
         for experiment in runs:
             check_resources(experiment, ray.cluster_resources(), strict=not (args.address or os.environ.get("RAY_ADDRESS")))
             train(experiment, resume=args.resume)

@@ -6,7 +6,8 @@
 
 Without ``--address`` it attaches to the cluster in ``RAY_ADDRESS`` if set, else starts Ray on this machine.
 ``--resume`` continues an interrupted run of the same experiments where Tune saved it (Tune's ``Tuner.restore``):
-finished trials stay, unfinished and errored ones go on from their last checkpoint, or from the start without one.
+finished trials stay, unfinished and errored ones go on from their last checkpoint, or from the start without one;
+an experiment of the file that had not started yet starts.
 """
 
 from __future__ import annotations
@@ -34,6 +35,8 @@ def main(argv: list[str] | None = None) -> int:
     attached = bool(args.address or os.environ.get("RAY_ADDRESS"))
     ray.init(address=args.address, include_dashboard=False, log_to_driver=False)  # address None -> RAY_ADDRESS
     try:
+        if args.resume:
+            check_resumable(experiments)
         for experiment in experiments:
             check_resources(experiment, ray.cluster_resources(), strict=not attached)
             train(experiment, resume=args.resume)
@@ -66,23 +69,35 @@ def check_resources(experiment: Experiment, cluster: dict, strict: bool) -> None
                 return
 
 
-def train(experiment: Experiment, resume: bool = False):
-    """Runs one experiment with Tune, or with ``resume`` goes on with its interrupted run; prints a line per
-    iteration and, at the end, where the results are."""
+def check_resumable(experiments: list[Experiment]) -> None:
+    """``--resume`` with no saved run for any of the experiments is a mistake (a wrong --storage-path, say)."""
     from ray import tune
 
-    storage = os.path.abspath(experiment.storage_path or os.path.expanduser("~/ray_results"))
-    path = os.path.join(storage, experiment.name)
-    if resume:
-        if not tune.Tuner.can_restore(path):
-            raise ValueError(f"experiment {experiment.name!r}: no run to resume in {path}")
+    if not any(tune.Tuner.can_restore(run_path(e)) for e in experiments):
+        raise ValueError("no run to resume: " + ", ".join(f"experiment {e.name!r} has none in {run_path(e)}"
+                                                          for e in experiments))
+
+
+def run_path(experiment: Experiment) -> str:
+    """Where Tune writes the experiment's run: ``<storage path>/<name>``."""
+    return os.path.join(os.path.abspath(experiment.storage_path or os.path.expanduser("~/ray_results")),
+                        experiment.name)
+
+
+def train(experiment: Experiment, resume: bool = False):
+    """Runs one experiment with Tune, or with ``resume`` goes on with its interrupted run where there is one;
+    prints a line per iteration and, at the end, where the results are."""
+    from ray import tune
+
+    path = run_path(experiment)
+    if resume and tune.Tuner.can_restore(path):
         tuner = tune.Tuner.restore(path, experiment.trainable, resume_errored=True)
     else:
         tuner = tune.Tuner(
             experiment.trainable, param_space=experiment.config,
             tune_config=tune.TuneConfig(num_samples=experiment.num_samples),
             run_config=tune.RunConfig(
-                name=experiment.name, storage_path=storage, stop=experiment.stop, verbose=0,
+                name=experiment.name, storage_path=os.path.dirname(path), stop=experiment.stop, verbose=0,
                 callbacks=[ProgressLines()],
                 checkpoint_config=tune.CheckpointConfig(checkpoint_frequency=experiment.checkpoint_freq,
                                                         checkpoint_at_end=experiment.checkpoint_at_end,

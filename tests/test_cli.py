@@ -57,7 +57,7 @@ def test_resume_goes_on_with_an_interrupted_run(tmp_path):
     assert len(steps_per_trial()) == 3 and steps_per_trial()[0] >= 1000, resumed.stdout
     assert "bitflip-dqn: 3 trial(s), 0 failed" in resumed.stdout
     missing = rllib(*args[:3], "--storage-path", str(tmp_path / "elsewhere"), "--resume")
-    assert missing.returncode == 2 and "experiment 'bitflip-dqn': no run to resume in" in missing.stderr
+    assert missing.returncode == 2 and "no run to resume: experiment 'bitflip-dqn' has none in" in missing.stderr
 
 
 def test_train_without_a_file(tmp_path):

@@ -2,6 +2,7 @@
 
 import importlib.util
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -70,7 +71,7 @@ def test_resume_without_a_run_to_resume_is_an_error(tmp_path):
     out = subprocess.run([sys.executable, str(SCRIPT), "dqn-bitflip", "--storage-path", str(tmp_path), "--resume"],
                          capture_output=True, text=True, timeout=300)
     assert out.returncode == 2 and "Traceback" not in out.stderr
-    assert f"experiment 'dqn-bitflip-smoke': no run to resume in {tmp_path / 'dqn-bitflip-smoke'}" in out.stderr
+    assert f"no run to resume: experiment 'dqn-bitflip-smoke' has none in {tmp_path / 'dqn-bitflip-smoke'}" in out.stderr
 
 
 def test_unknown_suite_or_preset():
@@ -101,6 +102,16 @@ def test_smoke_dqn_suite_runs_and_reads_back(tmp_path):
     missing = subprocess.run([sys.executable, str(SCRIPT.parent / "report.py"), str(tmp_path / "nowhere")],
                              capture_output=True, text=True, timeout=300)
     assert missing.returncode == 2 and "nowhere' does not exist" in missing.stderr
+    # a suite cut short between its experiments: --resume keeps the finished one and runs the one not started
+    shutil.rmtree(tmp_path / "dqn-multi-cartpole-smoke")
+    before = sorted(p.name for p in (tmp_path / "dqn-bitflip-smoke").iterdir())
+    resumed = subprocess.run([sys.executable, str(SCRIPT), "dqn", "--preset", "smoke", "--storage-path", str(tmp_path),
+                              "--resume"], capture_output=True, text=True, timeout=900)
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert sorted(p.name for p in (tmp_path / "dqn-bitflip-smoke").glob("FastDQN*")) == [
+        name for name in before if name.startswith("FastDQN")]
+    again = load_experiments([tmp_path / "dqn-multi-cartpole-smoke"])
+    assert again["trial"].nunique() == 4 and again.groupby("trial")["env_steps"].max().min() >= 400
     # the results notebook, run on these smoke results (as a user points it at a suite's folders)
     import os
 
