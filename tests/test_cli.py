@@ -51,10 +51,12 @@ def test_resume_goes_on_with_an_interrupted_run(tmp_path):
             steps.append(json.loads(rows[-1])["num_env_steps_sampled_lifetime"] if rows else 0)
         return sorted(steps)
 
-    assert len(steps_per_trial()) == 3 and steps_per_trial()[0] < 1000  # 2 CPUs: the third trial waited
+    interrupted = steps_per_trial()
+    assert len(interrupted) == 3 and interrupted[0] < 1000  # 2 CPUs: the third trial waited
     resumed = rllib(*args, "--resume")
     assert resumed.returncode == 0, resumed.stderr[-3000:]
-    assert len(steps_per_trial()) == 3 and steps_per_trial()[0] >= 1000, resumed.stdout
+    finished = steps_per_trial()
+    assert len(finished) == 3 and finished[0] >= 1000, resumed.stdout
     assert "bitflip-dqn: 3 trial(s), 0 failed" in resumed.stdout
     missing = rllib(*args[:3], "--storage-path", str(tmp_path / "elsewhere"), "--resume")
     assert missing.returncode == 2 and "no run to resume: experiment 'bitflip-dqn' has none in" in missing.stderr
