@@ -9,6 +9,7 @@ figure's env sizes; a preset only changes the budget and the number of seeds:
   smoke   minutes: 2 seeds, a few hundred env steps, the smallest env size; checks that a suite runs end to end
   local   this 2-core machine: 5 seeds at the budgets below (DQN: Table 3's 20,000 steps), PPO sampling from 8
           envs on the learner's process
+  long    local, with PPO at 1,000,000 env steps per trial: the budget that decides Fig. 5a-c
   paper   the tuned examples' own budgets and 5 seeds, meant for a cluster (--address or RAY_ADDRESS)
 
 ``--sizes`` narrows the env sizes of the figures that have several (``--sizes 8``: the 8-bit / 8-cartpole
@@ -64,6 +65,7 @@ PRESETS = {
     "local": ({"FactoredMCTS": 5000, "FastDQN": 20000, "PPO": 200000, "mcts-taxi": 15000, "mcts-cartpole-8": 800}, 5),
     "paper": (None, 5),
 }
+PRESETS["long"] = ({**PRESETS["local"][0], "PPO": 1_000_000}, 5)  # local, but PPO long enough to decide Fig. 5a-c
 # a 2-core machine runs PPO on the learner's process (RLlib's default asks 2 more CPUs per trial)
 LOCAL_CONFIG = {"FactoredMCTS": {}, "FastDQN": {}, "PPO": {"num_env_runners": 0, "num_envs_per_env_runner": 8}}
 # smoke runs also shrink the per-iteration work so that each trial finishes in seconds
@@ -102,7 +104,7 @@ def experiments(suite: str, preset: str, storage_path: str | None = None, sizes:
             chosen = sorted(sizes) if sizes else figure_sizes[:1] if preset == "smoke" else figure_sizes
             overrides["env_config"] = {size_key: {"grid_search": chosen}}
             folder += "".join(f"-{n}" for n in chosen) if sizes else ""
-        if preset in ("smoke", "local"):
+        if preset != "paper":
             overrides.update((SMOKE_CONFIG if preset == "smoke" else LOCAL_CONFIG)[spec.run])
         stop = {"timesteps_total": budgets.get(name, budgets[spec.run])} if budgets else None
         (narrowed,) = [e for e in load_file(EXAMPLES / filename, overrides=overrides, stop=stop,
