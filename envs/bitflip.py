@@ -63,7 +63,9 @@ class BitFlipEnv(FactoredEnv, gym.Env):
 
     def _policy_graph(self) -> FactoredGraph:
         obs, act = self._groups()
-        return FactoredGraph(obs, act, {f"flip{i}": [f"bit{i}", f"target{i}"] for i in range(self.n_bits)})
+        n = range(self.n_bits)
+        return FactoredGraph(obs, act, {f"flip{i}": [f"bit{i}", f"target{i}"] for i in n},
+                             sharing={"flip": [f"flip{i}" for i in n]})
 
     def _transition_graph(self) -> FactoredGraph:
         obs, act = self._groups()
@@ -72,4 +74,6 @@ class BitFlipEnv(FactoredEnv, gym.Env):
             obs, act,
             next_parents={**{f"bit{i}": [f"bit{i}", f"flip{i}"] for i in n}, **{f"target{i}": [f"target{i}"] for i in n}},
             reward_parents={f"reward{i}": [f"bit{i}", f"target{i}", f"flip{i}"] for i in n},
-            done_parents=[*obs, *act])
+            done_parents=[*obs, *act],
+            sharing={"next_bit": [f"next_bit{i}" for i in n], "next_target": [f"next_target{i}" for i in n],
+                     "reward": [f"reward{i}" for i in n]})

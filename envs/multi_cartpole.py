@@ -99,7 +99,9 @@ class MultiCartPoleEnv(FactoredEnv, gym.Env):
 
     def _policy_graph(self) -> FactoredGraph:
         obs, act = self._groups()
-        return FactoredGraph(obs, act, {f"push{k}": [f"cart{k}"] for k in range(self.num_cartpoles)})
+        d = range(self.num_cartpoles)
+        return FactoredGraph(obs, act, {f"push{k}": [f"cart{k}"] for k in d},
+                             sharing={"push": [f"push{k}" for k in d]})
 
     def _transition_graph(self) -> FactoredGraph:
         obs, act = self._groups()
@@ -107,4 +109,5 @@ class MultiCartPoleEnv(FactoredEnv, gym.Env):
         return transition_graph(obs, act,
                                 next_parents={f"cart{k}": [f"cart{k}", f"push{k}"] for k in d},
                                 reward_parents={f"reward{k}": [f"cart{k}"] for k in d},
-                                done_parents=[*obs, *act])
+                                done_parents=[*obs, *act],
+                                sharing={"next_cart": [f"next_cart{k}" for k in d], "reward": [f"reward{k}" for k in d]})

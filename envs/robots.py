@@ -12,6 +12,10 @@ with each joint's limb and each foot's limb. Graph kinds:
 
 ``policy``       action k <- global, joint k, the foot contacts of its limb (the paper's graph)
 ``policy_limb``  action k <- global, every joint of its limb, the foot contacts of its limb
+
+Both declare their weight sharing (the ``shared`` mode): the same joint of mirrored limbs (``symmetric``:
+Ant's four legs, Humanoid's legs and arms) shares one sub-network, or, in ``policy_limb``, mirrored limbs
+share one; every other joint (HalfCheetah's, Humanoid's abdomen) has its own.
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ class RobotLayout:
 
     limbs: dict[str, tuple[str, ...]]
     feet: dict[str, str]  # foot (contact) name -> limb, in robot.foot_list order
+    symmetric: tuple[tuple[str, ...], ...] = ()  # limbs that mirror each other, joint for joint
 
     @property
     def joints(self) -> tuple[str, ...]:
@@ -55,7 +60,19 @@ class RobotLayout:
             joints = self.limbs[limb] if whole_limb else (j,)
             contacts = [f"contact_{f}" for f, foot_limb in self.feet.items() if foot_limb == limb]
             parents[f"action_{j}"] = ["global", *(f"joint_{o}" for o in joints), *contacts]
-        return FactoredGraph(inputs, {f"action_{j}": [k] for k, j in enumerate(self.joints)}, parents)
+        return FactoredGraph(inputs, {f"action_{j}": [k] for k, j in enumerate(self.joints)}, parents,
+                             sharing=self.sharing(whole_limb))
+
+    def sharing(self, whole_limb: bool = False) -> dict[str, list[str]]:
+        """Per joint: the k-th joints of mirrored limbs share; per limb: the mirrored limbs share."""
+        classes = {}
+        for limbs in self.symmetric:
+            if whole_limb:
+                classes["_".join(limbs)] = [f"action_{j}" for limb in limbs for j in self.limbs[limb]]
+            else:
+                for joints in zip(*(self.limbs[limb] for limb in limbs)):
+                    classes["_".join(joints)] = [f"action_{j}" for j in joints]
+        return classes
 
 
 HALF_CHEETAH = RobotLayout(
@@ -66,14 +83,16 @@ ANT = RobotLayout(
     limbs={"front_left_leg": ("hip_1", "ankle_1"), "front_right_leg": ("hip_2", "ankle_2"),
            "left_back_leg": ("hip_3", "ankle_3"), "right_back_leg": ("hip_4", "ankle_4")},
     feet={"front_left_foot": "front_left_leg", "front_right_foot": "front_right_leg",
-          "left_back_foot": "left_back_leg", "right_back_foot": "right_back_leg"})
+          "left_back_foot": "left_back_leg", "right_back_foot": "right_back_leg"},
+    symmetric=(("front_left_leg", "front_right_leg", "left_back_leg", "right_back_leg"),))
 HUMANOID = RobotLayout(
     limbs={"abdomen": ("abdomen_z", "abdomen_y", "abdomen_x"),
            "right_leg": ("right_hip_x", "right_hip_z", "right_hip_y", "right_knee"),
            "left_leg": ("left_hip_x", "left_hip_z", "left_hip_y", "left_knee"),
            "right_arm": ("right_shoulder1", "right_shoulder2", "right_elbow"),
            "left_arm": ("left_shoulder1", "left_shoulder2", "left_elbow")},
-    feet={"right_foot": "right_leg", "left_foot": "left_leg"})
+    feet={"right_foot": "right_leg", "left_foot": "left_leg"},
+    symmetric=(("right_leg", "left_leg"), ("right_arm", "left_arm")))
 
 
 class _FactoredRobot(FactoredEnv):

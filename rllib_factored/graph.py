@@ -5,16 +5,38 @@ entry 0, ...) and lists, for every output group, its parent input groups. The de
 indices (``mask()``) is what a Factored NN uses; the names are what people read, write in YAML and see in
 errors. The plain-dict form (``to_dict`` / ``from_dict``) is the one that travels through YAML, JSON, RLlib's
 ``model_config`` and checkpoints.
+
+The graph also answers the two structural questions every Factored NN asks: which output groups form one
+*block* (one sub-network: the groups with the same parents, :meth:`FactoredGraph.blocks`), and which blocks
+*share* one sub-network (:meth:`FactoredGraph.sharing_classes`: declared by whoever writes the graph, else
+inferred from equal parent layouts). A :class:`TransitionGraph` also names its observation, action, reward and
+termination groups, which is what a transition model and :func:`value_graph` read.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
-from typing import Mapping, Sequence
+from typing import Mapping, NamedTuple, Sequence
 
 import numpy as np
 
 _KEYS = ("inputs", "outputs", "parents")
+_OPTIONAL_KEYS = ("sharing", "transition")
+
+
+class Block(NamedTuple):
+    """Output groups with the same parents: one sub-network of a Factored NN.
+
+    ``inputs`` are the parents' flat indices group by group (parent groups ordered by their first index), so
+    two blocks of the same ``layout`` line up entry for entry, which is what a shared sub-network relies on.
+    """
+
+    groups: tuple[str, ...]                      # the output groups, in graph order
+    outputs: tuple[int, ...]                     # their flat output indices, sorted
+    parents: tuple[str, ...]                     # the parent input groups, by first index
+    inputs: tuple[int, ...]                      # the parents' flat input indices, group by group
+    layout: tuple[tuple[int, ...], int]          # (size of each parent group, number of outputs)
 
 
 @dataclass(frozen=True, eq=False)
@@ -23,11 +45,15 @@ class FactoredGraph:
 
     ``inputs`` and ``outputs`` map a group name to its flat indices; together a side's groups must cover
     ``0..n-1`` exactly once. ``parents`` maps every output group to the input groups it depends on.
+    ``sharing`` (optional) names classes of output groups whose blocks share one sub-network in a Factored NN's
+    ``shared`` mode (the cartpoles of Multi-CartPole, a robot's left and right knee); without it, blocks whose
+    parents have the same layout share.
     """
 
     inputs: Mapping[str, tuple[int, ...]]
     outputs: Mapping[str, tuple[int, ...]]
     parents: Mapping[str, tuple[str, ...]]
+    sharing: Mapping[str, tuple[str, ...]] | None = None
 
     def __post_init__(self):
         for side in ("inputs", "outputs"):
@@ -56,21 +82,47 @@ class FactoredGraph:
             if not parents.get(out):
                 raise ValueError(f"FactoredGraph output group {out!r} has no parents")
         object.__setattr__(self, "parents", {out: parents[out] for out in self.outputs})
+        if self.sharing is not None:
+            object.__setattr__(self, "sharing", self._checked_sharing(self.sharing))
+
+    def _checked_sharing(self, sharing) -> dict[str, tuple[str, ...]]:
+        if not isinstance(sharing, Mapping):
+            raise ValueError("FactoredGraph 'sharing' must map a class name to a list of output groups")
+        owner: dict[str, str] = {}
+        out = {}
+        for name, groups in sharing.items():
+            if isinstance(groups, str) or not isinstance(groups, Sequence) or not groups:
+                raise ValueError(f"FactoredGraph sharing class {name!r} must be a non-empty list of output groups")
+            for g in groups:
+                if g not in self.outputs:
+                    raise ValueError(f"FactoredGraph sharing class {name!r} names unknown output group {g!r}")
+                if g in owner:
+                    raise ValueError(f"FactoredGraph output group {g!r} is in sharing classes {owner[g]!r} and {name!r}")
+                owner[g] = str(name)
+            out[str(name)] = tuple(str(g) for g in groups)
+        return out
 
     # ------------------------------------------------------------------ construction
     @classmethod
     def from_dict(cls, data: Mapping) -> "FactoredGraph":
-        """Builds a graph from ``{"inputs": {...}, "outputs": {...}, "parents": {...}}``."""
+        """Builds a graph from ``{"inputs": {...}, "outputs": {...}, "parents": {...}}`` (optionally ``sharing``,
+        and ``transition`` for a :class:`TransitionGraph`)."""
         if isinstance(data, FactoredGraph):
             return data
         if not isinstance(data, Mapping):
             raise ValueError(f"A factored graph must be a dict with keys {list(_KEYS)}, got {type(data).__name__}")
-        unknown = sorted(set(data) - set(_KEYS))
+        unknown = sorted(set(data) - set(_KEYS) - set(_OPTIONAL_KEYS))
         missing = [k for k in _KEYS if k not in data]
         if unknown or missing:
-            raise ValueError(f"A factored graph dict needs exactly the keys {list(_KEYS)}; "
+            raise ValueError(f"A factored graph dict needs the keys {list(_KEYS)} (optionally {list(_OPTIONAL_KEYS)}); "
                              f"missing {missing}, unknown {unknown}")
-        return cls(inputs=data["inputs"], outputs=data["outputs"], parents=data["parents"])
+        fields = {k: data[k] for k in (*_KEYS, "sharing") if k in data}
+        if "transition" not in data:
+            return FactoredGraph(**fields)
+        roles = data["transition"]
+        if not isinstance(roles, Mapping) or set(roles) != set(_ROLES):
+            raise ValueError(f"A transition graph's 'transition' entry names its groups by role: {list(_ROLES)}")
+        return TransitionGraph(**fields, **{k: roles[k] for k in _ROLES})
 
     @classmethod
     def from_matrix(cls, matrix, input_names: Sequence[str] | None = None,
@@ -96,25 +148,34 @@ class FactoredGraph:
 
     def to_dict(self) -> dict:
         """The plain form: nested dicts and lists of ints and strings, ready for YAML, JSON and model_config."""
-        return {"inputs": {k: list(v) for k, v in self.inputs.items()},
-                "outputs": {k: list(v) for k, v in self.outputs.items()},
-                "parents": {k: list(v) for k, v in self.parents.items()}}
+        out = {"inputs": {k: list(v) for k, v in self.inputs.items()},
+               "outputs": {k: list(v) for k, v in self.outputs.items()},
+               "parents": {k: list(v) for k, v in self.parents.items()}}
+        if self.sharing is not None:
+            out["sharing"] = {k: list(v) for k, v in self.sharing.items()}
+        return out
 
     def dense(self) -> "FactoredGraph":
-        """The same groups with every output depending on every input: the ordinary-NN baseline."""
+        """The same groups with every output depending on every input: the ordinary-NN baseline (one block, so
+        nothing left to share)."""
         everything = tuple(self.inputs)
-        return FactoredGraph(self.inputs, self.outputs, {out: everything for out in self.outputs})
+        return dataclasses.replace(self, parents={out: everything for out in self.outputs}, sharing=None)
+
+    def with_sharing(self, sharing: Mapping[str, Sequence[str]] | None) -> "FactoredGraph":
+        """The same graph with these sharing classes (None: inferred from parent layouts)."""
+        return dataclasses.replace(self, sharing=sharing)
 
     def expand_outputs(self, index_map: Sequence[Sequence[int]]) -> "FactoredGraph":
         """Re-indexes the outputs: output ``i`` becomes the network outputs ``index_map[i]``.
 
         A policy graph is over action variables; a network emits distribution inputs (two logits per binary
-        action, a mean and a log-std per continuous one). This maps one onto the other, parents unchanged.
+        action, a mean and a log-std per continuous one). This maps one onto the other, parents and sharing
+        unchanged.
         """
         if len(index_map) != self.n_outputs:
             raise ValueError(f"expand_outputs needs one index list per output ({self.n_outputs}), got {len(index_map)}")
         outputs = {name: tuple(int(j) for i in idx for j in index_map[i]) for name, idx in self.outputs.items()}
-        return FactoredGraph(self.inputs, outputs, self.parents)
+        return FactoredGraph(self.inputs, outputs, self.parents, self.sharing)
 
     # ------------------------------------------------------------------ reading
     @property
@@ -139,6 +200,48 @@ class FactoredGraph:
     def is_dense(self) -> bool:
         return bool(self.mask().all())
 
+    def blocks(self) -> list[Block]:
+        """The sub-networks a Factored NN needs: output groups with the same set of parents merge into one."""
+        merged: dict[frozenset, list[str]] = {}
+        for out in self.outputs:
+            merged.setdefault(frozenset(self.parents[out]), []).append(out)
+        blocks = []
+        for groups in merged.values():
+            parents = tuple(sorted(self.parents[groups[0]], key=lambda name: min(self.inputs[name])))
+            outputs = tuple(sorted(i for g in groups for i in self.outputs[g]))
+            blocks.append(Block(tuple(groups), outputs, parents, tuple(j for p in parents for j in self.inputs[p]),
+                                (tuple(len(self.inputs[p]) for p in parents), len(outputs))))
+        return blocks
+
+    def sharing_classes(self) -> list[list[int]]:
+        """Indices into :meth:`blocks` of the blocks that share one sub-network, class by class.
+
+        With ``sharing`` declared: each class's blocks (a block not named by any class is alone), and a class
+        whose blocks differ in layout is an error naming them. Without it: the blocks of equal layout.
+        """
+        blocks = self.blocks()
+        if self.sharing is None:
+            by_layout: dict[tuple, list[int]] = {}
+            for b, block in enumerate(blocks):
+                by_layout.setdefault(block.layout, []).append(b)
+            return list(by_layout.values())
+        class_of = {g: name for name, groups in self.sharing.items() for g in groups}
+        classes: dict = {}  # class name, or (block,) for a block no class names
+        for b, block in enumerate(blocks):
+            names = {class_of.get(g) for g in block.groups}
+            if len(names) > 1:
+                raise ValueError(f"FactoredGraph output groups {list(block.groups)} have the same parents, so they are "
+                                 f"one sub-network, but sharing puts them in different classes {sorted(map(str, names))}")
+            (name,) = names
+            classes.setdefault(name if name is not None else (b,), []).append(b)
+        for name, members in classes.items():
+            layouts = {blocks[b].layout for b in members}
+            if len(layouts) > 1:
+                raise ValueError(f"FactoredGraph sharing class {name!r} joins output groups whose parents differ in "
+                                 f"layout: " + "; ".join(f"{list(blocks[b].groups)} <- {list(blocks[b].parents)}"
+                                                         for b in members))
+        return list(classes.values())
+
     def check_sizes(self, n_inputs: int, n_outputs: int, where: str = "") -> "FactoredGraph":
         """Raises a ValueError naming the side (and the groups out of range) whose size differs from the env's."""
         where = f" {where}" if where else ""
@@ -159,11 +262,13 @@ class FactoredGraph:
     # ------------------------------------------------------------------ pictures
     def __str__(self) -> str:
         width = max(len(name) for name in self.outputs)
-        lines = [f"FactoredGraph: {self.n_inputs} inputs in {len(self.inputs)} groups -> "
+        lines = [f"{type(self).__name__}: {self.n_inputs} inputs in {len(self.inputs)} groups -> "
                  f"{self.n_outputs} outputs in {len(self.outputs)} groups"]
         for out, idx in self.outputs.items():
             parents = ", ".join(self.parents[out])
             lines.append(f"  {out:<{width}} {_span(idx):>9} <- {parents}")
+        if self.sharing:
+            lines.extend(f"  shared {name}: {', '.join(groups)}" for name, groups in self.sharing.items())
         return "\n".join(lines)
 
     def __repr__(self) -> str:
@@ -201,6 +306,65 @@ class FactoredGraph:
             fig.savefig(path, dpi=120)
             plt.close(fig)
         return fig
+
+
+_ROLES = ("observation", "action", "rewards")
+
+
+@dataclass(frozen=True, eq=False)
+class TransitionGraph(FactoredGraph):
+    """The graph a transition model learns: ``(obs ‖ action) -> (next obs ‖ reward components ‖ done)``.
+
+    Inputs are the ``observation`` groups, then the ``action`` groups; outputs are ``next_<group>`` for every
+    observation group (same indices), one group per reward component (a term the env reports in
+    ``info["reward_components"]``), then ``done``. Build one with :func:`transition_graph`.
+    """
+
+    observation: tuple[str, ...] = ()
+    action: tuple[str, ...] = ()
+    rewards: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        super().__post_init__()
+        for role in _ROLES:
+            value = getattr(self, role)
+            if isinstance(value, str) or not isinstance(value, Sequence):
+                raise ValueError(f"TransitionGraph {role!r} must be a list of group names, got {value!r}")
+            object.__setattr__(self, role, tuple(str(g) for g in value))
+        want_in = [*self.observation, *self.action]
+        want_out = [*(self.next(g) for g in self.observation), *self.rewards, "done"]
+        if set(self.inputs) != set(want_in) or set(self.outputs) != set(want_out) or not self.rewards:
+            raise ValueError(f"TransitionGraph groups must be inputs {want_in} and outputs {want_out} (at least one "
+                             f"reward), got inputs {list(self.inputs)} and outputs {list(self.outputs)}")
+        n_obs = sum(len(self.inputs[g]) for g in self.observation)
+        for g in self.observation:
+            if self.outputs[self.next(g)] != self.inputs[g] or max(self.inputs[g]) >= n_obs:
+                raise ValueError(f"TransitionGraph observation group {g!r} must be among the first {n_obs} inputs "
+                                 f"and {self.next(g)!r} must have its indices")
+        tail = {**{r: (n_obs + k,) for k, r in enumerate(self.rewards)}, "done": (n_obs + len(self.rewards),)}
+        for g, idx in tail.items():
+            if self.outputs[g] != idx:
+                raise ValueError(f"TransitionGraph output {g!r} must be index {idx[0]} (after the next observation, "
+                                 f"reward components in order, then done), got {list(self.outputs[g])}")
+        for side, order in (("inputs", want_in), ("outputs", want_out)):  # the roles' order, whatever the dict's
+            object.__setattr__(self, side, {g: getattr(self, side)[g] for g in order})
+        object.__setattr__(self, "parents", {g: self.parents[g] for g in want_out})
+
+    @staticmethod
+    def next(group: str) -> str:
+        """The output group of an observation group's next value."""
+        return f"next_{group}"
+
+    @property
+    def n_obs(self) -> int:
+        return sum(len(self.inputs[g]) for g in self.observation)
+
+    @property
+    def n_rewards(self) -> int:
+        return len(self.rewards)
+
+    def to_dict(self) -> dict:
+        return {**super().to_dict(), "transition": {role: list(getattr(self, role)) for role in _ROLES}}
 
 
 def _indices(side: str, name, value) -> tuple[int, ...]:
@@ -241,46 +405,43 @@ def _span(idx: Sequence[int]) -> str:
 
 def transition_graph(observation: Mapping[str, Sequence[int]], action: Mapping[str, Sequence[int]],
                      next_parents: Mapping[str, Sequence[str]], reward_parents: Mapping[str, Sequence[str]],
-                     done_parents: Sequence[str]) -> FactoredGraph:
-    """The graph a transition model learns: ``(obs ‖ action) -> (next obs ‖ reward components ‖ done)``.
-
-    Inputs are the observation groups, then the action groups shifted past the observation. Outputs are
-    ``next_<group>`` for every observation group (same indices), one ``<name>`` per reward component (a
-    reward term the env reports in ``info["reward_components"]``), then ``done``. ``next_parents`` is keyed
-    by observation group; parents name observation and action groups.
-    """
+                     done_parents: Sequence[str], sharing: Mapping[str, Sequence[str]] | None = None) -> TransitionGraph:
+    """A :class:`TransitionGraph` from its parts. The action groups' indices count from 0 and are shifted past
+    the observation; ``next_parents`` is keyed by observation group; parents name observation and action
+    groups; ``sharing`` (optional) names classes of output groups, as in :class:`FactoredGraph`."""
     n_obs = sum(len(v) for v in observation.values())
     inputs = {**observation, **{name: [n_obs + i for i in idx] for name, idx in action.items()}}
-    outputs = {f"next_{name}": list(idx) for name, idx in observation.items()}
+    outputs = {TransitionGraph.next(name): list(idx) for name, idx in observation.items()}
     outputs.update({name: [n_obs + r] for r, name in enumerate(reward_parents)})
     outputs["done"] = [n_obs + len(reward_parents)]
     missing = [name for name in observation if name not in next_parents]
     if missing:
         raise ValueError(f"transition_graph: observation groups {missing} have no entry in next_parents")
-    parents = {f"next_{name}": list(next_parents[name]) for name in observation}
+    parents = {TransitionGraph.next(name): list(next_parents[name]) for name in observation}
     parents.update({name: list(p) for name, p in reward_parents.items()})
     parents["done"] = list(done_parents)
-    return FactoredGraph(inputs, outputs, parents)
+    return TransitionGraph(inputs, outputs, parents, sharing, observation=list(observation), action=list(action),
+                           rewards=list(reward_parents))
 
 
-def value_graph(transition: FactoredGraph) -> FactoredGraph:
-    """Observation -> one value per reward component, from a :func:`transition_graph`.
+def value_graph(transition: TransitionGraph) -> FactoredGraph:
+    """Observation -> one value per reward component, from a :class:`TransitionGraph`.
 
     The value of reward component r depends on every observation group that can reach r's parents through
-    the dynamics (the backward closure over ``next_<group>`` parents); actions drop out, since a value is a
-    function of the state alone. For Multi-CartPole that is cartpole k for reward k.
+    the dynamics (the backward closure over the next-observation parents); actions drop out, since a value is
+    a function of the state alone. For Multi-CartPole that is cartpole k for reward k.
     """
-    observation = [name for name in transition.inputs if f"next_{name}" in transition.outputs]
-    rewards = [name for name in transition.outputs if not name.startswith("next_") and name != "done"]
-    if not observation or not rewards:
-        raise ValueError("value_graph needs a transition graph with next_<group>, reward and done outputs")
+    if not isinstance(transition, TransitionGraph):
+        raise ValueError(f"value_graph needs a TransitionGraph (observation, action, rewards named), got "
+                         f"{type(transition).__name__}")
+    observation = set(transition.observation)
     parents = {}
-    for r in rewards:
+    for r in transition.rewards:
         reach = {p for p in transition.parents[r] if p in observation}
         frontier = set(reach)
         while frontier:
-            frontier = {p for g in frontier for p in transition.parents[f"next_{g}"] if p in observation} - reach
+            frontier = {p for g in frontier for p in transition.parents[transition.next(g)] if p in observation} - reach
             reach |= frontier
-        parents[r] = [g for g in observation if g in reach]
-    inputs = {name: list(transition.inputs[name]) for name in observation}
-    return FactoredGraph(inputs, {r: [k] for k, r in enumerate(rewards)}, parents)
+        parents[r] = [g for g in transition.observation if g in reach]
+    inputs = {name: list(transition.inputs[name]) for name in transition.observation}
+    return FactoredGraph(inputs, {r: [k] for k, r in enumerate(transition.rewards)}, parents)

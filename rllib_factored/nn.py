@@ -1,16 +1,18 @@
 """The Factored NN: an MLP whose output ``i`` sees only the inputs that the factored graph gives it.
 
-Output groups with the same parents form one *block*, computed by one sub-network; a dense graph is one block,
-so in every mode the ordinary-NN baseline is exactly an ordinary MLP. The three modes differ in what the
+Output groups with the same parents form one *block* (:meth:`FactoredGraph.blocks`), computed by one
+sub-network; a dense graph is one block, so in every mode the ordinary-NN baseline is exactly an ordinary MLP.
+``FactoredMLP(graph, hidden_sizes, mode, activation)`` builds the mode's module; the modes differ in what the
 blocks share:
 
-``masked``       the paper's form. One network ``f: R^n_in -> R^n_out``; block ``b`` reads ``f(x * m_b)``
-                 at its outputs. All blocks run as one batch of ``G`` masked copies of the input.
-``independent``  a separate sub-network per block, all ``G`` fused: every layer is one batched matmul over the
-                 blocks, each reading its own parents (zero-padded to the largest block's count).
-``shared``       blocks whose parents have the same layout (group sizes, in order) and the same number of
-                 outputs share one sub-network: the cartpoles of Multi-CartPole, the bits of BitFlip, the
-                 joints of a robot. Each sharing class is one MLP run over a batch of its blocks.
+``masked``       :class:`MaskedMLP`, the paper's form. One network ``f: R^n_in -> R^n_out``; block ``b`` reads
+                 ``f(x * m_b)`` at its outputs. All blocks run as one batch of ``G`` masked copies of the input.
+``independent``  :class:`IndependentMLP`: a separate sub-network per block, every layer one
+                 :class:`BlockLinear` over the ``G`` blocks, each reading its own parents (zero-padded to the
+                 largest block's count).
+``shared``       :class:`SharedMLP`: the blocks of a sharing class (:meth:`FactoredGraph.sharing_classes`: the
+                 graph's declared ``sharing``, else equal parent layouts) share one sub-network, run over a batch
+                 of its blocks.
 """
 
 from __future__ import annotations
@@ -25,144 +27,186 @@ from torch import nn
 
 from rllib_factored.graph import FactoredGraph
 
-MODES = ("masked", "independent", "shared")
 ACTIVATIONS: dict[str, Callable[[torch.Tensor], torch.Tensor]] = {
     "tanh": torch.tanh, "relu": F.relu, "elu": F.elu, "silu": F.silu, "swish": F.silu, "gelu": F.gelu,
     "leaky_relu": F.leaky_relu, "linear": lambda x: x,
 }
 
 
+class BlockLinear(nn.Module):
+    """``G`` linear maps in one ``baddbmm``: ``(G, n_in, N) -> (G, n_out, N)``, samples in the last dim.
+
+    Block ``g`` starts as ``nn.Linear(fan_in[g], rows[g])`` would, in the top-left corner of its weight; the
+    padding around it starts at zero (and, with zero-padded inputs, gets no gradient that matters).
+    """
+
+    def __init__(self, groups: int, n_in: int, n_out: int, fan_in: Sequence[int] | None = None,
+                 rows: Sequence[int] | None = None):
+        super().__init__()
+        fan_in, rows = fan_in or [n_in] * groups, rows or [n_out] * groups
+        weight, bias = torch.zeros(groups, n_out, n_in), torch.zeros(groups, n_out, 1)
+        for g in range(groups):
+            bound = 1.0 / math.sqrt(fan_in[g])
+            weight[g, :rows[g], :fan_in[g]].uniform_(-bound, bound)
+            bias[g, :rows[g]].uniform_(-bound, bound)
+        self.weight, self.bias = nn.Parameter(weight), nn.Parameter(bias)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.baddbmm(self.bias, self.weight, x)
+
+    def extra_repr(self) -> str:
+        g, n_out, n_in = self.weight.shape
+        return f"groups={g}, n_in={n_in}, n_out={n_out}"
+
+
 class FactoredMLP(nn.Module):
     """``FactoredMLP(graph, hidden_sizes, mode, activation)``: ``(..., n_in) -> (..., n_out)``.
 
-    ``graph`` is a :class:`FactoredGraph`, its dict form, or a 0/1 mask of shape ``(n_out, n_in)``.
-    ``activation`` is one of :data:`ACTIVATIONS` (RLlib's default, ``tanh``, unless given); the last layer is
-    linear.
+    ``graph`` is a :class:`FactoredGraph`, its dict form, or a 0/1 mask of shape ``(n_out, n_in)``; ``mode``
+    picks the subclass (:data:`MODES`). ``activation`` is one of :data:`ACTIVATIONS` (RLlib's default, ``tanh``,
+    unless given); the last layer is linear.
     """
 
-    def __init__(self, graph, hidden_sizes: Sequence[int] = (64, 64), mode: str = "masked",
+    mode: str = ""
+
+    def __new__(cls, graph=None, hidden_sizes: Sequence[int] = (64, 64), mode: str = "masked", *args, **kwargs):
+        if cls is FactoredMLP:
+            if mode not in _BY_MODE:
+                raise ValueError(f"FactoredMLP mode {mode!r} is not one of {list(MODES)}")
+            cls = _BY_MODE[mode]
+        return super().__new__(cls)
+
+    def __init__(self, graph, hidden_sizes: Sequence[int] = (64, 64), mode: str | None = None,
                  activation: str = "tanh"):
         super().__init__()
-        if mode not in MODES:
-            raise ValueError(f"FactoredMLP mode {mode!r} is not one of {list(MODES)}")
+        if mode not in (None, self.mode):
+            raise ValueError(f"{type(self).__name__} is the {self.mode!r} mode, not {mode!r}")
         if activation not in ACTIVATIONS:
             raise ValueError(f"FactoredMLP activation {activation!r} is not one of {sorted(ACTIVATIONS)}")
         hidden_sizes = [int(h) for h in hidden_sizes]
         if any(h <= 0 for h in hidden_sizes):
             raise ValueError(f"FactoredMLP hidden_sizes must be positive, got {hidden_sizes}")
         self.graph = _as_graph(graph)
-        self.mode, self.hidden_sizes, self.activation = mode, hidden_sizes, activation
+        self.hidden_sizes, self.activation = hidden_sizes, activation
         self._act = ACTIVATIONS[activation]
         self.n_inputs, self.n_outputs = self.graph.n_inputs, self.graph.n_outputs
-        self.blocks = _blocks(self.graph)
-        getattr(self, f"_setup_{mode}")()
+        self.blocks = self.graph.blocks()
 
-    # ------------------------------------------------------------------ setup per mode
-    def _setup_masked(self):
-        self.net = _mlp([self.n_inputs, *self.hidden_sizes, self.n_outputs])
-        masks = torch.zeros(len(self.blocks), self.n_inputs)
-        read = torch.empty(self.n_outputs, dtype=torch.long)  # output i = flat (block, i) of the (G, n_out) result
-        for b, (outs, ins, _) in enumerate(self.blocks):
-            masks[b, list(ins)] = 1.0
-            read[list(outs)] = b * self.n_outputs + torch.tensor(outs)
-        self.register_buffer("input_masks", masks, persistent=False)
-        self.register_buffer("read", read, persistent=False)
-
-    def _setup_independent(self):
-        g = len(self.blocks)
-        d = max(len(ins) for _, ins, _ in self.blocks)
-        k = max(len(outs) for outs, _, _ in self.blocks)
-        pad = self.n_inputs  # blocks with fewer parents read a zero appended to the input there
-        gather = [[*ins, *[pad] * (d - len(ins))] for _, ins, _ in self.blocks]
-        self._pad = any(len(ins) < d for _, ins, _ in self.blocks)
-        self._register_index("gather", [j for row in gather for j in row], self.n_inputs + self._pad)
-        read = torch.empty(self.n_outputs, dtype=torch.long)
-        for b, (outs, _, _) in enumerate(self.blocks):
-            read[list(outs)] = torch.arange(b * k, b * k + len(outs))
-        self._register_index("read", read.tolist(), g * k)
-        sizes = [d, *self.hidden_sizes, k]
-        self.weights, self.biases = nn.ParameterList(), nn.ParameterList()
-        for layer, (n_in, n_out) in enumerate(zip(sizes[:-1], sizes[1:])):
-            w, b = torch.zeros(g, n_out, n_in), torch.zeros(g, n_out, 1)
-            for blk, (outs, ins, _) in enumerate(self.blocks):  # each block starts as nn.Linear over its own inputs
-                cols = len(ins) if layer == 0 else n_in
-                rows = len(outs) if layer == len(sizes) - 2 else n_out
-                bound = 1.0 / math.sqrt(cols)
-                w[blk, :rows, :cols].uniform_(-bound, bound)
-                b[blk, :rows].uniform_(-bound, bound)
-            self.weights.append(nn.Parameter(w))
-            self.biases.append(nn.Parameter(b))
-
-    def _setup_shared(self):
-        classes: dict[tuple, list[int]] = {}
-        for b, (_, _, layout) in enumerate(self.blocks):
-            classes.setdefault(layout, []).append(b)
-        self.shared = nn.ModuleList()
-        self._class_sizes = []  # inputs per block of each sharing class
-        order = []
-        for c, members in enumerate(classes.values()):
-            ins = [self.blocks[b][1] for b in members]
-            outs = [self.blocks[b][0] for b in members]
-            self._register_index(f"gather_{c}", [j for row in ins for j in row], self.n_inputs)
-            self._class_sizes.append(len(ins[0]))
-            self.shared.append(_mlp([len(ins[0]), *self.hidden_sizes, len(outs[0])]))
-            order.extend(i for o in outs for i in o)
-        self._register_index("read", np.argsort(order).tolist(), self.n_outputs)
-
-    def _register_index(self, name: str, index: list[int], identity_size: int):
-        """An index buffer, or None where it would select everything in order (skipped in forward)."""
-        identity = index == list(range(identity_size))
-        self.register_buffer(name, None if identity else torch.tensor(index, dtype=torch.long), persistent=False)
-
-    # ------------------------------------------------------------------ forward
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if x.shape[-1] != self.n_inputs:
             raise ValueError(f"FactoredMLP expects inputs of size {self.n_inputs} in the last dim, got {tuple(x.shape)}")
         lead = x.shape[:-1]
-        y = getattr(self, f"_forward_{self.mode}")(x.reshape(-1, self.n_inputs))
-        return y.reshape(*lead, self.n_outputs)
+        return self._forward(x.reshape(-1, self.n_inputs)).reshape(*lead, self.n_outputs)
 
-    def _forward_masked(self, x):
-        masked = (x.unsqueeze(1) * self.input_masks).view(-1, self.n_inputs)  # (N * G, n_in)
-        return self._run(self.net, masked).view(x.shape[0], -1).index_select(1, self.read)
+    def _forward(self, x: torch.Tensor) -> torch.Tensor:
+        """``(N, n_in) -> (N, n_out)``."""
+        raise NotImplementedError
 
-    def _forward_independent(self, x):
-        n, g = x.shape[0], len(self.blocks)
-        h = x.t()  # (n_in, N): blocks are the batch of the matmuls, samples the columns
-        if self._pad:
-            h = F.pad(h, (0, 0, 0, 1))
-        if self.gather is not None:
-            h = h.index_select(0, self.gather)
-        h = h.reshape(g, -1, n)
-        last = len(self.weights) - 1
-        for k, (w, b) in enumerate(zip(self.weights, self.biases)):
-            h = torch.baddbmm(b, w, h)
-            if k < last:
-                h = self._act(h)
-        h = h.reshape(-1, n)  # (G * k, N)
-        if self.read is not None:
-            h = h.index_select(0, self.read)
-        return h.t()
-
-    def _forward_shared(self, x):
-        parts = []
-        for c, net in enumerate(self.shared):
-            index = getattr(self, f"gather_{c}")
-            h = x if index is None else x.index_select(1, index)
-            parts.append(self._run(net, h.reshape(-1, self._class_sizes[c])).view(x.shape[0], -1))
-        y = parts[0] if len(parts) == 1 else torch.cat(parts, dim=1)
-        return y if self.read is None else y.index_select(1, self.read)
-
-    def _run(self, layers: nn.ModuleList, h):
+    def _run(self, layers: nn.ModuleList, h: torch.Tensor) -> torch.Tensor:
         for k, layer in enumerate(layers):
             h = layer(h)
             if k < len(layers) - 1:
                 h = self._act(h)
         return h
 
+    def _index(self, name: str, index: Sequence[int], identity_size: int) -> None:
+        """An index buffer, or None where it would select everything in order (skipped in forward)."""
+        identity = list(index) == list(range(identity_size))
+        self.register_buffer(name, None if identity else torch.tensor(list(index), dtype=torch.long), persistent=False)
+
     def extra_repr(self) -> str:
         return (f"n_inputs={self.n_inputs}, n_outputs={self.n_outputs}, blocks={len(self.blocks)}, "
-                f"mode={self.mode!r}, hidden_sizes={self.hidden_sizes}, activation={self.activation!r}")
+                f"hidden_sizes={self.hidden_sizes}, activation={self.activation!r}")
+
+
+class MaskedMLP(FactoredMLP):
+    """The paper's form: one MLP, applied to each block's masked copy of the input."""
+
+    mode = "masked"
+
+    def __init__(self, graph, hidden_sizes=(64, 64), mode=None, activation="tanh"):
+        super().__init__(graph, hidden_sizes, mode, activation)
+        self.net = _mlp([self.n_inputs, *self.hidden_sizes, self.n_outputs])
+        masks = torch.zeros(len(self.blocks), self.n_inputs)
+        read = torch.empty(self.n_outputs, dtype=torch.long)  # output i = flat (block, i) of the (G, n_out) result
+        for b, block in enumerate(self.blocks):
+            masks[b, list(block.inputs)] = 1.0
+            read[list(block.outputs)] = b * self.n_outputs + torch.tensor(block.outputs)
+        self.register_buffer("input_masks", masks, persistent=False)
+        self.register_buffer("read", read, persistent=False)
+
+    def _forward(self, x):
+        masked = (x.unsqueeze(1) * self.input_masks).view(-1, self.n_inputs)  # (N * G, n_in)
+        return self._run(self.net, masked).view(x.shape[0], -1).index_select(1, self.read)
+
+
+class IndependentMLP(FactoredMLP):
+    """A sub-network per block, all ``G`` fused: every layer one :class:`BlockLinear`."""
+
+    mode = "independent"
+
+    def __init__(self, graph, hidden_sizes=(64, 64), mode=None, activation="tanh"):
+        super().__init__(graph, hidden_sizes, mode, activation)
+        g = len(self.blocks)
+        d = max(len(b.inputs) for b in self.blocks)
+        k = max(len(b.outputs) for b in self.blocks)
+        pad = self.n_inputs  # blocks with fewer parents read a zero appended to the input there
+        self._pad = any(len(b.inputs) < d for b in self.blocks)
+        self._index("gather", [j for b in self.blocks for j in (*b.inputs, *[pad] * (d - len(b.inputs)))],
+                    self.n_inputs + self._pad)
+        read = torch.empty(self.n_outputs, dtype=torch.long)
+        for i, block in enumerate(self.blocks):
+            read[list(block.outputs)] = torch.arange(i * k, i * k + len(block.outputs))
+        self._index("read", read.tolist(), g * k)
+        sizes = [d, *self.hidden_sizes, k]
+        last = len(sizes) - 2
+        self.layers = nn.ModuleList(
+            BlockLinear(g, n_in, n_out, fan_in=[len(b.inputs) for b in self.blocks] if layer == 0 else None,
+                        rows=[len(b.outputs) for b in self.blocks] if layer == last else None)
+            for layer, (n_in, n_out) in enumerate(zip(sizes[:-1], sizes[1:])))
+
+    def _forward(self, x):
+        n = x.shape[0]
+        h = x.t()  # (n_in, N): blocks are the batch of the matmuls, samples the columns
+        if self._pad:
+            h = F.pad(h, (0, 0, 0, 1))
+        if self.gather is not None:
+            h = h.index_select(0, self.gather)
+        h = self._run(self.layers, h.reshape(len(self.blocks), -1, n)).reshape(-1, n)  # (G * k, N)
+        if self.read is not None:
+            h = h.index_select(0, self.read)
+        return h.t()
+
+
+class SharedMLP(FactoredMLP):
+    """One sub-network per sharing class, run over a batch of the class's blocks."""
+
+    mode = "shared"
+
+    def __init__(self, graph, hidden_sizes=(64, 64), mode=None, activation="tanh"):
+        super().__init__(graph, hidden_sizes, mode, activation)
+        self.classes = self.graph.sharing_classes()
+        self.shared = nn.ModuleList()
+        order = []
+        for c, members in enumerate(self.classes):
+            blocks = [self.blocks[b] for b in members]
+            self._index(f"gather_{c}", [j for b in blocks for j in b.inputs], self.n_inputs)
+            self.shared.append(_mlp([len(blocks[0].inputs), *self.hidden_sizes, len(blocks[0].outputs)]))
+            order.extend(i for b in blocks for i in b.outputs)
+        self._index("read", np.argsort(order).tolist(), self.n_outputs)
+
+    def _forward(self, x):
+        parts = []
+        for c, net in enumerate(self.shared):
+            index = getattr(self, f"gather_{c}")
+            h = x if index is None else x.index_select(1, index)
+            parts.append(self._run(net, h.reshape(-1, net[0].in_features)).view(x.shape[0], -1))
+        y = parts[0] if len(parts) == 1 else torch.cat(parts, dim=1)
+        return y if self.read is None else y.index_select(1, self.read)
+
+
+_BY_MODE = {cls.mode: cls for cls in (MaskedMLP, IndependentMLP, SharedMLP)}
+MODES = tuple(_BY_MODE)
 
 
 def _as_graph(graph) -> FactoredGraph:
@@ -172,27 +216,6 @@ def _as_graph(graph) -> FactoredGraph:
         return FactoredGraph.from_dict(graph)
     mask = graph.detach().cpu().numpy() if isinstance(graph, torch.Tensor) else np.asarray(graph)
     return FactoredGraph.from_matrix(mask)
-
-
-def _blocks(graph: FactoredGraph) -> list[tuple[tuple[int, ...], tuple[int, ...], tuple[int, ...]]]:
-    """``(output indices, parent indices, layout)`` per block; output groups with equal parents merge.
-
-    Parent indices are ordered group by group (groups by their first index), so blocks of the same layout
-    line up entry for entry: that is what the ``shared`` mode shares across.
-    """
-    merged: dict[frozenset, list[int]] = {}
-    parents: dict[frozenset, list[str]] = {}
-    for out, idx in graph.outputs.items():
-        key = frozenset(graph.parents[out])
-        merged.setdefault(key, []).extend(idx)
-        parents.setdefault(key, sorted(graph.parents[out], key=lambda name: min(graph.inputs[name])))
-    blocks = []
-    for key, outs in merged.items():
-        groups = parents[key]
-        ins = tuple(j for name in groups for j in graph.inputs[name])
-        layout = (tuple(len(graph.inputs[name]) for name in groups), len(outs))
-        blocks.append((tuple(sorted(outs)), ins, layout))
-    return blocks
 
 
 def _mlp(sizes: Sequence[int]) -> nn.ModuleList:

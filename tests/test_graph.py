@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 import yaml
 
-from rllib_factored import FactoredGraph, transition_graph
+from rllib_factored import FactoredGraph, transition_graph, value_graph
+from rllib_factored.envs.multi_cartpole import MultiCartPoleEnv
+from rllib_factored.graph import TransitionGraph
 
 TWO_CARTS = {"inputs": {"cart0": [0, 1, 2, 3], "cart1": [4, 5, 6, 7]},
              "outputs": {"push0": [0], "push1": [1]},
@@ -137,3 +139,43 @@ def test_transition_graph_layout():
     assert g.mask().tolist() == [[1, 0, 1, 0], [0, 1, 0, 1], [1, 0, 0, 0], [0, 1, 0, 0], [1, 1, 0, 0]]
     with pytest.raises(ValueError, match=r"observation groups \['s1'\] have no entry in next_parents"):
         transition_graph({"s0": [0], "s1": [1]}, {"a0": [0]}, {"s0": ["a0"]}, {}, ["s0"])
+    assert isinstance(g, TransitionGraph) and g.observation == ("s0", "s1") and g.rewards == ("r0", "r1")
+    assert g.n_obs == 2 and g.n_rewards == 2
+
+
+def test_transition_graph_round_trips_with_its_roles_and_stays_one_under_dense():
+    g = MultiCartPoleEnv(2).factored_graph("transition")
+    back = FactoredGraph.from_dict(yaml.safe_load(yaml.safe_dump(g.to_dict())))
+    assert isinstance(back, TransitionGraph) and back == g and back.action == ("push0", "push1")
+    assert isinstance(g.dense(), TransitionGraph) and g.dense().sharing is None
+    bad = g.to_dict()
+    bad["transition"]["rewards"] = ["reward0"]
+    with pytest.raises(ValueError, match="TransitionGraph groups must be inputs"):
+        FactoredGraph.from_dict(bad)
+    with pytest.raises(ValueError, match="value_graph needs a TransitionGraph"):
+        value_graph(FactoredGraph.from_dict(TWO_CARTS))
+
+
+def test_blocks_merge_outputs_with_equal_parents():
+    g = FactoredGraph({"a": [0], "b": [1, 2]}, {"x": [0], "y": [2], "z": [1]},
+                      {"x": ["b", "a"], "y": ["a", "b"], "z": ["b"]})
+    blocks = g.blocks()
+    assert [b.groups for b in blocks] == [("x", "y"), ("z",)]
+    assert blocks[0].outputs == (0, 2) and blocks[0].parents == ("a", "b") and blocks[0].inputs == (0, 1, 2)
+    assert blocks[0].layout == ((1, 2), 2) and blocks[1].layout == ((2,), 1)
+
+
+def test_sharing_is_declared_checked_and_carried():
+    g = FactoredGraph.from_dict({**TWO_CARTS, "sharing": {"cart": ["push0", "push1"]}})
+    assert g.sharing_classes() == [[0, 1]] and FactoredGraph.from_dict(g.to_dict()) == g
+    assert g.with_sharing(None) != g and g.with_sharing(None).sharing_classes() == [[0, 1]]
+    assert g.with_sharing({"left": ["push0"]}).sharing_classes() == [[0], [1]]
+    assert "shared cart: push0, push1" in str(g)
+    with pytest.raises(ValueError, match="sharing class 'c' names unknown output group 'push9'"):
+        g.with_sharing({"c": ["push9"]})
+    with pytest.raises(ValueError, match="'push0' is in sharing classes 'a' and 'b'"):
+        g.with_sharing({"a": ["push0"], "b": ["push0", "push1"]})
+    same_parents = FactoredGraph(TWO_CARTS["inputs"], TWO_CARTS["outputs"], {"push0": ["cart0"], "push1": ["cart0"]},
+                                 sharing={"a": ["push0"], "b": ["push1"]})
+    with pytest.raises(ValueError, match="have the same parents, so they are one sub-network"):
+        same_parents.sharing_classes()

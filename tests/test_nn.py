@@ -5,10 +5,11 @@ import pytest
 import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
+import torch.nn.functional as F
 from torch import nn
 
 from rllib_factored import FactoredGraph, FactoredMLP
-from rllib_factored.nn import MODES
+from rllib_factored.nn import MODES, BlockLinear, IndependentMLP, MaskedMLP, SharedMLP
 from rllib_factored.envs.multi_cartpole import MultiCartPoleEnv
 from rllib_factored.envs.robots import HUMANOID
 
@@ -90,7 +91,7 @@ def test_dense_graph_is_an_ordinary_mlp(mode):
     linears = [m for m in mlp if isinstance(m, nn.Linear)]
     with torch.no_grad():
         if mode == "independent":
-            params = [(w[0], b[0, :, 0]) for w, b in zip(net.weights, net.biases)]
+            params = [(layer.weight[0], layer.bias[0, :, 0]) for layer in net.layers]
         else:
             layers = net.net if mode == "masked" else net.shared[0]
             params = [(layer.weight, layer.bias) for layer in layers]
@@ -111,10 +112,43 @@ def test_shared_mode_shares_weights_across_cartpoles():
     torch.testing.assert_close(y_swapped[:, [1, 0, 2, 3]], y)  # swapping two carts swaps their actions
 
 
-def test_shared_mode_groups_humanoid_joints_by_layout():
-    net = FactoredMLP(HUMANOID.policy_graph(), (8,), mode="shared")
+def test_shared_mode_shares_what_the_graph_declares():
+    graph = HUMANOID.policy_graph()
+    net = FactoredMLP(graph, (8,), mode="shared")
+    shared = sorted(sorted(g for b in members for g in net.blocks[b].groups) for members in net.classes)
+    # the same joint of the two legs / the two arms shares; each abdomen joint has its own network, although
+    # it sees (global, joint) like an arm joint does
+    assert ["action_left_knee", "action_right_knee"] in shared and ["action_abdomen_x"] in shared
+    assert ["action_left_elbow", "action_right_elbow"] in shared and len(net.shared) == 3 + 7
+    x = torch.randn(5, graph.n_inputs)
+    mirrored = x.clone()
+    for right, left in (("right_knee", "left_knee"), ("right_foot", "left_foot")):
+        kind = "contact" if "foot" in right else "joint"
+        r, l = list(graph.inputs[f"{kind}_{right}"]), list(graph.inputs[f"{kind}_{left}"])
+        mirrored[:, r], mirrored[:, l] = x[:, l], x[:, r]
+    knees = [graph.outputs["action_right_knee"][0], graph.outputs["action_left_knee"][0]]
+    torch.testing.assert_close(net(mirrored)[:, knees], net(x)[:, knees[::-1]])  # one network for both knees
+
+
+def test_without_declared_sharing_equal_layouts_share():
+    graph = HUMANOID.policy_graph().with_sharing(None)
+    net = FactoredMLP(graph, (8,), mode="shared")
     # abdomen and arm joints see (global, joint); leg joints also see their foot contact
     assert sorted(net.shared[c][0].in_features for c in range(len(net.shared))) == [10, 11]
+
+
+def test_sharing_across_different_layouts_is_refused():
+    graph = HUMANOID.policy_graph().with_sharing({"odd": ["action_abdomen_x", "action_right_knee"]})
+    with pytest.raises(ValueError, match="sharing class 'odd' joins output groups whose parents differ in layout"):
+        FactoredMLP(graph, (8,), mode="shared")
+
+
+def test_block_linear_is_g_separate_linears():
+    torch.manual_seed(4)
+    layer = BlockLinear(3, 5, 4)
+    x = torch.randn(3, 5, 7)
+    expected = torch.stack([F.linear(x[g].t(), layer.weight[g], layer.bias[g, :, 0]).t() for g in range(3)])
+    torch.testing.assert_close(layer(x), expected)
 
 
 def test_independent_blocks_do_not_share_parameters():
@@ -124,8 +158,8 @@ def test_independent_blocks_do_not_share_parameters():
     x = torch.randn(4, 8)
     net(x)[:, 0].sum().backward()
     # output 0 is block 0: no gradient reaches block 1's weights in any layer
-    for w in net.weights:
-        assert w.grad[0].abs().sum() > 0 and w.grad[1].abs().sum() == 0
+    for layer in net.layers:
+        assert layer.weight.grad[0].abs().sum() > 0 and layer.weight.grad[1].abs().sum() == 0
 
 
 @pytest.mark.parametrize("mode", MODES)
@@ -137,6 +171,14 @@ def test_leading_dims_dtype_and_mask_input(mode):
     assert y.shape == (2, 5, 2) and y.dtype == torch.float64
     torch.testing.assert_close(y.reshape(10, 2), net(x.reshape(10, 3)))
     assert np.array_equal(dependencies(net, x.reshape(10, 3)), mask)
+
+
+def test_the_mode_picks_the_module():
+    mask = np.ones((2, 3))
+    assert [type(FactoredMLP(mask, mode=m)) for m in MODES] == [MaskedMLP, IndependentMLP, SharedMLP]
+    assert isinstance(SharedMLP(mask), FactoredMLP)
+    with pytest.raises(ValueError, match="SharedMLP is the 'shared' mode, not 'masked'"):
+        SharedMLP(mask, mode="masked")
 
 
 def test_bad_arguments_are_named():
