@@ -39,8 +39,8 @@ def mlp(sizes):
 class Loop(nn.Module):
     def __init__(self, blocks, hidden):
         super().__init__()
-        self.index = [torch.tensor(ins) for _, ins, _ in blocks]
-        self.nets = nn.ModuleList(mlp([len(ins), *hidden, len(outs)]) for outs, ins, _ in blocks)
+        self.index = [torch.tensor(b.inputs) for b in blocks]
+        self.nets = nn.ModuleList(mlp([len(b.inputs), *hidden, len(b.outputs)]) for b in blocks)
 
     def forward(self, x):
         return torch.cat([net(x.index_select(1, idx)) for net, idx in zip(self.nets, self.index)], dim=1)
@@ -65,8 +65,8 @@ def main():
     failures = 0
     for name, graph in GRAPHS.items():
         nets = {mode: FactoredMLP(graph, args.hidden, mode=mode) for mode in MODES}
-        blocks = nets["masked"].blocks
-        d, k = max(len(b[1]) for b in blocks), max(len(b[0]) for b in blocks)
+        blocks = graph.blocks()
+        d, k = max(len(b.inputs) for b in blocks), max(len(b.outputs) for b in blocks)
         refs = {"floor": mlp([d, *args.hidden, k]), "loop": Loop(blocks, args.hidden),
                 "ordinary": mlp([graph.n_inputs, *args.hidden, graph.n_outputs])}
         print(f"\n{name}: {graph.n_inputs} inputs, {graph.n_outputs} outputs, G={len(blocks)} blocks")

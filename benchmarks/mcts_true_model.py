@@ -15,6 +15,7 @@ import gymnasium as gym
 import numpy as np
 
 import rllib_factored  # noqa: F401
+from rllib_factored.envs.joint_action import JointActionCodec
 from rllib_factored.uct import search
 
 
@@ -27,7 +28,7 @@ def main():
     args = parser.parse_args()
     env = gym.make("rllib_factored/MultiCartPole-v0", num_cartpoles=args.cartpoles)
     d = args.cartpoles
-    joint = np.array(np.meshgrid(*[np.arange(2)] * d, indexing="ij")).reshape(d, -1).T.astype(np.float32)
+    joint = JointActionCodec(env.action_space.nvec).table().astype(np.float32)
     rng = np.random.default_rng(0)
 
     def run(policy, episodes):

@@ -21,6 +21,7 @@ import torch
 from ray import tune
 
 from rllib_factored.envs import make_env
+from rllib_factored.envs.joint_action import JointActionCodec
 from rllib_factored.transition_model import TransitionModel, transition_row
 from rllib_factored.uct import search
 
@@ -71,12 +72,10 @@ class FactoredMCTS(tune.Trainable):
             (int(space.n),) if isinstance(space, gym.spaces.Discrete) else None)
         if self.nvec is None:
             raise ValueError(f"FactoredMCTS searches discrete actions; {self.cfg.env} has {space}")
-        self.joint_actions = np.array(np.meshgrid(*[np.arange(n) for n in self.nvec], indexing="ij")).reshape(
-            len(self.nvec), -1).T.astype(np.float32)  # row j = the components of joint action j (C order)
+        self.joint_actions = JointActionCodec(self.nvec).table().astype(np.float32)  # row j: joint action j
         graph = self.env.unwrapped.factored_graph("transition")
         self.n_obs = self.env.observation_space.shape[0]
-        self.model = TransitionModel(graph.dense() if self.cfg.dense else graph, self.n_obs,
-                                     self.cfg.fcnet_hiddens, self.cfg.mode)
+        self.model = TransitionModel(graph.dense() if self.cfg.dense else graph, self.cfg.fcnet_hiddens, self.cfg.mode)
         self.optimizer = torch.optim.Adam(self.model.parameters(), lr=self.cfg.lr)
         width_in, width_out = graph.n_inputs, graph.n_outputs
         self.train_data = _Buffer(self.cfg.buffer_size, width_in, width_out)

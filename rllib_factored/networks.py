@@ -11,13 +11,12 @@
 
 from __future__ import annotations
 
-import itertools
-
 import gymnasium as gym
 import numpy as np
 import torch
 from torch import nn
 
+from rllib_factored.envs.joint_action import JointActionCodec
 from rllib_factored.graph import FactoredGraph
 from rllib_factored.model_config import FactoredModelConfig
 from rllib_factored.nn import FactoredMLP
@@ -90,7 +89,8 @@ def critic_network(config: FactoredModelConfig, obs_space: gym.Space) -> Critic 
 
 
 class FactoredQ(nn.Module):
-    """Q values of every joint action, ``(B, n_obs) -> (B, prod n_k)``; joint index = C-order ravel of components."""
+    """Q values of every joint action, ``(B, n_obs) -> (B, prod n_k)``, joint actions in
+    :class:`~rllib_factored.envs.joint_action.JointActionCodec` order."""
 
     def __init__(self, config: FactoredModelConfig, obs_space: gym.Space, nvec: tuple[int, ...]):
         super().__init__()
@@ -103,8 +103,7 @@ class FactoredQ(nn.Module):
             offsets = np.concatenate([[0], np.cumsum(nvec)])
             graph = graph.expand_outputs([list(range(offsets[k], offsets[k + 1])) for k in range(len(nvec))])
             combine = torch.zeros(n_joint, int(offsets[-1]))
-            for joint, values in enumerate(itertools.product(*(range(n) for n in nvec))):
-                combine[joint, [offsets[k] + v for k, v in enumerate(values)]] = 1.0
+            combine.scatter_(1, torch.as_tensor(JointActionCodec(nvec).table() + offsets[:-1]), 1.0)
             self.register_buffer("combine", combine, persistent=False)
         self.net = FactoredMLP(graph, config.fcnet_hiddens, config.mode, config.fcnet_activation)
 

@@ -1,9 +1,10 @@
 """A learned environment model: a FactoredMLP over the env's transition graph (paper §5, Fig. 2b).
 
-Input: observation ‖ action components. Output, in the transition graph's layout: the next observation (learned
-as a change from the current one), the reward components, and a termination logit. Inputs and targets are
-standardised per entry with statistics of the training data, which keeps every output's parents as the graph
-says (a per-entry affine map mixes nothing). ``graph.dense()`` gives the ordinary-NN baseline.
+Input: observation ‖ action components. Output, in the :class:`~rllib_factored.graph.TransitionGraph`'s
+layout: the next observation (learned as a change from the current one), the reward components, and a
+termination logit. Inputs and targets are standardised per entry with statistics of the training data, which
+keeps every output's parents as the graph says (a per-entry affine map mixes nothing). ``graph.dense()``
+gives the ordinary-NN baseline.
 """
 
 from __future__ import annotations
@@ -13,17 +14,17 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from rllib_factored.graph import FactoredGraph
+from rllib_factored.graph import TransitionGraph
 from rllib_factored.nn import FactoredMLP
 
 
 class TransitionModel(nn.Module):
-    def __init__(self, graph: FactoredGraph, n_obs: int, hidden_sizes=(100, 100), mode: str = "masked"):
+    def __init__(self, graph: TransitionGraph, hidden_sizes=(100, 100), mode: str = "masked"):
         super().__init__()
-        self.n_obs, self.n_rewards = n_obs, graph.n_outputs - n_obs - 1
-        if self.n_rewards < 1 or graph.n_inputs <= n_obs:
-            raise ValueError(f"A transition graph maps obs ‖ action to next obs ‖ rewards ‖ done; got "
-                             f"{graph.n_inputs} inputs and {graph.n_outputs} outputs for {n_obs} observations")
+        if not isinstance(graph, TransitionGraph):
+            raise ValueError(f"A transition model needs a TransitionGraph (rllib_factored.graph.transition_graph), "
+                             f"got {type(graph).__name__}")
+        self.n_obs = graph.n_obs
         self.net = FactoredMLP(graph, hidden_sizes, mode=mode, activation="relu")
         for name, size in (("in_mean", graph.n_inputs), ("in_std", graph.n_inputs),
                            ("out_mean", graph.n_outputs - 1), ("out_std", graph.n_outputs - 1)):
@@ -31,19 +32,33 @@ class TransitionModel(nn.Module):
 
     def set_normalisation(self, inputs: np.ndarray, targets: np.ndarray) -> None:
         """Per-entry mean and std of the inputs and of the (delta-obs ‖ reward) targets."""
-        t = self._targets(torch.as_tensor(inputs), torch.as_tensor(targets))[:, :-1]
         x = torch.as_tensor(inputs)
         self.in_mean.copy_(x.mean(0)), self.in_std.copy_(x.std(0).clamp_min(1e-3))
-        self.out_mean.copy_(t.mean(0)), self.out_std.copy_(t.std(0).clamp_min(1e-3))
+        mean, std = self.target_scale(inputs, targets)
+        self.out_mean.copy_(mean), self.out_std.copy_(std)
+
+    def target_scale(self, inputs, targets) -> tuple[torch.Tensor, torch.Tensor]:
+        """Per-entry mean and std of the (delta-obs ‖ reward) targets of these transitions."""
+        t = self._targets(torch.as_tensor(inputs), torch.as_tensor(targets))[:, :-1]
+        return t.mean(0), t.std(0).clamp_min(1e-3)
 
     def forward(self, inputs: torch.Tensor) -> torch.Tensor:
         """Raw network outputs in normalised units: (delta obs ‖ rewards) and the termination logit."""
         return self.net((inputs - self.in_mean) / self.in_std)
 
-    def loss(self, inputs: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
-        """MSE on the standardised next-state change and rewards, plus BCE on termination."""
+    def loss(self, inputs: torch.Tensor, targets: torch.Tensor, scale=None) -> torch.Tensor:
+        """MSE on the standardised next-state change and rewards, plus BCE on termination.
+
+        ``scale`` (a ``target_scale``, frozen) fixes the units of the MSE, so that losses compare across
+        iterations and trials; by default they are the model's current normalisation (what it trains on).
+        """
         out, t = self(inputs), self._targets(inputs, targets)
-        regression = F.mse_loss(out[:, :-1], (t[:, :-1] - self.out_mean) / self.out_std)
+        if scale is None:
+            regression = F.mse_loss(out[:, :-1], (t[:, :-1] - self.out_mean) / self.out_std)
+        else:
+            mean, std = scale
+            predicted = out[:, :-1] * self.out_std + self.out_mean
+            regression = F.mse_loss((predicted - mean) / std, (t[:, :-1] - mean) / std)
         return regression + F.binary_cross_entropy_with_logits(out[:, -1], t[:, -1])
 
     @torch.no_grad()
@@ -80,4 +95,3 @@ def random_transitions(env_id: str, n: int, seed: int, **env_kwargs):
         obs = env.reset()[0] if terminated or truncated else next_obs
     inputs, targets = map(np.array, zip(*rows))
     return env.unwrapped.factored_graph("transition"), inputs, targets
-

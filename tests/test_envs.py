@@ -1,5 +1,7 @@
 """The discrete envs behave as the paper specifies; every env passes gymnasium's check_env."""
 
+import itertools
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -9,6 +11,7 @@ from ray.tune.registry import ENV_CREATOR, _global_registry
 
 import rllib_factored  # noqa: F401  (registers the ids)
 from rllib_factored.envs import ENV_SPECS, JointDiscreteAction, make_env
+from rllib_factored.envs.joint_action import JointActionCodec
 from rllib_factored.envs.simple_taxi import IN_TAXI
 
 DISCRETE = {"rllib_factored/BitFlip-v0": {"n_bits": 5}, "rllib_factored/MultiCartPole-v0": {"num_cartpoles": 3},
@@ -222,6 +225,18 @@ def test_joint_action_round_trip_and_same_steps():
         JointDiscreteAction(gym.make("CartPole-v1"))
     with pytest.raises(ValueError, match="'joint_action' must be true or false"):
         make_env("rllib_factored/BitFlip-v0", {"joint_action": "yes"})
+
+
+def test_the_joint_action_codec_is_c_order_in_every_direction():
+    codec = JointActionCodec([2, 3, 4])
+    table = codec.table()
+    assert codec.size == 24 and table.shape == (24, 3) and table[7].tolist() == [0, 1, 3]
+    assert [codec.encode(row) for row in table] == list(range(24))
+    assert np.array_equal(codec.encode(table), np.arange(24)) and np.array_equal(codec.decode(np.arange(24)), table)
+    assert table.tolist() == [list(t) for t in itertools.product(range(2), range(3), range(4))]
+    assert JointActionCodec([2] * 64).size == 2 ** 64  # exact: no int64 overflow in the count
+    with pytest.raises(ValueError, match="at least one value each"):
+        JointActionCodec([2, 0])
 
 
 def test_multicartpole_simulate_is_step_in_a_batch():

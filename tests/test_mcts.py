@@ -10,6 +10,7 @@ import pytest
 import torch
 
 import rllib_factored  # noqa: F401
+from rllib_factored.envs.joint_action import JointActionCodec
 from rllib_factored.factored_mcts import FactoredMCTS, MCTSConfig
 from rllib_factored.transition_model import TransitionModel, random_transitions
 from rllib_factored.uct import search
@@ -44,10 +45,15 @@ def test_search_batches_all_children_in_one_model_call():
         calls.append(len(obs))
         return obs + actions.sum(1, keepdims=True), actions.sum(1), np.zeros(len(obs), bool)
 
-    joint = np.array(np.meshgrid(*[np.arange(2)] * 3, indexing="ij")).reshape(3, -1).T.astype(np.float32)
+    joint = JointActionCodec([2, 2, 2]).table().astype(np.float32)
     action, root = search(np.zeros(2, np.float32), model, joint, rollouts=30, horizon=3, gamma=0.9,
                           ucb_constant=1.0, rng=np.random.default_rng(0))
-    assert set(calls) == {8} and len(calls) <= 30 * 3  # every call evaluates all 8 children of one node
+    def expanded(node):
+        return (node.next_obs is not None) + sum(expanded(child) for child in node.children.values())
+
+    # every call evaluates all 8 children of one node, and a node is evaluated once however often it is visited
+    assert set(calls) == {8} and len(calls) == expanded(root)
+    assert len(calls) < 1 + 2 * 30  # each rollout could expand 2 new nodes; revisits of the root's children don't
     assert joint[action].tolist() == [1, 1, 1] and root.visits == 30  # the reward is the number of pushes
 
 
@@ -57,7 +63,7 @@ def test_factored_model_beats_the_dense_one_on_held_out_multicartpole_4():
     losses = {}
     for name, g in (("factored", graph), ("dense", graph.dense())):
         torch.manual_seed(0)
-        model = TransitionModel(g, 16, (100, 100))
+        model = TransitionModel(g, (100, 100))
         model.set_normalisation(x[train], y[train])
         opt = torch.optim.Adam(model.parameters(), lr=5e-4)
         gen = torch.Generator().manual_seed(0)
