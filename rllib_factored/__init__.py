@@ -1,26 +1,35 @@
 """rllib-factored: factored graphs for deep RL on Ray RLlib.
 
-Importing the package registers the paper's environments with gymnasium and RLlib (``rllib_factored.envs``)
-and the old stack's models with RLlib's ModelCatalog (``rllib_factored.catalog_models``).
+Importing the package registers the paper's environments with gymnasium and RLlib (``rllib_factored.envs``),
+the old stack's models with RLlib's ModelCatalog (``rllib_factored.catalog_models``) and this library's
+trainers with Tune by name (``FastDQN``, ``FactoredMCTS``: ``tune.Tuner("FactoredMCTS", ...)``), in this
+process and again after every ``ray.init()``.
 """
 
-from rllib_factored.graph import FactoredGraph, transition_graph, value_graph
+from rllib_factored.graph import FactoredGraph, TransitionGraph, transition_graph, value_graph
 from rllib_factored.nn import FactoredMLP
-import ray._private.worker
-
-from rllib_factored import envs
+from rllib_factored import envs, upstream
 from rllib_factored.catalog_models import register_models
+from rllib_factored.model_config import factored_model
+
+TRAINERS = {"FastDQN": "rllib_factored.fast_dqn:FastDQN", "FactoredMCTS": "rllib_factored.factored_mcts:FactoredMCTS"}
 
 
 def register_with_ray() -> None:
-    """Registers the env creators and old-stack models with RLlib (Tune's registry)."""
+    """Registers the env creators, the old-stack models and the trainers with RLlib and Tune."""
+    import importlib
+
+    from ray.tune import register_trainable
+
     envs.register_envs()
     register_models()
+    for name, target in TRAINERS.items():
+        module, _, attr = target.partition(":")
+        register_trainable(name, getattr(importlib.import_module(module), attr))
 
 
 register_with_ray()
-# Tune's registry lives in the Ray session it was flushed to: register again in every later ray.init(), as Tune
-# itself does for values registered before ray.init().
-ray._private.worker._post_init_hooks.append(register_with_ray)
+upstream.on_every_ray_init(register_with_ray)
 
-__all__ = ["FactoredGraph", "FactoredMLP", "envs", "register_with_ray", "transition_graph", "value_graph"]
+__all__ = ["FactoredGraph", "FactoredMLP", "TransitionGraph", "envs", "factored_model", "register_with_ray",
+           "transition_graph", "value_graph"]

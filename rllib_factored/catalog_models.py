@@ -1,10 +1,10 @@
 """The same Factored NNs for RLlib's old API stack, registered in ModelCatalog when rllib_factored is imported.
 
     config.api_stack(enable_rl_module_and_learner=False, enable_env_runner_and_connector_v2=False)
-    config.training(model={"custom_model": "factored_policy", "custom_model_config": {...}})    # PPO
-    FastDQNConfig()...training(hiddens=[], dueling=False,
-                               model={"custom_model": "factored_q", "custom_model_config": {...}})  # DQN
+    config.training(model=rllib_factored.factored_model(config, mode="shared"))     # PPO: "factored_policy"
+    FastDQNConfig()...training(hiddens=[], dueling=False, model=rllib_factored.factored_model(config))  # "factored_q"
 
+``factored_model`` gives ``{"custom_model": ..., "custom_model_config": {...}}`` with the env's graphs resolved;
 ``custom_model_config`` takes the keys of :mod:`rllib_factored.model_config`. Old-stack DQN puts its own
 layers on top of a custom model unless ``hiddens=[]`` and ``dueling=False``; with those, ``factored_q``'s
 output is the Q table. Use :class:`rllib_factored.fast_dqn.FastDQN`, which also avoids RLlib 2.60's
@@ -31,7 +31,7 @@ class FactoredPolicyModel(TorchModelV2, nn.Module):
     def __init__(self, obs_space, action_space, num_outputs, model_config, name, **kwargs):
         TorchModelV2.__init__(self, obs_space, action_space, num_outputs, model_config, name)
         nn.Module.__init__(self)
-        config = FactoredModelConfig.from_model_config(model_config.get("custom_model_config"))
+        config = FactoredModelConfig.from_model_config(model_config.get("custom_model_config"), "PPO")
         self.pi = policy_network(config, obs_space, action_space)
         if num_outputs != self.pi.n_outputs:
             raise ValueError(f"RLlib asks {name!r} for {num_outputs} outputs, but the factored policy for "
@@ -61,7 +61,7 @@ class FactoredQModel(TorchModelV2, nn.Module):
         if num_outputs != action_space.n:
             raise ValueError(f"DQN asks {name!r} for {num_outputs} outputs, not one Q value per action "
                              f"({action_space.n}): set config.training(hiddens=[], dueling=False)")
-        config = FactoredModelConfig.from_model_config(model_config.get("custom_model_config"))
+        config = FactoredModelConfig.from_model_config(model_config.get("custom_model_config"), "DQN")
         self.q = FactoredQ(config, obs_space, config.component_sizes(int(action_space.n)))
 
     def forward(self, input_dict, state, seq_lens):

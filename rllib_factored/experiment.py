@@ -29,6 +29,8 @@ from typing import Any, Mapping
 
 import yaml
 
+from rllib_factored import schema
+
 #: Old config key -> RLlib 2.60 name.
 RENAMED = {
     "num_sgd_iter": "num_epochs", "sgd_minibatch_size": "minibatch_size", "lambda": "lambda_",
@@ -146,10 +148,7 @@ def from_spec(name: str, spec: Mapping, overrides: Mapping | None = None, stop: 
 def translate(run: str, env: str, raw: Mapping, where: str = "config"):
     """The AlgorithmConfig for ``run`` on ``env`` from a config dict in old or new key names."""
     if run in DICT_CONFIGS:
-        fields = set(_load(DICT_CONFIGS[run]).__dataclass_fields__)
-        unknown = sorted(set(raw) - fields)
-        if unknown:
-            raise ValueError(f"{where}: unknown {run} config key(s) {unknown}; the keys are {sorted(fields)}")
+        schema.check_keys(_load(DICT_CONFIGS[run]), raw, f"{where}: {run} config")
         return {**copy.deepcopy(dict(raw)), "env": env}
     config = algorithm_class(run).get_default_config()
     known = set(config.to_dict())
@@ -168,8 +167,18 @@ def translate(run: str, env: str, raw: Mapping, where: str = "config"):
     exploration = raw.pop("exploration_config", None)
     if exploration is not None:
         settings["epsilon"] = _epsilon_schedule(exploration, where)
-    if "buffer_size" in raw:
-        settings["replay_buffer_config"] = {**config.replay_buffer_config, "capacity": raw.pop("buffer_size")}
+    buffer_size = raw.pop("buffer_size", None)
+    if module == "factored" and "use_critic" in known:
+        from rllib_factored.model_config import critic_setting
+
+        try:
+            critic, use_critic = critic_setting((model_config or {}).get("critic"), raw.get("use_critic"))
+        except ValueError as e:
+            raise ValueError(f"{where}: {e}") from None
+        if critic is not None:
+            model_config = {**(model_config or {}), "critic": critic}
+        if use_critic is not None:
+            raw["use_critic"] = use_critic
     new_stack = raw.get("enable_rl_module_and_learner", config.enable_rl_module_and_learner)
     if "model" in raw and new_stack:
         raise ValueError(f"{where}: config key 'model' is the old API stack's; on the new stack use "
@@ -185,6 +194,12 @@ def translate(run: str, env: str, raw: Mapping, where: str = "config"):
             hint = difflib.get_close_matches(key, sorted(known | set(RENAMED)), n=1)
             raise ValueError(f"{where}: unknown config key {key!r}" + (f"; did you mean {hint[0]!r}?" if hint else ""))
         settings[new] = value
+    if buffer_size is not None:  # the old name for the replay capacity, into whichever replay config stands
+        replay = dict(settings.get("replay_buffer_config", config.replay_buffer_config))
+        if replay.get("capacity", buffer_size) != buffer_size and "replay_buffer_config" in settings:
+            raise ValueError(f"{where}: 'buffer_size' {buffer_size} and replay_buffer_config's 'capacity' "
+                             f"{replay['capacity']} disagree; give one")
+        settings["replay_buffer_config"] = {**replay, "capacity": buffer_size}
 
     lambda_ = settings.pop("lambda_", None)
     if settings.get("use_gae") is False and new_stack:
@@ -201,7 +216,7 @@ def translate(run: str, env: str, raw: Mapping, where: str = "config"):
     if observation_filter == "MeanStdFilter":
         config.env_runners(env_to_module_connector=mean_std_filter)
     if model_config is not None or module is not None:
-        _set_module(config, run, env, env_config, module, model_config, where)
+        _set_module(config, run, module, model_config, where)
     return config
 
 
@@ -223,35 +238,28 @@ def translate_stop(stop: Mapping, where: str) -> dict:
     return out
 
 
-def _set_module(config, run, env, env_config, module, model_config, where):
+def _set_module(config, run, module, model_config, where):
+    """The factored module (``rl_module: factored``) or another RLModule class, with model_config's graph kinds
+    resolved on this driver, per trial where the env config is searched."""
     from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
+    from rllib_factored.model_config import critic_setting, is_dqn, resolve_model_config
+
     model_config = dict(model_config or {})
+    factored = module == "factored"
+    if factored:
+        if run not in FACTORED_MODULES:
+            raise ValueError(f"{where}: 'rl_module: factored' has no module for {run!r}; "
+                             f"it has {sorted(FACTORED_MODULES)}")
+        module = FACTORED_MODULES[run]
     if module is not None:
-        if module == "factored":
-            if run not in FACTORED_MODULES:
-                raise ValueError(f"{where}: 'rl_module: factored' has no module for {run!r}; "
-                                 f"it has {sorted(FACTORED_MODULES)}")
-            module = FACTORED_MODULES[run]
-            model_config.setdefault("env", env)
-            if _searched(env_config):  # follow the trial's env_config, not a second, independent grid
-                from ray import tune
-
-                model_config.setdefault("env_config", tune.sample_from(_trial_env_config))
-            else:
-                model_config.setdefault("env_config", env_config)
         config.rl_module(rl_module_spec=RLModuleSpec(module_class=_load(module, where)))
+    if factored:
+        try:
+            model_config = resolve_model_config(model_config, config.env, config.env_config, is_dqn(config))
+        except ValueError as e:
+            raise ValueError(f"{where}: {e}") from None
     config.rl_module(model_config=model_config)
-
-
-def _trial_env_config(spec) -> dict:
-    return dict(spec["config"]["env_config"])
-
-
-def _searched(value) -> bool:
-    if isinstance(value, Mapping):
-        return "grid_search" in value or any(_searched(v) for v in value.values())
-    return False
 
 
 def _epsilon_schedule(exploration: Mapping, where: str):

@@ -3,62 +3,76 @@
 Each iteration acts ``env_steps_per_iteration`` real steps (random for the first ``warmup_steps``, then UCT
 with the model), storing the transitions, then fits the model with ``updates_per_iteration`` gradient steps on
 minibatches of ``batch_size`` from the replay buffer. Every ``held_out_every``-th transition goes to a held-out
-set instead, on which the model's loss is reported (Fig. 3, first row). ``dense: true`` is the ordinary NN.
+set instead, on which the model's loss is reported (Fig. 3, first row), in units fixed by the warmup
+transitions' target scale so that it compares across iterations and trials. ``dense: true`` is the ordinary
+NN; ``graph`` takes a transition graph other than the env's (one discovered from data, say).
 
     rllib train -f tuned_examples/mcts_cartpole.yaml          # run: FactoredMCTS
 """
 
 from __future__ import annotations
 
-import dataclasses
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import torch
 from ray import tune
 
+from rllib_factored import schema
 from rllib_factored.envs import make_env
 from rllib_factored.envs.joint_action import JointActionCodec
+from rllib_factored.nn import MODES
 from rllib_factored.transition_model import TransitionModel, transition_row
 from rllib_factored.uct import search
 
 
+#: More children per node than this and a search step no longer fits in memory or time.
+MAX_JOINT_ACTIONS = 2 ** 12
+
+
+def _optional_graph(name: str, value):
+    from rllib_factored.model_config import _graph
+
+    return None if value is None else _graph(name, value)
+
+
 @dataclass(frozen=True)
 class MCTSConfig:
-    env: str = "rllib_factored/MultiCartPole-v0"
-    env_config: dict = field(default_factory=dict)
-    rollouts: int = 50             # Table 1: "MCTS rollouts"
-    gamma: float = 0.9
-    ucb_constant: float = 6.4
-    batch_size: int = 64
-    lr: float = 0.0005
-    horizon: int = 2
-    warmup_steps: int = 100
-    fcnet_hiddens: tuple = (100, 100)
-    buffer_size: int = 1_000_000
-    dense: bool = False
-    mode: str = "masked"
-    env_steps_per_iteration: int = 200     # not in the paper's tables
-    updates_per_iteration: int = 200       # not in the paper's tables
-    held_out_every: int = 10
-    seed: int = 0
+    """FactoredMCTS's keys (Tables 1 and 2 name most of them), checked by :func:`rllib_factored.schema.read`."""
+
+    RENAMED = {"horizon": ("search_depth", "the depth of a UCT rollout; the episode limit is env_config "
+                                           "max_episode_steps")}
+
+    env: str = schema.key("rllib_factored/MultiCartPole-v0", schema.text, "the env id (a discrete action)")
+    env_config: dict = schema.key(None, schema.mapping, "the env's config", factory=dict)
+    graph: Any = schema.key(None, _optional_graph, "the transition graph as a dict (default: the env's "
+                            "`transition` kind), e.g. one that `rllib graph discover` wrote")
+    rollouts: int = schema.key(50, schema.positive_int, "UCT rollouts per real step (Table 1: \"MCTS rollouts\")")
+    search_depth: int = schema.key(2, schema.positive_int, "the depth of a rollout (the tables' \"horizon\")")
+    gamma: float = schema.key(0.9, schema.discount, "the search's discount")
+    ucb_constant: float = schema.key(6.4, schema.positive_number, "UCB1's exploration constant")
+    batch_size: int = schema.key(64, schema.positive_int, "the model's minibatch")
+    lr: float = schema.key(0.0005, schema.positive_number, "the model's Adam step size")
+    warmup_steps: int = schema.key(100, schema.non_negative_int, "random actions before the search starts; "
+                                   "the held-out loss is in units frozen from these")
+    fcnet_hiddens: tuple = schema.key((100, 100), schema.sizes, "the model's hidden sizes")
+    buffer_size: int = schema.key(1_000_000, schema.positive_int, "the replay's capacity")
+    dense: bool = schema.key(False, schema.boolean, "the ordinary NN: the transition graph made dense")
+    mode: str = schema.key("masked", schema.one_of(*MODES), "the Factored NN's mode")
+    env_steps_per_iteration: int = schema.key(200, schema.positive_int, "real steps per iteration (not in the "
+                                              "paper's tables)")
+    updates_per_iteration: int = schema.key(200, schema.non_negative_int, "model updates per iteration (not in "
+                                            "the paper's tables)")
+    held_out_every: int = schema.key(10, schema.positive_int, "every n-th transition goes to the held-out set")
+    seed: int = schema.key(0, schema.non_negative_int, "seeds the env, the search and torch")
 
     @classmethod
     def from_dict(cls, config: dict) -> "MCTSConfig":
-        fields = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(config) - fields)
-        if unknown:
-            raise ValueError(f"Unknown FactoredMCTS config key(s) {unknown}; the keys are {sorted(fields)}")
-        values = dict(config)
-        if "fcnet_hiddens" in values:
-            values["fcnet_hiddens"] = tuple(values["fcnet_hiddens"])
-        for key in ("rollouts", "horizon", "batch_size", "env_steps_per_iteration", "held_out_every"):
-            if key in values and (not isinstance(values[key], int) or values[key] < 1):
-                raise ValueError(f"FactoredMCTS config {key!r} must be a positive int, got {values[key]!r}")
-        return cls(**values)
+        return schema.read(cls, config, "FactoredMCTS config")
 
 
 class FactoredMCTS(tune.Trainable):
@@ -72,15 +86,23 @@ class FactoredMCTS(tune.Trainable):
             (int(space.n),) if isinstance(space, gym.spaces.Discrete) else None)
         if self.nvec is None:
             raise ValueError(f"FactoredMCTS searches discrete actions; {self.cfg.env} has {space}")
-        self.joint_actions = JointActionCodec(self.nvec).table().astype(np.float32)  # row j: joint action j
-        graph = self.env.unwrapped.factored_graph("transition")
+        codec = JointActionCodec(self.nvec)
+        if codec.size > MAX_JOINT_ACTIONS:
+            raise ValueError(f"FactoredMCTS expands every joint action of a node: {self.cfg.env} has {codec.size:,} "
+                             f"({' x '.join(map(str, self.nvec))}), over the {MAX_JOINT_ACTIONS:,} a search can "
+                             f"enumerate. Use factored DQN or PPO, whose cost grows with the components' sizes")
+        self.joint_actions = codec.table().astype(np.float32)  # row j: joint action j
+        graph = self.env.unwrapped.factored_graph("transition") if self.cfg.graph is None else self.cfg.graph
         self.n_obs = self.env.observation_space.shape[0]
+        graph.check_sizes(self.n_obs + len(self.nvec), graph.n_outputs, f"for {self.cfg.env}'s obs and action")
         self.model = TransitionModel(graph.dense() if self.cfg.dense else graph, self.cfg.fcnet_hiddens, self.cfg.mode)
         self.optimizer = torch.optim.Adam(self.model.parameters(), lr=self.cfg.lr)
         width_in, width_out = graph.n_inputs, graph.n_outputs
         self.train_data = _Buffer(self.cfg.buffer_size, width_in, width_out)
         self.held_out = _Buffer(max(self.cfg.buffer_size // self.cfg.held_out_every, 1), width_in, width_out)
-        self.steps = self.episodes = 0
+        self.steps = 0
+        self.loss_scale = None  # the held-out loss's units: the target scale of the warmup transitions, frozen
+        self._warmup_rows = None
         self.returns: list[float] = []
         self._episode_return = 0.0
         self.obs, _ = self.env.reset(seed=self.cfg.seed)
@@ -94,7 +116,7 @@ class FactoredMCTS(tune.Trainable):
             else:
                 start = time.perf_counter()
                 joint, _ = search(self.obs, self._model_step, self.joint_actions, self.cfg.rollouts,
-                                  self.cfg.horizon, self.cfg.gamma, self.cfg.ucb_constant, self.rng)
+                                  self.cfg.search_depth, self.cfg.gamma, self.cfg.ucb_constant, self.rng)
                 search_time, searched = search_time + time.perf_counter() - start, searched + 1
             self._act(joint)
         if len(self.train_data) >= self.cfg.batch_size:
@@ -116,6 +138,8 @@ class FactoredMCTS(tune.Trainable):
         buffer = self.held_out if self.steps % self.cfg.held_out_every == self.cfg.held_out_every - 1 else self.train_data
         buffer.add(row_in, row_out)
         self.steps += 1
+        if self.steps == self.cfg.warmup_steps:
+            self._warmup_rows = len(self.train_data)
         self._episode_return += reward
         if terminated or truncated:
             self.returns.append(self._episode_return)
@@ -126,6 +150,9 @@ class FactoredMCTS(tune.Trainable):
 
     def _fit(self) -> None:
         inputs, targets = self.train_data.arrays()
+        if self.loss_scale is None:  # so that losses compare across iterations and trials
+            warm = self._warmup_rows if self._warmup_rows is not None else len(inputs)
+            self.loss_scale = self.model.target_scale(inputs[:max(warm, 2)], targets[:max(warm, 2)])
         self.model.set_normalisation(inputs, targets)
         x, y = torch.as_tensor(inputs), torch.as_tensor(targets)
         for _ in range(self.cfg.updates_per_iteration):
@@ -140,7 +167,7 @@ class FactoredMCTS(tune.Trainable):
             return float("nan")
         inputs, targets = self.held_out.arrays()
         with torch.no_grad():
-            return float(self.model.loss(torch.as_tensor(inputs), torch.as_tensor(targets)))
+            return float(self.model.loss(torch.as_tensor(inputs), torch.as_tensor(targets), scale=self.loss_scale))
 
     def _model_step(self, obs: np.ndarray, actions: np.ndarray):
         next_obs, reward, done = self.model.predict(torch.as_tensor(np.concatenate([obs, actions], 1)))
@@ -150,7 +177,8 @@ class FactoredMCTS(tune.Trainable):
     def save_checkpoint(self, checkpoint_dir: str):
         torch.save({"model": self.model.state_dict(), "optimizer": self.optimizer.state_dict(),
                     "train": self.train_data.state(), "held_out": self.held_out.state(),
-                    "steps": self.steps, "returns": self.returns, "rng": self.rng.bit_generator.state},
+                    "steps": self.steps, "returns": self.returns, "rng": self.rng.bit_generator.state,
+                    "loss_scale": self.loss_scale},
                    Path(checkpoint_dir) / "factored_mcts.pt")
 
     def load_checkpoint(self, checkpoint_dir: str):
@@ -159,7 +187,7 @@ class FactoredMCTS(tune.Trainable):
         self.optimizer.load_state_dict(state["optimizer"])
         self.train_data.load(state["train"])
         self.held_out.load(state["held_out"])
-        self.steps, self.returns = state["steps"], list(state["returns"])
+        self.steps, self.returns, self.loss_scale = state["steps"], list(state["returns"]), state["loss_scale"]
         self.rng.bit_generator.state = state["rng"]
         self.obs, _ = self.env.reset()  # a restored trainer starts a fresh episode
 

@@ -34,9 +34,9 @@ from ray.rllib.utils.metrics import (ENV_RUNNER_RESULTS, ENV_RUNNER_SAMPLING_TIM
                                      LEARNER_UPDATE_TIMER, NUM_AGENT_STEPS_SAMPLED_LIFETIME,
                                      NUM_ENV_STEPS_SAMPLED_LIFETIME, REPLAY_BUFFER_ADD_DATA_TIMER,
                                      REPLAY_BUFFER_SAMPLE_TIMER, SYNCH_WORKER_WEIGHTS_TIMER, TD_ERROR_KEY, TIMERS)
-from ray.rllib.utils.from_config import from_config
 from ray.rllib.utils.numpy import convert_to_numpy
-from ray.rllib.utils.replay_buffers import ReplayBuffer
+
+from rllib_factored import upstream
 
 
 class TransitionReplay:
@@ -133,12 +133,7 @@ class FastDQN(DQN):
 
     def _create_local_replay_buffer_if_necessary(self, config):
         if not config.enable_env_runner_and_connector_v2:
-            # RLlib 2.60 tests `"EpisodeReplayBuffer" in config["replay_buffer_config"]["type"]` here, which is a
-            # TypeError once the old stack has resolved the type to a class (ray-project/ray#60491).
-            buffer_config = config.get("replay_buffer_config")
-            if not buffer_config or buffer_config.get("no_local_replay_buffer"):
-                return None
-            return from_config(ReplayBuffer, buffer_config)
+            return upstream.old_stack_replay_buffer(config)  # RLlib's own crashes: ray-project/ray#60491
         buffer = config.replay_buffer_config
         return TransitionReplay(capacity=buffer.get("capacity", 50000),
                                 prioritized=buffer.get("type") == "PrioritizedEpisodeReplayBuffer",

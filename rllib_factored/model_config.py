@@ -1,141 +1,227 @@
-"""The model_config keys of the factored models, read and checked once for both API stacks.
+"""The model_config of the factored models: graphs resolved once on the driver, read and checked in the model.
 
-New stack: ``RLModuleSpec(module_class=FactoredPPOModule, model_config={...})``; old stack:
-``model={"custom_model": "factored_ppo", "custom_model_config": {...}}``. The keys:
+A module's ``model_config`` carries its graphs as :meth:`FactoredGraph.to_dict` dicts, so a module is
+self-contained: it builds, and restores from a checkpoint, where no env is registered. Graph *kinds*
+(``"policy"``, ``"value"``: what an env's ``factored_graph(kind)`` returns) are resolved on the driver:
 
-``graph``           the policy graph: a FactoredGraph dict, or a graph kind of the env (default ``"policy"``)
-``value_graph``     the factored critic's graph: a dict or a kind (default ``"value"``)
-``env``, ``env_config``
-                    the env whose graphs the kinds name (its RLlib / gymnasium id and config)
-``dense``           true: every output sees every input - the ordinary-NN baseline (default false)
-``mode``            FactoredMLP mode: ``masked`` (the paper's), ``independent``, ``shared``
-``fcnet_hiddens``, ``fcnet_activation``
-                    as in RLlib's DefaultModelConfig (defaults [256, 256], tanh)
-``critic``          PPO: ``ordinary`` (an MLP on the whole observation), ``factored`` (a sum of per-reward-
-                    component values over ``value_graph``) or ``none`` (no critic: set ``use_critic=False``)
-``critic_hiddens``  the critic's hidden sizes (default ``fcnet_hiddens``)
-``action_nvec``     DQN: the sizes of the joint action's components (default: read from ``env``)
+- from Python, :func:`factored_model` builds the RLModuleSpec (new stack) or the ModelCatalog model dict (old
+  stack) from an algorithm config whose env is already set; the env is named once;
+- ``rllib train`` does the same for every trial (a grid over env sizes changes the graph).
 
-Keys RLlib adds by itself (PPO's ``vf_share_layers``; DQN's ``double_q``, ``dueling``, ...) pass through.
-Anything else is an error that names the key.
+The keys (see :class:`FactoredModelConfig`; ``docs/reference.md`` lists them): ``graph``, ``value_graph``,
+``dense``, ``mode``, ``fcnet_hiddens``, ``fcnet_activation``, ``critic``, ``critic_hiddens``, ``action_nvec``.
+Keys RLlib adds by itself (PPO's ``vf_share_layers``; DQN's ``double_q``, ``dueling``, ...) pass through;
+anything else is an error that names the key.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Mapping
 
 import gymnasium as gym
-import numpy as np
 
+from rllib_factored import schema, upstream
 from rllib_factored.graph import FactoredGraph
 from rllib_factored.nn import ACTIVATIONS, MODES
 
 CRITICS = ("ordinary", "factored", "none")
-#: What RLlib's algorithms put into model_config on their own (``_model_config_auto_includes``), and the old
-#: stack's ModelV2 defaults: read by RLlib, not by us.
-RLLIB_KEYS = frozenset({"vf_share_layers", "double_q", "dueling", "epsilon", "num_atoms", "std_init", "v_max",
-                        "v_min", "twin_q", "max_seq_len", "_disable_preprocessor_api", "_disable_action_flattening"})
+#: The keys only PPO's module reads, and the one only DQN's does.
+PPO_KEYS, DQN_KEYS = ("critic", "value_graph", "critic_hiddens"), ("action_nvec",)
+
+
+def _graph(name: str, value):
+    if isinstance(value, str):
+        raise ValueError(f"{name} is the graph kind {value!r}: a module takes the graph itself, as a dict. Build "
+                         f"model_config with rllib_factored.factored_model(config, ...), which resolves kinds of "
+                         f"the config's env, or give the graph's to_dict()")
+    if not isinstance(value, (Mapping, FactoredGraph)):
+        raise ValueError(f"{name} must be a factored graph dict, got {value!r}")
+    try:
+        return FactoredGraph.from_dict(value)
+    except ValueError as e:
+        raise ValueError(f"{name}: {e}") from None
 
 
 @dataclass(frozen=True)
 class FactoredModelConfig:
-    graph: Any = "policy"
-    value_graph: Any = "value"
-    env: str | None = None
-    env_config: dict = field(default_factory=dict)
-    dense: bool = False
-    mode: str = "masked"
-    fcnet_hiddens: tuple[int, ...] = (256, 256)
-    fcnet_activation: str = "tanh"
-    critic: str = "ordinary"
-    critic_hiddens: tuple[int, ...] | None = None
-    action_nvec: tuple[int, ...] | None = None
+    graph: Any = schema.key(None, _graph, "the policy graph (PPO) or the Q-function's graph over action "
+                            "components (DQN), as a `FactoredGraph` dict; `factored_model` and `rllib train` "
+                            "accept a graph kind of the env (`\"policy\"`) and resolve it on the driver")
+    value_graph: Any = schema.key(None, _graph, "PPO's factored critic: observation -> one value per reward "
+                                  "component (a graph dict; kind `\"value\"` by default where the critic is "
+                                  "factored)")
+    dense: bool = schema.key(False, schema.boolean, "every output sees every input: the ordinary-NN baseline, "
+                             "the same module")
+    mode: str = schema.key("masked", schema.one_of(*MODES), "`masked` (the paper's), `independent`, `shared` "
+                           "(the graph's declared sharing classes)")
+    fcnet_hiddens: tuple[int, ...] = schema.key((256, 256), schema.sizes, "hidden sizes, as in RLlib's "
+                                                "DefaultModelConfig")
+    fcnet_activation: str = schema.key("tanh", schema.one_of(*ACTIVATIONS), "activation, as in RLlib's "
+                                       "DefaultModelConfig")
+    critic: str = schema.key("ordinary", schema.one_of(*CRITICS), "PPO: `ordinary` (an MLP on the whole "
+                             "observation), `factored` (a sum of per-reward-component values over `value_graph`), "
+                             "`none` (no critic; PPO's `use_critic` is set to false to match)")
+    critic_hiddens: tuple[int, ...] | None = schema.key(None, schema.sizes, "the critic's hidden sizes "
+                                                        "(default `fcnet_hiddens`)")
+    action_nvec: tuple[int, ...] | None = schema.key(None, schema.sizes, "DQN over a joint `Discrete` action: "
+                                                     "the sizes of its components (resolved from the env)")
 
     @classmethod
-    def from_model_config(cls, model_config: Mapping | None, ignore: frozenset = frozenset()) -> "FactoredModelConfig":
-        """Reads our keys from a model_config; ``ignore`` lists further keys the caller's stack owns."""
+    def from_model_config(cls, model_config: Mapping | None, algorithm: str = "") -> "FactoredModelConfig":
+        """Reads our keys from a module's model_config; ``algorithm`` (``PPO``/``DQN``) refuses the other's keys."""
         model_config = dict(model_config or {})
-        ours = set(cls.__dataclass_fields__)
-        unknown = sorted(k for k in model_config if k not in ours and k not in RLLIB_KEYS and k not in ignore)
-        if unknown:
-            raise ValueError(f"Unknown factored model_config key(s) {unknown}; the keys are {sorted(ours)}")
-        values = {k: v for k, v in model_config.items() if k in ours}
-        for key in ("fcnet_hiddens", "critic_hiddens", "action_nvec"):
-            if values.get(key) is not None:
-                values[key] = tuple(values[key])
-        config = cls(**values)
-        config.check()
+        foreign = {"PPO": DQN_KEYS, "DQN": PPO_KEYS}.get(algorithm, ())
+        wrong = sorted(k for k in model_config if k in foreign)
+        if wrong:
+            raise ValueError(f"model_config key(s) {wrong} are not for {algorithm}'s factored module")
+        config = schema.read(cls, model_config, "model_config", extra=upstream.rllib_model_config_keys())
+        if config.graph is None:
+            raise ValueError("model_config 'graph' is missing: build model_config with "
+                             "rllib_factored.factored_model(config, ...), or give the graph's to_dict()")
         return config
 
-    def check(self) -> None:
-        if self.mode not in MODES:
-            raise ValueError(f"model_config 'mode' must be one of {list(MODES)}, got {self.mode!r}")
-        if self.critic not in CRITICS:
-            raise ValueError(f"model_config 'critic' must be one of {list(CRITICS)}, got {self.critic!r}")
-        if self.fcnet_activation not in ACTIVATIONS:
-            raise ValueError(f"model_config 'fcnet_activation' must be one of {sorted(ACTIVATIONS)}, "
-                             f"got {self.fcnet_activation!r}")
-        if not isinstance(self.dense, bool):
-            raise ValueError(f"model_config 'dense' must be true or false, got {self.dense!r}")
-        for key in ("fcnet_hiddens", "critic_hiddens", "action_nvec"):
-            sizes = getattr(self, key)
-            if sizes is not None and not all(isinstance(h, int) and h > 0 for h in sizes):
-                raise ValueError(f"model_config {key!r} must be a list of positive ints, got {list(sizes)}")
-        if not isinstance(self.env_config, Mapping):
-            raise ValueError(f"model_config 'env_config' must be a dict, got {self.env_config!r}")
-
-    # ------------------------------------------------------------------ graphs
     def policy_graph(self) -> FactoredGraph:
-        graph = self._resolve("graph", self.graph)
-        return graph.dense() if self.dense else graph
+        return self.graph.dense() if self.dense else self.graph
 
     def critic_graph(self) -> FactoredGraph:
-        graph = self._resolve("value_graph", self.value_graph)
-        return graph.dense() if self.dense else graph
+        if self.value_graph is None:
+            raise ValueError("model_config 'critic: factored' needs 'value_graph' (the env's 'value' kind, which "
+                             "factored_model and rllib train resolve)")
+        return self.value_graph.dense() if self.dense else self.value_graph
 
     def component_sizes(self, n_joint: int) -> tuple[int, ...]:
         """The sizes n_k of the joint action's components, checked against the joint ``Discrete(n_joint)``."""
-        if self.action_nvec is not None:
-            nvec = self.action_nvec
-        elif self.env is not None:
-            nvec = _with_env(self.env, self.env_config, _action_components)
-        else:
-            raise ValueError("model_config 'action_nvec' is needed (or an 'env' to read it from): the sizes of "
-                             "the components of the joint Discrete action")
-        if int(np.prod(nvec)) != n_joint:
-            raise ValueError(f"model_config 'action_nvec' {list(nvec)} has {int(np.prod(nvec))} joint actions, "
-                             f"but the action space is Discrete({n_joint})")
-        return tuple(int(n) for n in nvec)
-
-    def _resolve(self, key: str, value) -> FactoredGraph:
-        if isinstance(value, (Mapping, FactoredGraph)):
-            return FactoredGraph.from_dict(value)
-        if not isinstance(value, str):
-            raise ValueError(f"model_config {key!r} must be a factored graph dict or a graph kind, got {value!r}")
-        if self.env is None:
-            raise ValueError(f"model_config {key!r} names the graph kind {value!r}, but no 'env' says whose: "
-                             f"add model_config 'env' (and 'env_config'), or give {key!r} as a graph dict")
-        return env_graph(self.env, self.env_config, value)
+        nvec = self.action_nvec if self.action_nvec is not None else (n_joint,)
+        size = 1
+        for n in nvec:
+            size *= n
+        if size != n_joint:
+            raise ValueError(f"model_config 'action_nvec' {list(nvec)} has {size} joint actions, but the action "
+                             f"space is Discrete({n_joint})")
+        return tuple(nvec)
 
 
-def env_graph(env_id: str, env_config: Mapping | None, kind: str) -> FactoredGraph:
-    """The ``kind`` graph of the env RLlib would build for ``env_id`` (its registered creator, else gymnasium)."""
+# ------------------------------------------------------------------------------------------- on the driver
+def factored_model(config, **model_config):
+    """The factored model for ``config`` (an AlgorithmConfig whose ``environment(...)`` is set), graphs resolved.
 
-    def graph(env):
-        source = env if hasattr(env, "factored_graph") else env.unwrapped
+    New stack: an ``RLModuleSpec`` of :class:`~rllib_factored.rl_modules.FactoredPPOModule` (PPO and other
+    policy-gradient algorithms) or :class:`~rllib_factored.rl_modules.FactoredDQNModule` (DQN, FastDQN), for
+    ``config.rl_module(rl_module_spec=...)``. Old stack: the ``model`` dict of the ``factored_policy`` /
+    ``factored_q`` ModelCatalog models, for ``config.training(model=...)``. ``model_config`` takes the keys of
+    :class:`FactoredModelConfig`, with ``graph`` / ``value_graph`` as graph kinds of the env or dicts; where
+    ``env_config`` holds a Tune search, graphs are resolved per trial (also on the driver, by Tune).
+    """
+    from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+
+    if config.env is None:
+        raise ValueError("factored_model needs an algorithm config whose environment(...) is set")
+    dqn = is_dqn(config)
+    if hasattr(config, "use_critic"):
+        critic, _ = critic_setting(model_config.get("critic"), config.use_critic)
+        if critic is not None:
+            model_config = {**model_config, "critic": critic}
+    resolved = resolve_model_config(model_config, config.env, config.env_config, dqn)
+    if config.enable_rl_module_and_learner:
+        from rllib_factored.rl_modules import FactoredDQNModule, FactoredPPOModule
+
+        return RLModuleSpec(module_class=FactoredDQNModule if dqn else FactoredPPOModule, model_config=resolved)
+    from rllib_factored.catalog_models import POLICY_MODEL, Q_MODEL
+
+    return {"custom_model": Q_MODEL if dqn else POLICY_MODEL, "custom_model_config": resolved}
+
+
+def is_dqn(config) -> bool:
+    from ray.rllib.algorithms.dqn import DQNConfig
+
+    return isinstance(config, DQNConfig)
+
+
+def critic_setting(critic, use_critic: bool | None):
+    """PPO's ``use_critic`` and model_config's ``critic`` must say the same thing: ``(critic, use_critic)``.
+
+    One given sets the other (``critic: none`` -> ``use_critic: false`` and back); ``use_critic=None`` means
+    not given. A contradiction is an error: PPO would otherwise train against a zero baseline, or fit a critic
+    it never uses. A Tune search over critics is left to the user.
+    """
+    if isinstance(critic, Mapping):
+        return critic, use_critic
+    if critic == "none":
+        if use_critic:
+            raise ValueError("model_config 'critic: none' but PPO's 'use_critic' is true: PPO would train against a "
+                             "zero baseline. Set use_critic: false (config.training(use_critic=False)), or choose "
+                             "a critic")
+        return critic, False
+    if use_critic is False:
+        if critic is not None:
+            raise ValueError(f"PPO's 'use_critic' is false but model_config 'critic' is {critic!r}: set "
+                             f"critic: none, or use_critic: true")
+        return "none", False
+    return critic, use_critic
+
+
+def resolve_model_config(model_config: Mapping, env, env_config: Mapping, dqn: bool) -> dict:
+    """model_config with graph kinds replaced by the env's graph dicts (and DQN's ``action_nvec`` filled in).
+
+    Where ``env_config`` (or ``graph``) holds a Tune search, the graphs become ``tune.sample_from`` functions
+    that Tune resolves per trial on the driver, so each trial's module gets its own env's graphs.
+    """
+    out = dict(model_config)
+    schema.check_keys(FactoredModelConfig, out, "model_config", extra=upstream.rllib_model_config_keys())
+    wanted = {"graph": out.get("graph", "policy")}
+    if not dqn and (out.get("critic") == "factored" or _searches(out.get("critic"), "factored")):
+        wanted["value_graph"] = out.get("value_graph", "value")
+    elif "value_graph" in out:
+        wanted["value_graph"] = out["value_graph"]
+    if dqn and "action_nvec" not in out:
+        wanted["action_nvec"] = None
+    if _searched(env_config):
+        from ray import tune
+
+        for key, value in wanted.items():
+            out[key] = tune.sample_from(_PerTrial(key, value, env))
+        return out
+    for key, value in wanted.items():
+        out[key] = _resolve(key, value, env, env_config)
+    return out
+
+
+class _PerTrial:
+    """A graph key of one trial, from that trial's env_config (a picklable ``tune.sample_from`` function)."""
+
+    def __init__(self, key: str, value, env):
+        self.key, self.value, self.env = key, value, env
+
+    def __call__(self, spec):
+        return _resolve(self.key, self.value, self.env, upstream.trial_env_config(spec))
+
+
+def _resolve(key: str, value, env, env_config):
+    if key == "action_nvec":
+        return list(_with_env(env, env_config, _action_components)) if value is None else value
+    if isinstance(value, str):
+        return env_graph(env, env_config, value).to_dict()
+    return value.to_dict() if isinstance(value, FactoredGraph) else value
+
+
+def env_graph(env, env_config: Mapping | None, kind: str) -> FactoredGraph:
+    """The ``kind`` graph of the env RLlib would build for ``env`` (an id, registered or gymnasium's, or a class)."""
+
+    def graph(made):
+        source = made if hasattr(made, "factored_graph") else made.unwrapped
         if not hasattr(source, "factored_graph"):
-            raise ValueError(f"model_config 'env' {env_id!r} has no factored graphs (no factored_graph method); "
-                             f"give the graph as a dict instead")
+            raise ValueError(f"env {_name(env)} has no factored graphs (no factored_graph method): give "
+                             f"model_config 'graph' as a graph dict instead")
         return source.factored_graph(kind)
 
-    return _with_env(env_id, env_config, graph)
+    return _with_env(env, env_config, graph)
 
 
 def _action_components(env) -> tuple[int, ...]:
     if hasattr(env, "nvec"):  # JointDiscreteAction
         return tuple(env.nvec)
-    space = env.unwrapped.action_space
+    space = env.action_space
     if isinstance(space, gym.spaces.MultiDiscrete):
         return tuple(int(n) for n in space.nvec)
     if isinstance(space, gym.spaces.Discrete):
@@ -143,22 +229,37 @@ def _action_components(env) -> tuple[int, ...]:
     raise ValueError(f"The env's action space {space} has no discrete components")
 
 
-def _with_env(env_id: str, env_config: Mapping | None, read):
-    """Makes the env as RLlib would (this library's creator, a registered one, else gymnasium), reads it, closes it."""
-    from ray.tune.registry import ENV_CREATOR, _global_registry
-
+def _with_env(env, env_config: Mapping | None, read):
+    """Makes the env as RLlib would (a registered creator, else gymnasium, or the class), reads it, closes it."""
     from rllib_factored.envs import ENV_SPECS, make_env
 
+    config = dict(env_config or {})
     try:
-        if env_id in ENV_SPECS:
-            env = make_env(env_id, env_config)
-        elif _global_registry.contains(ENV_CREATOR, env_id):
-            env = _global_registry.get(ENV_CREATOR, env_id)(dict(env_config or {}))
+        if isinstance(env, type):
+            made = env(config)
+        elif env in ENV_SPECS:
+            made = make_env(env, config)
+        elif upstream.registered_env_creator(env) is not None:
+            made = upstream.registered_env_creator(env)(config)
         else:
-            env = gym.make(env_id, **dict(env_config or {}))
+            made = gym.make(env, **config)
     except gym.error.Error as e:
-        raise ValueError(f"model_config 'env' {env_id!r} could not be made: {e}") from None
+        raise ValueError(f"env {_name(env)} could not be made to read its graph: {e}") from None
     try:
-        return read(env)
+        return read(made)
     finally:
-        env.close()
+        made.close()
+
+
+def _name(env) -> str:
+    return env.__name__ if isinstance(env, type) else repr(env)
+
+
+def _searched(value) -> bool:
+    if isinstance(value, Mapping):
+        return "grid_search" in value or any(_searched(v) for v in value.values())
+    return False
+
+
+def _searches(value, option) -> bool:
+    return isinstance(value, Mapping) and option in value.get("grid_search", ())

@@ -1,11 +1,11 @@
 """RLlib new-API-stack RLModules whose networks are Factored NNs (model_config keys: rllib_factored.model_config).
 
-    from ray.rllib.core.rl_module.rl_module import RLModuleSpec
-    config.rl_module(rl_module_spec=RLModuleSpec(module_class=FactoredPPOModule, model_config={
-        "env": "rllib_factored/MultiCartPole-v0", "env_config": {"num_cartpoles": 4},
-        "mode": "shared", "fcnet_hiddens": [64, 64], "dense": tune.grid_search([False, True])}))
+    config = PPOConfig().environment("rllib_factored/MultiCartPole-v0", env_config={"num_cartpoles": 4})
+    config.rl_module(rl_module_spec=rllib_factored.factored_model(
+        config, mode="shared", fcnet_hiddens=[64, 64], dense=tune.grid_search([False, True])))
 
-``dense: true`` is the ordinary-NN baseline through the same module.
+``factored_model`` resolves the env's graphs into model_config on the driver, so a module needs no env to
+build or to restore. ``dense: true`` is the ordinary-NN baseline through the same module.
 """
 
 from __future__ import annotations
@@ -24,16 +24,13 @@ from ray.rllib.utils.schedules.scheduler import Scheduler
 from rllib_factored.model_config import FactoredModelConfig
 from rllib_factored.networks import FactoredQ, action_dist_cls, critic_network, policy_network
 
-_PPO_ONLY = ("critic", "value_graph", "critic_hiddens")
-
-
 class FactoredPPOModule(TorchRLModule, ValueFunctionAPI, InferenceOnlyAPI):
     """PPO: a factored policy pi(a|s) = prod_k pi(a^k | s^k) and an ordinary, factored or no critic."""
 
     def setup(self):
         if self.model_config.get("vf_share_layers"):
             raise ValueError("FactoredPPOModule keeps policy and critic apart: set vf_share_layers=False")
-        self.factored = FactoredModelConfig.from_model_config(self.model_config, ignore=frozenset({"action_nvec"}))
+        self.factored = FactoredModelConfig.from_model_config(self.model_config, "PPO")
         self.pi = policy_network(self.factored, self.observation_space, self.action_space)
         self.action_dist_cls = action_dist_cls(self.action_space)
         self.vf = None if self.inference_only else critic_network(self.factored, self.observation_space)
@@ -67,14 +64,11 @@ class FactoredDQNModule(DefaultDQNTorchRLModule):
         if not isinstance(self.action_space, gym.spaces.Discrete):
             raise ValueError(f"RLlib's DQN needs one Discrete action, got {self.action_space}: wrap the env with "
                              f"env_config={{'joint_action': True}} (rllib_factored.envs.JointDiscreteAction)")
-        unused = sorted(set(_PPO_ONLY) & set(self.model_config))
-        if unused:
-            raise ValueError(f"model_config key(s) {unused} are for PPO; FactoredDQNModule has no critic")
         self.uses_dueling, self.num_atoms = False, 1
         self.uses_double_q = bool(self.model_config.get("double_q"))
         self.epsilon_schedule = Scheduler(fixed_value_or_schedule=self.model_config["epsilon"],
                                           framework=self.framework)
-        self.factored = FactoredModelConfig.from_model_config(self.model_config)
+        self.factored = FactoredModelConfig.from_model_config(self.model_config, "DQN")
         self.q = FactoredQ(self.factored, self.observation_space,
                            self.factored.component_sizes(int(self.action_space.n)))
 

@@ -1,9 +1,9 @@
 """UCT tree search (Kocsis & Szepesvári 2006) over a joint discrete action, with a model of the environment.
 
 A node keeps its statistics as arrays over all joint actions; expanding a node asks the model for every child
-at once (one batched call), so a search of R rollouts to horizon H makes at most R * H model calls whatever the
+at once (one batched call), so a search of R rollouts to depth D makes at most R * D model calls whatever the
 number of joint actions. Selection is UCB1: Q(a) + c * sqrt(ln N / N(a)), untried actions first. A rollout's
-return is the discounted sum of the model's rewards to the horizon or a predicted termination.
+return is the discounted sum of the model's rewards to the search depth or a predicted termination.
 """
 
 from __future__ import annotations
@@ -26,19 +26,19 @@ class Node:
         self.children: dict[int, Node] = {}
 
 
-def search(obs: np.ndarray, model: Model, joint_actions: np.ndarray, rollouts: int, horizon: int, gamma: float,
+def search(obs: np.ndarray, model: Model, joint_actions: np.ndarray, rollouts: int, depth: int, gamma: float,
            ucb_constant: float, rng: np.random.Generator) -> tuple[int, Node]:
     """The joint action to take from ``obs`` (the root's most visited, then best valued), and the root."""
     n_actions = len(joint_actions)
     root = Node(obs, n_actions)
     for _ in range(rollouts):
         node, path = root, []
-        for depth in range(horizon):
+        for level in range(depth):
             if node.next_obs is None:
                 node.next_obs, node.rewards, node.dones = model(np.repeat(node.obs[None], n_actions, 0), joint_actions)
             action = _ucb(node, ucb_constant, rng)
             path.append((node, action))
-            if node.dones[action] or depth == horizon - 1:
+            if node.dones[action] or level == depth - 1:
                 break
             node = node.children.get(action) or node.children.setdefault(
                 action, Node(node.next_obs[action], n_actions))

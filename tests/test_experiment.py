@@ -150,7 +150,7 @@ def test_every_table_has_its_experiments():
 def test_mcts_tuned_examples_carry_tables_1_and_2(experiment):
     trials = experiment.trial_configs()
     for t in trials:
-        assert (t.rollouts, t.gamma, t.ucb_constant, t.batch_size, t.lr, t.horizon, t.warmup_steps,
+        assert (t.rollouts, t.gamma, t.ucb_constant, t.batch_size, t.lr, t.search_depth, t.warmup_steps,
                 t.buffer_size) == MCTS_TABLES[experiment.name]
         assert t.fcnet_hiddens == (100, 100)
     assert {(t.dense, t.seed) for t in trials} == {(d, s) for d in (False, True) for s in range(5)}

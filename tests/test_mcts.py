@@ -46,7 +46,7 @@ def test_search_batches_all_children_in_one_model_call():
         return obs + actions.sum(1, keepdims=True), actions.sum(1), np.zeros(len(obs), bool)
 
     joint = JointActionCodec([2, 2, 2]).table().astype(np.float32)
-    action, root = search(np.zeros(2, np.float32), model, joint, rollouts=30, horizon=3, gamma=0.9,
+    action, root = search(np.zeros(2, np.float32), model, joint, rollouts=30, depth=3, gamma=0.9,
                           ucb_constant=1.0, rng=np.random.default_rng(0))
     def expanded(node):
         return (node.next_obs is not None) + sum(expanded(child) for child in node.children.values())
@@ -78,10 +78,38 @@ def test_factored_model_beats_the_dense_one_on_held_out_multicartpole_4():
 
 
 def test_config_errors_name_the_key():
-    with pytest.raises(ValueError, match=r"Unknown FactoredMCTS config key\(s\) \['rollout'\]"):
+    with pytest.raises(ValueError, match=r"FactoredMCTS config: unknown key\(s\) \['rollout'\]; did you mean 'rollouts'"):
         MCTSConfig.from_dict({"rollout": 5})
-    with pytest.raises(ValueError, match="'horizon' must be a positive int"):
-        MCTSConfig.from_dict({"horizon": 0})
+    with pytest.raises(ValueError, match="'dense' must be true or false, got 'yes'"):
+        MCTSConfig.from_dict({"dense": "yes"})
+    with pytest.raises(ValueError, match="'gamma' must be a number in \\[0, 1\\]"):
+        MCTSConfig.from_dict({"gamma": 1.5})
+    with pytest.raises(ValueError, match="'search_depth' must be a positive int"):
+        MCTSConfig.from_dict({"search_depth": 0})
+    with pytest.raises(ValueError, match="key 'horizon' is now 'search_depth'"):
+        MCTSConfig.from_dict({"horizon": 2})
+
+
+def test_a_joint_action_too_large_to_enumerate_is_refused():
+    with pytest.raises(ValueError, match="has 8,192 \\(2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2\\), over the 4,096"):
+        FactoredMCTS(config={"env": "rllib_factored/BitFlip-v0", "env_config": {"n_bits": 13}})
+
+
+def test_the_held_out_loss_is_in_units_frozen_from_warmup():
+    config = {"env_config": {"num_cartpoles": 2}, "env_steps_per_iteration": 50, "updates_per_iteration": 5,
+              "warmup_steps": 100, "rollouts": 3, "seed": 0}
+    trainer = FactoredMCTS(config=config)
+    trainer.train(), trainer.train()
+    frozen = [t.clone() for t in trainer.loss_scale]
+    first = trainer.model.target_scale(*(a[:90] for a in trainer.train_data.arrays()))  # the 90 warmup rows
+    assert all(torch.equal(a, b) for a, b in zip(frozen, first))
+    trainer.train()  # refits the model's normalisation on more data; the loss's units stay
+    assert all(torch.equal(a, b) for a, b in zip(trainer.loss_scale, frozen))
+    assert not torch.equal(trainer.model.out_std, frozen[1])
+    inputs, targets = (torch.as_tensor(a) for a in trainer.held_out.arrays())
+    with torch.no_grad():
+        by_hand = trainer.model.loss(inputs, targets, scale=frozen)
+    assert trainer._held_out_loss() == pytest.approx(float(by_hand))
 
 
 def test_trainer_reports_and_restores_from_its_checkpoint(tmp_path):

@@ -1,5 +1,8 @@
 """The new-stack RLModules: what each output depends on, the critics, the additive Q, errors, checkpoints."""
 
+import subprocess
+import sys
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -10,6 +13,7 @@ from ray.rllib.core.columns import Columns
 from ray.rllib.core.rl_module.rl_module import RLModule, RLModuleSpec
 
 import rllib_factored  # noqa: F401
+from rllib_factored import factored_model
 from rllib_factored.envs import make_env
 from rllib_factored.rl_modules import FactoredDQNModule, FactoredPPOModule
 
@@ -17,12 +21,16 @@ CARTS = {"env_id": "rllib_factored/MultiCartPole-v0", "env_config": {"num_cartpo
 
 
 def build(module_class, env_id, env_config, inference_only=False, **model_config):
+    """The module factored_model specifies for the env, built as RLlib builds it (spaces and auto-included keys)."""
     env = make_env(env_id, env_config)
     algo_config = PPOConfig() if module_class is FactoredPPOModule else DQNConfig().training(dueling=False)
-    spec = RLModuleSpec(module_class=module_class, observation_space=env.observation_space,
-                        action_space=env.action_space, inference_only=inference_only,
-                        model_config={**algo_config.model_config, "env": env_id, "env_config": env_config,
-                                      "fcnet_hiddens": [16, 16], **model_config})
+    if model_config.get("critic") == "none":
+        algo_config.training(use_critic=False)
+    spec = factored_model(algo_config.environment(env_id, env_config=env_config),
+                          **{"fcnet_hiddens": [16, 16], **model_config})
+    assert spec.module_class is module_class
+    spec.observation_space, spec.action_space, spec.inference_only = env.observation_space, env.action_space, inference_only
+    spec.model_config = {**algo_config.model_config, **spec.model_config}
     return spec.build(), env
 
 
@@ -94,15 +102,27 @@ def test_dqn_q_is_a_sum_over_components(dense):
 
 
 def test_errors_name_the_key():
-    with pytest.raises(ValueError, match=r"Unknown factored model_config key\(s\) \['hidden'\]"):
+    with pytest.raises(ValueError, match=r"model_config: unknown key\(s\) \['hidden'\]; did you mean 'fcnet_hiddens'"):
         build(FactoredPPOModule, **CARTS, hidden=[8])
     with pytest.raises(ValueError, match="'mode' must be one of"):
         build(FactoredPPOModule, **CARTS, mode="fused")
+    with pytest.raises(ValueError, match="'dense' must be true or false, got 'yes'"):
+        build(FactoredPPOModule, **CARTS, dense="yes")
     with pytest.raises(ValueError, match="set vf_share_layers=False"):
         build(FactoredPPOModule, **CARTS, vf_share_layers=True)
-    with pytest.raises(ValueError, match="names the graph kind 'policy', but no 'env'"):
-        RLModuleSpec(module_class=FactoredPPOModule, observation_space=gym.spaces.Box(-1, 1, (4,)),
-                     action_space=gym.spaces.Discrete(2), model_config={}).build()
+    with pytest.raises(ValueError, match="FactoredMultiCartPole has no 'foo' factored graph|has no 'foo' factored graph"):
+        build(FactoredPPOModule, **CARTS, graph="foo")
+    box, two = gym.spaces.Box(-1, 1, (4,)), gym.spaces.Discrete(2)
+    with pytest.raises(ValueError, match="'graph' is missing"):
+        RLModuleSpec(module_class=FactoredPPOModule, observation_space=box, action_space=two, model_config={}).build()
+    with pytest.raises(ValueError, match="'graph' is the graph kind 'policy': a module takes the graph itself"):
+        RLModuleSpec(module_class=FactoredPPOModule, observation_space=box, action_space=two,
+                     model_config={"graph": "policy"}).build()
+    with pytest.raises(ValueError, match="'critic: none' but PPO's 'use_critic' is true"):
+        factored_model(PPOConfig().environment(CARTS["env_id"], env_config=CARTS["env_config"]), critic="none")
+    with pytest.raises(ValueError, match="'use_critic' is false but model_config 'critic' is 'factored'"):
+        factored_model(PPOConfig().environment(CARTS["env_id"], env_config=CARTS["env_config"])
+                       .training(use_critic=False), critic="factored")
     with pytest.raises(ValueError, match="8 inputs but for the env's spaces there are 12"):
         build(FactoredPPOModule, **CARTS, graph={"inputs": {"a": list(range(8))}, "outputs": {"x": [0, 1, 2]},
                                                  "parents": {"x": ["a"]}})
@@ -113,7 +133,7 @@ def test_errors_name_the_key():
     with pytest.raises(ValueError, match="'action_nvec' \\[2, 2\\] has 4 joint actions, but the action space is"):
         build(FactoredDQNModule, "rllib_factored/BitFlip-v0", {"n_bits": 3, "joint_action": True},
               action_nvec=[2, 2])
-    with pytest.raises(ValueError, match="are for PPO"):
+    with pytest.raises(ValueError, match=r"\['critic'\] are not for DQN's factored module"):
         build(FactoredDQNModule, "rllib_factored/BitFlip-v0", {"joint_action": True}, critic="factored")
 
 
@@ -129,3 +149,35 @@ def test_module_checkpoint_round_trip(tmp_path, module_class, env_id, env_config
     before, after = module.forward_inference({Columns.OBS: obs}), restored.forward_inference({Columns.OBS: obs})
     for key in before:
         torch.testing.assert_close(before[key], after[key])
+
+
+RESTORE = """
+import sys, torch
+from ray.rllib.core.columns import Columns
+from ray.rllib.core.rl_module.rl_module import RLModule
+from ray.tune.registry import ENV_CREATOR, _global_registry
+assert not _global_registry.contains(ENV_CREATOR, "test/OnlyInTheParent-v0")
+module = RLModule.from_checkpoint(sys.argv[1])
+obs = torch.load(sys.argv[2])
+torch.save(module.forward_inference({Columns.OBS: obs})[Columns.ACTION_DIST_INPUTS], sys.argv[3])
+"""
+
+
+def test_a_module_restores_in_a_fresh_process_where_its_env_is_not_registered(tmp_path):
+    """The graph travels in model_config: the env that defined it need not exist where the module is used."""
+    from ray.tune.registry import register_env
+
+    register_env("test/OnlyInTheParent-v0", lambda config: make_env(CARTS["env_id"], config))
+    config = PPOConfig().environment("test/OnlyInTheParent-v0", env_config={"num_cartpoles": 3})
+    spec = factored_model(config, mode="shared", fcnet_hiddens=[8], critic="factored")
+    env = make_env(CARTS["env_id"], {"num_cartpoles": 3})
+    spec.observation_space, spec.action_space = env.observation_space, env.action_space
+    spec.model_config = {**config.model_config, **spec.model_config}
+    module = spec.build()
+    module.save_to_path(tmp_path / "module")
+    obs = torch.randn(5, 12)
+    torch.save(obs, tmp_path / "obs.pt")
+    subprocess.run([sys.executable, "-c", RESTORE, str(tmp_path / "module"), str(tmp_path / "obs.pt"),
+                    str(tmp_path / "out.pt")], check=True, timeout=300)
+    expected = module.forward_inference({Columns.OBS: obs})[Columns.ACTION_DIST_INPUTS]
+    torch.testing.assert_close(torch.load(tmp_path / "out.pt"), expected)

@@ -16,7 +16,7 @@ mcts-cartpole:
     ucb_constant: 6.4
     batch_size: 64
     lr: 0.0005
-    horizon: 2
+    search_depth: 2                # the table's "horizon": how deep a rollout searches
     warmup_steps: 100
     fcnet_hiddens: [100, 100]     # "Hidden layers [100, 100]"
     buffer_size: 1000000          # the table's second "Hidden layers" row: the replay buffer size
@@ -37,7 +37,7 @@ mcts-cartpole-8:
     ucb_constant: 6.4
     batch_size: 64
     lr: 0.0005
-    horizon: 2
+    search_depth: 2                # the table's "horizon": how deep a rollout searches
     warmup_steps: 100
     fcnet_hiddens: [100, 100]
     buffer_size: 1000000

@@ -15,7 +15,7 @@ mcts-taxi:
     ucb_constant: 6.4
     batch_size: 16
     lr: 0.0005
-    horizon: 5
+    search_depth: 5                # the table's "horizon": how deep a rollout searches
     warmup_steps: 10000
     fcnet_hiddens: [100, 100]     # "Hidden layers [100, 100]"
     buffer_size: 1000000          # the table's second "Hidden layers" row: the replay buffer size

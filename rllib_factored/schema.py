@@ -1,0 +1,129 @@
+"""One mechanism for this library's config dicts: a frozen dataclass whose fields carry their check and doc.
+
+``model_config`` (:class:`rllib_factored.model_config.FactoredModelConfig`) and FactoredMCTS's config
+(:class:`rllib_factored.factored_mcts.MCTSConfig`) are both such dataclasses. :func:`read` turns a plain dict
+into one: an unknown key is an error naming it (with the nearest known key), a renamed key names its new
+name, and every value goes through its field's check, whose error names the key. :func:`reference` renders
+the keys, defaults and docs as the Markdown table of ``docs/reference.md``, so each key is documented once.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+from typing import Any, Callable, Iterable, Mapping
+
+
+def key(default: Any = None, check: Callable[[str, Any], Any] | None = None, doc: str = "",
+        factory: Callable[[], Any] | None = None) -> Any:
+    """A dataclass field with ``check(name, value) -> value`` (converts or raises ValueError) and a doc line."""
+    metadata = {"check": check, "doc": doc}
+    if factory is not None:
+        return dataclasses.field(default_factory=factory, metadata=metadata)
+    return dataclasses.field(default=default, metadata=metadata)
+
+
+def check_keys(cls, mapping: Mapping, where: str, extra: Iterable[str] = ()) -> None:
+    """Raises a ValueError naming the keys of ``mapping`` that ``cls`` does not have (``extra`` are allowed too)."""
+    fields = {f.name for f in dataclasses.fields(cls)}
+    renamed = getattr(cls, "RENAMED", {})
+    for old, (new, why) in renamed.items():
+        if old in mapping:
+            raise ValueError(f"{where} key {old!r} is now {new!r} ({why})")
+    unknown = sorted(k for k in mapping if k not in fields and k not in set(extra))
+    if unknown:
+        hints = [m for k in unknown for m in difflib.get_close_matches(k, sorted(fields), n=1)]
+        hint = f"; did you mean {hints[0]!r}?" if len(unknown) == 1 and hints else ""
+        raise ValueError(f"{where}: unknown key(s) {unknown}{hint} The keys are {sorted(fields)}")
+
+
+def read(cls, mapping: Mapping | None, where: str, extra: Iterable[str] = ()):
+    """``cls(**mapping)`` with every key known and every value checked; ``extra`` keys are skipped."""
+    mapping = dict(mapping or {})
+    extra = set(extra)
+    check_keys(cls, mapping, where, extra)
+    values = {}
+    for f in dataclasses.fields(cls):
+        if f.name in mapping:
+            check = f.metadata.get("check")
+            values[f.name] = check(f"{where} {f.name!r}", mapping[f.name]) if check else mapping[f.name]
+    return cls(**values)
+
+
+def reference(cls) -> str:
+    """The keys of ``cls`` as a Markdown table: key, default, meaning."""
+    rows = ["| key | default | meaning |", "|---|---|---|"]
+    for f in dataclasses.fields(cls):
+        default = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
+        shown = "—" if default is None else f"`{_plain(default)}`"
+        rows.append(f"| `{f.name}` | {shown} | {f.metadata.get('doc', '')} |")
+    return "\n".join(rows)
+
+
+def _plain(value):
+    if isinstance(value, tuple):
+        return list(value)
+    if isinstance(value, bool):
+        return str(value).lower()
+    return value
+
+
+# ---------------------------------------------------------------------------------------------------- checks
+def positive_int(name: str, value):
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ValueError(f"{name} must be a positive int, got {value!r}")
+    return value
+
+
+def non_negative_int(name: str, value):
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise ValueError(f"{name} must be an int >= 0, got {value!r}")
+    return value
+
+
+def positive_number(name: str, value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
+        raise ValueError(f"{name} must be a number > 0, got {value!r}")
+    return float(value)
+
+
+def discount(name: str, value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value <= 1:
+        raise ValueError(f"{name} must be a number in [0, 1], got {value!r}")
+    return float(value)
+
+
+def boolean(name: str, value):
+    if not isinstance(value, bool):
+        raise ValueError(f"{name} must be true or false, got {value!r}")
+    return value
+
+
+def sizes(name: str, value):
+    """A list of positive ints, as a tuple."""
+    if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, Iterable):
+        raise ValueError(f"{name} must be a list of positive ints, got {value!r}")
+    value = tuple(value)
+    if not all(isinstance(h, int) and not isinstance(h, bool) and h > 0 for h in value):
+        raise ValueError(f"{name} must be a list of positive ints, got {list(value)}")
+    return value
+
+
+def one_of(*choices) -> Callable[[str, Any], Any]:
+    def check(name: str, value):
+        if value not in choices:
+            raise ValueError(f"{name} must be one of {list(choices)}, got {value!r}")
+        return value
+    return check
+
+
+def mapping(name: str, value):
+    if not isinstance(value, Mapping):
+        raise ValueError(f"{name} must be a dict, got {value!r}")
+    return dict(value)
+
+
+def text(name: str, value):
+    if not isinstance(value, str) or not value:
+        raise ValueError(f"{name} must be a non-empty string, got {value!r}")
+    return value

@@ -1,0 +1,79 @@
+"""Every place this library leans on Ray's, RLlib's or Tune's private internals or works around their bugs.
+
+Each piece has a test in ``tests/test_upstream.py`` that pins the upstream behaviour it relies on, so that a
+Ray upgrade that changes one fails loudly here, in one place, rather than somewhere in a training.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Callable, Mapping
+
+
+def on_every_ray_init(hook: Callable[[], None]) -> None:
+    """Runs ``hook`` after every later ``ray.init()`` in this process.
+
+    Tune's registry (env creators, trainables) lives in the Ray session it was flushed to; a value registered
+    before ``ray.init()`` must be registered again in the new session, as Tune itself does. Ray has no public
+    hook for this: ``ray._private.worker._post_init_hooks`` is the one Tune uses.
+    """
+    import ray._private.worker
+
+    if hook not in ray._private.worker._post_init_hooks:
+        ray._private.worker._post_init_hooks.append(hook)
+
+
+def registered_env_creator(env_id) -> Callable | None:
+    """The creator ``ray.tune.register_env`` stored for ``env_id``, or None (Tune exposes no public lookup)."""
+    from ray.tune.registry import ENV_CREATOR, _global_registry
+
+    if isinstance(env_id, str) and _global_registry.contains(ENV_CREATOR, env_id):
+        return _global_registry.get(ENV_CREATOR, env_id)
+    return None
+
+
+@functools.cache
+def rllib_model_config_keys() -> frozenset[str]:
+    """The keys RLlib's algorithms put into every module's model_config on their own
+    (``AlgorithmConfig._model_config_auto_includes``: PPO's ``vf_share_layers``, DQN's ``double_q``, ...)."""
+    from ray.rllib.algorithms.appo import APPOConfig
+    from ray.rllib.algorithms.dqn import DQNConfig
+    from ray.rllib.algorithms.impala import IMPALAConfig
+    from ray.rllib.algorithms.ppo import PPOConfig
+
+    return frozenset(k for c in (PPOConfig, APPOConfig, IMPALAConfig, DQNConfig)
+                     for k in c()._model_config_auto_includes)
+
+
+def trial_env_config(spec) -> dict:
+    """A trial's resolved ``env_config``, from the spec Tune hands a ``tune.sample_from`` function."""
+    return dict(spec["config"]["env_config"])
+
+
+def result_model_config(config: Mapping) -> dict | None:
+    """The model_config of an RLlib algorithm, from its Tune result's config (``AlgorithmConfig.to_dict()``
+    stores it under the private key ``_model_config``); None for a config that is not an algorithm's."""
+    value = config.get("_model_config")
+    return dict(value) if isinstance(value, Mapping) else None
+
+
+def result_module_class(config: Mapping) -> str | None:
+    """The RLModule class an RLlib algorithm's Tune result ran (``rl_module_spec``'s ``module_class``), by name."""
+    spec = config.get("_rl_module_spec")
+    module = getattr(spec, "module_class", None)
+    return getattr(module, "__name__", None) if module is not None else None
+
+
+def old_stack_replay_buffer(config):
+    """The old API stack's local replay buffer, built without ray-project/ray#60491.
+
+    RLlib 2.60's ``Algorithm._create_local_replay_buffer_if_necessary`` tests ``"EpisodeReplayBuffer" in
+    config["replay_buffer_config"]["type"]``, a TypeError once the old stack has resolved the type to a class.
+    """
+    from ray.rllib.utils.from_config import from_config
+    from ray.rllib.utils.replay_buffers import ReplayBuffer
+
+    buffer_config = config.get("replay_buffer_config")
+    if not buffer_config or buffer_config.get("no_local_replay_buffer"):
+        return None
+    return from_config(ReplayBuffer, buffer_config)
