@@ -28,14 +28,13 @@ import torch
 import torch.nn.functional as F
 from ray.rllib.algorithms.dqn import DQNConfig
 from ray.rllib.algorithms.ppo import PPOConfig
-from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
 import rllib_factored  # noqa: F401
+from rllib_factored import with_factored_model
 from rllib_factored.envs import make_env
 from rllib_factored.fast_dqn import FastDQNConfig
 from rllib_factored.model_config import FactoredModelConfig
 from rllib_factored.networks import FactoredQ, critic_network, policy_network
-from rllib_factored.rl_modules import FactoredDQNModule, FactoredPPOModule
 
 BITS = ("rllib_factored/BitFlip-v0", {"n_bits": 4, "joint_action": True})
 CARTS = ("rllib_factored/MultiCartPole-v0", {"num_cartpoles": 8})
@@ -56,19 +55,18 @@ def timed(algo, seconds: float) -> float:
 
 def dqn_algo(config_class, dense: bool, k: int):
     env, env_config = BITS
-    return (config_class().environment(env, env_config=env_config)
+    config = (config_class().environment(env, env_config=env_config)
             .env_runners(num_env_runners=0, rollout_fragment_length=k)
             .training(train_batch_size=128, lr=1e-3, dueling=False, double_q=True, target_network_update_freq=10,
                       num_steps_sampled_before_learning_starts=256, training_intensity=128 if k > 1 else None)
             .reporting(min_sample_timesteps_per_iteration=256)
-            .rl_module(rl_module_spec=RLModuleSpec(module_class=FactoredDQNModule, model_config={
-                "env": env, "env_config": env_config, "dense": dense, **DQN_NET}))
-            .debugging(seed=0)).build_algo()
+            .debugging(seed=0))
+    return with_factored_model(config, dense=dense, **DQN_NET).build_algo()
 
 
 def dqn_floor(dense: bool, seconds: float) -> float:
     env = make_env(*BITS)
-    config = FactoredModelConfig(env=BITS[0], env_config=BITS[1], dense=dense, **{
+    config = FactoredModelConfig(graph=env.factored_graph("policy"), dense=dense, **{
         "fcnet_hiddens": (64, 64, 64), "mode": "shared"})
     q = FactoredQ(config, env.observation_space, env.nvec)
     target = FactoredQ(config, env.observation_space, env.nvec)
@@ -117,14 +115,13 @@ def ppo_algo(kind: str):
     if kind == "rllib":
         config.rl_module(model_config={"fcnet_hiddens": PPO_NET["fcnet_hiddens"], "fcnet_activation": "tanh"})
     else:
-        config.rl_module(rl_module_spec=RLModuleSpec(module_class=FactoredPPOModule, model_config={
-            "env": env, "env_config": env_config, "dense": kind == "ordinary", **PPO_NET}))
+        with_factored_model(config, dense=kind == "ordinary", **PPO_NET)
     return config.build_algo()
 
 
 def ppo_floor(seconds: float) -> float:
     env = make_env(*CARTS)
-    config = FactoredModelConfig(env=CARTS[0], env_config=CARTS[1], fcnet_hiddens=(64, 64), mode="shared")
+    config = FactoredModelConfig(graph=env.unwrapped.factored_graph("policy"), fcnet_hiddens=(64, 64), mode="shared")
     pi, vf = policy_network(config, env.observation_space, env.action_space), critic_network(config, env.observation_space)
     opt = torch.optim.Adam([*pi.parameters(), *vf.parameters()], lr=5e-4)
     obs, _ = env.reset(seed=0)

@@ -10,7 +10,7 @@ from rllib_factored.graph import FactoredGraph, TransitionGraph, transition_grap
 from rllib_factored.nn import FactoredMLP
 from rllib_factored import envs, upstream
 from rllib_factored.catalog_models import register_models
-from rllib_factored.model_config import factored_model
+from rllib_factored.model_config import with_factored_model
 
 TRAINERS = {"FastDQN": "rllib_factored.fast_dqn:FastDQN", "FactoredMCTS": "rllib_factored.factored_mcts:FactoredMCTS"}
 
@@ -31,5 +31,5 @@ def register_with_ray() -> None:
 register_with_ray()
 upstream.on_every_ray_init(register_with_ray)
 
-__all__ = ["FactoredGraph", "FactoredMLP", "TransitionGraph", "envs", "factored_model", "register_with_ray",
+__all__ = ["FactoredGraph", "FactoredMLP", "TransitionGraph", "envs", "register_with_ray", "with_factored_model",
            "transition_graph", "value_graph"]

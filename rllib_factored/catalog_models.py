@@ -1,10 +1,10 @@
 """The same Factored NNs for RLlib's old API stack, registered in ModelCatalog when rllib_factored is imported.
 
     config.api_stack(enable_rl_module_and_learner=False, enable_env_runner_and_connector_v2=False)
-    config.training(model=rllib_factored.factored_model(config, mode="shared"))     # PPO: "factored_policy"
-    FastDQNConfig()...training(hiddens=[], dueling=False, model=rllib_factored.factored_model(config))  # "factored_q"
+    rllib_factored.with_factored_model(config, mode="shared")                  # PPO: "factored_policy"
+    rllib_factored.with_factored_model(FastDQNConfig()...training(hiddens=[], dueling=False))  # "factored_q"
 
-``factored_model`` gives ``{"custom_model": ..., "custom_model_config": {...}}`` with the env's graphs resolved;
+``with_factored_model`` sets ``model={"custom_model": ..., "custom_model_config": {...}}``, graphs resolved;
 ``custom_model_config`` takes the keys of :mod:`rllib_factored.model_config`. Old-stack DQN puts its own
 layers on top of a custom model unless ``hiddens=[]`` and ``dueling=False``; with those, ``factored_q``'s
 output is the Q table. Use :class:`rllib_factored.fast_dqn.FastDQN`, which also avoids RLlib 2.60's

@@ -4,8 +4,8 @@ A module's ``model_config`` carries its graphs as :meth:`FactoredGraph.to_dict` 
 self-contained: it builds, and restores from a checkpoint, where no env is registered. Graph *kinds*
 (``"policy"``, ``"value"``: what an env's ``factored_graph(kind)`` returns) are resolved on the driver:
 
-- from Python, :func:`factored_model` builds the RLModuleSpec (new stack) or the ModelCatalog model dict (old
-  stack) from an algorithm config whose env is already set; the env is named once;
+- from Python, :func:`with_factored_model` gives an algorithm config whose env is already set its RLModuleSpec
+  (new stack) or ModelCatalog model dict (old stack), graphs resolved; the env is named once;
 - ``rllib train`` does the same for every trial (a grid over env sizes changes the graph).
 
 The keys (see :class:`FactoredModelConfig`; ``docs/reference.md`` lists them): ``graph``, ``value_graph``,
@@ -33,7 +33,7 @@ PPO_KEYS, DQN_KEYS = ("critic", "value_graph", "critic_hiddens"), ("action_nvec"
 def _graph(name: str, value):
     if isinstance(value, str):
         raise ValueError(f"{name} is the graph kind {value!r}: a module takes the graph itself, as a dict. Build "
-                         f"model_config with rllib_factored.factored_model(config, ...), which resolves kinds of "
+                         f"model_config with rllib_factored.with_factored_model(config, ...), which resolves kinds of "
                          f"the config's env, or give the graph's to_dict()")
     if not isinstance(value, (Mapping, FactoredGraph)):
         raise ValueError(f"{name} must be a factored graph dict, got {value!r}")
@@ -46,7 +46,7 @@ def _graph(name: str, value):
 @dataclass(frozen=True)
 class FactoredModelConfig:
     graph: Any = schema.key(None, _graph, "the policy graph (PPO) or the Q-function's graph over action "
-                            "components (DQN), as a `FactoredGraph` dict; `factored_model` and `rllib train` "
+                            "components (DQN), as a `FactoredGraph` dict; `with_factored_model` and `rllib train` "
                             "accept a graph kind of the env (`\"policy\"`) and resolve it on the driver")
     value_graph: Any = schema.key(None, _graph, "PPO's factored critic: observation -> one value per reward "
                                   "component (a graph dict; kind `\"value\"` by default where the critic is "
@@ -78,7 +78,7 @@ class FactoredModelConfig:
         config = schema.read(cls, model_config, "model_config", extra=upstream.rllib_model_config_keys())
         if config.graph is None:
             raise ValueError("model_config 'graph' is missing: build model_config with "
-                             "rllib_factored.factored_model(config, ...), or give the graph's to_dict()")
+                             "rllib_factored.with_factored_model(config, ...), or give the graph's to_dict()")
         return config
 
     def policy_graph(self) -> FactoredGraph:
@@ -87,7 +87,7 @@ class FactoredModelConfig:
     def critic_graph(self) -> FactoredGraph:
         if self.value_graph is None:
             raise ValueError("model_config 'critic: factored' needs 'value_graph' (the env's 'value' kind, which "
-                             "factored_model and rllib train resolve)")
+                             "with_factored_model and rllib train resolve)")
         return self.value_graph.dense() if self.dense else self.value_graph
 
     def component_sizes(self, n_joint: int) -> tuple[int, ...]:
@@ -103,20 +103,21 @@ class FactoredModelConfig:
 
 
 # ------------------------------------------------------------------------------------------- on the driver
-def factored_model(config, **model_config):
-    """The factored model for ``config`` (an AlgorithmConfig whose ``environment(...)`` is set), graphs resolved.
+def with_factored_model(config, **model_config):
+    """Gives ``config`` (an AlgorithmConfig whose ``environment(...)`` is set) the factored model; returns it.
 
-    New stack: an ``RLModuleSpec`` of :class:`~rllib_factored.rl_modules.FactoredPPOModule` (PPO and other
-    policy-gradient algorithms) or :class:`~rllib_factored.rl_modules.FactoredDQNModule` (DQN, FastDQN), for
-    ``config.rl_module(rl_module_spec=...)``. Old stack: the ``model`` dict of the ``factored_policy`` /
-    ``factored_q`` ModelCatalog models, for ``config.training(model=...)``. ``model_config`` takes the keys of
-    :class:`FactoredModelConfig`, with ``graph`` / ``value_graph`` as graph kinds of the env or dicts; where
-    ``env_config`` holds a Tune search, graphs are resolved per trial (also on the driver, by Tune).
+    New stack: :class:`~rllib_factored.rl_modules.FactoredPPOModule` (PPO and other policy-gradient
+    algorithms) or :class:`~rllib_factored.rl_modules.FactoredDQNModule` (DQN, FastDQN) as the RLModule, and
+    the resolved keys as ``config.rl_module(model_config=...)``, where Tune resolves searches in them. Old
+    stack: ``config.training(model={"custom_model": "factored_policy" | "factored_q", "custom_model_config":
+    ...})``. ``model_config`` takes the keys of :class:`FactoredModelConfig`, with ``graph`` / ``value_graph``
+    as graph kinds of the env or dicts, resolved here; where ``env_config`` holds a Tune search, per trial (by
+    Tune, on the driver). ``critic: none`` needs PPO's ``use_critic=False`` and vice versa.
     """
     from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
     if config.env is None:
-        raise ValueError("factored_model needs an algorithm config whose environment(...) is set")
+        raise ValueError("with_factored_model needs an algorithm config whose environment(...) is set")
     dqn = is_dqn(config)
     if hasattr(config, "use_critic"):
         critic, _ = critic_setting(model_config.get("critic"), config.use_critic)
@@ -126,10 +127,11 @@ def factored_model(config, **model_config):
     if config.enable_rl_module_and_learner:
         from rllib_factored.rl_modules import FactoredDQNModule, FactoredPPOModule
 
-        return RLModuleSpec(module_class=FactoredDQNModule if dqn else FactoredPPOModule, model_config=resolved)
+        return config.rl_module(rl_module_spec=RLModuleSpec(module_class=FactoredDQNModule if dqn else FactoredPPOModule),
+                                model_config=resolved)
     from rllib_factored.catalog_models import POLICY_MODEL, Q_MODEL
 
-    return {"custom_model": Q_MODEL if dqn else POLICY_MODEL, "custom_model_config": resolved}
+    return config.training(model={"custom_model": Q_MODEL if dqn else POLICY_MODEL, "custom_model_config": resolved})
 
 
 def is_dqn(config) -> bool:

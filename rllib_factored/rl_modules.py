@@ -1,10 +1,10 @@
 """RLlib new-API-stack RLModules whose networks are Factored NNs (model_config keys: rllib_factored.model_config).
 
     config = PPOConfig().environment("rllib_factored/MultiCartPole-v0", env_config={"num_cartpoles": 4})
-    config.rl_module(rl_module_spec=rllib_factored.factored_model(
-        config, mode="shared", fcnet_hiddens=[64, 64], dense=tune.grid_search([False, True])))
+    rllib_factored.with_factored_model(config, mode="shared", fcnet_hiddens=[64, 64],
+                                       dense=tune.grid_search([False, True]))
 
-``factored_model`` resolves the env's graphs into model_config on the driver, so a module needs no env to
+``with_factored_model`` resolves the env's graphs into model_config on the driver, so a module needs no env to
 build or to restore. ``dense: true`` is the ordinary-NN baseline through the same module.
 """
 

@@ -11,6 +11,7 @@ from ray.rllib.policy.sample_batch import SampleBatch
 from ray.rllib.utils.postprocessing.value_predictions import compute_value_targets
 
 from rllib_factored.experiment import from_spec, load_file, mean_std_filter
+from rllib_factored.model_config import env_graph
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "tuned_examples"
 
@@ -72,10 +73,31 @@ def test_factored_module_and_its_model_config():
     assert len(trials) == 8
     for t in trials:
         assert t._rl_module_spec.module_class.__name__ == "FactoredPPOModule"
-        assert t._model_config["env"] == "rllib_factored/MultiCartPole-v0"
-        assert t._model_config["env_config"] == t.env_config  # the graph follows the trial's env
+        # the graph is resolved on the driver, per trial: it follows the trial's env, and no env travels with it
+        assert t._model_config["graph"] == env_graph(t.env, t.env_config, "policy").to_dict()
+        assert "env" not in t._model_config and "env_config" not in t._model_config
     assert {(t.env_config["num_cartpoles"], t._model_config["dense"], t.seed) for t in trials} == {
         (n, d, s) for n in (2, 4) for d in (False, True) for s in (0, 1)}
+
+
+def test_buffer_size_is_the_capacity_of_whichever_replay_config_stands():
+    replay = {"type": "EpisodeReplayBuffer"}
+    c = build({"buffer_size": 777, "replay_buffer_config": replay}, run="FastDQN", env="rllib_factored/BitFlip-v0").config
+    assert c.replay_buffer_config["capacity"] == 777 and c.replay_buffer_config["type"] == "EpisodeReplayBuffer"
+    with pytest.raises(ValueError, match="'buffer_size' 777 and replay_buffer_config's 'capacity' 5 disagree"):
+        build({"buffer_size": 777, "replay_buffer_config": {**replay, "capacity": 5}}, run="FastDQN",
+              env="rllib_factored/BitFlip-v0")
+
+
+def test_critic_none_and_use_critic_follow_each_other():
+    none = build({"rl_module": "factored", "model_config": {"critic": "none"}}).config
+    assert none.use_critic is False
+    off = build({"rl_module": "factored", "use_critic": False}).config
+    assert off._model_config["critic"] == "none"
+    with pytest.raises(ValueError, match="'critic: none' but PPO's 'use_critic' is true"):
+        build({"rl_module": "factored", "use_critic": True, "model_config": {"critic": "none"}})
+    with pytest.raises(ValueError, match="'use_critic' is false but model_config 'critic' is 'ordinary'"):
+        build({"rl_module": "factored", "use_critic": False, "model_config": {"critic": "ordinary"}})
 
 
 def test_stop_keys_are_translated():
@@ -179,7 +201,7 @@ def test_tuned_example_trials_carry_the_tables_values(experiment):
             assert (t.gamma, t.train_batch_size, t.lr, t.target_network_update_freq) == (0.99, 128, 1e-3, 10)
             assert t.epsilon == [[0, 0.3], [10000, DQN_TABLE[experiment.name]]]
             assert t._model_config["fcnet_hiddens"] == [64, 64, 64] and t.env_config["joint_action"] is True
-        assert t._model_config["env_config"] == t.env_config
+        assert t._model_config["graph"] == env_graph(t.env, t.env_config, "policy").to_dict()
     assert all(seeds == {0, 1, 2, 3, 4} for seeds in seeds_per_variant.values())  # 5 seeds per grid point
     assert {dense for dense, _ in seeds_per_variant} == {False, True}  # factored vs ordinary
     if experiment.name == "ant-ppo":

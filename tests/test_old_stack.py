@@ -7,7 +7,7 @@ import torch
 from ray.rllib.algorithms.dqn import DQNConfig
 from ray.rllib.algorithms.ppo import PPOConfig
 
-import rllib_factored  # noqa: F401  (registers the models)
+from rllib_factored import with_factored_model
 from rllib_factored.catalog_models import FactoredPolicyModel, FactoredQModel
 from rllib_factored.fast_dqn import FastDQNConfig
 
@@ -25,10 +25,10 @@ def ray_session():
 def test_old_stack_ppo_with_the_factored_policy_model_learns():
     env, env_config = "rllib_factored/MultiCartPole-v0", {"num_cartpoles": 2}
     config = (PPOConfig().api_stack(**OLD).environment(env, env_config=env_config).env_runners(num_env_runners=0)
-              .training(train_batch_size=1000, minibatch_size=128, num_epochs=8, lr=3e-3,
-                        model={"custom_model": "factored_policy", "custom_model_config": {
-                            "env": env, "env_config": env_config, "fcnet_hiddens": [32, 32], "mode": "shared"}})
+              .training(train_batch_size=1000, minibatch_size=128, num_epochs=8, lr=3e-3)
               .debugging(seed=0))
+    with_factored_model(config, fcnet_hiddens=[32, 32], mode="shared")
+    assert config.model["custom_model"] == "factored_policy" and "outputs" in config.model["custom_model_config"]["graph"]
     algo = config.build_algo()
     try:
         model = algo.get_policy().model
@@ -45,14 +45,14 @@ def test_old_stack_ppo_with_the_factored_policy_model_learns():
 
 def dqn_config(config_class, **training):
     env, env_config = BITS
-    return (config_class().api_stack(**OLD).environment(env, env_config=env_config).env_runners(num_env_runners=0)
-            .training(train_batch_size=64, lr=1e-3, target_network_update_freq=10,
-                      num_steps_sampled_before_learning_starts=64,
-                      replay_buffer_config={"type": "MultiAgentPrioritizedReplayBuffer", "capacity": 10000},
-                      model={"custom_model": "factored_q", "custom_model_config": {
-                          "env": env, "env_config": env_config, "fcnet_hiddens": [32, 32]}}, **training)
-            .reporting(min_sample_timesteps_per_iteration=100)
-            .debugging(seed=0))
+    config = (config_class().api_stack(**OLD).environment(env, env_config=env_config).env_runners(num_env_runners=0)
+              .training(train_batch_size=64, lr=1e-3, target_network_update_freq=10,
+                        num_steps_sampled_before_learning_starts=64,
+                        replay_buffer_config={"type": "MultiAgentPrioritizedReplayBuffer", "capacity": 10000},
+                        **training)
+              .reporting(min_sample_timesteps_per_iteration=100)
+              .debugging(seed=0))
+    return with_factored_model(config, fcnet_hiddens=[32, 32])
 
 
 def test_rllib_old_stack_dqn_still_crashes_while_building():

@@ -13,7 +13,7 @@ from ray.rllib.core.columns import Columns
 from ray.rllib.core.rl_module.rl_module import RLModule, RLModuleSpec
 
 import rllib_factored  # noqa: F401
-from rllib_factored import factored_model
+from rllib_factored import with_factored_model
 from rllib_factored.envs import make_env
 from rllib_factored.rl_modules import FactoredDQNModule, FactoredPPOModule
 
@@ -21,17 +21,21 @@ CARTS = {"env_id": "rllib_factored/MultiCartPole-v0", "env_config": {"num_cartpo
 
 
 def build(module_class, env_id, env_config, inference_only=False, **model_config):
-    """The module factored_model specifies for the env, built as RLlib builds it (spaces and auto-included keys)."""
+    """The module with_factored_model gives the env's config, built as RLlib builds it (spaces, auto-included keys)."""
     env = make_env(env_id, env_config)
     algo_config = PPOConfig() if module_class is FactoredPPOModule else DQNConfig().training(dueling=False)
     if model_config.get("critic") == "none":
         algo_config.training(use_critic=False)
-    spec = factored_model(algo_config.environment(env_id, env_config=env_config),
-                          **{"fcnet_hiddens": [16, 16], **model_config})
-    assert spec.module_class is module_class
+    with_factored_model(algo_config.environment(env_id, env_config=env_config),
+                        **{"fcnet_hiddens": [16, 16], **model_config})
+    return module_spec(algo_config, env, inference_only).build(), env
+
+
+def module_spec(config, env, inference_only=False):
+    spec = config.rl_module_spec
     spec.observation_space, spec.action_space, spec.inference_only = env.observation_space, env.action_space, inference_only
-    spec.model_config = {**algo_config.model_config, **spec.model_config}
-    return spec.build(), env
+    spec.model_config = config.model_config
+    return spec
 
 
 def jacobian_support(fn, n_in, n=64):
@@ -119,9 +123,9 @@ def test_errors_name_the_key():
         RLModuleSpec(module_class=FactoredPPOModule, observation_space=box, action_space=two,
                      model_config={"graph": "policy"}).build()
     with pytest.raises(ValueError, match="'critic: none' but PPO's 'use_critic' is true"):
-        factored_model(PPOConfig().environment(CARTS["env_id"], env_config=CARTS["env_config"]), critic="none")
+        with_factored_model(PPOConfig().environment(CARTS["env_id"], env_config=CARTS["env_config"]), critic="none")
     with pytest.raises(ValueError, match="'use_critic' is false but model_config 'critic' is 'factored'"):
-        factored_model(PPOConfig().environment(CARTS["env_id"], env_config=CARTS["env_config"])
+        with_factored_model(PPOConfig().environment(CARTS["env_id"], env_config=CARTS["env_config"])
                        .training(use_critic=False), critic="factored")
     with pytest.raises(ValueError, match="8 inputs but for the env's spaces there are 12"):
         build(FactoredPPOModule, **CARTS, graph={"inputs": {"a": list(range(8))}, "outputs": {"x": [0, 1, 2]},
@@ -169,11 +173,8 @@ def test_a_module_restores_in_a_fresh_process_where_its_env_is_not_registered(tm
 
     register_env("test/OnlyInTheParent-v0", lambda config: make_env(CARTS["env_id"], config))
     config = PPOConfig().environment("test/OnlyInTheParent-v0", env_config={"num_cartpoles": 3})
-    spec = factored_model(config, mode="shared", fcnet_hiddens=[8], critic="factored")
-    env = make_env(CARTS["env_id"], {"num_cartpoles": 3})
-    spec.observation_space, spec.action_space = env.observation_space, env.action_space
-    spec.model_config = {**config.model_config, **spec.model_config}
-    module = spec.build()
+    with_factored_model(config, mode="shared", fcnet_hiddens=[8], critic="factored")
+    module = module_spec(config, make_env(CARTS["env_id"], {"num_cartpoles": 3})).build()
     module.save_to_path(tmp_path / "module")
     obs = torch.randn(5, 12)
     torch.save(obs, tmp_path / "obs.pt")

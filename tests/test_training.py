@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 import ray
 from ray.rllib.algorithms.ppo import PPOConfig
-from ray.rllib.core.rl_module.rl_module import RLModule, RLModuleSpec
+from ray.rllib.core.rl_module.rl_module import RLModule
 
-import rllib_factored  # noqa: F401
+from rllib_factored import with_factored_model
 from rllib_factored.fast_dqn import FastDQNConfig
-from rllib_factored.rl_modules import FactoredDQNModule, FactoredPPOModule
+from rllib_factored.rl_modules import FactoredPPOModule
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -25,9 +25,8 @@ def ppo_results(env, env_config, iterations, lr=1e-3, batch=1000, **model_config
               .env_runners(num_env_runners=0)
               .training(train_batch_size=batch, minibatch_size=128, num_epochs=8, lr=lr,
                         use_critic=model_config.get("critic") != "none")
-              .rl_module(rl_module_spec=RLModuleSpec(module_class=FactoredPPOModule, model_config={
-                  "env": env, "env_config": env_config, "fcnet_hiddens": [32, 32], "mode": "shared", **model_config}))
               .debugging(seed=0))
+    with_factored_model(config, fcnet_hiddens=[32, 32], mode="shared", **model_config)
     algo = config.build_algo()
     try:
         return [algo.train() for _ in range(iterations)]
@@ -51,8 +50,14 @@ def test_factored_ppo_bitflip_4_return_rises():
 
 @pytest.mark.parametrize("critic", ["factored", "none"])
 def test_ppo_critic_variants_train(critic):
-    returns = ppo("rllib_factored/MultiCartPole-v0", {"num_cartpoles": 2}, 3, lr=3e-3, critic=critic)
-    assert returns[-1] > returns[0], returns
+    results = ppo_results("rllib_factored/MultiCartPole-v0", {"num_cartpoles": 2}, 6, lr=3e-3, critic=critic)
+    returns = [r["env_runners"]["episode_return_mean"] for r in results]
+    assert np.mean(returns[-2:]) > returns[0] + 10, returns
+    explained = [r["learners"]["default_policy"]["vf_explained_var"] for r in results]
+    if critic == "factored":  # the sum of per-cartpole values learns to predict the return
+        assert explained[-1] > 0.2 and explained[-1] > explained[0] + 0.1, explained
+    else:  # no critic: PPO runs with use_critic=False, not against an untrained value head
+        assert all(e == 0 for e in explained), explained
 
 
 def test_factored_ppo_trains_a_gaussian_policy_on_pybullet_ant():
@@ -70,10 +75,8 @@ def dqn_returns(dense):
                         num_steps_sampled_before_learning_starts=256, training_intensity=128,
                         epsilon=[(0, 0.3), (2000, 0.05)])
               .reporting(min_sample_timesteps_per_iteration=400)
-              .rl_module(rl_module_spec=RLModuleSpec(module_class=FactoredDQNModule, model_config={
-                  "env": env, "env_config": env_config, "fcnet_hiddens": [64, 64, 64], "mode": "shared",
-                  "dense": dense}))
               .debugging(seed=0))
+    with_factored_model(config, fcnet_hiddens=[64, 64, 64], mode="shared", dense=dense)
     algo = config.build_algo()
     try:
         return [algo.train()["env_runners"]["episode_return_mean"] for _ in range(8)]
@@ -94,10 +97,8 @@ def test_one_tune_grid_search_compares_factored_and_ordinary(tmp_path):
 
     env, env_config = "rllib_factored/BitFlip-v0", {"n_bits": 3}
     config = (PPOConfig().environment(env, env_config=env_config).env_runners(num_env_runners=0)
-              .training(train_batch_size=200, minibatch_size=100, num_epochs=1)
-              .rl_module(rl_module_spec=RLModuleSpec(module_class=FactoredPPOModule),
-                         model_config={"env": env, "env_config": env_config, "fcnet_hiddens": [8],
-                                       "dense": tune.grid_search([False, True])}))
+              .training(train_batch_size=200, minibatch_size=100, num_epochs=1))
+    with_factored_model(config, fcnet_hiddens=[8], dense=tune.grid_search([False, True]))
     results = tune.Tuner(PPO, param_space=config, run_config=tune.RunConfig(
         storage_path=str(tmp_path), stop={"training_iteration": 1}, verbose=0,
         checkpoint_config=tune.CheckpointConfig(checkpoint_at_end=True))).fit()
