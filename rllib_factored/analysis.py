@@ -5,9 +5,11 @@
     sample_efficiency(curves)                                  # the paper's "x% of the time" per experiment
     plot_learning_curves(curves, "curves.png")
 
-Results are read with Tune's own ``ExperimentAnalysis``. A trial's variant comes from its config: ``dense``
-(this library's ordinary-NN switch) gives ``factored`` / ``ordinary``; ``mode``, ``critic`` and the env's
-config (``num_cartpoles``, ``n_bits``, ...) are columns too, so one folder with a grid over them splits by them.
+Results are read with Tune's own ``ExperimentAnalysis``. A trial's variant is what it ran: this library's
+models (the factored RLModules, the ``factored_policy`` / ``factored_q`` ModelCatalog models, FactoredMCTS)
+are ``factored`` or, with ``dense``, ``ordinary``; any other RLlib model is ``rllib`` (RLlib's own network).
+``mode``, ``critic`` and the env's config (``num_cartpoles``, ``n_bits``, ...) are columns too, so one folder
+with a grid over them splits by them.
 """
 
 from __future__ import annotations
@@ -39,10 +41,9 @@ def load_experiments(paths: Iterable) -> pd.DataFrame:
             if progress.empty or STEPS not in progress or RETURN not in progress:
                 continue
             config = configs[trial]
-            model_config = config.get("_model_config") or config  # RLlib algorithms, else FactoredMCTS's dict
+            variant, model_config = trial_variant(config)
             frames.append(pd.DataFrame({
-                "experiment": path.name, "trial": Path(trial).name,
-                "variant": "ordinary" if model_config.get("dense") else "factored",
+                "experiment": path.name, "trial": Path(trial).name, "variant": variant,
                 "mode": model_config.get("mode", "masked"), "critic": model_config.get("critic", "-"),
                 "env_config": _describe(config.get("env_config") or {}), "seed": config.get("seed"),
                 "env_steps": progress[STEPS].to_numpy(float), "episode_return": progress[RETURN].to_numpy(float),
@@ -51,6 +52,27 @@ def load_experiments(paths: Iterable) -> pd.DataFrame:
     if not frames:
         raise ValueError(f"No trial results with {STEPS!r} and {RETURN!r} under {list(map(str, paths))}")
     return pd.concat(frames, ignore_index=True)
+
+
+#: This library's modules and ModelCatalog models, by name.
+FACTORED_MODULES = ("FactoredPPOModule", "FactoredDQNModule")
+FACTORED_CATALOG_MODELS = ("factored_policy", "factored_q")
+
+
+def trial_variant(config: dict) -> tuple[str, dict]:
+    """``(variant, model_config)`` of a trial from its config: what network it actually trained."""
+    from rllib_factored import upstream
+
+    model_config = upstream.result_model_config(config)
+    if model_config is None:  # not an RLlib algorithm: FactoredMCTS's plain dict, whose keys are its own
+        return ("ordinary" if config.get("dense") else "factored"), config
+    if upstream.result_module_class(config) in FACTORED_MODULES:
+        return ("ordinary" if model_config.get("dense") else "factored"), model_config
+    old_stack = config.get("model") or {}
+    if old_stack.get("custom_model") in FACTORED_CATALOG_MODELS:
+        custom = old_stack.get("custom_model_config") or {}
+        return ("ordinary" if custom.get("dense") else "factored"), custom
+    return "rllib", {}
 
 
 def learning_curves(df: pd.DataFrame, points: int = 50, value: str = "episode_return") -> pd.DataFrame:

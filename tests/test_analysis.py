@@ -6,8 +6,11 @@ import pytest
 import ray
 from ray import tune
 
+from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+
 from rllib_factored.analysis import (final_returns, learning_curves, load_experiments, plot_learning_curves,
-                                     sample_efficiency)
+                                     sample_efficiency, trial_variant)
+from rllib_factored.rl_modules import FactoredPPOModule
 
 
 @pytest.fixture(scope="module")
@@ -26,6 +29,7 @@ def experiments(tmp_path_factory):
     try:
         for name, speed in (("twice-as-fast", 2.0), ("slower", 0.5)):
             space = {"_model_config": {"dense": tune.grid_search([False, True])}, "seed": tune.grid_search([0, 1]),
+                     "_rl_module_spec": RLModuleSpec(module_class=FactoredPPOModule),
                      "speed": speed, "env_config": {"n_bits": 4}}
             tune.Tuner(trainable, param_space=space,
                        run_config=tune.RunConfig(name=name, storage_path=str(root), verbose=0)).fit()
@@ -40,6 +44,17 @@ def test_tidy_table(experiments):
     assert set(df["variant"]) == {"factored", "ordinary"} and set(df["seed"]) == {0, 1}
     assert set(df["env_config"]) == {"n_bits=4"} and set(df["experiment"]) == {"twice-as-fast", "slower"}
     assert df["time_s"].gt(0).all() and df.groupby("trial")["time_s"].apply(lambda t: t.is_monotonic_increasing).all()
+
+
+def test_a_trial_is_labelled_by_the_network_it_trained():
+    ours = {"_model_config": {"dense": True, "mode": "shared"}, "_rl_module_spec": RLModuleSpec(module_class=FactoredPPOModule)}
+    assert trial_variant(ours) == ("ordinary", {"dense": True, "mode": "shared"})
+    assert trial_variant({**ours, "_model_config": {}})[0] == "factored"
+    rllib_own = {"_model_config": {"fcnet_hiddens": [64]}, "_rl_module_spec": None, "model": {}}
+    assert trial_variant(rllib_own)[0] == "rllib"  # no dense key, and still not a factored network
+    old = {"_model_config": {}, "model": {"custom_model": "factored_q", "custom_model_config": {"dense": False}}}
+    assert trial_variant(old)[0] == "factored"
+    assert trial_variant({"dense": True, "rollouts": 50})[0] == "ordinary"  # FactoredMCTS's own dict
 
 
 def test_curves_efficiency_and_final_returns(experiments, tmp_path):

@@ -5,6 +5,8 @@ import signal
 import subprocess
 from pathlib import Path
 
+from conftest import RayNodes
+
 EXAMPLES = Path(__file__).resolve().parents[1] / "tuned_examples"
 
 
@@ -90,7 +92,7 @@ def test_errors_are_one_line_and_exit_2(tmp_path):
         assert out.returncode == 2 and message in out.stderr and "Traceback" not in out.stderr, (args, out.stderr)
 
 
-def test_attaches_to_an_existing_cluster_by_address_and_by_ray_address(tmp_path):
+def test_attaches_to_an_existing_cluster_by_address_and_by_ray_address(tmp_path, ray_nodes):
     import os
     import socket
 
@@ -101,8 +103,9 @@ def test_attaches_to_an_existing_cluster_by_address_and_by_ray_address(tmp_path)
     # Ray 2.60 turns 127.0.0.1 into the machine's interface address unless it runs as a one-node cluster
     # (RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0 on Linux), and enables token auth by default: keep both explicit.
     ray_env = {**os.environ, "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_AUTH_MODE": "token"}
-    subprocess.run(["ray", "start", "--head", f"--port={port}", "--num-cpus=2", "--include-dashboard=false",
-                    "--disable-usage-stats"], check=True, capture_output=True, timeout=120, env=ray_env)
+    ray_nodes.start("--head", f"--port={port}", "--num-cpus=2", "--include-dashboard=false", env=ray_env)
+    other = RayNodes()  # a second cluster, standing for a user's own: stopping ours must leave it running
+    other.start("--head", "--port=0", "--num-cpus=1", "--include-dashboard=false", env=ray_env)
     try:
         args = ["train", "--run", "PPO", "--env", "rllib_factored/BitFlip-v0", "--stop", '{"training_iteration": 1}',
                 "--config", '{"env_config": {"n_bits": 2}, "num_env_runners": 0, "train_batch_size": 64,'
@@ -116,5 +119,8 @@ def test_attaches_to_an_existing_cluster_by_address_and_by_ray_address(tmp_path)
         assert by_env.returncode == 0, by_env.stderr[-3000:]
         for out in (by_flag, by_env):  # both ran on the cluster we started, not on a new local one
             assert f"Connecting to existing Ray cluster at address: {address}" in out.stderr + out.stdout
+        theirs = other.processes()
+        ray_nodes.stop()
+        assert not ray_nodes.processes() and theirs and other.processes() == theirs
     finally:
-        subprocess.run(["ray", "stop", "--force"], capture_output=True, timeout=120, env=ray_env)
+        other.stop()

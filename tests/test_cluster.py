@@ -22,7 +22,7 @@ def sh(*args, **kwargs):
 
 
 @pytest.fixture
-def two_node_cluster():
+def two_node_cluster(ray_nodes):
     head, worker = f"rfh{os.getpid()}", f"rfw{os.getpid()}"
     env = {**os.environ, "RAY_AUTH_MODE": "token"}  # the same token auth on both nodes and the driver
     try:
@@ -38,13 +38,13 @@ def two_node_cluster():
         pytest.fail(f"cannot make the test's network namespaces (needs root and iproute2): {e}")
     address = f"{SUBNET}.1:6479"
     try:
-        sh("ip", "netns", "exec", head, "ray", "start", "--head", f"--node-ip-address={SUBNET}.1", "--port=6479",
-           "--num-cpus=1", "--include-dashboard=false", "--disable-usage-stats", env=env)
-        sh("ip", "netns", "exec", worker, "ray", "start", f"--address={address}", f"--node-ip-address={SUBNET}.2",
-           "--num-cpus=1", env=env)
+        ray_nodes.start("--head", f"--node-ip-address={SUBNET}.1", "--port=6479", "--num-cpus=1",
+                        "--include-dashboard=false", env=env, prefix=("ip", "netns", "exec", head))
+        ray_nodes.start(f"--address={address}", f"--node-ip-address={SUBNET}.2", "--num-cpus=1", env=env,
+                        prefix=("ip", "netns", "exec", worker))
         yield head, address, env
     finally:
-        subprocess.run(["ray", "stop", "--force"], capture_output=True, timeout=180, env=env)
+        ray_nodes.stop()  # the processes this test started, and only those
         for ns in (head, worker):
             subprocess.run(["ip", "netns", "del", ns], capture_output=True, timeout=60)
 

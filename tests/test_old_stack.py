@@ -15,11 +15,7 @@ OLD = dict(enable_rl_module_and_learner=False, enable_env_runner_and_connector_v
 BITS = ("rllib_factored/BitFlip-v0", {"n_bits": 4, "joint_action": True})
 
 
-@pytest.fixture(scope="module", autouse=True)
-def ray_session():
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
-    yield
-    ray.shutdown()
+pytestmark = [pytest.mark.slow, pytest.mark.usefixtures("ray_session")]
 
 
 def test_old_stack_ppo_with_the_factored_policy_model_learns():

@@ -13,11 +13,7 @@ from rllib_factored.fast_dqn import FastDQNConfig
 from rllib_factored.rl_modules import FactoredPPOModule
 
 
-@pytest.fixture(scope="module", autouse=True)
-def ray_session():
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
-    yield
-    ray.shutdown()
+pytestmark = [pytest.mark.slow, pytest.mark.usefixtures("ray_session")]
 
 
 def ppo_results(env, env_config, iterations, lr=1e-3, batch=1000, **model_config):

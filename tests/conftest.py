@@ -1,0 +1,87 @@
+"""Shared fixtures: a small local Ray for a test module, and Ray nodes started with ``ray start`` that a test
+stops itself, by the processes it started (never ``ray stop``, which ends every Ray on the machine)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+import ray
+
+
+@pytest.fixture(scope="module")
+def ray_session():
+    """Ray on this machine with 2 CPUs and no dashboard, for one test module."""
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield
+    ray.shutdown()
+
+
+def _process_table() -> dict[int, tuple[int, int]]:
+    """pid -> (parent pid, process group) of every process, from /proc."""
+    table = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            table[int(entry.name)] = (int(fields[1]), int(fields[2]))
+    return table
+
+
+class RayNodes:
+    """Ray nodes this test starts with ``ray start``, each in a session of its own, and stops by process.
+
+    ``ray start`` runs in a new session, so the daemons it leaves behind (GCS, raylet, agents) are in its
+    process group; Ray's workers set their own groups but are the raylet's children. :meth:`stop` signals
+    exactly those processes and their descendants.
+    """
+
+    def __init__(self):
+        self.groups: list[int] = []
+
+    def start(self, *args: str, env: dict | None = None, prefix: tuple[str, ...] = ()) -> None:
+        """``[prefix] ray start ARGS``; a head gets a temp dir of its own (``/tmp/ray`` may be a user's)."""
+        if "--head" in args:
+            args = (*args, f"--temp-dir={tempfile.mkdtemp(prefix='rf-ray-')}")
+        proc = subprocess.Popen([*prefix, "ray", "start", *args, "--disable-usage-stats"], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
+        self.groups.append(proc.pid)  # a new session: its process group is its own pid
+        _, err = proc.communicate(timeout=180)
+        if proc.returncode != 0:
+            raise RuntimeError(f"ray start failed: {err[-2000:]}")
+
+    def processes(self) -> set[int]:
+        table = _process_table()
+        mine = {pid for pid, (_, group) in table.items() if group in self.groups}
+        while True:
+            children = {pid for pid, (parent, _) in table.items() if parent in mine} - mine
+            if not children:
+                return mine
+            mine |= children
+
+    def stop(self, timeout: float = 30) -> None:
+        for sig in (signal.SIGTERM, signal.SIGKILL):
+            for pid in self.processes():
+                try:
+                    os.kill(pid, sig)
+                except ProcessLookupError:
+                    pass
+            deadline = time.time() + timeout
+            while self.processes() and time.time() < deadline:
+                time.sleep(0.5)
+            if not self.processes():
+                return
+
+
+@pytest.fixture
+def ray_nodes():
+    nodes = RayNodes()
+    yield nodes
+    nodes.stop()
