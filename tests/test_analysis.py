@@ -12,6 +12,8 @@ from rllib_factored.analysis import (final_returns, learning_curves, load_experi
                                      sample_efficiency, trial_variant)
 from rllib_factored.rl_modules import FactoredPPOModule
 
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def experiments(tmp_path_factory):

@@ -13,6 +13,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = [pytest.mark.slow, pytest.mark.cluster]
+
 SUITE = Path(__file__).resolve().parents[1] / "benchmarks" / "suite.py"
 SUBNET = "10.213.47"
 

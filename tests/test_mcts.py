@@ -150,3 +150,14 @@ def test_rllib_train_runs_factored_mcts_from_a_tuned_example(tmp_path):
     restored.restore(str(checkpoint))
     assert restored.steps == 100 and restored.train()["num_env_steps_sampled_lifetime"] == 150
     restored.stop()
+
+
+@pytest.mark.slow
+def test_tune_runs_the_trainer_by_its_registered_name(ray_session, tmp_path):
+    from ray import tune
+
+    config = {"env_config": {"num_cartpoles": 2}, "env_steps_per_iteration": 40, "updates_per_iteration": 2,
+              "warmup_steps": 40, "rollouts": 2, "seed": tune.grid_search([0, 1])}
+    results = tune.Tuner("FactoredMCTS", param_space=config, run_config=tune.RunConfig(
+        storage_path=str(tmp_path), stop={"training_iteration": 1}, verbose=0)).fit()
+    assert not results.errors and [r.metrics["num_env_steps_sampled_lifetime"] for r in results] == [40, 40]

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.slow
+
 REPO = Path(__file__).resolve().parents[1]
 CHECK = ("import importlib.util, rllib_factored.envs as e, gymnasium as gym; "
          "assert importlib.util.find_spec('envs') is None, 'a top-level envs package is installed'; "
@@ -15,14 +17,15 @@ CHECK = ("import importlib.util, rllib_factored.envs as e, gymnasium as gym; "
 
 @pytest.mark.parametrize("editable", [False, True], ids=["install", "editable"])
 def test_install_gives_rllib_factored_envs(tmp_path, editable):
-    venv.create(tmp_path / "venv", system_site_packages=True)  # pip, setuptools and dependencies: the host's
+    # the dependencies are the host's; the build backend is not: pip builds in an isolated environment with the
+    # setuptools pyproject.toml asks for, whatever setuptools the base interpreter has
+    venv.create(tmp_path / "venv", system_site_packages=True, with_pip=True)
     python = str(tmp_path / "venv" / "bin" / "python")
     source = tmp_path / "src"
     source.mkdir()
     for name in ("pyproject.toml", "README.md", "rllib_factored", "envs"):  # what a source distribution holds
         subprocess.run(["cp", "-r", str(REPO / name), str(source)], check=True)
-    cmd = [python, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation", *(["-e"] if editable else []),
-           str(source)]
+    cmd = [python, "-m", "pip", "install", "-q", "--no-deps", *(["-e"] if editable else []), str(source)]
     built = subprocess.run(cmd, capture_output=True, text=True)
     assert built.returncode == 0, built.stderr[-2000:]
     out = subprocess.run([python, "-c", CHECK], cwd=tmp_path, capture_output=True, text=True)

@@ -13,6 +13,8 @@ from rllib_factored.analysis import learning_curves, load_experiments, sample_ef
 from rllib_factored.experiment import load_file
 from rllib_factored.factored_mcts import MCTSConfig
 
+pytestmark = pytest.mark.slow
+
 SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "suite.py"
 spec = importlib.util.spec_from_file_location("suite", SCRIPT)
 suite = importlib.util.module_from_spec(spec)

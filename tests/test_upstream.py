@@ -1,0 +1,63 @@
+"""Pins the Ray / RLlib / Tune behaviour that rllib_factored.upstream relies on: a Ray upgrade that changes one
+fails here, by name. (ray-project/ray#60491, the old-stack DQN crash that ``old_stack_replay_buffer`` works
+around, is pinned in tests/test_old_stack.py, which needs a Ray session.)"""
+
+import ray
+from ray import tune
+from ray.rllib.algorithms.dqn import DQNConfig
+from ray.rllib.algorithms.ppo import PPOConfig
+from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+from ray.tune.registry import register_env
+from ray.tune.search.variant_generator import generate_variants
+
+import rllib_factored
+from rllib_factored import upstream
+from rllib_factored.rl_modules import FactoredPPOModule
+
+
+def test_post_init_hooks_run_after_every_ray_init():
+    calls = []
+
+    def hook():
+        calls.append(ray.is_initialized())
+
+    upstream.on_every_ray_init(hook)
+    upstream.on_every_ray_init(hook)  # once, however often it is asked
+    for _ in range(2):
+        ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
+        try:  # rllib_factored's own hook registered its trainers by name in this session too
+            assert tune.registry.get_trainable_cls("FactoredMCTS").__name__ == "FactoredMCTS"
+        finally:
+            ray.shutdown()
+    assert calls == [True, True]
+
+
+def test_registered_env_creators_are_found_and_others_are_not():
+    register_env("test/Upstream-v0", lambda config: config)
+    assert upstream.registered_env_creator("test/Upstream-v0")({"a": 1}) == {"a": 1}
+    assert upstream.registered_env_creator("test/Nowhere-v0") is None
+    assert upstream.registered_env_creator(5) is None
+
+
+def test_the_keys_rllib_adds_to_model_config_are_the_auto_includes():
+    keys = upstream.rllib_model_config_keys()
+    assert set(PPOConfig().model_config) <= keys and set(DQNConfig().model_config) <= keys
+    assert {"vf_share_layers", "double_q", "dueling", "epsilon", "num_atoms"} <= keys
+
+
+def test_sample_from_sees_the_trials_resolved_env_config():
+    space = {"config": {"env_config": {"n": tune.grid_search([2, 3])},
+                        "seen": tune.sample_from(upstream.trial_env_config)}}
+    assert [resolved["config"]["seen"] for _, resolved in generate_variants(space)] == [{"n": 2}, {"n": 3}]
+
+
+def test_an_algorithm_config_dict_carries_its_model_config_and_module_spec():
+    config = rllib_factored.with_factored_model(PPOConfig().environment("rllib_factored/BitFlip-v0",
+                                                                        env_config={"n_bits": 2}), dense=True)
+    as_dict = config.to_dict()
+    assert upstream.result_model_config(as_dict)["dense"] is True
+    assert upstream.result_module_class(as_dict) == "FactoredPPOModule"
+    assert isinstance(as_dict["_rl_module_spec"], RLModuleSpec)
+    assert as_dict["_rl_module_spec"].module_class is FactoredPPOModule
+    plain = PPOConfig().to_dict()
+    assert upstream.result_module_class(plain) is None and upstream.result_model_config({"dense": 1}) is None
