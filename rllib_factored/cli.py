@@ -1,8 +1,11 @@
-"""The ``rllib`` command: ``rllib train -f FILE.yaml`` runs RLlib's classic tuned examples through Ray Tune.
+"""The ``rllib`` command: ``rllib train -f FILE.yaml`` runs RLlib's classic tuned examples through Ray Tune;
+``rllib benchmark`` runs the paper's experiments (:mod:`rllib_factored.benchmark`) the same way.
 
     rllib train -f tuned_examples/ant.yaml [--stop JSON] [--config JSON] [--storage-path DIR]
                 [--num-samples N] [--address ADDR] [--resume]
     rllib train --run PPO --env rllib_factored/BitFlip-v0 --config '{"rl_module": "factored"}' --stop '{...}'
+    rllib benchmark SUITE|EXPERIMENT --preset smoke|local|long|paper [--sizes N ...] [--storage-path DIR]
+                [--address ADDR] [--resume]
 
 Without ``--address`` it attaches to the cluster in ``RAY_ADDRESS`` if set, else starts Ray on this machine.
 ``--resume`` continues an interrupted run of the same experiments where Tune saved it (Tune's ``Tuner.restore``):
@@ -26,20 +29,26 @@ from rllib_factored.experiment import Experiment, from_spec, load_file
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        experiments = _experiments(args)
+        experiments = _experiments(args) if args.command == "train" else _benchmark(args)
     except ValueError as e:
         print(f"rllib: error: {e}", file=sys.stderr)
         return 2
+    return run(experiments, address=args.address, resume=args.resume)
+
+
+def run(experiments: list[Experiment], address: str | None = None, resume: bool = False) -> int:
+    """Runs the experiments one after the other on a local Ray or the cluster at ``address`` (default
+    ``RAY_ADDRESS``); the exit status: 0, or 2 with a one-line error."""
     import ray
 
-    attached = bool(args.address or os.environ.get("RAY_ADDRESS"))
-    ray.init(address=args.address, include_dashboard=False, log_to_driver=False)  # address None -> RAY_ADDRESS
+    attached = bool(address or os.environ.get("RAY_ADDRESS"))
+    ray.init(address=address, include_dashboard=False, log_to_driver=False)  # address None -> RAY_ADDRESS
     try:
-        if args.resume:
+        if resume:
             check_resumable(experiments)
         for experiment in experiments:
             check_resources(experiment, ray.cluster_resources(), strict=not attached)
-            train(experiment, resume=args.resume)
+            train(experiment, resume=resume)
     except ValueError as e:
         print(f"rllib: error: {e}", file=sys.stderr)
         return 2
@@ -145,6 +154,12 @@ def _experiments(args) -> list[Experiment]:
                       num_samples=args.num_samples, storage_path=args.storage_path)]
 
 
+def _benchmark(args) -> list[Experiment]:
+    from rllib_factored.benchmark import experiments
+
+    return experiments(args.suite, args.preset, args.storage_path, args.sizes)
+
+
 def _json(text: str | None, flag: str) -> dict:
     if text is None:
         return {}
@@ -172,6 +187,18 @@ def _parser() -> argparse.ArgumentParser:
     train_cmd.add_argument("--address", help="an existing Ray cluster (default: $RAY_ADDRESS, else a local one)")
     train_cmd.add_argument("--resume", action="store_true",
                            help="go on with an interrupted run of these experiments in --storage-path")
+    from rllib_factored.benchmark import EXPERIMENTS, PRESETS, SUITES
+
+    bench = commands.add_parser("benchmark", help="run the paper's experiments at a budget preset",
+                                description="The paper's experiments as Tune sweeps, built from the tuned examples "
+                                            "(rllib_factored/benchmark.py lists them and the presets).")
+    bench.add_argument("suite", choices=sorted(SUITES) + sorted(EXPERIMENTS), metavar="SUITE|EXPERIMENT",
+                       help=f"a suite ({', '.join(sorted(SUITES))}) or one experiment ({', '.join(EXPERIMENTS)})")
+    bench.add_argument("--preset", choices=sorted(PRESETS), default="smoke")
+    bench.add_argument("--sizes", type=int, nargs="+", help="only these env sizes (bits, cartpoles)")
+    bench.add_argument("--storage-path", default=os.path.expanduser("~/ray_results"))
+    bench.add_argument("--address", help="an existing Ray cluster (default: $RAY_ADDRESS, else a local one)")
+    bench.add_argument("--resume", action="store_true", help="go on with an interrupted run of this command")
     return parser
 
 

@@ -1,6 +1,5 @@
 """The benchmark suite: every suite and preset builds from the tuned examples; a smoke suite runs end to end."""
 
-import importlib.util
 import re
 import shutil
 import subprocess
@@ -9,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from rllib_factored import benchmark as suite
 from rllib_factored.analysis import learning_curves, load_experiments, sample_efficiency
 from rllib_factored.experiment import load_file
 from rllib_factored.factored_mcts import MCTSConfig
@@ -16,9 +16,6 @@ from rllib_factored.factored_mcts import MCTSConfig
 pytestmark = pytest.mark.slow
 
 SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "suite.py"
-spec = importlib.util.spec_from_file_location("suite", SCRIPT)
-suite = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(suite)
 
 
 @pytest.mark.parametrize("preset", sorted(suite.PRESETS))
@@ -84,10 +81,11 @@ def test_unknown_suite_or_preset():
 
 
 def test_smoke_dqn_suite_runs_and_reads_back(tmp_path):
-    out = subprocess.run([sys.executable, str(SCRIPT), "dqn", "--preset", "smoke", "--storage-path", str(tmp_path)],
+    out = subprocess.run(["rllib", "benchmark", "dqn", "--preset", "smoke", "--storage-path", str(tmp_path)],
                          capture_output=True, text=True, timeout=900)
     assert out.returncode == 0, out.stderr[-3000:]
-    assert "suite dqn (smoke): results in" in out.stdout
+    for name in ("dqn-bitflip-smoke", "dqn-multi-cartpole-smoke"):
+        assert f"{name}: 4 trial(s), 0 failed; results in {tmp_path / name}" in out.stdout
     df = load_experiments([tmp_path / "dqn-bitflip-smoke", tmp_path / "dqn-multi-cartpole-smoke"])
     assert set(df["variant"]) == {"factored", "ordinary"} and set(df["seed"]) == {0, 1}
     assert df.groupby("trial")["env_steps"].max().min() >= 400

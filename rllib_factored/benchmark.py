@@ -1,0 +1,115 @@
+"""The paper's experiments as Tune sweeps, at a budget preset, on this machine or an existing Ray cluster.
+
+    rllib benchmark SUITE|EXPERIMENT [--preset smoke|local|long|paper] [--sizes N ...] [--storage-path DIR]
+                                     [--address ADDR] [--resume]
+
+(``python benchmarks/suite.py ...`` is the same command.)
+
+Every experiment is a tuned example (tuned_examples/, one source of truth for hyperparameters), narrowed to the
+figure's env sizes; a preset only changes the budget and the number of seeds:
+
+  smoke   minutes: 2 seeds, a few hundred env steps, the smallest env size; checks that a suite runs end to end
+  local   this 2-core machine: 5 seeds at the budgets below (DQN: Table 3's 20,000 steps), PPO sampling from 8
+          envs on the learner's process
+  long    local, with PPO at 1,000,000 env steps per trial: the budget that decides Fig. 5a-c
+  paper   the tuned examples' own budgets and 5 seeds, meant for a cluster (--address or RAY_ADDRESS)
+
+``--sizes`` narrows the env sizes of the figures that have several (``--sizes 8``: the 8-bit / 8-cartpole
+panels). Results go to ``<storage-path>/<experiment>-<preset>``, or ``<experiment>-<sizes>-<preset>`` when
+narrowed (``ppo-bitflip-8-local``); ``rllib_factored.analysis`` reads them back. ``--resume`` goes on with an
+interrupted run of the same command (Ctrl-C, a lost node, a session's end): finished trials and experiments
+stay, the interrupted one goes on, those not started yet start.
+"""
+
+from __future__ import annotations
+
+from importlib.resources import files
+from pathlib import Path
+
+#: The tuned examples, installed with the package as ``rllib_factored.tuned_examples`` (the repo's tuned_examples/).
+EXAMPLES = Path(str(files("rllib_factored.tuned_examples")))
+
+# figure -> (tuned-example file, experiment, the env sizes the figure shows, env size key)
+# The paper's GAE-off "Critic" runs (Fig. 10, 12) are ppo-bitflip and ppo-multi-cartpole(-8) themselves: at Tables
+# 8 and 9's lambda (unset, so 1) the advantage with GAE is the one without (tests/test_suite.py).
+EXPERIMENTS = {
+    "mcts-cartpole": ("mcts_cartpole.yaml", "mcts-cartpole", [4], "num_cartpoles"),          # Fig. 3a
+    "mcts-cartpole-8": ("mcts_cartpole.yaml", "mcts-cartpole-8", [8], "num_cartpoles"),      # Fig. 3b
+    "mcts-taxi": ("mcts_taxi.yaml", "mcts-taxi", None, None),                                 # Fig. 3c
+    "dqn-bitflip": ("bitflip_dqn.yaml", "bitflip-dqn", [2, 4, 8], "n_bits"),                  # Fig. 4a, 7a-c
+    "dqn-multi-cartpole": ("multi_cartpole_dqn.yaml", "multi-cartpole-dqn", [2, 4, 8], "num_cartpoles"),  # 4b-c, 7d-f
+    "ppo-bitflip": ("bitflip_ppo.yaml", "bitflip-ppo", [2, 4, 8], "n_bits"),                  # Fig. 5a, 8, 10
+    "ppo-bitflip-no-critic": ("bitflip_ppo.yaml", "bitflip-ppo-no-critic", [2, 4, 8], "n_bits"),  # Fig. 9
+    "ppo-multi-cartpole": ("multi_cartpole_ppo_table9.yaml", "multi-cartpole-ppo", [2, 4], "num_cartpoles"),  # 5b, 8, 12a-b
+    "ppo-multi-cartpole-no-critic": ("multi_cartpole_ppo_table9.yaml", "multi-cartpole-ppo-no-critic", [2, 4],
+                                     "num_cartpoles"),                                        # Fig. 11a-b
+    "ppo-multi-cartpole-8": ("multi_cartpole_ppo.yaml", "multi-cartpole-8-ppo", None, None),  # 5c, 12c
+    "ppo-multi-cartpole-8-no-critic": ("multi_cartpole_ppo.yaml", "multi-cartpole-8-ppo-no-critic", None, None),
+    "ppo-halfcheetah": ("halfcheetah.yaml", "halfcheetah-ppo", None, None),                   # Fig. 6a
+    "ppo-ant": ("ant.yaml", "ant-ppo", None, None),                                           # Fig. 6b
+    "ppo-humanoid": ("humanoid.yaml", "humanoid-ppo-table5", None, None),                     # Fig. 6c
+}
+SUITES = {
+    "mcts": ["mcts-cartpole", "mcts-cartpole-8", "mcts-taxi"],
+    "dqn": ["dqn-bitflip", "dqn-multi-cartpole"],
+    "ppo-discrete": ["ppo-bitflip", "ppo-bitflip-no-critic", "ppo-multi-cartpole", "ppo-multi-cartpole-no-critic",
+                     "ppo-multi-cartpole-8", "ppo-multi-cartpole-8-no-critic"],
+    "ppo-robots": ["ppo-halfcheetah", "ppo-ant", "ppo-humanoid"],
+}
+SUITES["discrete"] = SUITES["mcts"] + SUITES["dqn"] + SUITES["ppo-discrete"]
+SUITES["all"] = SUITES["discrete"] + SUITES["ppo-robots"]
+# preset -> (env steps per trial by algorithm, or by experiment where it differs; seeds); None keeps the tuned
+# example's budget. Local: Taxi acts randomly for Table 2's 10,000 warmup steps before it searches; a search step
+# over 8 cartpoles' 256 joint actions costs ~0.5 s (benchmarks/RESULTS-mcts.md).
+PRESETS = {
+    "smoke": ({"FactoredMCTS": 200, "FastDQN": 400, "PPO": 400}, 2),
+    "local": ({"FactoredMCTS": 5000, "FastDQN": 20000, "PPO": 200000, "mcts-taxi": 15000, "mcts-cartpole-8": 800}, 5),
+    "paper": (None, 5),
+}
+PRESETS["long"] = ({**PRESETS["local"][0], "PPO": 1_000_000}, 5)  # local, but PPO long enough to decide Fig. 5a-c
+# a 2-core machine runs PPO on the learner's process (RLlib's default asks 2 more CPUs per trial)
+LOCAL_CONFIG = {"FactoredMCTS": {}, "FastDQN": {}, "PPO": {"num_env_runners": 0, "num_envs_per_env_runner": 8}}
+# smoke runs also shrink the per-iteration work so that each trial finishes in seconds
+SMOKE_CONFIG = {
+    "FactoredMCTS": {"env_steps_per_iteration": 100, "updates_per_iteration": 10, "warmup_steps": 100,
+                     "rollouts": 5},
+    "FastDQN": {"min_sample_timesteps_per_iteration": 200, "num_steps_sampled_before_learning_starts": 100},
+    "PPO": {"train_batch_size": 200, "minibatch_size": 100, "num_epochs": 1, "num_env_runners": 0},
+}
+
+
+def experiments(suite: str, preset: str, storage_path: str | None = None, sizes: list[int] | None = None):
+    """The suite's (or one experiment's) runs at the preset's budget, as rllib_factored.experiment.Experiment
+    objects; ``sizes`` keeps only those env sizes of the figures that have several."""
+    from rllib_factored.experiment import load_file
+
+    if suite not in SUITES and suite not in EXPERIMENTS:
+        raise ValueError(f"Unknown suite {suite!r}; the suites are {sorted(SUITES)}, the experiments "
+                         f"{sorted(EXPERIMENTS)}")
+    if preset not in PRESETS:
+        raise ValueError(f"Unknown preset {preset!r}; the presets are {sorted(PRESETS)}")
+    names = SUITES.get(suite, [suite])
+    if sizes:
+        for name in names:
+            offered = EXPERIMENTS[name][2]
+            if offered and not set(sizes) <= set(offered):
+                raise ValueError(f"--sizes {sizes}: experiment {name!r} has the env sizes {offered}")
+    budgets, seeds = PRESETS[preset]
+    out = []
+    for name in names:
+        filename, experiment, figure_sizes, size_key = EXPERIMENTS[name]
+        (spec,) = [e for e in load_file(EXAMPLES / filename) if e.name == experiment]
+        overrides: dict = {"seed": {"grid_search": list(range(seeds))}}
+        folder = name  # narrowed runs get a folder per choice of sizes, so that they never overwrite each other
+        if figure_sizes:
+            chosen = sorted(sizes) if sizes else figure_sizes[:1] if preset == "smoke" else figure_sizes
+            overrides["env_config"] = {size_key: {"grid_search": chosen}}
+            folder += "".join(f"-{n}" for n in chosen) if sizes else ""
+        if preset != "paper":
+            overrides.update((SMOKE_CONFIG if preset == "smoke" else LOCAL_CONFIG)[spec.run])
+        stop = {"timesteps_total": budgets.get(name, budgets[spec.run])} if budgets else None
+        (narrowed,) = [e for e in load_file(EXAMPLES / filename, overrides=overrides, stop=stop,
+                                            storage_path=storage_path) if e.name == experiment]
+        narrowed.name = f"{folder}-{preset}"
+        out.append(narrowed)
+    return out
