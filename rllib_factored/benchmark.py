@@ -60,7 +60,7 @@ SUITES["discrete"] = SUITES["mcts"] + SUITES["dqn"] + SUITES["ppo-discrete"]
 SUITES["all"] = SUITES["discrete"] + SUITES["ppo-robots"]
 # preset -> (env steps per trial by algorithm, or by experiment where it differs; seeds); None keeps the tuned
 # example's budget. Local: Taxi acts randomly for Table 2's 10,000 warmup steps before it searches; a search step
-# over 8 cartpoles' 256 joint actions costs ~0.5 s (benchmarks/RESULTS-mcts.md).
+# over 8 cartpoles' 256 joint actions costs ~0.5 s (benchmarks/RESULTS-mcts-search.md).
 PRESETS = {
     "smoke": ({"FactoredMCTS": 200, "FastDQN": 400, "PPO": 400}, 2),
     "local": ({"FactoredMCTS": 5000, "FastDQN": 20000, "PPO": 200000, "mcts-taxi": 15000, "mcts-cartpole-8": 800}, 5),
