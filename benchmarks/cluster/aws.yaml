@@ -2,7 +2,7 @@
 #
 #   ray up benchmarks/cluster/aws.yaml                       # from the repository root: it uploads the checkout
 #   ray exec benchmarks/cluster/aws.yaml \
-#       'cd ~/rllib-factored && python benchmarks/suite.py all --preset paper --address auto --storage-path ~/results'
+#       'cd ~/rllib-factored && rllib benchmark all --preset paper --address auto --storage-path ~/results'
 #   ray rsync-down benchmarks/cluster/aws.yaml ~/results ./results     # then rllib_factored.analysis on ./results
 #   ray down benchmarks/cluster/aws.yaml
 #
