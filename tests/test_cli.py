@@ -32,7 +32,9 @@ def test_train_file_writes_results_and_a_checkpoint_and_prints_progress(tmp_path
     assert results[-1]["num_env_steps_sampled_lifetime"] == 600
     assert list(trial.glob("checkpoint_*/algorithm_state.pkl"))
     params = json.loads((trial / "params.json").read_text())
-    assert params["_model_config"]["env_config"] == {"n_bits": 3, "joint_action": True}
+    assert params["env_config"] == {"n_bits": 3, "joint_action": True}
+    # the trial's module carries the 3-bit graph, resolved on the driver, and the joint action's components
+    assert len(params["_model_config"]["graph"]["outputs"]) == 3 and params["_model_config"]["action_nvec"] == [2, 2, 2]
 
 
 def test_resume_goes_on_with_an_interrupted_run(tmp_path):

@@ -1,5 +1,6 @@
-"""``pip install .`` and ``pip install -e .`` both give ``rllib_factored.envs`` (the repo's envs/ folder), and
-no top-level ``envs`` package (that name belongs to another project on PyPI)."""
+"""``pip install .`` and ``pip install -e .`` both give ``rllib_factored.envs`` (the repo's envs/ folder) and the
+tuned examples that ``rllib benchmark`` reads, and no top-level ``envs`` package (that name belongs to another
+project on PyPI)."""
 
 import subprocess
 import venv
@@ -12,6 +13,8 @@ pytestmark = pytest.mark.slow
 REPO = Path(__file__).resolve().parents[1]
 CHECK = ("import importlib.util, rllib_factored.envs as e, gymnasium as gym; "
          "assert importlib.util.find_spec('envs') is None, 'a top-level envs package is installed'; "
+         "from rllib_factored.benchmark import EXAMPLES, experiments; assert len(list(EXAMPLES.glob('*.yaml'))) == 11; "
+         "assert len(experiments('all', 'smoke')) == 14; "
          "print(e.__file__); gym.make('rllib_factored/BitFlip-v0').reset(seed=0)")
 
 
@@ -23,7 +26,7 @@ def test_install_gives_rllib_factored_envs(tmp_path, editable):
     python = str(tmp_path / "venv" / "bin" / "python")
     source = tmp_path / "src"
     source.mkdir()
-    for name in ("pyproject.toml", "README.md", "rllib_factored", "envs"):  # what a source distribution holds
+    for name in ("pyproject.toml", "README.md", "rllib_factored", "envs", "tuned_examples"):  # an sdist's contents
         subprocess.run(["cp", "-r", str(REPO / name), str(source)], check=True)
     cmd = [python, "-m", "pip", "install", "-q", "--no-deps", *(["-e"] if editable else []), str(source)]
     built = subprocess.run(cmd, capture_output=True, text=True)
