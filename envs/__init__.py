@@ -33,8 +33,19 @@ def make_env(env_id: str, config: dict | None = None) -> gym.Env:
     joint = config.pop("joint_action", False)
     if not isinstance(joint, bool):
         raise ValueError(f"env_config 'joint_action' must be true or false, got {joint!r}")
-    env = gym.make(env_id, **config)
+    try:
+        env = gym.make(env_id, **config)
+    except (gym.error.Error, TypeError) as e:
+        raise env_error(env_id, config, e) from None
     return JointDiscreteAction(env) if joint else env
+
+
+def env_error(env_id, config, error: Exception) -> ValueError:
+    """A one-line error for an env that cannot be made: gymnasium's own message (with its suggestion for a
+    renamed id, ``Pendulum-v0`` -> ``Pendulum-v1``), or the keyword the env does not take."""
+    if isinstance(error, TypeError):
+        return ValueError(f"env {env_id!r} does not take env_config {dict(config)}: {error}")
+    return ValueError(f"env {env_id!r}: {error}")
 
 
 def register_envs() -> None:
@@ -48,4 +59,4 @@ def register_envs() -> None:
             gym.register(env_id, entry_point=entry_point, max_episode_steps=max_steps)
         register_env(env_id, partial(make_env, env_id))
 
-__all__ = ["ENV_SPECS", "JointDiscreteAction", "make_env", "register_envs"]
+__all__ = ["ENV_SPECS", "JointDiscreteAction", "env_error", "make_env", "register_envs"]

@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import sys
 import time
 
@@ -30,6 +31,8 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         experiments = _experiments(args) if args.command == "train" else _benchmark(args)
+        for experiment in experiments:
+            experiment.check()
     except ValueError as e:
         print(f"rllib: error: {e}", file=sys.stderr)
         return 2
@@ -48,7 +51,15 @@ def run(experiments: list[Experiment], address: str | None = None, resume: bool 
             check_resumable(experiments)
         for experiment in experiments:
             check_resources(experiment, ray.cluster_resources(), strict=not attached)
-            train(experiment, resume=resume)
+        for experiment in experiments:
+            results = train(experiment, resume=resume)
+            unfinished = [r for r in results if r.error is None and not (r.metrics or {}).get("done")]
+            if unfinished:
+                print(f"rllib: interrupted: {len(unfinished)} trial(s) of {experiment.name!r} did not finish; go on "
+                      f"with the same command and --resume", file=sys.stderr)
+                return 130
+            if any(r.error is not None for r in results):
+                return 1
     except ValueError as e:
         print(f"rllib: error: {e}", file=sys.stderr)
         return 2
@@ -115,8 +126,18 @@ def train(experiment: Experiment, resume: bool = False):
     errors = [r for r in results if r.error]
     print(f"{experiment.name}: {len(results)} trial(s), {len(errors)} failed; results in {path}", flush=True)
     for r in errors:
-        print(f"  failed: {r.path}: {type(r.error).__name__}: {r.error}", file=sys.stderr)
+        print(f"  failed: {r.path}: {error_cause(r.error)}", file=sys.stderr)
     return results
+
+
+def error_cause(error: BaseException) -> str:
+    """The one line that says why a trial failed: the original exception's, not Ray's wrapper around it."""
+    cause = getattr(error, "cause", None)  # RayTaskError keeps the exception raised in the trial
+    if isinstance(cause, BaseException) and cause is not error:
+        return error_cause(cause)
+    lines = [line.strip() for line in str(error).splitlines() if line.strip()]
+    raised = [line for line in lines if re.match(r"^[\w.]+(Error|Exception|Interrupt)\b.*:", line)]
+    return raised[-1] if raised else f"{type(error).__name__}: {lines[-1] if lines else ''}"
 
 
 class ProgressLines(Callback):

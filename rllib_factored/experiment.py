@@ -102,6 +102,61 @@ class Experiment:
                                else type(self.config).from_dict(resolved["config"]))
         return configs
 
+    def check(self) -> None:
+        """Every trial as it will run, checked here on the driver before Tune starts one: its config's values,
+        that its env can be made, that its factored model builds for the env's spaces (model_config's keys, the
+        graph's sizes) or that FactoredMCTS's graph and actions fit its env. A mistake is a ValueError naming
+        the experiment, not a trial failure."""
+        where = f"experiment {self.name!r}"
+        spaces: dict[str, tuple] = {}
+        try:
+            trials = self.trial_configs()
+        except ValueError as e:
+            raise ValueError(f"{where}: {e}") from None
+        for config in trials:
+            try:
+                if not hasattr(config, "enable_rl_module_and_learner"):  # FactoredMCTS's own config
+                    from rllib_factored.factored_mcts import FactoredMCTS
+
+                    FactoredMCTS.env_and_graph(config)[0].close()
+                    continue
+                try:
+                    config.validate()  # RLlib's own checks (minibatch_size <= train_batch_size, ...), here
+                except (ValueError, TypeError, KeyError) as e:
+                    raise ValueError(str(e).strip().splitlines()[0]) from None
+                key = repr((config.env, sorted(config.env_config.items(), key=str)))
+                if key not in spaces:
+                    spaces[key] = _spaces(config.env, config.env_config)
+                _build_model(config, *spaces[key])
+            except ValueError as e:
+                raise ValueError(f"{where}: {e}") from None
+
+
+def _spaces(env, env_config) -> tuple:
+    from rllib_factored.model_config import with_env
+
+    return with_env(env, env_config, lambda made: (made.observation_space, made.action_space))
+
+
+def _build_model(config, obs_space, action_space) -> None:
+    """Builds the trial's factored model for the env's spaces, as the learner will: its setup checks the keys."""
+    from rllib_factored.model_config import FactoredModelConfig, is_dqn
+    from rllib_factored.networks import FactoredQ, critic_network, policy_network
+
+    if config.enable_rl_module_and_learner:
+        spec = config.rl_module_spec
+        if spec is not None and getattr(spec.module_class, "__module__", "").startswith("rllib_factored."):
+            config.get_rl_module_spec(spaces={"default_policy": (obs_space, action_space)}).build()
+        return
+    custom = config.model.get("custom_model")
+    if custom in ("factored_policy", "factored_q"):
+        factored = FactoredModelConfig.from_model_config(config.model.get("custom_model_config"),
+                                                         "DQN" if is_dqn(config) else "PPO")
+        if custom == "factored_q":
+            FactoredQ(factored, obs_space, factored.component_sizes(int(action_space.n)))
+        else:
+            policy_network(factored, obs_space, action_space), critic_network(factored, obs_space)
+
 
 def load_file(path, overrides: Mapping | None = None, stop: Mapping | None = None,
               num_samples: int | None = None, storage_path: str | None = None) -> list[Experiment]:
@@ -110,14 +165,28 @@ def load_file(path, overrides: Mapping | None = None, stop: Mapping | None = Non
     if not path.is_file():
         raise ValueError(f"Tuned-example file {str(path)!r} does not exist")
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.load(path.read_text(), Loader=UniqueKeyLoader)
     except yaml.YAMLError as e:
-        raise ValueError(f"{path}: not valid YAML: {e}") from None
+        raise ValueError(f"{path}: not valid YAML: {' '.join(str(e).split())}") from None
     if not isinstance(data, dict) or not data:
         raise ValueError(f"{path}: expected {{experiment_name: {{run: ..., env: ..., config: ...}}}}")
     return [from_spec(name, spec, overrides=overrides, stop=stop, num_samples=num_samples,
                       storage_path=storage_path, where=f"{path}: experiment {name!r}")
             for name, spec in data.items()]
+
+
+class UniqueKeyLoader(yaml.SafeLoader):
+    """``yaml.safe_load``'s loader, but a key given twice in one mapping is an error, not the last one winning."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"key {key!r} is given twice in one mapping", key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
 
 
 def from_spec(name: str, spec: Mapping, overrides: Mapping | None = None, stop: Mapping | None = None,
@@ -131,18 +200,50 @@ def from_spec(name: str, spec: Mapping, overrides: Mapping | None = None, stop: 
     if "run" not in spec:
         raise ValueError(f"{where}: 'run' is missing (PPO, DQN, FastDQN, ...)")
     run = spec["run"]
+    if not isinstance(run, str):
+        raise ValueError(f"{where}: 'run' must be an algorithm's name (PPO, DQN, FastDQN, ...), got {run!r}")
+    for key, value in (("config", spec.get("config")), ("stop", spec.get("stop"))):
+        if value is not None and not isinstance(value, Mapping):
+            raise ValueError(f"{where}: {key!r} must be a mapping, got {value!r}")
     raw = _deep_merge(dict(spec.get("config") or {}), dict(overrides or {}))
     env = raw.pop("env", spec.get("env"))
     if env is None:
         raise ValueError(f"{where}: 'env' is missing")
+    if not isinstance(env, (str, type)):
+        raise ValueError(f"{where}: 'env' must be an env id (a string), got {env!r}")
     config = translate(run, env, raw, where)
     merged_stop = {**(spec.get("stop") or {}), **(stop or {})}
-    return Experiment(name=name, run=run, config=config, stop=translate_stop(merged_stop, where),
-                      checkpoint_freq=int(spec.get("checkpoint_freq", 0)),
-                      checkpoint_at_end=bool(spec.get("checkpoint_at_end", True)),
-                      keep_checkpoints_num=spec.get("keep_checkpoints_num"),
-                      num_samples=int(num_samples if num_samples is not None else spec.get("num_samples", 1)),
+    samples = num_samples if num_samples is not None else spec.get("num_samples", 1)
+    keep = spec.get("keep_checkpoints_num")
+    return Experiment(name=name, run=run, config=config, stop=translate_stop(merged_stop, where, run),
+                      checkpoint_freq=schema.non_negative_int(f"{where}: 'checkpoint_freq'",
+                                                              spec.get("checkpoint_freq", 0)),
+                      checkpoint_at_end=schema.boolean(f"{where}: 'checkpoint_at_end'",
+                                                       spec.get("checkpoint_at_end", True)),
+                      keep_checkpoints_num=None if keep is None else schema.positive_int(
+                          f"{where}: 'keep_checkpoints_num'", keep),
+                      num_samples=schema.positive_int(f"{where}: 'num_samples' (--num-samples)", samples),
                       storage_path=storage_path or spec.get("storage_path") or spec.get("local_dir"))
+
+
+#: Deprecated RLlib keys that do nothing, and what does their job now.
+DEPRECATED_INSTEAD = {
+    "vf_share_layers": "use model_config's 'vf_share_layers' (the factored PPO module keeps policy and critic apart)",
+    "synchronize_filters": "the new stack's connectors keep their own filter state", "worker_cls": "use env_runner_cls",
+    "enable_connectors": "the new stack always runs connectors", "env_task_fn": "set the task from a callback",
+}
+#: AlgorithmConfig keys whose values RLlib 2.60 does not check (a negative batch trains nothing), checked here.
+VALUE_CHECKS = {
+    **dict.fromkeys(("train_batch_size", "train_batch_size_per_learner", "minibatch_size", "num_epochs",
+                     "num_envs_per_env_runner"), schema.positive_int),
+    **dict.fromkeys(("num_env_runners", "num_learners", "min_sample_timesteps_per_iteration",
+                     "num_steps_sampled_before_learning_starts", "target_network_update_freq"),
+                    schema.non_negative_int),
+    **dict.fromkeys(("gamma", "lambda_", "clip_param"), schema.discount),
+    "rollout_fragment_length": lambda name, v: v if v == "auto" else schema.positive_int(name, v),
+    "lr": lambda name, v: v if isinstance(v, list) else schema.positive_number(name, v),
+    "seed": lambda name, v: v if v is None else schema.non_negative_int(name, v),
+}
 
 
 def translate(run: str, env: str, raw: Mapping, where: str = "config"):
@@ -153,20 +254,32 @@ def translate(run: str, env: str, raw: Mapping, where: str = "config"):
     config = algorithm_class(run).get_default_config()
     known = set(config.to_dict())
     raw = copy.deepcopy(dict(raw))
-    env_config = dict(raw.pop("env_config", {}) or {})
+    env_config = raw.pop("env_config", None) or {}
+    if not isinstance(env_config, Mapping):
+        raise ValueError(f"{where}: 'env_config' must be a mapping, got {env_config!r}")
+    env_config = dict(env_config)
     settings: dict[str, Any] = {}
+    new_stack = raw.get("enable_rl_module_and_learner", config.enable_rl_module_and_learner)
 
     module = raw.pop("rl_module", None)
     model_config = raw.pop("model_config", None)
+    if "model" in raw and new_stack:
+        model_config = _classic_model(raw.pop("model"), model_config, where)
     if "horizon" in raw:
+        if "max_episode_steps" in env_config:
+            raise ValueError(f"{where}: 'horizon' and env_config 'max_episode_steps' both set the episode limit; "
+                             f"give one")
         env_config["max_episode_steps"] = raw.pop("horizon")
     observation_filter = raw.pop("observation_filter", "NoFilter")
     if observation_filter not in ("NoFilter", "MeanStdFilter"):
         raise ValueError(f"{where}: 'observation_filter' {observation_filter!r} is not supported; "
                          f"use 'MeanStdFilter' or 'NoFilter'")
     exploration = raw.pop("exploration_config", None)
-    if exploration is not None:
-        settings["epsilon"] = _epsilon_schedule(exploration, where)
+    if exploration is not None:  # the new stack's epsilon schedule; the old stack takes it as it is
+        settings["epsilon" if new_stack else "exploration_config"] = (
+            _epsilon_schedule(exploration, where) if new_stack else exploration)
+    if observation_filter != "NoFilter" and not new_stack:
+        settings["observation_filter"] = observation_filter
     buffer_size = raw.pop("buffer_size", None)
     if module == "factored" and "use_critic" in known:
         from rllib_factored.model_config import critic_setting
@@ -179,27 +292,37 @@ def translate(run: str, env: str, raw: Mapping, where: str = "config"):
             model_config = {**(model_config or {}), "critic": critic}
         if use_critic is not None:
             raw["use_critic"] = use_critic
-    new_stack = raw.get("enable_rl_module_and_learner", config.enable_rl_module_and_learner)
-    if "model" in raw and new_stack:
-        raise ValueError(f"{where}: config key 'model' is the old API stack's; on the new stack use "
-                         f"'model_config' (and 'rl_module: factored' for the factored networks)")
     if module is not None and not new_stack:
         raise ValueError(f"{where}: 'rl_module' is the new API stack's; on the old stack use "
                          f"model: {{custom_model: factored_policy | factored_q, custom_model_config: ...}}")
+    from rllib_factored import upstream
+
+    deprecated = upstream.deprecated_config_keys(config)
+    given_as: dict[str, str] = {}
     for key, value in raw.items():
         if key in REMOVED:
             raise ValueError(f"{where}: config key {key!r} was removed from RLlib ({REMOVED[key]})")
         new = RENAMED.get(key, key)
+        if new in deprecated:
+            instead = DEPRECATED_INSTEAD.get(new)
+            raise ValueError(f"{where}: config key {key!r} is deprecated in RLlib and does nothing"
+                             + (f"; {instead}" if instead else ""))
         if new not in known and new != "lambda_":
             hint = difflib.get_close_matches(key, sorted(known | set(RENAMED)), n=1)
             raise ValueError(f"{where}: unknown config key {key!r}" + (f"; did you mean {hint[0]!r}?" if hint else ""))
-        settings[new] = value
+        if new in given_as:
+            raise ValueError(f"{where}: config keys {given_as[new]!r} and {key!r} are the same setting ({new!r}); "
+                             f"give one")
+        given_as[new] = key
+        settings[new] = VALUE_CHECKS[new](f"{where}: config {key!r}", value) if new in VALUE_CHECKS and not \
+            _is_search(value) else value
     if buffer_size is not None:  # the old name for the replay capacity, into whichever replay config stands
         replay = dict(settings.get("replay_buffer_config", config.replay_buffer_config))
         if replay.get("capacity", buffer_size) != buffer_size and "replay_buffer_config" in settings:
             raise ValueError(f"{where}: 'buffer_size' {buffer_size} and replay_buffer_config's 'capacity' "
                              f"{replay['capacity']} disagree; give one")
-        settings["replay_buffer_config"] = {**replay, "capacity": buffer_size}
+        settings["replay_buffer_config"] = {**replay, "capacity": schema.positive_int(f"{where}: 'buffer_size'",
+                                                                                     buffer_size)}
 
     lambda_ = settings.pop("lambda_", None)
     if settings.get("use_gae") is False and new_stack:
@@ -213,11 +336,35 @@ def translate(run: str, env: str, raw: Mapping, where: str = "config"):
     if lambda_ is not None:
         config.lambda_ = lambda_
     config.environment(env, env_config=env_config)
-    if observation_filter == "MeanStdFilter":
+    if observation_filter == "MeanStdFilter" and new_stack:
         config.env_runners(env_to_module_connector=mean_std_filter)
     if model_config is not None or module is not None:
         _set_module(config, run, module, model_config, where)
     return config
+
+
+def _classic_model(model, model_config, where: str) -> dict:
+    """RLlib's classic ``model: {...}`` on the new stack: its keys that RLlib's DefaultModelConfig has become
+    model_config keys, as ``num_sgd_iter`` becomes ``num_epochs``; any other is an error naming it."""
+    import dataclasses
+
+    from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
+
+    if not isinstance(model, Mapping):
+        raise ValueError(f"{where}: 'model' must be a mapping, got {model!r}")
+    fields = {f.name for f in dataclasses.fields(DefaultModelConfig)}
+    unknown = sorted(set(model) - fields)
+    if unknown:
+        raise ValueError(f"{where}: model key(s) {unknown} have no new-stack meaning (RLlib's DefaultModelConfig "
+                         f"has {sorted(fields)}); on the new stack use 'model_config'")
+    both = sorted(set(model) & set(model_config or {}))
+    if both:
+        raise ValueError(f"{where}: {both} given in both 'model' and 'model_config'; give them once")
+    return {**dict(model), **dict(model_config or {})}
+
+
+def _is_search(value) -> bool:
+    return isinstance(value, Mapping) and ("grid_search" in value or "choice" in value)
 
 
 def mean_std_filter(env=None, spaces=None, device=None):
@@ -227,15 +374,41 @@ def mean_std_filter(env=None, spaces=None, device=None):
     return MeanStdFilter()
 
 
-def translate_stop(stop: Mapping, where: str) -> dict:
+def translate_stop(stop: Mapping, where: str, run: str = "PPO") -> dict:
+    """Stop criteria in the new stack's result keys; a key that no result of ``run`` can have is an error (Tune
+    would only warn, and train forever)."""
     out = {}
     for key, value in stop.items():
         new = STOP_RENAMED.get(key, key)
-        if new not in STOP_KEYS and "/" not in new:
-            raise ValueError(f"{where}: unknown stop key {key!r}; use one of {sorted(STOP_KEYS | set(STOP_RENAMED))} "
-                             f"or a nested result key such as 'env_runners/episode_return_mean'")
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"{where}: stop {key!r} must be a number, got {value!r}")
+        if not _reported(run, new):
+            known = sorted(STOP_KEYS | set(STOP_RENAMED))
+            hint = difflib.get_close_matches(new, sorted(_reported_keys(run)), n=1)
+            raise ValueError(f"{where}: unknown stop key {key!r}: no {run} result has it"
+                             + (f"; did you mean {hint[0]!r}?" if hint else f"; use one of {known}"))
         out[new] = value
     return out
+
+
+def _reported_keys(run: str) -> set[str]:
+    """The result keys a trainer reports, as far as they are fixed: Tune's, RLlib's metric names (top level and
+    under ``env_runners/``), or a trainer's own ``RESULT_KEYS``."""
+    from rllib_factored import upstream
+
+    tune_keys = {"training_iteration", "time_total_s", "time_this_iter_s", "timesteps_total"}
+    own = getattr(algorithm_class(run), "RESULT_KEYS", None)
+    if own is not None:
+        return tune_keys | set(own)
+    metrics = upstream.rllib_result_metrics()
+    return tune_keys | STOP_KEYS | set(metrics) | {f"env_runners/{m}" for m in metrics}
+
+
+def _reported(run: str, key: str) -> bool:
+    # learner results are keyed by module id, which is the user's: only their prefix is fixed
+    free = key.startswith(("learners/", "timers/", "evaluation/")) and getattr(algorithm_class(run), "RESULT_KEYS",
+                                                                            None) is None
+    return free or key in _reported_keys(run)
 
 
 def _set_module(config, run, module, model_config, where):

@@ -76,25 +76,39 @@ class MCTSConfig:
 
 
 class FactoredMCTS(tune.Trainable):
+    #: What every iteration reports (besides Tune's own keys): the stop keys a tuned example may use.
+    RESULT_KEYS = ("env_runners/episode_return_mean", "env_runners/num_episodes", "num_env_steps_sampled_lifetime",
+                   "model_loss_held_out", "search_time_per_step_s")
+
+    @staticmethod
+    def env_and_graph(cfg: MCTSConfig):
+        """(env, joint-action codec, transition graph) for a config, or a ValueError saying why they do not fit."""
+        env = make_env(cfg.env, cfg.env_config)
+        space = env.action_space
+        nvec = tuple(int(n) for n in space.nvec) if isinstance(space, gym.spaces.MultiDiscrete) else (
+            (int(space.n),) if isinstance(space, gym.spaces.Discrete) else None)
+        if nvec is None:
+            env.close()
+            raise ValueError(f"FactoredMCTS searches discrete actions; {cfg.env} has {space}")
+        codec = JointActionCodec(nvec)
+        if codec.size > MAX_JOINT_ACTIONS:
+            env.close()
+            raise ValueError(f"FactoredMCTS expands every joint action of a node: {cfg.env} has {codec.size:,} "
+                             f"({' x '.join(map(str, nvec))}), over the {MAX_JOINT_ACTIONS:,} a search can "
+                             f"enumerate. Use factored DQN or PPO, whose cost grows with the components' sizes")
+        graph = env.unwrapped.factored_graph("transition") if cfg.graph is None else cfg.graph
+        graph.check_sizes(env.observation_space.shape[0] + len(nvec), graph.n_outputs,
+                          f"for {cfg.env}'s obs and action")
+        return env, codec, graph
+
     def setup(self, config: dict):
         self.cfg = MCTSConfig.from_dict(config)
         self.rng = np.random.default_rng(self.cfg.seed)
         torch.manual_seed(self.cfg.seed)
-        self.env = make_env(self.cfg.env, self.cfg.env_config)
-        space = self.env.action_space
-        self.nvec = tuple(int(n) for n in space.nvec) if isinstance(space, gym.spaces.MultiDiscrete) else (
-            (int(space.n),) if isinstance(space, gym.spaces.Discrete) else None)
-        if self.nvec is None:
-            raise ValueError(f"FactoredMCTS searches discrete actions; {self.cfg.env} has {space}")
-        codec = JointActionCodec(self.nvec)
-        if codec.size > MAX_JOINT_ACTIONS:
-            raise ValueError(f"FactoredMCTS expands every joint action of a node: {self.cfg.env} has {codec.size:,} "
-                             f"({' x '.join(map(str, self.nvec))}), over the {MAX_JOINT_ACTIONS:,} a search can "
-                             f"enumerate. Use factored DQN or PPO, whose cost grows with the components' sizes")
+        self.env, codec, graph = self.env_and_graph(self.cfg)
+        self.nvec = codec.nvec
         self.joint_actions = codec.table().astype(np.float32)  # row j: joint action j
-        graph = self.env.unwrapped.factored_graph("transition") if self.cfg.graph is None else self.cfg.graph
         self.n_obs = self.env.observation_space.shape[0]
-        graph.check_sizes(self.n_obs + len(self.nvec), graph.n_outputs, f"for {self.cfg.env}'s obs and action")
         self.model = TransitionModel(graph.dense() if self.cfg.dense else graph, self.cfg.fcnet_hiddens, self.cfg.mode)
         self.optimizer = torch.optim.Adam(self.model.parameters(), lr=self.cfg.lr)
         width_in, width_out = graph.n_inputs, graph.n_outputs

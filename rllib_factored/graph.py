@@ -66,18 +66,20 @@ class FactoredGraph:
             raise ValueError("FactoredGraph 'parents' must map each output group to a list of input groups")
         parents = {}
         for out, ins in self.parents.items():
+            out = str(out)  # group names are strings, whatever YAML made of them (a group named 1)
             if out not in self.outputs:
                 raise ValueError(f"FactoredGraph 'parents' names unknown output group {out!r}; "
                                  f"output groups are {list(self.outputs)}")
             if isinstance(ins, str) or not isinstance(ins, Sequence):
                 raise ValueError(f"FactoredGraph parents of {out!r} must be a list of input group names, got {ins!r}")
+            ins = [str(name) for name in ins]
             for name in ins:
                 if name not in self.inputs:
                     raise ValueError(f"FactoredGraph output group {out!r} has unknown parent {name!r}; "
                                      f"input groups are {list(self.inputs)}")
             if len(set(ins)) != len(ins):
                 raise ValueError(f"FactoredGraph output group {out!r} lists a parent twice: {list(ins)}")
-            parents[str(out)] = tuple(str(name) for name in ins)
+            parents[out] = tuple(ins)
         for out in self.outputs:
             if not parents.get(out):
                 raise ValueError(f"FactoredGraph output group {out!r} has no parents")
@@ -93,7 +95,7 @@ class FactoredGraph:
         for name, groups in sharing.items():
             if isinstance(groups, str) or not isinstance(groups, Sequence) or not groups:
                 raise ValueError(f"FactoredGraph sharing class {name!r} must be a non-empty list of output groups")
-            for g in groups:
+            for g in map(str, groups):
                 if g not in self.outputs:
                     raise ValueError(f"FactoredGraph sharing class {name!r} names unknown output group {g!r}")
                 if g in owner:
@@ -141,6 +143,10 @@ class FactoredGraph:
         if len(input_names) != n_in or len(output_names) != n_out:
             raise ValueError(f"Got {len(output_names)} output and {len(input_names)} input names "
                              f"for a matrix of shape {m.shape}")
+        for side, names in (("input", input_names), ("output", output_names)):
+            repeated = sorted({str(n) for n in names if [str(o) for o in names].count(str(n)) > 1})
+            if repeated:
+                raise ValueError(f"FactoredGraph.from_matrix: {side} names {repeated} are given more than once")
         return cls(inputs={name: (j,) for j, name in enumerate(input_names)},
                    outputs={name: (i,) for i, name in enumerate(output_names)},
                    parents={name: tuple(input_names[j] for j in np.flatnonzero(m[i]))

@@ -201,7 +201,7 @@ class _PerTrial:
 
 def _resolve(key: str, value, env, env_config):
     if key == "action_nvec":
-        return list(_with_env(env, env_config, _action_components)) if value is None else value
+        return list(with_env(env, env_config, _action_components)) if value is None else value
     if isinstance(value, str):
         return env_graph(env, env_config, value).to_dict()
     return value.to_dict() if isinstance(value, FactoredGraph) else value
@@ -217,7 +217,7 @@ def env_graph(env, env_config: Mapping | None, kind: str) -> FactoredGraph:
                              f"model_config 'graph' as a graph dict instead")
         return source.factored_graph(kind)
 
-    return _with_env(env, env_config, graph)
+    return with_env(env, env_config, graph)
 
 
 def _action_components(env) -> tuple[int, ...]:
@@ -231,9 +231,9 @@ def _action_components(env) -> tuple[int, ...]:
     raise ValueError(f"The env's action space {space} has no discrete components")
 
 
-def _with_env(env, env_config: Mapping | None, read):
+def with_env(env, env_config: Mapping | None, read):
     """Makes the env as RLlib would (a registered creator, else gymnasium, or the class), reads it, closes it."""
-    from rllib_factored.envs import ENV_SPECS, make_env
+    from rllib_factored.envs import ENV_SPECS, env_error, make_env
 
     config = dict(env_config or {})
     try:
@@ -245,8 +245,8 @@ def _with_env(env, env_config: Mapping | None, read):
             made = upstream.registered_env_creator(env)(config)
         else:
             made = gym.make(env, **config)
-    except gym.error.Error as e:
-        raise ValueError(f"env {_name(env)} could not be made to read its graph: {e}") from None
+    except (gym.error.Error, TypeError) as e:
+        raise env_error(env if isinstance(env, str) else _name(env), config, e) from None
     try:
         return read(made)
     finally:

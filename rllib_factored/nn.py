@@ -25,6 +25,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from rllib_factored import schema
 from rllib_factored.graph import FactoredGraph
 
 ACTIVATIONS: dict[str, Callable[[torch.Tensor], torch.Tensor]] = {
@@ -83,9 +84,7 @@ class FactoredMLP(nn.Module):
             raise ValueError(f"{type(self).__name__} is the {self.mode!r} mode, not {mode!r}")
         if activation not in ACTIVATIONS:
             raise ValueError(f"FactoredMLP activation {activation!r} is not one of {sorted(ACTIVATIONS)}")
-        hidden_sizes = [int(h) for h in hidden_sizes]
-        if any(h <= 0 for h in hidden_sizes):
-            raise ValueError(f"FactoredMLP hidden_sizes must be positive, got {hidden_sizes}")
+        hidden_sizes = list(schema.sizes("FactoredMLP hidden_sizes", hidden_sizes, allow_empty=True))
         self.graph = _as_graph(graph)
         self.hidden_sizes, self.activation = hidden_sizes, activation
         self._act = ACTIVATIONS[activation]
@@ -93,10 +92,15 @@ class FactoredMLP(nn.Module):
         self.blocks = self.graph.blocks()
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        if x.shape[-1] != self.n_inputs:
+        """Any leading dims, an empty batch included; inputs of another dtype are cast to the module's."""
+        if x.dim() == 0 or x.shape[-1] != self.n_inputs:
             raise ValueError(f"FactoredMLP expects inputs of size {self.n_inputs} in the last dim, got {tuple(x.shape)}")
         lead = x.shape[:-1]
-        return self._forward(x.reshape(-1, self.n_inputs)).reshape(*lead, self.n_outputs)
+        n = math.prod(lead)
+        dtype = next(self.parameters()).dtype
+        if n == 0:
+            return x.new_zeros(*lead, self.n_outputs, dtype=dtype)
+        return self._forward(x.to(dtype).reshape(n, self.n_inputs)).reshape(*lead, self.n_outputs)
 
     def _forward(self, x: torch.Tensor) -> torch.Tensor:
         """``(N, n_in) -> (N, n_out)``."""
@@ -127,16 +131,17 @@ class MaskedMLP(FactoredMLP):
     def __init__(self, graph, hidden_sizes=(64, 64), mode=None, activation="tanh"):
         super().__init__(graph, hidden_sizes, mode, activation)
         self.net = _mlp([self.n_inputs, *self.hidden_sizes, self.n_outputs])
-        masks = torch.zeros(len(self.blocks), self.n_inputs)
+        masks = torch.zeros(len(self.blocks), self.n_inputs, dtype=torch.bool)
         read = torch.empty(self.n_outputs, dtype=torch.long)  # output i = flat (block, i) of the (G, n_out) result
         for b, block in enumerate(self.blocks):
-            masks[b, list(block.inputs)] = 1.0
+            masks[b, list(block.inputs)] = True
             read[list(block.outputs)] = b * self.n_outputs + torch.tensor(block.outputs)
         self.register_buffer("input_masks", masks, persistent=False)
         self.register_buffer("read", read, persistent=False)
 
     def _forward(self, x):
-        masked = (x.unsqueeze(1) * self.input_masks).view(-1, self.n_inputs)  # (N * G, n_in)
+        # select, not multiply: 0 * inf would be NaN, and a non-finite input would leak into other blocks
+        masked = torch.where(self.input_masks, x.unsqueeze(1), 0.0).view(-1, self.n_inputs)  # (N * G, n_in)
         return self._run(self.net, masked).view(x.shape[0], -1).index_select(1, self.read)
 
 

@@ -20,11 +20,29 @@ from ray.rllib.core.learner.utils import make_target_network
 from ray.rllib.core.rl_module.apis import InferenceOnlyAPI, ValueFunctionAPI
 from ray.rllib.core.rl_module.torch import TorchRLModule
 from ray.rllib.utils.schedules.scheduler import Scheduler
+from ray.rllib.utils.torch_utils import convert_to_torch_tensor
 
 from rllib_factored.model_config import FactoredModelConfig
 from rllib_factored.networks import FactoredQ, action_dist_cls, critic_network, policy_network
 
-class FactoredPPOModule(TorchRLModule, ValueFunctionAPI, InferenceOnlyAPI):
+class _MatchingState:
+    """A state that does not fit the module is an error, not a partial load into random weights.
+
+    RLlib's ``TorchRLModule.set_state`` loads with ``strict=False`` (an inference-only module receives the
+    learner's full state) and complains about missing keys only for inference-only modules. Here every key the
+    module has must be in the state, and the only extra keys allowed are the non-inference attributes (the
+    critic, the target network) that this module does not hold.
+    """
+
+    def set_state(self, state) -> None:
+        missing, unexpected = self.load_state_dict(convert_to_torch_tensor(state), strict=False)
+        extra = [k for k in unexpected if k.split(".")[0] not in self.get_non_inference_attributes()]
+        if missing or extra:
+            raise ValueError(f"{type(self).__name__}: the state does not fit this module (another mode, graph or "
+                             f"network?): missing {sorted(missing)[:6]}, unexpected {sorted(extra)[:6]}")
+
+
+class FactoredPPOModule(_MatchingState, TorchRLModule, ValueFunctionAPI, InferenceOnlyAPI):
     """PPO: a factored policy pi(a|s) = prod_k pi(a^k | s^k) and an ordinary, factored or no critic."""
 
     def setup(self):
@@ -48,7 +66,7 @@ class FactoredPPOModule(TorchRLModule, ValueFunctionAPI, InferenceOnlyAPI):
         return ["vf"] if self.factored.critic != "none" else []
 
 
-class FactoredDQNModule(DefaultDQNTorchRLModule):
+class FactoredDQNModule(_MatchingState, DefaultDQNTorchRLModule):
     """DQN: Q(s, a) = sum_k Q_k(s^k, a^k) over a joint ``Discrete(prod n_k)`` action, with RLlib's double-Q
     and target network. Needs ``dueling=False`` (an additive Q has no separate value stream) and
     ``num_atoms=1``; wrap a MultiDiscrete env with ``env_config={"joint_action": True}``."""

@@ -99,12 +99,12 @@ def boolean(name: str, value):
     return value
 
 
-def sizes(name: str, value):
-    """A list of positive ints, as a tuple."""
+def sizes(name: str, value, allow_empty: bool = False):
+    """A (non-empty, unless ``allow_empty``) list of positive ints, as a tuple; nothing is coerced."""
     if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, Iterable):
         raise ValueError(f"{name} must be a list of positive ints, got {value!r}")
     value = tuple(value)
-    if not all(isinstance(h, int) and not isinstance(h, bool) and h > 0 for h in value):
+    if not all(isinstance(h, int) and not isinstance(h, bool) and h > 0 for h in value) or not (value or allow_empty):
         raise ValueError(f"{name} must be a list of positive ints, got {list(value)}")
     return value
 

@@ -45,6 +45,23 @@ def rllib_model_config_keys() -> frozenset[str]:
                      for k in c()._model_config_auto_includes)
 
 
+@functools.cache
+def rllib_result_metrics() -> frozenset[str]:
+    """The metric names RLlib's results use (``ray.rllib.utils.metrics``' constants: ``episode_return_mean``,
+    ``num_env_steps_sampled_lifetime``, ...), the vocabulary of stop keys."""
+    import ray.rllib.utils.metrics as metrics
+
+    return frozenset(v for k, v in vars(metrics).items() if k.isupper() and isinstance(v, str))
+
+
+def deprecated_config_keys(config) -> frozenset[str]:
+    """The AlgorithmConfig keys RLlib keeps only as placeholders: they do nothing (``DEPRECATED_VALUE``)."""
+    from ray._common.deprecation import DEPRECATED_VALUE
+
+    return frozenset(k for k, v in config.to_dict().items() if isinstance(v, int) and not isinstance(v, bool)
+                     and v == DEPRECATED_VALUE)
+
+
 def trial_env_config(spec) -> dict:
     """A trial's resolved ``env_config``, from the spec Tune hands a ``tune.sample_from`` function."""
     return dict(spec["config"]["env_config"])

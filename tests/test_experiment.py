@@ -109,7 +109,7 @@ def test_stop_keys_are_translated():
 @pytest.mark.parametrize("config, spec, message", [
     ({"num_sgd_iters": 3}, {}, "unknown config key 'num_sgd_iters'; did you mean 'num_sgd_iter'"),
     ({"soft_horizon": True}, {}, "config key 'soft_horizon' was removed"),
-    ({"model": {"fcnet_hiddens": [8]}}, {}, "'model' is the old API stack's; on the new stack use 'model_config'"),
+    ({"model": {"custom_model": "mine"}}, {}, r"model key\(s\) \['custom_model'\] have no new-stack meaning"),
     ({"observation_filter": "ConcurrentMeanStdFilter"}, {}, "'observation_filter' 'ConcurrentMeanStdFilter' is not"),
     ({"exploration_config": {"type": "SoftQ"}}, {}, "only EpsilonGreedy"),
     ({"rl_module": "factored"}, {"run": "SAC"}, "'rl_module: factored' has no module for 'SAC'"),
@@ -206,3 +206,8 @@ def test_tuned_example_trials_carry_the_tables_values(experiment):
     assert {dense for dense, _ in seeds_per_variant} == {False, True}  # factored vs ordinary
     if experiment.name == "ant-ppo":
         assert all(t._env_to_module_connector is mean_std_filter for t in trials)
+
+
+@pytest.mark.parametrize("experiment", all_experiments(), ids=lambda e: e.name)
+def test_every_tuned_example_passes_the_drivers_checks(experiment):
+    experiment.check()  # each trial's env made, its model built for the env's spaces, RLlib's validation passed

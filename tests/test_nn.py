@@ -49,6 +49,29 @@ def test_outputs_depend_on_exactly_their_parents(mode, graph, hidden, seed):
 
 
 @pytest.mark.parametrize("mode", MODES)
+@settings(max_examples=25, deadline=None)
+@given(graph=graphs(), seed=st.integers(0, 2**16), bad=st.sampled_from([float("inf"), -float("inf"), float("nan")]))
+def test_a_non_finite_input_reaches_only_its_childrens_outputs(mode, graph, seed, bad):
+    torch.manual_seed(seed)
+    net = FactoredMLP(graph, (5,), mode=mode).double()
+    x = torch.randn(2, graph.n_inputs, dtype=torch.float64)
+    j = seed % graph.n_inputs
+    x[:, j] = bad
+    finite = torch.isfinite(net(x)).all(0).numpy()
+    children = graph.mask()[:, j] == 1
+    assert finite[~children].all()  # select, don't multiply: 0 * inf would be NaN in every block
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_empty_batches_and_other_dtypes(mode):
+    net = FactoredMLP(np.array([[1, 0, 0], [0, 1, 1]]), (4,), mode=mode)
+    assert net(torch.zeros(0, 3)).shape == (0, 2) and net(torch.zeros(5, 0, 3)).shape == (5, 0, 2)
+    x = torch.randn(4, 3, dtype=torch.float64)
+    torch.testing.assert_close(net(x), net(x.float()))  # cast to the module's dtype
+    assert net(torch.ones(2, 3, dtype=torch.int64)).dtype == torch.float32
+
+
+@pytest.mark.parametrize("mode", MODES)
 def test_masked_inputs_get_exactly_zero_gradient_under_relu_and_training(mode):
     graph = MultiCartPoleEnv(4).factored_graph("transition")
     torch.manual_seed(0)
@@ -187,7 +210,7 @@ def test_bad_arguments_are_named():
         FactoredMLP(mask, mode="fancy")
     with pytest.raises(ValueError, match="activation 'sigmoidal'"):
         FactoredMLP(mask, activation="sigmoidal")
-    with pytest.raises(ValueError, match="hidden_sizes must be positive"):
+    with pytest.raises(ValueError, match="hidden_sizes must be a list of positive ints"):
         FactoredMLP(mask, hidden_sizes=[0])
     with pytest.raises(ValueError, match=r"inputs of size 3 in the last dim, got \(4, 5\)"):
         FactoredMLP(mask)(torch.zeros(4, 5))

@@ -182,3 +182,15 @@ def test_a_module_restores_in_a_fresh_process_where_its_env_is_not_registered(tm
                     str(tmp_path / "out.pt")], check=True, timeout=300)
     expected = module.forward_inference({Columns.OBS: obs})[Columns.ACTION_DIST_INPUTS]
     torch.testing.assert_close(torch.load(tmp_path / "out.pt"), expected)
+
+
+def test_a_state_that_does_not_fit_the_module_is_refused():
+    masked, _ = build(FactoredPPOModule, **CARTS, mode="masked")
+    shared, _ = build(FactoredPPOModule, **CARTS, mode="shared")
+    with pytest.raises(ValueError, match="the state does not fit this module"):
+        shared.set_state(masked.get_state())  # RLlib's own set_state would load it partly, silently
+    inference, _ = build(FactoredPPOModule, **CARTS, mode="masked", inference_only=True)
+    inference.set_state(masked.get_state())  # the learner's full state into an env runner's module: the critic is extra
+    obs = torch.randn(3, 12)
+    torch.testing.assert_close(inference.forward_inference({Columns.OBS: obs})[Columns.ACTION_DIST_INPUTS],
+                               masked.forward_inference({Columns.OBS: obs})[Columns.ACTION_DIST_INPUTS])

@@ -1,0 +1,184 @@
+"""What the library refuses: each bad input and the one-line error it gets, before any training starts.
+
+The table below is the list; ``docs/refusals.md`` is rendered from it (``python tests/test_refusals.py >
+docs/refusals.md``, and a test checks it is current), so the docs cannot drift from what is tested.
+Command-line cases run ``rllib train`` in this process (``rllib_factored.cli.main``): each must exit 2 with the
+message on stderr and no traceback, and none starts Ray. Python cases call the library directly.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+BITS = ["--run", "PPO", "--env", "rllib_factored/BitFlip-v0"]
+MCTS = ["--run", "FactoredMCTS", "--env", "rllib_factored/MultiCartPole-v0"]
+
+
+def config(value) -> list[str]:
+    return ["--config", json.dumps(value)]
+
+
+def factored(**model_config) -> list[str]:
+    return config({"rl_module": "factored", "model_config": model_config})
+
+
+#: (what is wrong, rllib train arguments or a YAML file's text, the message it must give)
+CLI_CASES = [
+    ("a misspelled model_config key", BITS + factored(fcnet_hidden=[8]),
+     "unknown key(s) ['fcnet_hidden']; did you mean 'fcnet_hiddens'?"),
+    ("a graph kind the env does not have", BITS + factored(graph="foo"), "BitFlipEnv has no 'foo' factored graph"),
+    ("an unknown Factored NN mode", BITS + factored(mode="foo"), "model_config 'mode' must be one of"),
+    ("dense as a string", BITS + factored(dense="yes"), "model_config 'dense' must be true or false, got 'yes'"),
+    ("a graph whose sizes do not match the env",
+     BITS + factored(graph={"inputs": {"a": [0, 1, 2]}, "outputs": {"x": [0, 1]}, "parents": {"x": ["a"]}}),
+     "Factored graph has 3 inputs but for the env's spaces there are 8"),
+    ("hidden sizes that are not positive ints", BITS + factored(fcnet_hiddens=[2.7]),
+     "model_config 'fcnet_hiddens' must be a list of positive ints, got [2.7]"),
+    ("an action_nvec for PPO, which does not use it", BITS + factored(action_nvec=[2, 2]),
+     "['action_nvec'] are not for PPO's factored module"),
+    ("critic: none while PPO's use_critic is true", BITS + config({"rl_module": "factored", "use_critic": True,
+                                                                   "model_config": {"critic": "none"}}),
+     "'critic: none' but PPO's 'use_critic' is true"),
+    ("an unknown env id", ["--run", "PPO", "--env", "NoSuchEnv-v0"], "env 'NoSuchEnv-v0': Environment `NoSuchEnv`"),
+    ("an env id gymnasium has renamed", ["--run", "PPO", "--env", "Pendulum-v0"], "Please use `Pendulum-v1` instead"),
+    ("an env kwarg the env does not take", BITS + config({"env_config": {"n_bitz": 3}}),
+     "does not take env_config {'n_bitz': 3}"),
+    ("--num-samples 0", BITS + ["--num-samples", "0"], "'num_samples' (--num-samples) must be a positive int, got 0"),
+    ("a negative train batch", BITS + config({"train_batch_size": -5, "minibatch_size": -10}),
+     "config 'train_batch_size' must be a positive int, got -5"),
+    ("a minibatch larger than the train batch (RLlib's own check, run on the driver)",
+     BITS + config({"train_batch_size": 100, "minibatch_size": 200}), "`minibatch_size` (200) must be <="),
+    ("a stop metric no result has", BITS + ["--stop", '{"env_runners/episode_return_meann": 1}'],
+     "unknown stop key 'env_runners/episode_return_meann': no PPO result has it; did you mean "
+     "'env_runners/episode_return_mean'?"),
+    ("a stop value that is not a number", BITS + ["--stop", '{"training_iteration": "x"}'],
+     "stop 'training_iteration' must be a number, got 'x'"),
+    ("an old and a new name for one key", BITS + config({"num_workers": 0, "num_env_runners": 0}),
+     "config keys 'num_workers' and 'num_env_runners' are the same setting ('num_env_runners'); give one"),
+    ("horizon and env_config max_episode_steps together",
+     ["--run", "PPO", "--env", "rllib_factored/MultiCartPole-v0"] + config(
+         {"horizon": 100, "env_config": {"max_episode_steps": 200}}),
+     "'horizon' and env_config 'max_episode_steps' both set the episode limit"),
+    ("RLlib's deprecated placeholder vf_share_layers at the top level", BITS + config({"vf_share_layers": True}),
+     "config key 'vf_share_layers' is deprecated in RLlib and does nothing; use model_config's 'vf_share_layers'"),
+    ("RLlib's deprecated placeholder synchronize_filters", BITS + config({"synchronize_filters": True}),
+     "config key 'synchronize_filters' is deprecated in RLlib and does nothing"),
+    ("a classic model: key with no new-stack meaning", BITS + config({"model": {"custom_model": "mine"}}),
+     "model key(s) ['custom_model'] have no new-stack meaning"),
+    ("FactoredMCTS dense as a string", MCTS + config({"dense": "false"}),
+     "FactoredMCTS config 'dense' must be true or false, got 'false'"),
+    ("FactoredMCTS negative warmup", MCTS + config({"warmup_steps": -5}),
+     "FactoredMCTS config 'warmup_steps' must be an int >= 0, got -5"),
+    ("FactoredMCTS gamma that is not a number", MCTS + config({"gamma": "x"}),
+     "FactoredMCTS config 'gamma' must be a number in [0, 1], got 'x'"),
+    ("FactoredMCTS's old name for the search depth", MCTS + config({"horizon": 2}),
+     "key 'horizon' is now 'search_depth'"),
+    ("FactoredMCTS over a joint action too large to enumerate",
+     ["--run", "FactoredMCTS", "--env", "rllib_factored/BitFlip-v0"] + config({"env_config": {"n_bits": 13}}),
+     "has 8,192 (2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2), over the 4,096 a search can enumerate"),
+    ("a key given twice in a YAML file", "exp:\n  run: PPO\n  env: rllib_factored/BitFlip-v0\n  config:\n"
+                                         "    lr: 0.1\n    lr: 0.2\n", "key 'lr' is given twice in one mapping"),
+    ("an env that is not an id", "exp:\n  run: PPO\n  env: 5\n", "'env' must be an env id (a string), got 5"),
+    ("num_samples: -1", "exp:\n  run: PPO\n  env: rllib_factored/BitFlip-v0\n  num_samples: -1\n",
+     "'num_samples' (--num-samples) must be a positive int, got -1"),
+    ("checkpoint_freq that is not a number",
+     "exp:\n  run: PPO\n  env: rllib_factored/BitFlip-v0\n  checkpoint_freq: often\n",
+     "'checkpoint_freq' must be an int >= 0, got 'often'"),
+    ("config as a list", "exp:\n  run: PPO\n  env: rllib_factored/BitFlip-v0\n  config: [1, 2]\n",
+     "'config' must be a mapping, got [1, 2]"),
+    ("stop as a number", "exp:\n  run: PPO\n  env: rllib_factored/BitFlip-v0\n  stop: 5\n",
+     "'stop' must be a mapping, got 5"),
+    ("run as a list", "exp:\n  run: [PPO]\n  env: rllib_factored/BitFlip-v0\n",
+     "'run' must be an algorithm's name (PPO, DQN, FastDQN, ...), got ['PPO']"),
+    ("env_config as a list", "exp:\n  run: PPO\n  env: rllib_factored/BitFlip-v0\n  config:\n    env_config: [1]\n",
+     "'env_config' must be a mapping, got [1]"),
+]
+
+
+def _graph_with_numeric_names():
+    import yaml
+
+    from rllib_factored import FactoredGraph
+
+    return FactoredGraph.from_dict(yaml.safe_load("{inputs: {1: [0], 2: [1]}, outputs: {3: [0]}, parents: {3: [1]}}"))
+
+
+def _hidden(sizes):
+    from rllib_factored import FactoredMLP
+
+    return lambda: FactoredMLP(np.ones((1, 2)), sizes)
+
+
+def _from_matrix_duplicates():
+    from rllib_factored import FactoredGraph
+
+    FactoredGraph.from_matrix([[1, 1]], input_names=["a", "a"])
+
+
+def _zero_d_input():
+    from rllib_factored import FactoredMLP
+
+    FactoredMLP(np.ones((1, 2)), (4,))(torch.tensor(1.0))
+
+
+#: (what is wrong, a call, the message it must give)
+PYTHON_CASES = [
+    ("FactoredMLP hidden sizes [2.7]", _hidden([2.7]), "hidden_sizes must be a list of positive ints, got [2.7]"),
+    ("FactoredMLP hidden sizes \"64\"", _hidden("64"), "hidden_sizes must be a list of positive ints, got '64'"),
+    ("FactoredMLP hidden sizes [True]", _hidden([True]), "hidden_sizes must be a list of positive ints, got [True]"),
+    ("FactoredMLP hidden sizes 64 (not a list)", _hidden(64), "hidden_sizes must be a list of positive ints, got 64"),
+    ("a 0-D input", _zero_d_input, "expects inputs of size 2 in the last dim, got ()"),
+    ("FactoredGraph.from_matrix with a name given twice", _from_matrix_duplicates,
+     "input names ['a'] are given more than once"),
+]
+
+
+@pytest.mark.parametrize("what, given, message", CLI_CASES, ids=[c[0] for c in CLI_CASES])
+def test_rllib_train_refuses_before_training(what, given, message, tmp_path, capsys):
+    from rllib_factored.cli import main
+
+    if isinstance(given, str):
+        (tmp_path / "bad.yaml").write_text(given)
+        given = ["-f", str(tmp_path / "bad.yaml")]
+    code = main(["train", *given, "--storage-path", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert code == 2 and message in err and "Traceback" not in err, err
+    assert len(err.strip().splitlines()) == 1, err
+    assert not list(tmp_path.glob("*/*")), "a refused run wrote results"
+
+
+@pytest.mark.parametrize("what, call, message", PYTHON_CASES, ids=[c[0] for c in PYTHON_CASES])
+def test_the_python_api_refuses(what, call, message):
+    with pytest.raises(ValueError) as error:
+        call()
+    assert message in str(error.value)
+
+
+def test_graph_group_names_are_strings_wherever_they_appear():
+    graph = _graph_with_numeric_names()  # a YAML group named 1 with parent [1]
+    assert graph.parents == {"3": ("1",)}
+
+
+def render() -> str:
+    rows = ["# What it refuses", "",
+            "Each bad input below gets a one-line error before any training starts (the command exits 2); the",
+            "list is `tests/test_refusals.py`'s table, rendered by `python tests/test_refusals.py >",
+            "docs/refusals.md`, and every row is a test.", "",
+            "| input | the error says |", "|---|---|"]
+    rows += [f"| {what} | `{message}` |" for what, _, message in CLI_CASES + PYTHON_CASES]
+    return "\n".join(rows) + "\n"
+
+
+def test_docs_refusals_is_rendered_from_this_table():
+    path = Path(__file__).resolve().parents[1] / "docs" / "refusals.md"
+    assert path.read_text() == render(), "python tests/test_refusals.py > docs/refusals.md"
+
+
+if __name__ == "__main__":
+    sys.stdout.write(render())
