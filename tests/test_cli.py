@@ -48,7 +48,8 @@ def test_resume_goes_on_with_an_interrupted_run(tmp_path):
         if " iter " in line:
             first.send_signal(signal.SIGINT)
             break
-    first.communicate(timeout=300)
+    _, first_err = first.communicate(timeout=300)
+    assert first.returncode == 130 and "rllib: interrupted:" in first_err and "--resume" in first_err, first_err[-2000:]
     experiment = tmp_path / "bitflip-dqn"
 
     def steps_per_trial():
@@ -129,3 +130,25 @@ def test_attaches_to_an_existing_cluster_by_address_and_by_ray_address(tmp_path,
         assert not ray_nodes.processes() and theirs and other.processes() == theirs
     finally:
         other.stop()
+
+
+def test_a_failed_trial_exits_1_and_says_why_in_one_line(tmp_path, capsys):
+    """A trial that fails while training (after every check on the driver passed) is a failed command."""
+    from rllib_factored import cli
+    from rllib_factored.experiment import Experiment
+    from rllib_factored.factored_mcts import FactoredMCTS
+
+    class Exploding(FactoredMCTS):
+        def step(self):
+            raise ValueError("the model diverged at step 7")
+
+    class FailingExperiment(Experiment):
+        @property
+        def trainable(self):
+            return Exploding
+
+    experiment = FailingExperiment(name="fails", run="FactoredMCTS", config={"env_config": {"num_cartpoles": 2}},
+                                   stop={"training_iteration": 2}, storage_path=str(tmp_path))
+    assert cli.run([experiment]) == 1
+    err = capsys.readouterr().err
+    assert "ValueError: the model diverged at step 7" in err and "ActorDiedError" not in err, err
