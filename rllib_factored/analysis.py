@@ -54,6 +54,36 @@ def load_experiments(paths: Iterable) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True)
 
 
+#: The columns of a saved results table (``save_results``): one row per trial per reported iteration.
+RESULT_COLUMNS = ("experiment", "trial", "variant", "mode", "critic", "env_config", "seed", "env_steps",
+                  "episode_return", "model_loss", "time_s")
+
+
+def save_results(df: pd.DataFrame, path) -> Path:
+    """Writes a :func:`load_experiments` table as a compressed CSV (``.csv.gz``): the curves behind a report,
+    small enough to commit, read back by :func:`load_results` with no Tune folder present."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    df.loc[:, list(RESULT_COLUMNS)].to_csv(path, index=False, float_format="%.6g",
+                                           compression={"method": "gzip", "mtime": 0})
+    return path
+
+
+def load_results(paths: Iterable) -> pd.DataFrame:
+    """The table of :func:`load_experiments`, from files :func:`save_results` wrote."""
+    frames = []
+    for path in paths:
+        path = Path(path).expanduser()
+        if not path.is_file():
+            raise ValueError(f"Results file {str(path)!r} does not exist")
+        frame = pd.read_csv(path, dtype={"env_config": str, "mode": str, "critic": str, "variant": str})
+        missing = sorted(set(RESULT_COLUMNS) - set(frame.columns))
+        if missing:
+            raise ValueError(f"{path}: not a results table (no columns {missing})")
+        frames.append(frame.fillna({"env_config": ""}))
+    return pd.concat(frames, ignore_index=True)
+
+
 #: This library's modules and ModelCatalog models, by name.
 FACTORED_MODULES = ("FactoredPPOModule", "FactoredDQNModule")
 FACTORED_CATALOG_MODELS = ("factored_policy", "factored_q")

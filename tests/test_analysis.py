@@ -8,8 +8,8 @@ from ray import tune
 
 from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
-from rllib_factored.analysis import (final_returns, learning_curves, load_experiments, plot_learning_curves,
-                                     sample_efficiency, trial_variant)
+from rllib_factored.analysis import (final_returns, learning_curves, load_experiments, load_results,
+                                     plot_learning_curves, sample_efficiency, save_results, trial_variant)
 from rllib_factored.rl_modules import FactoredPPOModule
 
 pytestmark = pytest.mark.slow
@@ -46,6 +46,28 @@ def test_tidy_table(experiments):
     assert set(df["variant"]) == {"factored", "ordinary"} and set(df["seed"]) == {0, 1}
     assert set(df["env_config"]) == {"n_bits=4"} and set(df["experiment"]) == {"twice-as-fast", "slower"}
     assert df["time_s"].gt(0).all() and df.groupby("trial")["time_s"].apply(lambda t: t.is_monotonic_increasing).all()
+
+
+def test_results_saved_as_csv_read_back_and_plot_without_the_tune_folder(experiments, tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    df = load_experiments(experiments)
+    path = save_results(df, tmp_path / "results" / "twice-as-fast.csv.gz")
+    assert path.stat().st_size < 20_000  # small enough to commit, not Tune's whole folder
+    back = load_results([path])
+    pd.testing.assert_frame_equal(back, df.loc[:, list(back.columns)].reset_index(drop=True), check_dtype=False,
+                                  rtol=1e-5)
+    pd.testing.assert_frame_equal(sample_efficiency(learning_curves(back)), sample_efficiency(learning_curves(df)),
+                                  rtol=1e-5)
+    report = Path(__file__).resolve().parents[1] / "benchmarks" / "report.py"
+    out = subprocess.run([sys.executable, str(report), str(path), "--plots", str(tmp_path / "plots")],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0 and "## twice-as-fast" in out.stdout, out.stderr[-2000:]
+    assert (tmp_path / "plots" / "twice-as-fast.png").stat().st_size > 10_000
+    with pytest.raises(ValueError, match="does not exist"):
+        load_results([tmp_path / "nowhere.csv.gz"])
 
 
 def test_a_trial_is_labelled_by_the_network_it_trained():
