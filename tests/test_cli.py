@@ -152,3 +152,13 @@ def test_a_failed_trial_exits_1_and_says_why_in_one_line(tmp_path, capsys):
     assert cli.run([experiment]) == 1
     err = capsys.readouterr().err
     assert "ValueError: the model diverged at step 7" in err and "ActorDiedError" not in err, err
+
+
+def test_a_classic_rllib_tuned_example_trains(tmp_path):
+    out = rllib("train", "-f", str(Path(__file__).resolve().parent / "classic" / "cartpole-ppo.yaml"),
+                "--stop", '{"training_iteration": 2}', "--storage-path", str(tmp_path),
+                "--config", '{"num_workers": 0, "train_batch_size": 256, "sgd_minibatch_size": 64}')
+    assert out.returncode == 0, out.stderr[-3000:]
+    (trial,) = [p for p in (tmp_path / "cartpole-ppo").iterdir() if p.is_dir() and p.name.startswith("PPO")]
+    rows = [json.loads(line) for line in (trial / "result.json").read_text().splitlines()]
+    assert [r["training_iteration"] for r in rows] == [1, 2] and rows[-1]["num_env_steps_sampled_lifetime"] >= 512

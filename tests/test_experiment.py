@@ -211,3 +211,35 @@ def test_tuned_example_trials_carry_the_tables_values(experiment):
 @pytest.mark.parametrize("experiment", all_experiments(), ids=lambda e: e.name)
 def test_every_tuned_example_passes_the_drivers_checks(experiment):
     experiment.check()  # each trial's env made, its model built for the env's spaces, RLlib's validation passed
+
+
+CLASSIC = Path(__file__).resolve().parent / "classic"
+
+
+def test_rllibs_classic_tuned_examples_translate_to_the_new_stack():
+    """Files in the style of RLlib's old cartpole-ppo.yaml, pendulum-ppo.yaml and cartpole-dqn.yaml."""
+    (ppo,) = load_file(CLASSIC / "cartpole-ppo.yaml")
+    c = ppo.config
+    assert (c.num_env_runners, c.num_epochs, c.minibatch_size, c.lr) == (1, 6, 128, 0.0003)
+    assert c._model_config == {"fcnet_hiddens": [32], "fcnet_activation": "linear", "vf_share_layers": True}
+    assert c._env_to_module_connector is mean_std_filter
+    assert ppo.stop == {"env_runners/episode_return_mean": 150, "num_env_steps_sampled_lifetime": 100000}
+    (pendulum,) = load_file(CLASSIC / "pendulum-ppo.yaml")
+    assert (pendulum.config.lambda_, pendulum.config.num_envs_per_env_runner) == (0.1, 20)
+    assert pendulum.config._model_config == {"fcnet_activation": "relu"}
+    (dqn,) = load_file(CLASSIC / "cartpole-dqn.yaml")
+    d = dqn.config
+    assert d.replay_buffer_config["capacity"] == 50000 and d.num_steps_sampled_before_learning_starts == 500
+    assert d.epsilon == [[0, 1.0], [10000, 0.02]] and d._model_config["fcnet_hiddens"] == [64]
+    for experiment in (ppo, pendulum, dqn):
+        experiment.check()  # RLlib's own validation, on the driver
+    with pytest.raises(ValueError, match="Cannot use `framework=tf` with the new API stack"):
+        load_file(CLASSIC / "cartpole-ppo.yaml", overrides={"framework": "tf"})[0].check()
+
+
+def test_the_old_stack_gets_the_filter_and_the_exploration_it_was_given():
+    old = {"enable_rl_module_and_learner": False, "enable_env_runner_and_connector_v2": False}
+    exploration = {"type": "EpsilonGreedy", "initial_epsilon": 0.5, "final_epsilon": 0.1, "epsilon_timesteps": 99}
+    c = build({**old, "observation_filter": "MeanStdFilter", "exploration_config": exploration}, run="DQN",
+              env="CartPole-v1").config
+    assert c.observation_filter == "MeanStdFilter" and c.exploration_config == exploration
