@@ -123,6 +123,11 @@ def train(experiment: Experiment, resume: bool = False):
                                                         checkpoint_at_end=experiment.checkpoint_at_end,
                                                         num_to_keep=experiment.keep_checkpoints_num)))
     results = tuner.fit()
+    if resume:
+        from rllib_factored import upstream
+
+        for r in results:
+            upstream.rewrite_progress_csv(r.path)
     errors = [r for r in results if r.error]
     print(f"{experiment.name}: {len(results)} trial(s), {len(errors)} failed; results in {path}", flush=True)
     for r in errors:

@@ -81,6 +81,33 @@ def result_module_class(config: Mapping) -> str | None:
     return getattr(module, "__name__", None) if module is not None else None
 
 
+def rewrite_progress_csv(trial_dir) -> None:
+    """Rewrites a resumed trial's ``progress.csv`` from its ``result.json``, which Tune keeps whole.
+
+    Tune's ``CSVLoggerCallback`` continues a resumed trial's file with the fields of the first result after
+    the restore, not the header's, so the file's rows stop matching its header (pandas: "Expected 106 fields,
+    saw 107"). The rows are Tune's own ``flatten_dict(result, delimiter="/")``, without the config.
+    """
+    import json
+    from pathlib import Path
+
+    import pandas as pd
+    from ray.tune.utils import flatten_dict
+
+    trial_dir = Path(trial_dir)
+    source = trial_dir / "result.json"
+    if not source.is_file():
+        return
+    rows = []
+    for line in source.read_text().splitlines():
+        if line.strip():
+            result = json.loads(line)
+            result.pop("config", None)
+            rows.append(flatten_dict(result, delimiter="/"))
+    if rows:
+        pd.DataFrame(rows).to_csv(trial_dir / "progress.csv", index=False)
+
+
 def old_stack_replay_buffer(config):
     """The old API stack's local replay buffer, built without ray-project/ray#60491.
 

@@ -66,6 +66,11 @@ def test_resume_goes_on_with_an_interrupted_run(tmp_path):
     finished = steps_per_trial()
     assert len(finished) == 3 and finished[0] >= 1000, resumed.stdout
     assert "bitflip-dqn: 3 trial(s), 0 failed" in resumed.stdout
+    import pandas as pd
+
+    for trial in experiment.glob("FastDQN*"):  # Tune continues progress.csv with other fields: rewritten whole
+        rows = (trial / "result.json").read_text().splitlines()
+        assert len(pd.read_csv(trial / "progress.csv")) == len(rows)
     missing = rllib(*args[:3], "--storage-path", str(tmp_path / "elsewhere"), "--resume")
     assert missing.returncode == 2 and "no run to resume: experiment 'bitflip-dqn' has none in" in missing.stderr
 

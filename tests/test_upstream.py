@@ -2,6 +2,7 @@
 fails here, by name. (ray-project/ray#60491, the old-stack DQN crash that ``old_stack_replay_buffer`` works
 around, is pinned in tests/test_old_stack.py, which needs a Ray session.)"""
 
+import pytest
 import ray
 from ray import tune
 from ray.rllib.algorithms.dqn import DQNConfig
@@ -61,3 +62,31 @@ def test_an_algorithm_config_dict_carries_its_model_config_and_module_spec():
     assert as_dict["_rl_module_spec"].module_class is FactoredPPOModule
     plain = PPOConfig().to_dict()
     assert upstream.result_module_class(plain) is None and upstream.result_model_config({"dense": 1}) is None
+
+
+def test_tunes_csv_logger_continues_a_resumed_file_with_other_fields(tmp_path):
+    """Why upstream.rewrite_progress_csv exists: after a restore Tune appends rows with the new result's fields
+    under the old header. When this fails, Tune fixed it: drop the rewrite."""
+    import json
+
+    import pandas as pd
+    from ray.tune.logger import CSVLoggerCallback
+
+    class Trial:  # what the callback reads of a trial
+        checkpoint = None
+        local_path = str(tmp_path)
+
+        def init_local_path(self):
+            tmp_path.mkdir(exist_ok=True)
+
+    trial = Trial()
+    for results in ([{"a": 1}], [{"a": 2, "b": {"c": 3}}]):  # one run, then its resumed run
+        logger = CSVLoggerCallback()
+        for i, result in enumerate(results):
+            logger.log_trial_result(i, trial, result)
+        logger.log_trial_end(trial)
+    with pytest.raises(pd.errors.ParserError, match="Expected 1 fields in line 3, saw 2"):
+        pd.read_csv(tmp_path / "progress.csv")
+    (tmp_path / "result.json").write_text("\n".join(json.dumps(r) for r in ({"a": 1}, {"a": 2, "b": {"c": 3}})))
+    upstream.rewrite_progress_csv(tmp_path)
+    assert pd.read_csv(tmp_path / "progress.csv").fillna(-1).to_dict("list") == {"a": [1, 2], "b/c": [-1, 3]}
