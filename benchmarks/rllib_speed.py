@@ -29,7 +29,7 @@ import torch.nn.functional as F
 from ray.rllib.algorithms.dqn import DQNConfig
 from ray.rllib.algorithms.ppo import PPOConfig
 
-import rllib_factored  # noqa: F401
+import rllib_factored  # noqa: F401  (registers the envs)
 from rllib_factored import with_factored_model
 from rllib_factored.envs import make_env
 from rllib_factored.fast_dqn import FastDQNConfig

@@ -416,7 +416,7 @@ def _set_module(config, run, module, model_config, where):
     resolved on this driver, per trial where the env config is searched."""
     from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
-    from rllib_factored.model_config import critic_setting, is_dqn, resolve_model_config
+    from rllib_factored.model_config import is_dqn, resolve_model_config
 
     model_config = dict(model_config or {})
     factored = module == "factored"
