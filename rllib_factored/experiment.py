@@ -205,7 +205,7 @@ def from_spec(name: str, spec: Mapping, overrides: Mapping | None = None, stop: 
     for key, value in (("config", spec.get("config")), ("stop", spec.get("stop"))):
         if value is not None and not isinstance(value, Mapping):
             raise ValueError(f"{where}: {key!r} must be a mapping, got {value!r}")
-    raw = _deep_merge(dict(spec.get("config") or {}), dict(overrides or {}))
+    raw = _deep_merge(_without_aliases(dict(spec.get("config") or {}), overrides or {}), dict(overrides or {}))
     env = raw.pop("env", spec.get("env"))
     if env is None:
         raise ValueError(f"{where}: 'env' is missing")
@@ -443,6 +443,14 @@ def _epsilon_schedule(exploration: Mapping, where: str):
                          f"EpsilonGreedy with initial_epsilon, final_epsilon, epsilon_timesteps translates")
     return [[0, float(exploration.get("initial_epsilon", 1.0))],
             [int(exploration.get("epsilon_timesteps", 10000)), float(exploration.get("final_epsilon", 0.05))]]
+
+
+def _without_aliases(base: dict, over: Mapping) -> dict:
+    """``base`` without the keys that ``over`` sets under their other name (``--config '{"minibatch_size": 64}'``
+    over a file's ``sgd_minibatch_size``): an override replaces the setting, whichever name either uses. Within
+    one file or one override, two names for one setting stay an error."""
+    overridden = {RENAMED.get(key, key) for key in over}
+    return {key: value for key, value in base.items() if RENAMED.get(key, key) not in overridden or key in over}
 
 
 def _deep_merge(base: dict, over: Mapping) -> dict:

@@ -243,3 +243,9 @@ def test_the_old_stack_gets_the_filter_and_the_exploration_it_was_given():
     c = build({**old, "observation_filter": "MeanStdFilter", "exploration_config": exploration}, run="DQN",
               env="CartPole-v1").config
     assert c.observation_filter == "MeanStdFilter" and c.exploration_config == exploration
+
+
+def test_an_override_replaces_a_setting_whichever_name_either_uses():
+    (e,) = [e for e in load_file(EXAMPLES / "bitflip_ppo.yaml", overrides={"minibatch_size": 64, "num_env_runners": 0})
+            if e.name == "bitflip-ppo"]  # the file says sgd_minibatch_size and num_workers
+    assert (e.config.minibatch_size, e.config.num_env_runners) == (64, 0)
