@@ -315,7 +315,7 @@ def translate(run: str, env: str, raw: Mapping, where: str = "config"):
                              f"give one")
         given_as[new] = key
         settings[new] = VALUE_CHECKS[new](f"{where}: config {key!r}", value) if new in VALUE_CHECKS and not \
-            _is_search(value) else value
+            schema.is_search(value) else value
     if buffer_size is not None:  # the old name for the replay capacity, into whichever replay config stands
         replay = dict(settings.get("replay_buffer_config", config.replay_buffer_config))
         if replay.get("capacity", buffer_size) != buffer_size and "replay_buffer_config" in settings:
@@ -361,10 +361,6 @@ def _classic_model(model, model_config, where: str) -> dict:
     if both:
         raise ValueError(f"{where}: {both} given in both 'model' and 'model_config'; give them once")
     return {**dict(model), **dict(model_config or {})}
-
-
-def _is_search(value) -> bool:
-    return isinstance(value, Mapping) and ("grid_search" in value or "choice" in value)
 
 
 def mean_std_filter(env=None, spaces=None, device=None):

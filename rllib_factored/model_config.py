@@ -147,7 +147,7 @@ def critic_setting(critic, use_critic: bool | None):
     not given. A contradiction is an error: PPO would otherwise train against a zero baseline, or fit a critic
     it never uses. A Tune search over critics is left to the user.
     """
-    if isinstance(critic, Mapping):
+    if schema.is_search(critic):
         return critic, use_critic
     if critic == "none":
         if use_critic:
@@ -172,13 +172,14 @@ def resolve_model_config(model_config: Mapping, env, env_config: Mapping, dqn: b
     out = dict(model_config)
     schema.check_keys(FactoredModelConfig, out, "model_config", extra=upstream.rllib_model_config_keys())
     wanted = {"graph": out.get("graph", "policy")}
-    if not dqn and (out.get("critic") == "factored" or _searches(out.get("critic"), "factored")):
+    critic = out.get("critic")
+    if not dqn and (critic == "factored" or schema.is_search(critic) and "factored" in critic["grid_search"]):
         wanted["value_graph"] = out.get("value_graph", "value")
     elif "value_graph" in out:
         wanted["value_graph"] = out["value_graph"]
     if dqn and "action_nvec" not in out:
         wanted["action_nvec"] = None
-    if _searched(env_config):
+    if schema.contains_search(env_config):
         from ray import tune
 
         for key, value in wanted.items():
@@ -257,11 +258,3 @@ def _name(env) -> str:
     return env.__name__ if isinstance(env, type) else repr(env)
 
 
-def _searched(value) -> bool:
-    if isinstance(value, Mapping):
-        return "grid_search" in value or any(_searched(v) for v in value.values())
-    return False
-
-
-def _searches(value, option) -> bool:
-    return isinstance(value, Mapping) and option in value.get("grid_search", ())

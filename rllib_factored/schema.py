@@ -68,6 +68,16 @@ def _plain(value):
     return value
 
 
+def is_search(value) -> bool:
+    """A Tune search in a config written as data (``{grid_search: [...]}``): its values are checked per trial."""
+    return isinstance(value, Mapping) and "grid_search" in value
+
+
+def contains_search(value) -> bool:
+    """Whether a (nested) config holds a Tune search anywhere."""
+    return is_search(value) or (isinstance(value, Mapping) and any(contains_search(v) for v in value.values()))
+
+
 # ---------------------------------------------------------------------------------------------------- checks
 def positive_int(name: str, value):
     if isinstance(value, bool) or not isinstance(value, int) or value < 1:
