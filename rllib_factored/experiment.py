@@ -336,6 +336,8 @@ def translate(run: str, env: str, raw: Mapping, where: str = "config"):
     if lambda_ is not None:
         config.lambda_ = lambda_
     config.environment(env, env_config=env_config)
+    if new_stack:  # --resume: new episodes after the restore, not iteration 1's again
+        upstream.reseeding_after_restore(config)
     if observation_filter == "MeanStdFilter" and new_stack:
         config.env_runners(env_to_module_connector=mean_std_filter)
     if model_config is not None or module is not None:

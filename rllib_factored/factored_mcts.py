@@ -12,7 +12,9 @@ NN; ``graph`` takes a transition graph other than the env's (one discovered from
 
 from __future__ import annotations
 
+import pickle
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -189,10 +191,19 @@ class FactoredMCTS(tune.Trainable):
 
     # ------------------------------------------------------------------ checkpoints
     def save_checkpoint(self, checkpoint_dir: str):
+        """Everything the next step depends on, the running episode included, so that a restored trainer goes on
+        exactly as the uninterrupted one would (an env that cannot be pickled starts a fresh episode instead)."""
+        try:
+            episode = pickle.dumps((self.env, self.obs, self._episode_return))
+        except Exception as e:  # an env of the user's that holds a handle (a simulator connection, say)
+            warnings.warn(f"FactoredMCTS: {self.cfg.env} cannot be pickled ({type(e).__name__}: {e}); a restored "
+                          f"trainer starts a fresh episode", stacklevel=2)
+            episode = None
         torch.save({"model": self.model.state_dict(), "optimizer": self.optimizer.state_dict(),
                     "train": self.train_data.state(), "held_out": self.held_out.state(),
                     "steps": self.steps, "returns": self.returns, "rng": self.rng.bit_generator.state,
-                    "loss_scale": self.loss_scale},
+                    "torch_rng": torch.get_rng_state(), "loss_scale": self.loss_scale,
+                    "warmup_rows": self._warmup_rows, "episode": episode},
                    Path(checkpoint_dir) / "factored_mcts.pt")
 
     def load_checkpoint(self, checkpoint_dir: str):
@@ -202,8 +213,15 @@ class FactoredMCTS(tune.Trainable):
         self.train_data.load(state["train"])
         self.held_out.load(state["held_out"])
         self.steps, self.returns, self.loss_scale = state["steps"], list(state["returns"]), state["loss_scale"]
+        self._warmup_rows = state["warmup_rows"]
         self.rng.bit_generator.state = state["rng"]
-        self.obs, _ = self.env.reset()  # a restored trainer starts a fresh episode
+        torch.set_rng_state(state["torch_rng"])
+        if state["episode"] is None:
+            self.obs, _ = self.env.reset()
+            self._episode_return = 0.0
+        else:
+            self.env.close()
+            self.env, self.obs, self._episode_return = pickle.loads(state["episode"])
 
 
 class _Buffer:

@@ -104,10 +104,31 @@ class TransitionReplay:
             self.priorities[index] = priority ** self.alpha
             self.max_priority = max(self.max_priority, float(priority.max()))
 
+    def get_state(self) -> dict:
+        """The stored rows, their priorities and the sampling RNG: what a checkpoint needs to go on exactly."""
+        n = self.size
+        return {"columns": None if self.columns is None else {k: v[:n].copy() for k, v in self.columns.items()},
+                "priorities": self.priorities[:n].copy(), "next": self.next, "max_priority": self.max_priority,
+                "rng": self.rng.bit_generator.state, "capacity": self.capacity}
+
+    def set_state(self, state: dict) -> None:
+        if state["capacity"] != self.capacity:
+            raise ValueError(f"the checkpoint's replay holds {state['capacity']:,} transitions, this config's "
+                             f"replay_buffer_config capacity is {self.capacity:,}: restore with the same capacity")
+        self.size, self.next, self.max_priority = len(state["priorities"]), state["next"], state["max_priority"]
+        self.columns = None if state["columns"] is None else {
+            k: np.concatenate([v, np.zeros((self.capacity - len(v), *v.shape[1:]), v.dtype)])
+            for k, v in state["columns"].items()}
+        self.priorities[:] = 0
+        self.priorities[:self.size] = state["priorities"]
+        self.rng.bit_generator.state = state["rng"]
+
 
 class FastDQNConfig(DQNConfig):
     def __init__(self, algo_class=None):
         super().__init__(algo_class=algo_class or FastDQN)
+        # A resumed run goes on with the replay it had; RLlib's new-stack DQN checkpoints none (its default False).
+        self.store_buffer_in_checkpoints = True
 
     def validate(self) -> None:
         super().validate()
@@ -138,6 +159,25 @@ class FastDQN(DQN):
         return TransitionReplay(capacity=buffer.get("capacity", 50000),
                                 prioritized=buffer.get("type") == "PrioritizedEpisodeReplayBuffer",
                                 alpha=buffer.get("alpha", 0.6), seed=config.seed)
+
+    REPLAY_STATE = "fast_dqn_replay"
+
+    def get_state(self, components=None, *, not_components=None, **kwargs):
+        state = super().get_state(components, not_components=not_components, **kwargs)
+        if (self.config.store_buffer_in_checkpoints and isinstance(self.local_replay_buffer, TransitionReplay)
+                and self._check_component(self.REPLAY_STATE, components, not_components)):
+            state[self.REPLAY_STATE] = self.local_replay_buffer.get_state()
+        return state
+
+    def set_state(self, state) -> None:
+        super().set_state(state)
+        if self.REPLAY_STATE in state and isinstance(self.local_replay_buffer, TransitionReplay):
+            self.local_replay_buffer.set_state(state[self.REPLAY_STATE])
+
+    def load_checkpoint(self, checkpoint_dir: str) -> None:
+        super().load_checkpoint(checkpoint_dir)
+        if self.config.enable_env_runner_and_connector_v2:
+            upstream.reseed_after_restore(self)
 
     def training_step(self) -> None:
         if not self.config.enable_env_runner_and_connector_v2:

@@ -121,3 +121,42 @@ def old_stack_replay_buffer(config):
     if not buffer_config or buffer_config.get("no_local_replay_buffer"):
         return None
     return from_config(ReplayBuffer, buffer_config)
+
+
+def reseed_after_restore(algorithm, **kwargs) -> None:
+    """An ``on_checkpoint_loaded`` callback: gives a restored algorithm's env runners (and its own process, where
+    the learner draws minibatches) fresh seeds derived from ``(seed, worker, iteration)``.
+
+    RLlib checkpoints no random state: a restored seeded algorithm seeds its env runners as a new one does, and
+    its first iteration after ``--resume`` replays the episodes of iteration 1 (same resets, same draws). With
+    this the run after a restore is new, and a second restore from the same checkpoint gives the same run.
+    Episodes that were running at the interruption are lost either way (RLlib does not checkpoint them).
+    """
+    import numpy as np
+    from ray.rllib.utils.debug import update_global_seed_if_necessary
+
+    config = algorithm.config
+    if config.seed is None:
+        return
+
+    def seed_for(worker_index: int) -> int:
+        return int(np.random.SeedSequence([config.seed, worker_index + 1, algorithm.iteration]).generate_state(1)[0])
+
+    def reseed(runner) -> None:  # the env runner's own fields for its seed and its first reset (env_runner.py)
+        runner._seed = seed_for(runner.worker_index or 0) + (1_000_000 if runner.config.in_evaluation else 0)
+        update_global_seed_if_necessary(runner.config.framework_str, runner._seed)
+        runner._needs_initial_reset = True
+
+    update_global_seed_if_necessary(config.framework_str, seed_for(-1))
+    for group in (algorithm.env_runner_group, getattr(algorithm, "eval_env_runner_group", None)):
+        if group is not None:
+            group.foreach_env_runner(reseed, local_env_runner=True)
+
+
+def reseeding_after_restore(config):
+    """``config`` with :func:`reseed_after_restore` among its ``on_checkpoint_loaded`` callbacks (once)."""
+    hooks = config.callbacks_on_checkpoint_loaded
+    hooks = [] if hooks is None else list(hooks) if isinstance(hooks, (list, tuple)) else [hooks]
+    if reseed_after_restore not in hooks:
+        config.callbacks(on_checkpoint_loaded=[*hooks, reseed_after_restore])
+    return config

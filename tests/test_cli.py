@@ -71,6 +71,8 @@ def test_resume_goes_on_with_an_interrupted_run(tmp_path):
     for trial in experiment.glob("FastDQN*"):  # Tune continues progress.csv with other fields: rewritten whole
         rows = (trial / "result.json").read_text().splitlines()
         assert len(pd.read_csv(trial / "progress.csv")) == len(rows)
+        # restored trials reseed their env runners (tests/test_resume.py): the hook is in every trial's config
+        assert "reseed_after_restore" in str(json.loads((trial / "params.json").read_text())["callbacks_on_checkpoint_loaded"])
     missing = rllib(*args[:3], "--storage-path", str(tmp_path / "elsewhere"), "--resume")
     assert missing.returncode == 2 and "no run to resume: experiment 'bitflip-dqn' has none in" in missing.stderr
 

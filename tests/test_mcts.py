@@ -130,6 +130,26 @@ def test_trainer_reports_and_restores_from_its_checkpoint(tmp_path):
     trainer.stop(), restored.stop()
 
 
+def test_a_run_interrupted_and_resumed_is_the_uninterrupted_run(tmp_path):
+    # interrupted mid-episode (60 steps, 2 cartpoles), after warmup: the running episode, the RNGs, the replay and
+    # the loss units all travel in the checkpoint, so the rest of the run is the same number for number
+    config = {"env_config": {"num_cartpoles": 2}, "env_steps_per_iteration": 30, "updates_per_iteration": 5,
+              "warmup_steps": 40, "rollouts": 3, "seed": 2}
+    keys = ("num_env_steps_sampled_lifetime", "model_loss_held_out")
+    whole = FactoredMCTS(config=config)
+    whole.train(), whole.train()
+    checkpoint = whole.save(str(tmp_path / "at-2"))
+    rest = [whole.train() for _ in range(3)]
+    resumed = FactoredMCTS(config=config)
+    resumed.restore(checkpoint)
+    again = [resumed.train() for _ in range(3)]
+    for a, b in zip(rest, again):
+        assert [a[k] for k in keys] == [b[k] for k in keys]
+        assert a["env_runners"] == b["env_runners"]
+    assert resumed.returns == whole.returns and len(whole.returns) > 0
+    whole.stop(), resumed.stop()
+
+
 def test_rllib_train_runs_factored_mcts_from_a_tuned_example(tmp_path):
     out = subprocess.run(["rllib", "train", "-f", str(EXAMPLES / "mcts_cartpole.yaml"), "--storage-path", str(tmp_path),
                           "--stop", '{"training_iteration": 2}',
