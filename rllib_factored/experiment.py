@@ -414,7 +414,7 @@ def _set_module(config, run, module, model_config, where):
     resolved on this driver, per trial where the env config is searched."""
     from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
-    from rllib_factored.model_config import is_dqn, resolve_model_config
+    from rllib_factored.model_config import is_dqn, resolve_model_config, use_factored_dqn_learner
 
     model_config = dict(model_config or {})
     factored = module == "factored"
@@ -427,6 +427,8 @@ def _set_module(config, run, module, model_config, where):
         config.rl_module(rl_module_spec=RLModuleSpec(module_class=_load(module, where)))
     if factored:
         try:
+            if is_dqn(config):
+                use_factored_dqn_learner(config)
             model_config = resolve_model_config(model_config, config.env, config.env_config, is_dqn(config))
         except ValueError as e:
             raise ValueError(f"{where}: {e}") from None

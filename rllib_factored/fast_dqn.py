@@ -130,6 +130,11 @@ class FastDQNConfig(DQNConfig):
         # A resumed run goes on with the replay it had; RLlib's new-stack DQN checkpoints none (its default False).
         self.store_buffer_in_checkpoints = True
 
+    def get_default_learner_class(self):
+        from rllib_factored.learners import FactoredDQNLearner  # RLlib's DQNTorchLearner on any other module
+
+        return FactoredDQNLearner
+
     def validate(self) -> None:
         super().validate()
         if not self.enable_env_runner_and_connector_v2:  # RLlib's own old-stack DQN, see FastDQN below

@@ -127,11 +127,29 @@ def with_factored_model(config, **model_config):
     if config.enable_rl_module_and_learner:
         from rllib_factored.rl_modules import FactoredDQNModule, FactoredPPOModule
 
+        if dqn:
+            use_factored_dqn_learner(config)
         return config.rl_module(rl_module_spec=RLModuleSpec(module_class=FactoredDQNModule if dqn else FactoredPPOModule),
                                 model_config=resolved)
     from rllib_factored.catalog_models import POLICY_MODEL, Q_MODEL
 
     return config.training(model={"custom_model": Q_MODEL if dqn else POLICY_MODEL, "custom_model_config": resolved})
+
+
+def use_factored_dqn_learner(config) -> None:
+    """Sets a DQN config's learner to :class:`~rllib_factored.learners.FactoredDQNLearner`, which
+    FactoredDQNModule needs on a MultiDiscrete action; a learner class of the user's must be one."""
+    from ray.rllib.algorithms.dqn.torch.dqn_torch_learner import DQNTorchLearner
+
+    from rllib_factored.learners import FactoredDQNLearner
+
+    current = config.learner_class
+    if isinstance(current, type) and issubclass(current, FactoredDQNLearner):
+        return
+    if current is not DQNTorchLearner:
+        raise ValueError(f"learner_class {getattr(current, '__name__', current)!r}: the factored DQN module trains "
+                         f"with rllib_factored.learners.FactoredDQNLearner (the summed Q's loss); subclass it")
+    config.training(learner_class=FactoredDQNLearner)
 
 
 def is_dqn(config) -> bool:

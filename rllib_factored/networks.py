@@ -5,8 +5,10 @@
   RLlib's TorchDiagGaussian wants them: all means, then all log-stds);
 - the critic: ``ordinary`` (one MLP on the whole observation), ``factored`` (one value per reward component,
   summed) or none;
-- the Q-function: Q(s, a) = sum_k Q_k(s^k, a^k) over the joint ``Discrete(prod n_k)`` action, or, for the
-  ordinary-NN baseline (``dense``), one MLP with a Q value per joint action, as in the paper.
+- the Q-function: Q(s, a) = sum_k Q_k(s^k, a^k). Over a ``MultiDiscrete`` action it outputs each component's
+  values side by side (``sum n_k`` of them; :class:`ComponentValues` takes greedy actions, maxima and the Q of
+  a joint action from them in O(sum n_k)). Over the joint ``Discrete(prod n_k)`` action of a small space it
+  outputs every joint action's value, and so does the ordinary-NN baseline (``dense``), as in the paper.
 """
 
 from __future__ import annotations
@@ -88,20 +90,43 @@ def critic_network(config: FactoredModelConfig, obs_space: gym.Space) -> Critic 
     return Critic(FactoredMLP(graph, hidden, config.mode, config.fcnet_activation))
 
 
-class FactoredQ(nn.Module):
-    """Q values of every joint action, ``(B, n_obs) -> (B, prod n_k)``, joint actions in
-    :class:`~rllib_factored.envs.joint_action.JointActionCodec` order."""
+#: The most joint actions a Q-function enumerates (its outputs, or the factored Q's combine matrix's rows).
+MAX_JOINT_ACTIONS = 2 ** 16
 
-    def __init__(self, config: FactoredModelConfig, obs_space: gym.Space, nvec: tuple[int, ...]):
+
+class FactoredQ(nn.Module):
+    """Q values, ``(B, n_obs) -> (B, n_out)``. ``joint``: every joint action's value, ``n_out = prod n_k``, in
+    :class:`~rllib_factored.envs.joint_action.JointActionCodec` order. Otherwise each component's values side by
+    side, ``n_out = sum n_k``, for :class:`ComponentValues` (no joint action is ever enumerated)."""
+
+    def __init__(self, config: FactoredModelConfig, obs_space: gym.Space, nvec: tuple[int, ...], joint: bool = True):
         super().__init__()
-        n_obs, n_joint = observation_size(obs_space), int(np.prod(nvec))
+        n_obs = observation_size(obs_space)
         graph = config.policy_graph().check_sizes(n_obs, len(nvec), "for the env's spaces")
-        if config.dense:  # the paper's ordinary DQN: one Q value per joint action, from every input
+        n_joint = 1
+        for n in nvec:
+            n_joint *= int(n)
+        if config.dense and not joint:
+            raise ValueError(f"The ordinary NN (dense: true) has one Q value per joint action, and a MultiDiscrete "
+                             f"action {list(nvec)} is not one: run it on the joint action (env_config joint_action: "
+                             f"true), or drop dense for the factored Q, which takes the MultiDiscrete action")
+        if joint and n_joint > MAX_JOINT_ACTIONS:
+            sizes = f"{nvec[0]}^{len(nvec)}" if len(set(nvec)) == 1 else " x ".join(map(str, nvec))
+            raise ValueError(f"A Q value per joint action: {sizes} = {n_joint:,} joint actions, "
+                             f"over the {MAX_JOINT_ACTIONS:,} this builds"
+                             + (". The ordinary NN cannot go this far; the factored Q (dense: false) on the env's "
+                                "MultiDiscrete action can (no joint_action wrapper)" if config.dense else
+                                ": give the factored Q the env's MultiDiscrete action (no joint_action wrapper), "
+                                "whose cost grows with the sum of the components' sizes"))
+        if not joint:
+            graph = graph.expand_outputs(ComponentValues.layout(nvec))
+            self.register_buffer("combine", None)
+        elif config.dense:  # the paper's ordinary DQN: one Q value per joint action, from every input
             graph = FactoredGraph(graph.inputs, {"q": list(range(n_joint))}, {"q": list(graph.inputs)})
             self.register_buffer("combine", None)
         else:  # one Q value per value of each component, summed over the components of a joint action
             offsets = np.concatenate([[0], np.cumsum(nvec)])
-            graph = graph.expand_outputs([list(range(offsets[k], offsets[k + 1])) for k in range(len(nvec))])
+            graph = graph.expand_outputs(ComponentValues.layout(nvec))
             combine = torch.zeros(n_joint, int(offsets[-1]))
             combine.scatter_(1, torch.as_tensor(JointActionCodec(nvec).table() + offsets[:-1]), 1.0)
             self.register_buffer("combine", combine, persistent=False)
@@ -110,3 +135,54 @@ class FactoredQ(nn.Module):
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         q = self.net(obs)
         return q if self.combine is None else q @ self.combine.t()
+
+
+class ComponentValues(nn.Module):
+    """Reads a factored Q's per-component values ``(B, sum n_k)`` without enumerating joint actions: with
+    Q(s, a) = sum_k Q_k(s, a_k), the greedy joint action is each component's argmax, max_a Q(s, a) is the sum of
+    the components' maxima, and the Q of a joint action is the sum of its components' values."""
+
+    def __init__(self, nvec):
+        super().__init__()
+        nvec = [int(n) for n in nvec]
+        width, offsets = max(nvec), np.concatenate([[0], np.cumsum(nvec)])
+        # (K, max n_k) positions into the values with a -inf column appended, so components of any sizes line up
+        index = np.full((len(nvec), width), offsets[-1])
+        for k, n in enumerate(nvec):
+            index[k, :n] = np.arange(offsets[k], offsets[k] + n)
+        self.register_buffer("index", torch.as_tensor(index), persistent=False)
+        self.register_buffer("nvec", torch.as_tensor(nvec), persistent=False)
+
+    @staticmethod
+    def layout(nvec) -> list[list[int]]:
+        """For each component, the positions of its values among the ``sum n_k`` outputs."""
+        offsets = np.concatenate([[0], np.cumsum([int(n) for n in nvec])])
+        return [list(range(offsets[k], offsets[k + 1])) for k in range(len(offsets) - 1)]
+
+    def by_component(self, q: torch.Tensor) -> torch.Tensor:
+        """``(B, K, max n_k)``, -inf where a component has fewer values."""
+        padded = torch.cat([q, q.new_full((*q.shape[:-1], 1), float("-inf"))], -1)
+        return padded[..., self.index]
+
+    def greedy(self, q: torch.Tensor) -> torch.Tensor:
+        return self.by_component(q).argmax(-1)
+
+    def of(self, q: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """Q(s, a) for joint actions given by their components ``(B, K)``."""
+        return self.by_component(q).gather(-1, actions.long().unsqueeze(-1)).squeeze(-1).sum(-1)
+
+
+def component_epsilon(epsilon: float, nvec) -> float:
+    """The per-component exploration rate e for which per-component epsilon-greedy takes the greedy joint action
+    as often as joint epsilon-greedy with ``epsilon`` does: prod_k (1 - e (1 - 1/n_k)) = 1 - epsilon (1 - 1/N),
+    N = prod_k n_k (a random draw can land on the greedy value, in a component and in the joint). Bisection."""
+    log_n = np.log(np.asarray(nvec, float))
+    target = np.log1p(-epsilon * -np.expm1(-log_n.sum()))
+    low, high = 0.0, 1.0
+    for _ in range(60):
+        mid = (low + high) / 2
+        if np.log1p(-mid * -np.expm1(-log_n)).sum() > target:
+            low = mid
+        else:
+            high = mid
+    return (low + high) / 2

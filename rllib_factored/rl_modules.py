@@ -23,7 +23,8 @@ from ray.rllib.utils.schedules.scheduler import Scheduler
 from ray.rllib.utils.torch_utils import convert_to_torch_tensor
 
 from rllib_factored.model_config import FactoredModelConfig
-from rllib_factored.networks import FactoredQ, action_dist_cls, critic_network, policy_network
+from rllib_factored.networks import (ComponentValues, FactoredQ, action_dist_cls, component_epsilon, critic_network,
+                                     policy_network)
 
 class _MatchingState:
     """A state that does not fit the module is an error, not a partial load into random weights.
@@ -67,9 +68,17 @@ class FactoredPPOModule(_MatchingState, TorchRLModule, ValueFunctionAPI, Inferen
 
 
 class FactoredDQNModule(_MatchingState, DefaultDQNTorchRLModule):
-    """DQN: Q(s, a) = sum_k Q_k(s^k, a^k) over a joint ``Discrete(prod n_k)`` action, with RLlib's double-Q
-    and target network. Needs ``dueling=False`` (an additive Q has no separate value stream) and
-    ``num_atoms=1``; wrap a MultiDiscrete env with ``env_config={"joint_action": True}``."""
+    """DQN with Q(s, a) = sum_k Q_k(s^k, a^k), RLlib's double-Q and target network; ``dueling=False`` (an
+    additive Q has no separate value stream) and ``num_atoms=1``.
+
+    On a ``MultiDiscrete`` action (the env's own; no wrapper) nothing joint is built: Q outputs each component's
+    values, the greedy action is each component's argmax, and :class:`~rllib_factored.learners.FactoredDQNLearner`
+    trains on the summed Q, so a step costs O(sum n_k) however many joint actions there are. Exploration is per
+    component, at the rate :func:`~rllib_factored.networks.component_epsilon` that makes the whole action greedy
+    as often as RLlib's joint epsilon-greedy would. On a joint ``Discrete(prod n_k)`` action (``env_config
+    joint_action: true``, up to 2^16 joint actions) Q outputs every joint action's value: the paper's form, and
+    the ordinary-NN baseline's (``dense``).
+    """
 
     def setup(self):
         import gymnasium as gym
@@ -79,16 +88,25 @@ class FactoredDQNModule(_MatchingState, DefaultDQNTorchRLModule):
                              "config.training(dueling=False)")
         if self.model_config.get("num_atoms", 1) != 1:
             raise ValueError("FactoredDQNModule learns expected Q values: set config.training(num_atoms=1)")
-        if not isinstance(self.action_space, gym.spaces.Discrete):
-            raise ValueError(f"RLlib's DQN needs one Discrete action, got {self.action_space}: wrap the env with "
-                             f"env_config={{'joint_action': True}} (rllib_factored.envs.JointDiscreteAction)")
         self.uses_dueling, self.num_atoms = False, 1
         self.uses_double_q = bool(self.model_config.get("double_q"))
         self.epsilon_schedule = Scheduler(fixed_value_or_schedule=self.model_config["epsilon"],
                                           framework=self.framework)
         self.factored = FactoredModelConfig.from_model_config(self.model_config, "DQN")
-        self.q = FactoredQ(self.factored, self.observation_space,
-                           self.factored.component_sizes(int(self.action_space.n)))
+        space = self.action_space
+        if isinstance(space, gym.spaces.MultiDiscrete) and space.nvec.ndim == 1:
+            nvec = tuple(int(n) for n in space.nvec)
+            if self.factored.action_nvec is not None and tuple(self.factored.action_nvec) != nvec:
+                raise ValueError(f"model_config 'action_nvec' {list(self.factored.action_nvec)} is not the action "
+                                 f"space's {list(nvec)}")
+            self.action_values = ComponentValues(nvec)
+            self.q = FactoredQ(self.factored, self.observation_space, nvec, joint=False)
+        elif isinstance(space, gym.spaces.Discrete):
+            self.action_values = None
+            self.q = FactoredQ(self.factored, self.observation_space, self.factored.component_sizes(int(space.n)))
+        else:
+            raise ValueError(f"FactoredDQNModule takes a Discrete or 1-D MultiDiscrete action, got {space}")
+        self._component_epsilon = (None, None)
 
     def get_non_inference_attributes(self) -> list[str]:
         return ["_target_q"]
@@ -104,6 +122,24 @@ class FactoredDQNModule(_MatchingState, DefaultDQNTorchRLModule):
 
     def compute_q_values(self, batch: dict[str, Any]) -> dict[str, Any]:
         return {QF_PREDS: self.q(batch[Columns.OBS])}
+
+    def _forward_inference(self, batch: dict[str, Any]) -> dict[str, Any]:
+        if self.action_values is None:
+            return super()._forward_inference(batch)
+        return {Columns.ACTIONS: self.action_values.greedy(self.q(batch[Columns.OBS]))}
+
+    def _forward_exploration(self, batch: dict[str, Any], t: int) -> dict[str, Any]:
+        if self.action_values is None:
+            return super()._forward_exploration(batch, t)
+        greedy = self.action_values.greedy(self.q(batch[Columns.OBS]))
+        self.epsilon_schedule.update(t)
+        epsilon = float(self.epsilon_schedule.get_current_value())
+        if self._component_epsilon[0] != epsilon:
+            self._component_epsilon = (epsilon, component_epsilon(epsilon, self.action_values.nvec.tolist()))
+        nvec = self.action_values.nvec
+        random = (torch.rand(greedy.shape, device=greedy.device) * nvec).long()
+        explore = torch.rand(greedy.shape, device=greedy.device) < self._component_epsilon[1]
+        return {Columns.ACTIONS: torch.where(explore, random, greedy)}
 
     def get_initial_state(self) -> dict:
         return {}

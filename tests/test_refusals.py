@@ -18,6 +18,7 @@ import torch
 
 BITS = ["--run", "PPO", "--env", "rllib_factored/BitFlip-v0"]
 MCTS = ["--run", "FactoredMCTS", "--env", "rllib_factored/MultiCartPole-v0"]
+DQN = ["--run", "FastDQN", "--env", "rllib_factored/BitFlip-v0"]
 
 
 def config(value) -> list[str]:
@@ -45,6 +46,17 @@ CLI_CASES = [
     ("critic: none while PPO's use_critic is true", BITS + config({"rl_module": "factored", "use_critic": True,
                                                                    "model_config": {"critic": "none"}}),
      "'critic: none' but PPO's 'use_critic' is true"),
+    ("the ordinary DQN (dense) on a MultiDiscrete action",
+     DQN + config({"rl_module": "factored", "dueling": False, "model_config": {"dense": True}}),
+     "The ordinary NN (dense: true) has one Q value per joint action, and a MultiDiscrete action [2, 2, 2, 2] is "
+     "not one"),
+    ("the ordinary DQN over more than 2^16 joint actions",
+     DQN + config({"rl_module": "factored", "dueling": False, "env_config": {"n_bits": 17, "joint_action": True},
+                   "model_config": {"dense": True}}),
+     "2^17 = 131,072 joint actions, over the 65,536 this builds. The ordinary NN cannot go this far"),
+    ("the factored DQN on a joint action of more than 2^16",
+     DQN + config({"rl_module": "factored", "dueling": False, "env_config": {"n_bits": 17, "joint_action": True}}),
+     "65,536 this builds: give the factored Q the env's MultiDiscrete action (no joint_action wrapper)"),
     ("an unknown env id", ["--run", "PPO", "--env", "NoSuchEnv-v0"], "env 'NoSuchEnv-v0': Environment `NoSuchEnv`"),
     ("an env id gymnasium has renamed", ["--run", "PPO", "--env", "Pendulum-v0"], "Please use `Pendulum-v1` instead"),
     ("an env kwarg the env does not take", BITS + config({"env_config": {"n_bitz": 3}}),
@@ -128,7 +140,22 @@ def _zero_d_input():
 
 
 #: (what is wrong, a call, the message it must give)
+def _own_dqn_learner():
+    from ray.rllib.algorithms.dqn import DQNConfig
+    from ray.rllib.algorithms.dqn.torch.dqn_torch_learner import DQNTorchLearner
+
+    import rllib_factored
+
+    class MyLearner(DQNTorchLearner):
+        pass
+
+    config = DQNConfig().environment("rllib_factored/BitFlip-v0").training(learner_class=MyLearner, dueling=False)
+    rllib_factored.with_factored_model(config)
+
+
 PYTHON_CASES = [
+    ("a DQN learner class of the user's that is not the factored one", _own_dqn_learner,
+     "learner_class 'MyLearner': the factored DQN module trains with rllib_factored.learners.FactoredDQNLearner"),
     ("FactoredMLP hidden sizes [2.7]", _hidden([2.7]), "hidden_sizes must be a list of positive ints, got [2.7]"),
     ("FactoredMLP hidden sizes \"64\"", _hidden("64"), "hidden_sizes must be a list of positive ints, got '64'"),
     ("FactoredMLP hidden sizes [True]", _hidden([True]), "hidden_sizes must be a list of positive ints, got [True]"),

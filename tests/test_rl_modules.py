@@ -132,8 +132,8 @@ def test_errors_name_the_key():
                                                  "parents": {"x": ["a"]}})
     with pytest.raises(ValueError, match="set config.training\\(dueling=False\\)"):
         build(FactoredDQNModule, "rllib_factored/BitFlip-v0", {"joint_action": True}, dueling=True)
-    with pytest.raises(ValueError, match="wrap the env with env_config=\\{'joint_action': True\\}"):
-        build(FactoredDQNModule, "rllib_factored/BitFlip-v0", {})
+    with pytest.raises(ValueError, match="a MultiDiscrete action \\[2, 2, 2, 2\\] is not one"):
+        build(FactoredDQNModule, "rllib_factored/BitFlip-v0", {}, dense=True)
     with pytest.raises(ValueError, match="'action_nvec' \\[2, 2\\] has 4 joint actions, but the action space is"):
         build(FactoredDQNModule, "rllib_factored/BitFlip-v0", {"n_bits": 3, "joint_action": True},
               action_nvec=[2, 2])
@@ -143,7 +143,8 @@ def test_errors_name_the_key():
 
 @pytest.mark.parametrize("module_class, env_id, env_config", [
     (FactoredPPOModule, "rllib_factored/MultiCartPole-v0", {"num_cartpoles": 2}),
-    (FactoredDQNModule, "rllib_factored/BitFlip-v0", {"n_bits": 3, "joint_action": True})])
+    (FactoredDQNModule, "rllib_factored/BitFlip-v0", {"n_bits": 3, "joint_action": True}),
+    (FactoredDQNModule, "rllib_factored/BitFlip-v0", {"n_bits": 40})])  # MultiDiscrete: 2^40 joint actions
 def test_module_checkpoint_round_trip(tmp_path, module_class, env_id, env_config):
     module, env = build(module_class, env_id, env_config, mode="shared")
     obs = torch.randn(4, env.observation_space.shape[0])
