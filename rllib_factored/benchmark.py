@@ -9,8 +9,8 @@ Every experiment is a tuned example (tuned_examples/, one source of truth for hy
 figure's env sizes; a preset only changes the budget and the number of seeds:
 
   smoke   minutes: 2 seeds, a few hundred env steps, the smallest env size; checks that a suite runs end to end
-  local   this 2-core machine: 5 seeds at the budgets below (DQN: Table 3's 20,000 steps), PPO sampling from 8
-          envs on the learner's process
+  local   this 2-core machine: 5 seeds at the budgets below (DQN: Table 3's 20,000 steps; the dqn-large suite,
+          beyond the paper: its tuned example's 50,000 / 100,000), PPO sampling from 8 envs on the learner's process
   long    local, with PPO at 1,000,000 env steps per trial: the budget that decides Fig. 5a-c
   paper   the tuned examples' own budgets and 5 seeds, meant for a cluster (--address or RAY_ADDRESS)
 
@@ -48,6 +48,10 @@ EXPERIMENTS = {
     "ppo-halfcheetah": ("halfcheetah.yaml", "halfcheetah-ppo", None, None),                   # Fig. 6a
     "ppo-ant": ("ant.yaml", "ant-ppo", None, None),                                           # Fig. 6b
     "ppo-humanoid": ("humanoid.yaml", "humanoid-ppo-table5", None, None),                     # Fig. 6c
+    # beyond the paper: factored DQN on MultiDiscrete actions too large to enumerate (benchmarks/large_actions.py)
+    "dqn-bitflip-large": ("bitflip_dqn_large.yaml", "bitflip-dqn-large", [16, 32, 64], "n_bits"),
+    "dqn-bitflip-large-ordinary": ("bitflip_dqn_large.yaml", "bitflip-dqn-large-ordinary", [8, 12, 16], "n_bits"),
+    "dqn-multi-cartpole-16": ("bitflip_dqn_large.yaml", "multi-cartpole-16-dqn", None, None),
 }
 SUITES = {
     "mcts": ["mcts-cartpole", "mcts-cartpole-8", "mcts-taxi"],
@@ -55,6 +59,7 @@ SUITES = {
     "ppo-discrete": ["ppo-bitflip", "ppo-bitflip-no-critic", "ppo-multi-cartpole", "ppo-multi-cartpole-no-critic",
                      "ppo-multi-cartpole-8", "ppo-multi-cartpole-8-no-critic"],
     "ppo-robots": ["ppo-halfcheetah", "ppo-ant", "ppo-humanoid"],
+    "dqn-large": ["dqn-bitflip-large", "dqn-bitflip-large-ordinary", "dqn-multi-cartpole-16"],
 }
 SUITES["discrete"] = SUITES["mcts"] + SUITES["dqn"] + SUITES["ppo-discrete"]
 SUITES["all"] = SUITES["discrete"] + SUITES["ppo-robots"]
@@ -63,7 +68,8 @@ SUITES["all"] = SUITES["discrete"] + SUITES["ppo-robots"]
 # over 8 cartpoles' 256 joint actions costs ~0.5 s (benchmarks/RESULTS-mcts-search.md).
 PRESETS = {
     "smoke": ({"FactoredMCTS": 200, "FastDQN": 400, "PPO": 400}, 2),
-    "local": ({"FactoredMCTS": 5000, "FastDQN": 20000, "PPO": 200000, "mcts-taxi": 15000, "mcts-cartpole-8": 800}, 5),
+    "local": ({"FactoredMCTS": 5000, "FastDQN": 20000, "PPO": 200000, "mcts-taxi": 15000, "mcts-cartpole-8": 800,
+               "dqn-bitflip-large": None, "dqn-bitflip-large-ordinary": None, "dqn-multi-cartpole-16": None}, 5),
     "paper": (None, 5),
 }
 PRESETS["long"] = ({**PRESETS["local"][0], "PPO": 1_000_000}, 5)  # local, but PPO long enough to decide Fig. 5a-c
@@ -107,7 +113,8 @@ def experiments(suite: str, preset: str, storage_path: str | None = None, sizes:
             folder += "".join(f"-{n}" for n in chosen) if sizes else ""
         if preset != "paper":
             overrides.update((SMOKE_CONFIG if preset == "smoke" else LOCAL_CONFIG)[spec.run])
-        stop = {"timesteps_total": budgets.get(name, budgets[spec.run])} if budgets else None
+        budget = budgets.get(name, budgets[spec.run]) if budgets else None  # None: the tuned example's own
+        stop = {"timesteps_total": budget} if budget else None
         (narrowed,) = [e for e in load_file(EXAMPLES / filename, overrides=overrides, stop=stop,
                                             storage_path=storage_path) if e.name == experiment]
         narrowed.name = f"{folder}-{preset}"

@@ -176,6 +176,8 @@ def component_epsilon(epsilon: float, nvec) -> float:
     """The per-component exploration rate e for which per-component epsilon-greedy takes the greedy joint action
     as often as joint epsilon-greedy with ``epsilon`` does: prod_k (1 - e (1 - 1/n_k)) = 1 - epsilon (1 - 1/N),
     N = prod_k n_k (a random draw can land on the greedy value, in a component and in the joint). Bisection."""
+    if epsilon <= 0 or epsilon >= 1:
+        return float(min(max(epsilon, 0.0), 1.0))
     log_n = np.log(np.asarray(nvec, float))
     target = np.log1p(-epsilon * -np.expm1(-log_n.sum()))
     low, high = 0.0, 1.0

@@ -153,6 +153,10 @@ PPO_TABLES = {  # experiment -> (gamma, num_epochs, minibatch_size, train_batch_
     "humanoid-ppo-no-gae": (0.995, 20, 1000, 25000, 5e-4, {"lambda_": 1.0}),
 }
 DQN_TABLE = {"bitflip-dqn": 0.05, "multi-cartpole-dqn": 0.2}  # Table 3: final epsilon (BitFlip / Multi-CartPole)
+#: Beyond the paper, at Table 3's values: the factored DQN on MultiDiscrete BitFlip-16/32/64, the ordinary one at 8-16
+LARGE_DQN = {"bitflip-dqn-large": (False, ("n_bits", {16, 32, 64})),
+             "bitflip-dqn-large-ordinary": (True, ("n_bits", {8, 12, 16})),
+             "multi-cartpole-16-dqn": (False, ("num_cartpoles", {16}))}
 MCTS_TABLES = {  # Tables 1 and 2: rollouts, gamma, UCB constant, batch size, lr, horizon, warm-up steps, buffer size
     "mcts-cartpole": (50, 0.9, 6.4, 64, 5e-4, 2, 100, 1_000_000),
     "mcts-cartpole-8": (200, 0.9, 6.4, 64, 5e-4, 2, 100, 1_000_000),
@@ -165,7 +169,7 @@ def all_experiments():
 
 
 def test_every_table_has_its_experiments():
-    assert sorted(e.name for e in all_experiments()) == sorted([*PPO_TABLES, *DQN_TABLE, *MCTS_TABLES])
+    assert sorted(e.name for e in all_experiments()) == sorted([*PPO_TABLES, *DQN_TABLE, *MCTS_TABLES, *LARGE_DQN])
 
 
 @pytest.mark.parametrize("experiment", [e for e in all_experiments() if e.name in MCTS_TABLES], ids=lambda e: e.name)
@@ -186,8 +190,9 @@ def test_tuned_example_trials_carry_the_tables_values(experiment):
     trials = experiment.trial_configs()
     seeds_per_variant = {}
     for t in trials:
-        assert t._model_config["dense"] in (False, True)
-        key = (t._model_config["dense"], tuple(sorted((k, v) for k, v in t.env_config.items() if k != "joint_action")))
+        dense = t._model_config.get("dense", False)
+        assert dense in (False, True)
+        key = (dense, tuple(sorted((k, v) for k, v in t.env_config.items() if k != "joint_action")))
         seeds_per_variant.setdefault(key, set()).add(t.seed)
         if experiment.name in PPO_TABLES:
             gamma, epochs, minibatch, batch, lr, extra = PPO_TABLES[experiment.name]
@@ -199,11 +204,20 @@ def test_tuned_example_trials_carry_the_tables_values(experiment):
             assert (t._model_config.get("critic") == "none") == (not t.use_critic)
         else:
             assert (t.gamma, t.train_batch_size, t.lr, t.target_network_update_freq) == (0.99, 128, 1e-3, 10)
-            assert t.epsilon == [[0, 0.3], [10000, DQN_TABLE[experiment.name]]]
-            assert t._model_config["fcnet_hiddens"] == [64, 64, 64] and t.env_config["joint_action"] is True
+            final = 0.2 if "cartpole" in experiment.name else 0.05
+            assert t.epsilon == [[0, 0.3], [10000, final]]
+            assert t._model_config["fcnet_hiddens"] == [64, 64, 64]
+            # the ordinary NN needs the joint action; the large factored runs take the env's MultiDiscrete one
+            large = experiment.name in LARGE_DQN and not dense
+            assert t.env_config.get("joint_action", False) is not large
         assert t._model_config["graph"] == env_graph(t.env, t.env_config, "policy").to_dict()
     assert all(seeds == {0, 1, 2, 3, 4} for seeds in seeds_per_variant.values())  # 5 seeds per grid point
-    assert {dense for dense, _ in seeds_per_variant} == {False, True}  # factored vs ordinary
+    if experiment.name in LARGE_DQN:
+        dense, (size_key, sizes) = LARGE_DQN[experiment.name]
+        assert {d for d, _ in seeds_per_variant} == {dense}
+        assert {dict(env)[size_key] for _, env in seeds_per_variant} == sizes
+    else:
+        assert {dense for dense, _ in seeds_per_variant} == {False, True}  # factored vs ordinary
     if experiment.name == "ant-ppo":
         assert all(t._env_to_module_connector is mean_std_filter for t in trials)
 

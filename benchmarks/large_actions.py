@@ -1,0 +1,164 @@
+"""Beyond the paper: factored DQN over joint actions too large to enumerate (BitFlip up to 64 bits).
+
+    python benchmarks/large_actions.py cost [--repeats R]
+    rllib benchmark dqn-large --preset local [--resume]          # the learning runs: 5 seeds each
+    python benchmarks/large_actions.py report ~/ray_results/dqn-bitflip-large-local [...] [--save DIR]
+
+``cost`` measures, in one process, what one DQN update (RLlib's learner: forward, FactoredDQNLearner's loss,
+backward, Adam, target checks; a batch of 128) and one acting step (the module's exploration forward for one
+observation) cost at n = 8, 16, 32, 64 bits on the MultiDiscrete path, as ratios to n = 8, with the joint path
+(a Q value per joint action: the factored Q's combine matrix, and the ordinary NN) beside it where it can still be
+built (up to 16 bits), and BitFlip's own step at n = 64 against n = 8.
+
+``report`` reads the learning runs (Tune folders, or the CSVs ``--save`` writes) and prints, per env size, the
+final return as a fraction of the optimum (BitFlip: the expected number of wrong bits at the start, n/2 / (1 -
+2^-n), since the optimal policy flips exactly those, +1 each) and the steps to 90% of it (the mean curve over
+seeds, first reached).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+BATCH = 128
+
+
+def optimum(n_bits: int) -> float:
+    """BitFlip's optimal return: the expected number of wrong bits of an episode's start (never all right)."""
+    return n_bits / 2 / (1 - 2.0 ** -n_bits)
+
+
+def _algo(n_bits: int, joint: bool, dense: bool):
+    from rllib_factored import with_factored_model
+    from rllib_factored.fast_dqn import FastDQNConfig
+
+    config = (FastDQNConfig().environment("rllib_factored/BitFlip-v0",
+                                          env_config={"n_bits": n_bits, "joint_action": joint})
+              .env_runners(num_env_runners=0).training(dueling=False, double_q=True, train_batch_size=BATCH)
+              .debugging(seed=0))
+    return with_factored_model(config, fcnet_hiddens=[64, 64, 64], mode="shared" if not dense else "masked",
+                               dense=dense).build_algo()
+
+
+def _time(fn, repeats: int) -> float:
+    """The median of ``repeats`` calls, after a few to warm up: robust to a busy machine's stalls."""
+    for _ in range(3):
+        fn()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return float(np.median(times))
+
+
+def _costs(n_bits: int, joint: bool, dense: bool, repeats: int) -> tuple[float, float]:
+    import torch
+    from ray.rllib.core.columns import Columns
+    from ray.rllib.policy.sample_batch import DEFAULT_POLICY_ID, MultiAgentBatch, SampleBatch
+
+    algo = _algo(n_bits, joint, dense)
+    rng = np.random.default_rng(0)
+    obs = rng.integers(0, 2, (BATCH, 2 * n_bits)).astype(np.float32)
+    actions = rng.integers(0, 2 ** n_bits if joint else 2, BATCH if joint else (BATCH, n_bits))
+    columns = {Columns.OBS: obs, Columns.NEXT_OBS: obs[::-1].copy(), Columns.ACTIONS: actions,
+               Columns.REWARDS: rng.standard_normal(BATCH).astype(np.float32),
+               Columns.TERMINATEDS: rng.random(BATCH) < 0.1, "weights": np.ones(BATCH, np.float32),
+               "n_step": np.ones(BATCH, np.float32)}
+    batch = MultiAgentBatch({DEFAULT_POLICY_ID: SampleBatch(columns)}, env_steps=BATCH)
+    update = _time(lambda: algo.learner_group.update(batch=batch, minibatch_size=BATCH, num_epochs=1,
+                                                     shuffle_batch_per_epoch=False), repeats)
+    module = algo.env_runner.module
+    one = {Columns.OBS: torch.as_tensor(obs[:1])}
+    with torch.no_grad():
+        act = _time(lambda: module.forward_exploration(one, t=0), repeats * 10)
+    algo.stop()
+    return update, act
+
+
+def env_step_cost(n_bits: int, steps: int = 20000) -> float:
+    from rllib_factored.envs import make_env
+
+    env = make_env("rllib_factored/BitFlip-v0", {"n_bits": n_bits})
+    env.reset(seed=0)
+    actions = np.random.default_rng(0).integers(0, 2, (steps, n_bits))
+    start = time.perf_counter()
+    for a in actions:
+        _, _, terminated, truncated, _ = env.step(a)
+        if terminated or truncated:
+            env.reset()
+    return (time.perf_counter() - start) / steps
+
+
+def cost(repeats: int) -> None:
+    import ray
+    import torch
+
+    torch.set_num_threads(1)  # one core, as a trial's learner gets on a 2-core machine running two trials
+    ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
+    rows = []
+    for n in (8, 16, 32, 64):
+        rows.append(("factored, MultiDiscrete", n, *_costs(n, joint=False, dense=False, repeats=repeats)))
+    for n in (8, 12, 16):
+        rows.append(("factored, joint action", n, *_costs(n, joint=True, dense=False, repeats=repeats)))
+        rows.append(("ordinary, joint action", n, *_costs(n, joint=True, dense=True, repeats=repeats)))
+    ray.shutdown()
+    base = {path: (u, a) for path, n, u, a in rows if n == 8}
+    print(f"DQN cost per update (batch {BATCH}, RLlib's learner) and per acting step, one process; "
+          f"ratios to the same path at n = 8")
+    print(f"{'path':<26}{'n':>4}{'update ms':>11}{'x n=8':>7}{'act ms':>9}{'x n=8':>7}")
+    for path, n, u, a in rows:
+        print(f"{path:<26}{n:>4}{u * 1e3:>11.2f}{u / base[path][0]:>7.2f}{a * 1e3:>9.3f}{a / base[path][1]:>7.2f}")
+    small, large = env_step_cost(8), env_step_cost(64)
+    print(f"BitFlip step: n=8 {small * 1e6:.1f} us, n=64 {large * 1e6:.1f} us, ratio {large / small:.2f}")
+
+
+def report(paths: list[Path], save: Path | None) -> None:
+    from rllib_factored.analysis import learning_curves, load_experiments, load_results, save_results
+
+    for path in paths:
+        df = load_results([path]) if path.name.endswith(".csv.gz") else load_experiments([path])
+        if save is not None:
+            save_results(df, save / f"{path.name.removesuffix('.csv.gz')}.csv.gz")
+        print(f"## {path.name.removesuffix('.csv.gz')}")
+        last = df.sort_values("env_steps").groupby("trial").tail(1)
+        curves = learning_curves(df)
+        for (env_config, variant), group in last.groupby(["env_config", "variant"]):
+            size = int(env_config.split("=")[1].split(",")[0]) if "n_bits=" in env_config else None
+            returns = group["episode_return"].to_numpy()
+            line = (f"  {env_config:<28} {variant:<9} final {returns.mean():8.3f} ± {returns.std():6.3f} "
+                    f"({len(returns)} seeds, {int(group['env_steps'].min()):,} steps)")
+            if size is not None:
+                best = optimum(size)
+                mean = curves[(curves["env_config"] == env_config) & (curves["variant"] == variant)]
+                reached = mean[mean["mean"] >= 0.9 * best]
+                to_90 = f"{int(reached['env_steps'].iloc[0]):,}" if len(reached) else "not reached"
+                line += (f"  of the optimum {best:.2f}: {returns.mean() / best:.2f} ± {returns.std() / best:.2f}, "
+                         f"steps to 90%: {to_90}")
+            print(line)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    cost_cmd = sub.add_parser("cost", help="cost per update and per acting step vs the number of bits")
+    cost_cmd.add_argument("--repeats", type=int, default=50)
+    report_cmd = sub.add_parser("report", help="final return as a fraction of the optimum, steps to 90%")
+    report_cmd.add_argument("paths", nargs="+", type=Path)
+    report_cmd.add_argument("--save", type=Path)
+    args = parser.parse_args(argv)
+    try:
+        cost(args.repeats) if args.command == "cost" else report(args.paths, args.save)
+    except ValueError as e:
+        print(f"large_actions: error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
