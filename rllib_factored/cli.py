@@ -36,12 +36,14 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as e:
         print(f"rllib: error: {e}", file=sys.stderr)
         return 2
-    return run(experiments, address=args.address, resume=args.resume)
+    return run(experiments, address=args.address, resume=args.resume, exact_resources=args.exact_resources)
 
 
-def run(experiments: list[Experiment], address: str | None = None, resume: bool = False) -> int:
+def run(experiments: list[Experiment], address: str | None = None, resume: bool = False,
+        exact_resources: bool = False) -> int:
     """Runs the experiments one after the other on a local Ray or the cluster at ``address`` (default
-    ``RAY_ADDRESS``); the exit status: 0, or 2 with a one-line error."""
+    ``RAY_ADDRESS``), fitting each to a local Ray's CPUs unless ``exact_resources`` (:func:`fit_resources`);
+    the exit status: 0, or 2 with a one-line error."""
     import ray
 
     attached = bool(address or os.environ.get("RAY_ADDRESS"))
@@ -50,7 +52,7 @@ def run(experiments: list[Experiment], address: str | None = None, resume: bool 
         if resume:
             check_resumable(experiments)
         for experiment in experiments:
-            check_resources(experiment, ray.cluster_resources(), strict=not attached)
+            fit_resources(experiment, ray.cluster_resources(), attached, exact_resources)
         for experiment in experiments:
             results = train(experiment, resume=resume)
             unfinished = [r for r in results if r.error is None and not (r.metrics or {}).get("done")]
@@ -68,25 +70,46 @@ def run(experiments: list[Experiment], address: str | None = None, resume: bool 
     return 0
 
 
-def check_resources(experiment: Experiment, cluster: dict, strict: bool) -> None:
-    """A trial that asks more than the cluster has would wait forever in Tune: say so, naming the setting.
+def fit_resources(experiment: Experiment, cluster: dict, attached: bool, exact: bool = False) -> None:
+    """A trial that asks more than Ray has would wait forever in Tune.
 
-    On an attached cluster (which an autoscaler may grow) this is a warning, on a local Ray an error.
+    On a local Ray an RLlib trial whose env runners do not fit samples on the learner's process instead, with the
+    same number of envs in total (``num_env_runners=0``, ``num_envs_per_env_runner`` = runners x envs each): the
+    parallelism changes, not the algorithm; one line says so. ``exact`` (``--exact-resources``) keeps the request
+    and makes it an error naming the setting. On an attached cluster, which an autoscaler may grow, the request
+    stands and a warning says what it needs.
     """
+    short = _shortfall(experiment, cluster)
+    if short is None:
+        return
+    config = experiment.config
+    runners, envs = getattr(config, "num_env_runners", 0), getattr(config, "num_envs_per_env_runner", 1)
+    if not attached and not exact and isinstance(runners, int) and runners > 0 and isinstance(envs, int):
+        config.env_runners(num_env_runners=0, num_envs_per_env_runner=runners * envs)
+        print(f"rllib: {experiment.name}: {short}; sampling on the learner's process instead, with the same "
+              f"{runners * envs} envs (num_env_runners=0, num_envs_per_env_runner={runners * envs}); "
+              f"--exact-resources keeps the request", flush=True)
+        short = _shortfall(experiment, cluster)
+        if short is None:
+            return
+    message = (f"experiment {experiment.name!r}: {short}; lower it, e.g. --config '{{\"num_env_runners\": 0}}'")
+    if attached:
+        print(f"rllib: warning: {message}", file=sys.stderr)
+        return
+    raise ValueError(message)
+
+
+def _shortfall(experiment: Experiment, cluster: dict) -> str | None:
+    """What the first trial that does not fit asks for, in words; None when every trial fits."""
     for config in experiment.trial_configs():
         request = experiment.trainable.default_resource_request(config)
         if request is None:  # a plain Tune trainable: one CPU
             continue
-        need = request.required_resources
-        for resource, amount in need.items():
+        for resource, amount in request.required_resources.items():
             if amount > cluster.get(resource, 0):
-                message = (f"experiment {experiment.name!r}: a trial needs {amount:g} {resource} "
-                           f"(num_env_runners={config.num_env_runners}, plus the learner), but Ray has "
-                           f"{cluster.get(resource, 0):g}; lower it, e.g. --config '{{\"num_env_runners\": 0}}'")
-                if strict:
-                    raise ValueError(message)
-                print(f"rllib: warning: {message}", file=sys.stderr)
-                return
+                return (f"a trial needs {amount:g} {resource} (num_env_runners={config.num_env_runners}, plus the "
+                        f"learner), but Ray has {cluster.get(resource, 0):g}")
+    return None
 
 
 def check_resumable(experiments: list[Experiment]) -> None:
@@ -213,6 +236,9 @@ def _parser() -> argparse.ArgumentParser:
     train_cmd.add_argument("--address", help="an existing Ray cluster (default: $RAY_ADDRESS, else a local one)")
     train_cmd.add_argument("--resume", action="store_true",
                            help="go on with an interrupted run of these experiments in --storage-path")
+    train_cmd.add_argument("--exact-resources", action="store_true",
+                           help="on a local Ray, refuse a trial whose env runners do not fit instead of sampling "
+                                "on the learner's process")
     from rllib_factored.benchmark import EXPERIMENTS, PRESETS, SUITES
 
     bench = commands.add_parser("benchmark", help="run the paper's experiments at a budget preset",
@@ -225,6 +251,8 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--storage-path", default=os.path.expanduser("~/ray_results"))
     bench.add_argument("--address", help="an existing Ray cluster (default: $RAY_ADDRESS, else a local one)")
     bench.add_argument("--resume", action="store_true", help="go on with an interrupted run of this command")
+    bench.add_argument("--exact-resources", action="store_true",
+                       help="on a local Ray, refuse a trial whose env runners do not fit")
     return parser
 
 

@@ -97,12 +97,27 @@ def test_errors_are_one_line_and_exit_2(tmp_path):
         (["train", "-f", str(EXAMPLES / "ant.yaml"), "--config", '{"sgd_minibatch": 3}'],
          "unknown config key 'sgd_minibatch'; did you mean 'sgd_minibatch_size'"),
         (["train", "--run", "PPO"], "give -f FILE.yaml, or --run ALGORITHM and --env ID"),
-        (["train", "--run", "PPO", "--env", "CartPole-v1", "--config", '{"num_env_runners": 8}'],
+        (["train", "--run", "PPO", "--env", "CartPole-v1", "--config", '{"num_env_runners": 8}', "--exact-resources"],
          "a trial needs 9 CPU (num_env_runners=8, plus the learner), but Ray has"),
     ]
     for args, message in cases:
         out = rllib(*args)
         assert out.returncode == 2 and message in out.stderr and "Traceback" not in out.stderr, (args, out.stderr)
+
+
+def test_the_ant_example_fits_its_sampling_to_a_two_cpu_machine(tmp_path):
+    # ant.yaml keeps RLlib's 2 env runners (3 CPUs a trial); here Ray has 2: the trial samples its 2 envs on the
+    # learner's process instead, and says so
+    out = rllib("train", "-f", str(EXAMPLES / "ant.yaml"), "--storage-path", str(tmp_path),
+                "--stop", '{"training_iteration": 1}',
+                "--config", '{"seed": 0, "train_batch_size": 256, "minibatch_size": 128, "num_epochs": 1}')
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert ("a trial needs 3 CPU (num_env_runners=2, plus the learner), but Ray has 2; sampling on the learner's "
+            "process instead, with the same 2 envs (num_env_runners=0, num_envs_per_env_runner=2)") in out.stdout
+    assert len([line for line in out.stdout.splitlines() if " iter    1 " in line]) == 2  # factored, ordinary
+    for params in (tmp_path / "ant-ppo").glob("PPO*/params.json"):
+        config = json.loads(params.read_text())
+        assert (config["num_env_runners"], config["num_envs_per_env_runner"]) == (0, 2)
 
 
 def test_attaches_to_an_existing_cluster_by_address_and_by_ray_address(tmp_path, ray_nodes):
