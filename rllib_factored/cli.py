@@ -6,7 +6,10 @@
     rllib train --run PPO --env rllib_factored/BitFlip-v0 --config '{"rl_module": "factored"}' --stop '{...}'
     rllib benchmark SUITE|EXPERIMENT --preset smoke|local|long|paper [--sizes N ...] [--storage-path DIR]
                 [--address ADDR] [--resume]
+    rllib compare RESULTS [RESULTS ...] [--plot FILE.png] [--plots DIR] [--save DIR]   (rllib_factored.compare)
 
+``train`` and ``benchmark`` end with ``compare``'s report of each experiment they ran. On a local Ray, a trial whose
+env runners do not fit samples on the learner's process (``--exact-resources`` refuses it instead).
 Without ``--address`` it attaches to the cluster in ``RAY_ADDRESS`` if set, else starts Ray on this machine.
 ``--resume`` continues an interrupted run of the same experiments where Tune saved it (Tune's ``Tuner.restore``):
 finished trials stay, unfinished and errored ones go on from their last checkpoint, or from the start without one;
@@ -29,6 +32,17 @@ from rllib_factored.experiment import Experiment, from_spec, load_file
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    if args.command == "evaluate":
+        return _evaluate(args)
+    if args.command == "compare":
+        from rllib_factored import compare
+
+        try:
+            print(compare.main(args.results, plot=args.plot, plots_dir=args.plots, save=args.save), flush=True)
+        except ValueError as e:
+            print(f"rllib: error: {e}", file=sys.stderr)
+            return 2
+        return 0
     try:
         experiments = _experiments(args) if args.command == "train" else _benchmark(args)
         for experiment in experiments:
@@ -37,6 +51,28 @@ def main(argv: list[str] | None = None) -> int:
         print(f"rllib: error: {e}", file=sys.stderr)
         return 2
     return run(experiments, address=args.address, resume=args.resume, exact_resources=args.exact_resources)
+
+
+def _evaluate(args) -> int:
+    import ray
+
+    from rllib_factored import evaluate
+
+    try:
+        env_config = _json(args.env_config, "--env-config") if args.env_config else None
+        checkpoint = evaluate.find_checkpoint(args.checkpoint)
+        ray.init(address=args.address, include_dashboard=False, log_to_driver=False)
+        try:
+            episodes = evaluate.evaluate(checkpoint, episodes=args.episodes, explore=args.explore,
+                                         env_config=env_config, seed=args.seed)
+        finally:
+            ray.shutdown()
+    except ValueError as e:
+        print(f"rllib: error: {e}", file=sys.stderr)
+        return 2
+    print(f"{checkpoint} ({'explore' if args.explore else 'greedy'}, seed {args.seed}):")
+    print(episodes.summary(), flush=True)
+    return 0
 
 
 def run(experiments: list[Experiment], address: str | None = None, resume: bool = False,
@@ -155,6 +191,12 @@ def train(experiment: Experiment, resume: bool = False):
     print(f"{experiment.name}: {len(results)} trial(s), {len(errors)} failed; results in {path}", flush=True)
     for r in errors:
         print(f"  failed: {r.path}: {error_cause(r.error)}", file=sys.stderr)
+    from rllib_factored import compare
+
+    try:
+        print(compare.report(compare.load(path), experiment.name), flush=True)
+    except ValueError:  # no trial reported a return yet (interrupted in its first iteration)
+        print(f"{experiment.name}: no reported returns to compare yet", flush=True)
     return results
 
 
@@ -253,6 +295,22 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--resume", action="store_true", help="go on with an interrupted run of this command")
     bench.add_argument("--exact-resources", action="store_true",
                        help="on a local Ray, refuse a trial whose env runners do not fit")
+    ev = commands.add_parser("evaluate", help="run a checkpoint's policy for some episodes and print its returns",
+                             description="Runs episodes of a checkpoint rllib train wrote (rllib_factored/evaluate.py)")
+    ev.add_argument("checkpoint", help="a checkpoint_* folder, or a trial folder (its latest checkpoint)")
+    ev.add_argument("--episodes", type=int, default=10)
+    act = ev.add_mutually_exclusive_group()
+    act.add_argument("--greedy", dest="explore", action="store_false", help="the deterministic action (default)")
+    act.add_argument("--explore", dest="explore", action="store_true", help="sample actions as in training")
+    ev.set_defaults(explore=False)
+    ev.add_argument("--env-config", help="JSON merged over the checkpoint's env_config")
+    ev.add_argument("--seed", type=int, default=0)
+    ev.add_argument("--address", help="an existing Ray cluster (default: $RAY_ADDRESS, else a local one)")
+    from rllib_factored import compare
+
+    compare.add_arguments(commands.add_parser(
+        "compare", help="factored vs ordinary: final returns, sample efficiency, model loss, plots",
+        description=compare.__doc__.split("\n\n")[0]))
     return parser
 
 

@@ -250,22 +250,26 @@ def _action_components(env) -> tuple[int, ...]:
     raise ValueError(f"The env's action space {space} has no discrete components")
 
 
-def with_env(env, env_config: Mapping | None, read):
-    """Makes the env as RLlib would (a registered creator, else gymnasium, or the class), reads it, closes it."""
+def make_env_as_rllib(env, env_config: Mapping | None):
+    """The env RLlib would make for ``env`` (an id, registered or gymnasium's, or a class); a named error if not."""
     from rllib_factored.envs import ENV_SPECS, env_error, make_env
 
     config = dict(env_config or {})
     try:
         if isinstance(env, type):
-            made = env(config)
-        elif env in ENV_SPECS:
-            made = make_env(env, config)
-        elif upstream.registered_env_creator(env) is not None:
-            made = upstream.registered_env_creator(env)(config)
-        else:
-            made = gym.make(env, **config)
+            return env(config)
+        if env in ENV_SPECS:
+            return make_env(env, config)
+        if upstream.registered_env_creator(env) is not None:
+            return upstream.registered_env_creator(env)(config)
+        return gym.make(env, **config)
     except (gym.error.Error, TypeError) as e:
         raise env_error(env if isinstance(env, str) else _name(env), config, e) from None
+
+
+def with_env(env, env_config: Mapping | None, read):
+    """Makes the env as RLlib would, reads it, closes it."""
+    made = make_env_as_rllib(env, env_config)
     try:
         return read(made)
     finally:

@@ -99,6 +99,17 @@ def test_smoke_dqn_suite_runs_and_reads_back(tmp_path):
     assert len(re.findall(r"n_bits=2 +factored +-?\d", report.stdout)) == 1
     assert len(re.findall(r"n_bits=2 +ordinary +-?\d", report.stdout)) == 1
     assert (tmp_path / "plots" / "dqn-bitflip-smoke.png").stat().st_size > 10_000
+    # the suite's own output ended with the same report for each experiment it ran
+    assert out.stdout.count("final return (mean ± std over seeds):") == 2
+    assert re.search(r"n_bits=2: factored -?\d+\.\d\d ± \d+\.\d\d vs ordinary -?\d+\.\d\d ± \d+\.\d\d", out.stdout)
+    # rllib compare: both results in one figure, and their tables
+    both = subprocess.run(["rllib", "compare", str(tmp_path / "dqn-bitflip-smoke"),
+                           str(tmp_path / "dqn-multi-cartpole-smoke"), "--plot", str(tmp_path / "both.png")],
+                          capture_output=True, text=True, timeout=300)
+    assert both.returncode == 0, both.stderr[-3000:]
+    assert "## dqn-bitflip-smoke" in both.stdout and "## dqn-multi-cartpole-smoke" in both.stdout
+    assert "sample efficiency (factored reaches the ordinary NN's final mean return):" in both.stdout
+    assert (tmp_path / "both.png").stat().st_size > 10_000
     missing = subprocess.run([sys.executable, str(SCRIPT.parent / "report.py"), str(tmp_path / "nowhere")],
                              capture_output=True, text=True, timeout=300)
     assert missing.returncode == 2 and "nowhere' does not exist" in missing.stderr

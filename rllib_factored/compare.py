@@ -1,0 +1,114 @@
+"""``rllib compare``: did factored beat ordinary? Final returns, sample efficiency and model loss of runs.
+
+    rllib compare RESULTS [RESULTS ...] [--plot out.png] [--plots DIR] [--save DIR]
+
+RESULTS is a Tune experiment folder (``rllib train`` / ``rllib benchmark`` wrote it) or a ``.csv.gz`` that
+``--save`` wrote from one (``rllib_factored.analysis.save_results``: variant, seed, env config, steps, return,
+model loss per reported iteration), so results can be re-checked and re-plotted with no Tune folder present.
+
+Per results it prints what ran (trials, seeds, env steps, wall time per trial), each variant's final return
+(mean ± std over seeds, and "factored X ± s vs ordinary Y ± s" where both ran), the paper's sample-efficiency
+figure (the fraction of the ordinary NN's budget at which the factored NN's mean curve first reaches the
+ordinary NN's final mean return, and from which it stays there), and for MCTS the final held-out model loss.
+``--plot`` draws every result's curves in one paper-style figure (a mean line and a ±1 std band per variant);
+``--plots DIR`` saves one per result (``<name>.png``, MCTS also ``<name>-loss.png``). ``rllib train`` prints the
+same report for the run it just finished.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import pandas as pd
+
+from rllib_factored.analysis import (final_returns, learning_curves, load_experiments, load_results,
+                                     plot_learning_curves, sample_efficiency, save_results)
+
+
+def load(path: Path) -> pd.DataFrame:
+    """The tidy table of one result: a Tune experiment folder or a saved ``.csv.gz``."""
+    path = Path(path).expanduser()
+    return load_results([path]) if path.name.endswith(".csv.gz") else load_experiments([path])
+
+
+def name_of(path: Path) -> str:
+    return Path(path).name.removesuffix(".csv.gz")
+
+
+def report(df: pd.DataFrame, name: str) -> str:
+    """The text report of one result's table."""
+    last = df.sort_values("env_steps").groupby("trial").tail(1)
+    lines = [f"## {name}",
+             f"{df['trial'].nunique()} trials, seeds {sorted(set(df['seed']))}, env steps per trial "
+             f"{int(last['env_steps'].min()):,}-{int(last['env_steps'].max()):,}, "
+             f"wall time per trial {last['time_s'].min():.0f}-{last['time_s'].max():.0f} s",
+             "final return (mean ± std over seeds):"]
+    finals = final_returns(df)
+    lines += [f"  {r['env_config']:<32} {r['variant']:<9} {r['mean']:9.3f} ± {r['std']:7.3f}  ({int(r['count'])} seeds)"
+              for _, r in finals.iterrows()]
+    for key, group in finals.groupby(["env_config", "mode", "critic"]):
+        by = {r["variant"]: r for _, r in group.iterrows()}
+        if {"factored", "ordinary"} <= set(by):
+            f, o = by["factored"], by["ordinary"]
+            lines.append(f"  {key[0]}: factored {f['mean']:.2f} ± {_std(f)} vs ordinary {o['mean']:.2f} ± {_std(o)}")
+    curves = learning_curves(df)
+    efficiency = sample_efficiency(curves)
+    if len(efficiency):
+        lines += ["sample efficiency (factored reaches the ordinary NN's final mean return):"]
+    for _, row in efficiency.iterrows():
+        if not row["reached"]:
+            when = "never within the budget"
+        else:
+            when = f"first at {row['steps_to_match']:,.0f} steps = {row['fraction']:.0%} of the budget"
+            when += (f", for good from {row['steps_to_stay']:,.0f} = {row['fraction_to_stay']:.0%}"
+                     if pd.notna(row["steps_to_stay"]) else ", but ends below it")
+        lines.append(f"  {row['env_config']:<32} ordinary final {row['ordinary_final']:.3f}, factored final "
+                     f"{row['factored_final']:.3f}: {when}")
+    if df["model_loss"].notna().any():
+        lines += ["final held-out model loss (mean ± std over seeds):"]
+        lines += [f"  {r['env_config']:<32} {r['variant']:<9} {r['mean']:.4g} ± {r['std']:.2g}"
+                  for _, r in final_returns(df, "model_loss").iterrows()]
+    return "\n".join(lines)
+
+
+def _std(row) -> str:
+    return "-" if pd.isna(row["std"]) else f"{row['std']:.2f}"
+
+
+def plots(df: pd.DataFrame, folder: Path, name: str) -> list[Path]:
+    """``<name>.png`` (returns) and, where there is a model loss, ``<name>-loss.png``, in ``folder``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    written = [folder / f"{name}.png"]
+    plot_learning_curves(learning_curves(df), written[0])
+    if df["model_loss"].notna().any():
+        written.append(folder / f"{name}-loss.png")
+        plot_learning_curves(learning_curves(df, value="model_loss"), written[1], ylabel="held-out model loss")
+    return written
+
+
+def main(paths: list[Path], plot: Path | None = None, plots_dir: Path | None = None, save: Path | None = None) -> str:
+    """The report of every result, with the plots and saved tables asked for; a ValueError names a bad path."""
+    out, tables = [], []
+    for path in paths:
+        df, name = load(path), name_of(path)
+        tables.append(df)
+        if save is not None:
+            save_results(df, Path(save) / f"{name}.csv.gz")
+        text = report(df, name)
+        if plots_dir is not None:
+            text += "".join(f"\nplot: {p}" for p in plots(df, Path(plots_dir), name))
+        out.append(text)
+    if plot is not None:
+        Path(plot).parent.mkdir(parents=True, exist_ok=True)
+        plot_learning_curves(learning_curves(pd.concat(tables, ignore_index=True)), plot)
+        out.append(f"plot: {plot}")
+    return "\n\n".join(out)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("results", nargs="+", type=Path, metavar="RESULTS",
+                        help="Tune experiment folders (rllib train, rllib benchmark) or .csv.gz files --save wrote")
+    parser.add_argument("--plot", type=Path, help="one figure of every result's curves (a .png path)")
+    parser.add_argument("--plots", type=Path, help="a figure per result in this folder")
+    parser.add_argument("--save", type=Path, help="write each result's curves here as <name>.csv.gz")

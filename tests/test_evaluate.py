@@ -1,0 +1,89 @@
+"""``rllib evaluate``: a checkpoint's policy in episodes, for each kind of checkpoint rllib train writes."""
+
+import json
+import re
+import subprocess
+
+import numpy as np
+import pytest
+from ray.rllib.algorithms.ppo import PPOConfig
+
+from rllib_factored import with_factored_model
+from rllib_factored.evaluate import evaluate, find_checkpoint
+from rllib_factored.factored_mcts import FactoredMCTS
+from rllib_factored.fast_dqn import FastDQNConfig
+
+pytestmark = pytest.mark.slow
+
+CARTS = ("rllib_factored/MultiCartPole-v0", {"num_cartpoles": 2})
+
+
+def ppo_checkpoint(path, old_stack=False, iterations=4):
+    config = (PPOConfig().environment(*CARTS[:1], env_config=CARTS[1]).env_runners(num_env_runners=0)
+              .training(train_batch_size=1000, minibatch_size=128, num_epochs=8, lr=3e-3).debugging(seed=0))
+    if old_stack:
+        config.api_stack(enable_rl_module_and_learner=False, enable_env_runner_and_connector_v2=False)
+    algo = with_factored_model(config, fcnet_hiddens=[32, 32], mode="shared").build_algo()
+    for _ in range(iterations):
+        algo.train()
+    algo.save(str(path))
+    algo.stop()
+    return path
+
+
+def test_a_ppo_checkpoint_plays_greedy_and_exploring_episodes(ray_session, tmp_path):
+    checkpoint = ppo_checkpoint(tmp_path / "trial" / "checkpoint_000003")
+    assert find_checkpoint(tmp_path / "trial") == checkpoint  # a trial folder: its latest checkpoint
+    greedy = evaluate(checkpoint, episodes=4, seed=3)
+    assert len(greedy.returns) == 4 and greedy.returns == evaluate(checkpoint, episodes=4, seed=3).returns
+    # Multi-CartPole pays 1 per cartpole per step: the components' returns add up to the episode's
+    np.testing.assert_allclose(np.stack(greedy.components).sum(1), greedy.returns)
+    explore = evaluate(checkpoint, episodes=4, seed=3, explore=True)
+    assert explore.returns != greedy.returns
+    # the trained policy (4 iterations) balances longer than a random one does (about 11 steps a cartpole)
+    assert np.mean(greedy.lengths) > 25, greedy.lengths
+    with pytest.raises(ValueError, match=r'--env-config \{"num_cartpoles": 3\}: Factored graph has 8 inputs'):
+        evaluate(checkpoint, episodes=1, env_config={"num_cartpoles": 3})
+
+
+def test_old_stack_fast_dqn_and_mcts_checkpoints_evaluate(ray_session, tmp_path):
+    old = evaluate(ppo_checkpoint(tmp_path / "old", old_stack=True, iterations=1), episodes=2)
+    assert len(old.returns) == 2 and len(old.components) == 2
+
+    config = (FastDQNConfig().environment("rllib_factored/BitFlip-v0", env_config={"n_bits": 5})
+              .env_runners(num_env_runners=0).reporting(min_sample_timesteps_per_iteration=200)
+              .training(dueling=False, num_steps_sampled_before_learning_starts=100).debugging(seed=0))
+    algo = with_factored_model(config, fcnet_hiddens=[16]).build_algo()
+    algo.train()
+    algo.save(str(tmp_path / "dqn"))
+    algo.stop()
+    dqn = evaluate(tmp_path / "dqn", episodes=3)
+    assert len(dqn.returns) == 3 and all(n <= 15 for n in dqn.lengths)  # BitFlip-5 truncates after 15 steps
+
+    mcts_config = {"env_config": {"num_cartpoles": 2}, "env_steps_per_iteration": 60, "updates_per_iteration": 20,
+                   "warmup_steps": 30, "rollouts": 5, "seed": 1}
+    trainer = FactoredMCTS(config=mcts_config)
+    trainer.train()
+    trial = tmp_path / "FactoredMCTS_trial"
+    trial.mkdir()
+    (trial / "params.json").write_text(json.dumps(trainer.config))  # as Tune writes it beside the checkpoints
+    trainer.save(str(trial / "checkpoint_000000"))
+    trainer.stop()
+    mcts = evaluate(trial, episodes=2)
+    assert len(mcts.returns) == 2 and min(mcts.lengths) > 15  # the search balances the cartpoles a while
+
+
+def test_the_command_prints_returns_and_refuses_what_is_not_a_checkpoint(ray_session, tmp_path):
+    checkpoint = ppo_checkpoint(tmp_path / "ppo", iterations=1)
+    out = subprocess.run(["rllib", "evaluate", str(checkpoint), "--episodes", "3", "--seed", "1"],
+                         capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "(greedy, seed 1):" in out.stdout
+    assert re.search(r"3 episodes: return \d+\.\d+ ± \d+\.\d+ .*length \d+\.\d ± ", out.stdout), out.stdout
+    assert "reward components (return each, mean ± std over episodes):" in out.stdout
+    for args, message in [([str(tmp_path / "nowhere")], "does not exist"),
+                          ([str(tmp_path)], "is not a checkpoint rllib train wrote"),
+                          ([str(checkpoint), "--env-config", "[1]"], "--env-config must be a JSON object"),
+                          ([str(checkpoint), "--episodes", "0"], "--episodes must be a positive int, got 0")]:
+        bad = subprocess.run(["rllib", "evaluate", *args], capture_output=True, text=True, timeout=600)
+        assert bad.returncode == 2 and message in bad.stderr and "Traceback" not in bad.stderr, (args, bad.stderr)
