@@ -64,7 +64,8 @@ def _suites() -> str:
     rows += [f"| `{name}` | {', '.join(f'`{e}`' for e in members)} |" for name, members in benchmark.SUITES.items()]
     presets = ["| preset | env steps per trial | seeds |", "|---|---|---|"]
     for name, (budgets, seeds) in benchmark.PRESETS.items():
-        shown = ", ".join(f"{k} {v:,}" for k, v in budgets.items()) if budgets else "the tuned examples' own"
+        shown = ", ".join(f"{k} {v:,}" if v else f"{k}: its tuned example's" for k, v in budgets.items()) \
+            if budgets else "the tuned examples' own"
         presets.append(f"| `{name}` | {shown} | {seeds} |")
     return "\n".join(rows) + "\n\n" + "\n".join(presets)
 
