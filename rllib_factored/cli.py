@@ -177,7 +177,7 @@ def train(experiment: Experiment, resume: bool = False):
             tune_config=tune.TuneConfig(num_samples=experiment.num_samples),
             run_config=tune.RunConfig(
                 name=experiment.name, storage_path=os.path.dirname(path), stop=experiment.stop, verbose=0,
-                callbacks=[ProgressLines()],
+                callbacks=[ProgressLines(experiment.stop, len(experiment.trial_configs()))],
                 checkpoint_config=tune.CheckpointConfig(checkpoint_frequency=experiment.checkpoint_freq,
                                                         checkpoint_at_end=experiment.checkpoint_at_end,
                                                         num_to_keep=experiment.keep_checkpoints_num)))
@@ -210,10 +210,20 @@ def error_cause(error: BaseException) -> str:
     return raised[-1] if raised else f"{type(error).__name__}: {lines[-1] if lines else ''}"
 
 
-class ProgressLines(Callback):
-    """A line per trial start (its grid point) and per training iteration (steps, return, time)."""
+#: Stop keys that measure how far a trial has come (a return threshold does not).
+PROGRESS_KEYS = ("num_env_steps_sampled_lifetime", "training_iteration", "time_total_s")
 
-    def __init__(self):
+
+class ProgressLines(Callback):
+    """A line per trial start (its grid point) and per training iteration: steps (of the stop's, where it stops on
+    steps), return, time per iteration, and an estimate of the time left for the whole run."""
+
+    def __init__(self, stop: dict | None = None, n_trials: int = 1):
+        self._start = time.time()
+        self._stop = {k: v for k, v in (stop or {}).items() if k in PROGRESS_KEYS and isinstance(v, (int, float))}
+        self._n_trials, self._done = max(n_trials, 1), {}
+
+    def setup(self, **info):  # the run's start, also when a resumed run brings this callback back
         self._start = time.time()
 
     def on_trial_start(self, iteration, trials, trial, **info):
@@ -224,8 +234,22 @@ class ProgressLines(Callback):
         ret = result.get("env_runners", {}).get("episode_return_mean")
         ret = f"{ret:9.3f}" if isinstance(ret, (int, float)) else "        -"
         steps = result.get("num_env_steps_sampled_lifetime", 0)
-        print(f"[{time.time() - self._start:7.1f}s] {trial.trial_id} iter {result.get('training_iteration', 0):4d}"
-              f"  steps {int(steps):>9,}  return {ret}  ({result.get('time_this_iter_s', 0):.1f}s/iter)", flush=True)
+        target = self._stop.get("num_env_steps_sampled_lifetime")
+        of = f" / {int(target):,}" if target else ""
+        line = (f"[{time.time() - self._start:7.1f}s] {trial.trial_id} iter {result.get('training_iteration', 0):4d}"
+                f"  steps {int(steps):>9,}{of}  return {ret}  ({result.get('time_this_iter_s', 0):.1f}s/iter)")
+        if self._stop:
+            self._done[trial.trial_id] = min(max(result.get(k, 0) / v for k, v in self._stop.items()), 1.0)
+            line += f"  {self._eta()}"
+        print(line, flush=True)
+
+    def _eta(self) -> str:
+        """The run's time left, from its elapsed time and the fraction of all trials' budgets done so far."""
+        done = sum(self._done.values()) / self._n_trials
+        if done <= 0:
+            return ""
+        left = (time.time() - self._start) * (1 - done) / done
+        return f"run {done:.0%}, ~{left / 60:.0f} min left" if left >= 60 else f"run {done:.0%}, ~{left:.0f} s left"
 
     def on_trial_error(self, iteration, trials, trial, **info):
         print(f"{trial.trial_id} failed", flush=True)

@@ -17,6 +17,23 @@ def rllib(*args, cwd=None):
     return subprocess.run(["rllib", *args], capture_output=True, text=True, timeout=600, cwd=cwd)
 
 
+def tensorboard_scalars(trial: Path) -> dict[str, list[float]]:
+    """Every scalar in a trial's TensorBoard event file, by tag (TFRecord framing: length, CRC, event, CRC)."""
+    import struct
+
+    from tensorboardX.proto import event_pb2
+
+    (events,) = trial.glob("events.out.tfevents.*")
+    data, i, scalars = events.read_bytes(), 0, {}
+    while i < len(data):
+        (n,) = struct.unpack("<Q", data[i:i + 8])
+        event = event_pb2.Event.FromString(data[i + 12:i + 12 + n])
+        i += 12 + n + 4
+        for value in event.summary.value:
+            scalars.setdefault(value.tag, []).append(value.simple_value)
+    return scalars
+
+
 def test_train_file_writes_results_and_a_checkpoint_and_prints_progress(tmp_path):
     out = rllib("train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
                 "--stop", '{"timesteps_total": 600}',
@@ -25,11 +42,15 @@ def test_train_file_writes_results_and_a_checkpoint_and_prints_progress(tmp_path
                                         "num_steps_sampled_before_learning_starts": 100}))
     assert out.returncode == 0, out.stderr[-3000:]
     progress = [line for line in out.stdout.splitlines() if " iter " in line]
-    assert len(progress) == 3 and "steps       600" in progress[-1], out.stdout
+    assert len(progress) == 3 and "steps       600 / 600" in progress[-1], out.stdout
+    assert "steps       200 / 600" in progress[0] and "run 33%, ~" in progress[0] and "run 100%, ~0 s left" in progress[-1]
     assert f"results in {tmp_path / 'bitflip-dqn'}" in out.stdout
     (trial,) = [p for p in (tmp_path / "bitflip-dqn").iterdir() if p.is_dir() and p.name.startswith("FastDQN")]
     results = [json.loads(line) for line in (trial / "result.json").read_text().splitlines()]
     assert results[-1]["num_env_steps_sampled_lifetime"] == 600
+    # TensorBoard's event file is there (tensorboard --logdir shows it): the return curve, one point an iteration
+    returns = tensorboard_scalars(trial)["ray/tune/env_runners/episode_return_mean"]
+    assert returns == pytest.approx([r["env_runners"]["episode_return_mean"] for r in results], rel=1e-6)
     assert list(trial.glob("checkpoint_*/algorithm_state.pkl"))
     params = json.loads((trial / "params.json").read_text())
     assert params["env_config"] == {"n_bits": 3, "joint_action": True}
