@@ -17,7 +17,7 @@ from rllib_factored.graph import FactoredGraph, transition_graph
 
 
 class BitFlipEnv(FactoredEnv, gym.Env):
-    metadata = {"render_modes": ["ansi"]}
+    metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}
 
     def __init__(self, n_bits: int = 4, render_mode: str | None = None):
         if int(n_bits) < 1:
@@ -51,6 +51,15 @@ class BitFlipEnv(FactoredEnv, gym.Env):
     def render(self):
         if self.render_mode == "ansi":
             return "".join(map(str, self._bits)) + " -> " + "".join(map(str, self._target))
+        if self.render_mode == "rgb_array":  # top row the bits (green where right, red where wrong), below the target
+            cell = 16
+            right = self._bits == self._target
+            top = np.where(right[:, None], [60, 180, 75], [220, 50, 50]) * np.where(self._bits, 1.0, 0.45)[:, None]
+            bottom = np.where(self._target[:, None] == 1, [235, 235, 235], [40, 40, 40])
+            rows = np.stack([top, bottom]).astype(np.uint8)  # (2, n, 3)
+            image = rows.repeat(cell, 0).repeat(cell, 1)
+            image[:, ::cell] = image[::cell] = 0  # grid lines
+            return np.ascontiguousarray(image)
 
     def _obs(self):
         return np.concatenate([self._bits, self._target]).astype(np.float32)

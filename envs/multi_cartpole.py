@@ -23,7 +23,7 @@ _PHYSICS = ("gravity", "masscart", "masspole", "total_mass", "length", "polemass
 
 
 class MultiCartPoleEnv(FactoredEnv, gym.Env):
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
 
     def __init__(self, num_cartpoles: int = 2, render_mode: str | None = None):
         if int(num_cartpoles) < 1:
@@ -39,6 +39,7 @@ class MultiCartPoleEnv(FactoredEnv, gym.Env):
         self._forces = np.array([-self.force_mag, self.force_mag])
         self._limits = np.array([[self.x_threshold], [self.theta_threshold_radians]])
         self.state = None  # (4, d) float64: CartPole's state, one column per cartpole
+        self._painter = None  # a CartPole-v1 that draws each cartpole, made on the first render
         self.upright = None  # (d,) bool
 
     def reset(self, *, seed=None, options=None):
@@ -78,6 +79,28 @@ class MultiCartPoleEnv(FactoredEnv, gym.Env):
 
     def _obs(self):
         return self.state.T.astype(np.float32, order="C").ravel()
+
+    def render(self):
+        """The cartpoles side by side (four to a row), each drawn by gymnasium's own CartPole renderer."""
+        if self.render_mode != "rgb_array":
+            return None
+        if self._painter is None:
+            from gymnasium.envs.classic_control.cartpole import CartPoleEnv
+
+            self._painter = CartPoleEnv(render_mode="rgb_array")
+            self._painter.screen_width, self._painter.screen_height = 300, 200
+        frames = []
+        for k in range(self.num_cartpoles):
+            self._painter.state = self.state[:, k]
+            frames.append(self._painter.render())
+        columns = min(4, self.num_cartpoles)
+        frames += [np.full_like(frames[0], 255)] * (-len(frames) % columns)
+        return np.concatenate([np.concatenate(frames[i:i + columns], 1) for i in range(0, len(frames), columns)], 0)
+
+    def close(self):
+        if self._painter is not None:
+            self._painter.close()
+            self._painter = None
 
     def simulate(self, obs: np.ndarray, actions: np.ndarray):
         """The true dynamics as a batched model (``rllib_factored.uct.Model``): B observations and component

@@ -23,10 +23,10 @@ IN_TAXI = 4
 
 
 class SimpleTaxiEnv(FactoredEnv, gym.Env):
-    metadata = {"render_modes": ["ansi"]}
+    metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}
 
     def __init__(self, max_distance: int = 3, render_mode: str | None = None):
-        self.taxi = TaxiEnv(render_mode="ansi")
+        self.taxi = TaxiEnv(render_mode=render_mode if render_mode == "rgb_array" else "ansi")  # Taxi's own drawing
         self.distance = _distances(self.taxi)  # (dest, row, col) -> moves
         reachable = int(self.distance.max())
         if not 1 <= int(max_distance) <= reachable:
@@ -50,8 +50,11 @@ class SimpleTaxiEnv(FactoredEnv, gym.Env):
         return self._obs(), float(reward), bool(terminated), False, {"reward_components": np.array([reward], float)}
 
     def render(self):
-        if self.render_mode == "ansi":
+        if self.render_mode in ("ansi", "rgb_array"):
             return self.taxi.render()
+
+    def close(self):
+        self.taxi.close()
 
     def _obs(self):
         return np.array(list(self.taxi.decode(self.taxi.s)), dtype=np.float32)

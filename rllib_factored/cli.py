@@ -24,6 +24,7 @@ import os
 import re
 import sys
 import time
+from pathlib import Path
 
 from ray.tune import Callback
 
@@ -64,7 +65,7 @@ def _evaluate(args) -> int:
         ray.init(address=args.address, include_dashboard=False, log_to_driver=False)
         try:
             episodes = evaluate.evaluate(checkpoint, episodes=args.episodes, explore=args.explore,
-                                         env_config=env_config, seed=args.seed)
+                                         env_config=env_config, seed=args.seed, video=args.video)
         finally:
             ray.shutdown()
     except ValueError as e:
@@ -72,6 +73,8 @@ def _evaluate(args) -> int:
         return 2
     print(f"{checkpoint} ({'explore' if args.explore else 'greedy'}, seed {args.seed}):")
     print(episodes.summary(), flush=True)
+    if args.video is not None:
+        print(f"videos: {', '.join(sorted(p.name for p in args.video.glob('*.mp4')))} in {args.video}")
     return 0
 
 
@@ -329,6 +332,7 @@ def _parser() -> argparse.ArgumentParser:
     ev.set_defaults(explore=False)
     ev.add_argument("--env-config", help="JSON merged over the checkpoint's env_config")
     ev.add_argument("--seed", type=int, default=0)
+    ev.add_argument("--video", type=Path, help="write an MP4 per episode here (pip install 'rllib-factored[video]')")
     ev.add_argument("--address", help="an existing Ray cluster (default: $RAY_ADDRESS, else a local one)")
     from rllib_factored import compare
 

@@ -1,7 +1,7 @@
 """``rllib evaluate CHECKPOINT``: what a trained policy does, in episodes, with no training.
 
     rllib evaluate CHECKPOINT [--episodes N] [--greedy | --explore] [--env-config JSON] [--seed S]
-                   [--address ADDR]
+                   [--video DIR] [--address ADDR]
 
 CHECKPOINT is what ``rllib train`` wrote: a trial's ``checkpoint_*`` folder, or the trial folder (its latest
 checkpoint is taken). PPO and DQN/FastDQN checkpoints of RLlib's new API stack are restored whole (the module, and
@@ -10,7 +10,10 @@ this process with one env; old-stack checkpoints act through ``Algorithm.compute
 FactoredMCTS checkpoints search with their learned model. ``--greedy`` (the default) takes the policy's
 deterministic action (PPO: the distribution's mode; DQN: argmax Q; MCTS: the search's choice), ``--explore``
 samples as in training. It prints the mean ± std over episodes of the return and the episode length, and, where
-the env reports ``info["reward_components"]``, each component's return.
+the env reports ``info["reward_components"]``, each component's return. ``--video DIR`` writes an MP4 per
+episode through gymnasium's ``RecordVideo``, from the env's ``rgb_array`` render (the PyBullet robots' camera,
+Multi-CartPole's cartpoles side by side by CartPole's own renderer, BitFlip's bits, Taxi's map); it needs
+``pip install 'rllib-factored[video]'`` (moviepy, and pygame for CartPole's and Taxi's drawing).
 """
 
 from __future__ import annotations
@@ -76,21 +79,25 @@ def _kind(path: Path) -> str | None:
 
 
 def evaluate(checkpoint, episodes: int = 10, explore: bool = False, env_config: dict | None = None,
-             seed: int = 0) -> Episodes:
+             seed: int = 0, video: Path | None = None) -> Episodes:
     """Runs ``episodes`` episodes of the checkpoint's policy (Ray must be initialised for RLlib checkpoints)."""
     if episodes < 1:
         raise ValueError(f"--episodes must be a positive int, got {episodes}")
     path = find_checkpoint(checkpoint)
+    recorder = None
+    if video is not None:
+        _require_video()
+        recorder = Recorder(Path(video), episodes)
     kind = _kind(path)
     if kind == "mcts":
-        return _evaluate_mcts(path, episodes, env_config, seed)
+        return _evaluate_mcts(path, episodes, env_config, seed, recorder)
     return (_evaluate_new_stack if kind == "new-stack" else _evaluate_old_stack)(
-        path, episodes, explore, env_config, seed)
+        path, episodes, explore, env_config, seed, recorder)
 
 
-def _config_with(config, env_config: dict | None, seed: int):
+def _config_with(config, env_config: dict | None, seed: int, recorder: "Recorder | None"):
     """The training config, sampling here with one env (so that episodes are sequential and seeded), its
-    env_config updated."""
+    env_config updated, its env recorded where asked."""
     from rllib_factored.model_config import with_env
 
     merged = {**(config.env_config or {}), **(env_config or {})}
@@ -99,20 +106,20 @@ def _config_with(config, env_config: dict | None, seed: int):
     except ValueError as e:
         raise ValueError(f"--env-config {json.dumps(env_config)}: {e}") from None
     config = config.copy(copy_frozen=False)
-    config.environment(env_config=merged)
+    config.environment(env=recorder.registered(config.env) if recorder else config.env, env_config=merged)
     config.env_runners(num_env_runners=0, num_envs_per_env_runner=1)
     config.evaluation(evaluation_interval=None)
     config.debugging(seed=seed)
     return config
 
 
-def _evaluate_new_stack(path, episodes, explore, env_config, seed) -> Episodes:
+def _evaluate_new_stack(path, episodes, explore, env_config, seed, recorder) -> Episodes:
     with open(path / "class_and_ctor_args.pkl", "rb") as f:
         saved = pickle.load(f)
     algorithm_class = saved["class"]
     (config_dict, *_), _ = saved["ctor_args_and_kwargs"]
     config = algorithm_class.get_default_config().update_from_dict(config_dict)
-    config = _config_with(config, env_config, seed)
+    config = _config_with(config, env_config, seed, recorder)
     try:
         algo = config.build_algo()
     except ValueError as e:  # the checkpoint's module does not fit the env as overridden
@@ -124,10 +131,10 @@ def _evaluate_new_stack(path, episodes, explore, env_config, seed) -> Episodes:
             out.add(episode.get_rewards(), episode.get_infos()[1:])
         return out
     finally:
-        algo.stop()
+        algo.stop()  # closes the env, and with it the last video
 
 
-def _evaluate_old_stack(path, episodes, explore, env_config, seed) -> Episodes:
+def _evaluate_old_stack(path, episodes, explore, env_config, seed, recorder) -> Episodes:
     from ray.rllib.algorithms.algorithm import Algorithm
 
     algo = Algorithm.from_checkpoint(str(path))
@@ -135,8 +142,8 @@ def _evaluate_old_stack(path, episodes, explore, env_config, seed) -> Episodes:
         config = algo.config
         merged = {**(config.env_config or {}), **(env_config or {})}
         out = Episodes()
+        env = _make(config.env, merged, recorder)
         for k in range(episodes):
-            env = _make(config.env, merged)
             obs, _ = env.reset(seed=seed + k)
             rewards, infos, done = [], [], False
             while not done:
@@ -144,14 +151,14 @@ def _evaluate_old_stack(path, episodes, explore, env_config, seed) -> Episodes:
                 obs, reward, terminated, truncated, info = env.step(action)
                 rewards.append(reward), infos.append(info)
                 done = terminated or truncated
-            env.close()
             out.add(rewards, infos)
+        env.close()
         return out
     finally:
         algo.stop()
 
 
-def _evaluate_mcts(path, episodes, env_config, seed) -> Episodes:
+def _evaluate_mcts(path, episodes, env_config, seed, recorder) -> Episodes:
     from rllib_factored.factored_mcts import FactoredMCTS
     from rllib_factored.uct import search
 
@@ -166,8 +173,8 @@ def _evaluate_mcts(path, episodes, env_config, seed) -> Episodes:
         trainer.restore(str(path))
         cfg = trainer.cfg
         out = Episodes()
+        env = _make(cfg.env, cfg.env_config, recorder)
         for k in range(episodes):
-            env = _make(cfg.env, cfg.env_config)
             obs, _ = env.reset(seed=seed + k)
             rewards, infos, done = [], [], False
             while not done:
@@ -178,14 +185,59 @@ def _evaluate_mcts(path, episodes, env_config, seed) -> Episodes:
                 obs, reward, terminated, truncated, info = env.step(action)
                 rewards.append(reward), infos.append(info)
                 done = terminated or truncated
-            env.close()
             out.add(rewards, infos)
+        env.close()
         return out
     finally:
         trainer.stop()
 
 
-def _make(env_id, env_config: dict):
+def _make(env_id, env_config: dict, recorder: "Recorder | None" = None):
     from rllib_factored.model_config import make_env_as_rllib
 
-    return make_env_as_rllib(env_id, env_config)
+    if recorder is None:
+        return make_env_as_rllib(env_id, env_config)
+    return recorder.wrap(make_env_as_rllib(env_id, {**env_config, "render_mode": "rgb_array"}))
+
+
+def _require_video() -> None:
+    try:
+        import moviepy  # noqa: F401  (gymnasium's RecordVideo writes MP4s with it)
+    except ImportError:
+        raise ValueError("--video needs moviepy: pip install 'rllib-factored[video]'") from None
+
+
+@dataclass
+class Recorder:
+    """Records the first ``episodes`` episodes of an env into ``folder``, one MP4 each (RecordVideo)."""
+
+    folder: Path
+    episodes: int
+
+    def wrap(self, env):
+        from gymnasium.wrappers import RecordVideo
+
+        if env.render_mode != "rgb_array":
+            raise ValueError(f"--video: the env {env.spec.id if env.spec else type(env.unwrapped).__name__} does "
+                             f"not render rgb_array frames")
+        self.folder.mkdir(parents=True, exist_ok=True)
+        episodes = self.episodes  # not the episode the env runner starts after the last one asked for
+        return RecordVideo(env, str(self.folder), episode_trigger=lambda k: k < episodes, disable_logger=True)
+
+    def registered(self, env_id) -> str:
+        """A Tune env name whose creator makes ``env_id`` rendering and recorded (for RLlib's env runner)."""
+        from ray.tune.registry import register_env
+
+        name = f"rllib_factored/recorded/{env_id}"
+        register_env(name, _RecordedEnv(env_id, self))
+        return name
+
+
+class _RecordedEnv:
+    """A picklable env creator: ``env_id`` made as RLlib would, rendering rgb_array, recorded."""
+
+    def __init__(self, env_id, recorder: Recorder):
+        self.env_id, self.recorder = env_id, recorder
+
+    def __call__(self, env_config):
+        return _make(self.env_id, dict(env_config), self.recorder)

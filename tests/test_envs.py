@@ -35,6 +35,23 @@ def test_check_env_and_graph_sizes(env_id, kwargs):
         env.unwrapped.factored_graph("reward")
 
 
+@pytest.mark.parametrize("env_id, kwargs, shape", [
+    ("rllib_factored/BitFlip-v0", {"n_bits": 5}, (32, 80, 3)),             # the bits above the target, 16 px each
+    ("rllib_factored/MultiCartPole-v0", {"num_cartpoles": 6}, (400, 1200, 3)),  # CartPole's drawings, 4 to a row
+    ("rllib_factored/SimpleTaxi-v0", {}, (350, 550, 3)),                    # Taxi-v3's own map
+    ("rllib_factored/HalfCheetahBullet-v0", {}, (240, 320, 3))])           # PyBullet's camera
+def test_every_env_renders_rgb_array_frames_that_follow_its_state(env_id, kwargs, shape):
+    env = make_env(env_id, {**kwargs, "render_mode": "rgb_array"})
+    assert "rgb_array" in env.metadata["render_modes"] and env.metadata["render_fps"] > 0  # RecordVideo reads both
+    env.reset(seed=0)
+    first = env.render()
+    assert first.shape == shape and first.dtype == np.uint8
+    for _ in range(3):
+        env.step(env.action_space.sample())
+    assert not np.array_equal(env.render(), first)  # a frame shows the state, not a still
+    env.close()
+
+
 def test_every_id_is_registered_with_gymnasium_and_rllib_on_import():
     # In a fresh process: Tune's registry in this one depends on which Ray sessions earlier tests ran.
     import subprocess

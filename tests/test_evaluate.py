@@ -73,6 +73,20 @@ def test_old_stack_fast_dqn_and_mcts_checkpoints_evaluate(ray_session, tmp_path)
     assert len(mcts.returns) == 2 and min(mcts.lengths) > 15  # the search balances the cartpoles a while
 
 
+def test_video_writes_an_mp4_per_episode_with_a_frame_per_step(ray_session, tmp_path):
+    import imageio
+
+    checkpoint = ppo_checkpoint(tmp_path / "ppo", iterations=1)
+    episodes = evaluate(checkpoint, episodes=2, video=tmp_path / "videos")
+    videos = sorted((tmp_path / "videos").glob("*.mp4"))
+    assert len(videos) == 2  # not a third for the episode the env runner starts after the last
+    for path, length in zip(videos, episodes.lengths):
+        reader = imageio.get_reader(path, "ffmpeg")
+        frames = [frame for frame in reader]
+        assert len(frames) == length + 1  # the reset's frame, then one per step
+        assert frames[0].shape[1] == 2 * 300  # Multi-CartPole-2: two CartPole drawings side by side
+
+
 def test_the_command_prints_returns_and_refuses_what_is_not_a_checkpoint(ray_session, tmp_path):
     checkpoint = ppo_checkpoint(tmp_path / "ppo", iterations=1)
     out = subprocess.run(["rllib", "evaluate", str(checkpoint), "--episodes", "3", "--seed", "1"],
