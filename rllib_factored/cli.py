@@ -65,7 +65,8 @@ def _evaluate(args) -> int:
         ray.init(address=args.address, include_dashboard=False, log_to_driver=False)
         try:
             episodes = evaluate.evaluate(checkpoint, episodes=args.episodes, explore=args.explore,
-                                         env_config=env_config, seed=args.seed, video=args.video)
+                                         env_config=env_config, seed=args.seed, video=args.video,
+                                         progress=lambda line: print(f"  {line}", flush=True))
         finally:
             ray.shutdown()
     except ValueError as e:

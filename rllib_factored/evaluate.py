@@ -34,9 +34,11 @@ class Episodes:
     lengths: list[int] = field(default_factory=list)
     components: list[np.ndarray] = field(default_factory=list)
 
-    def add(self, rewards, infos) -> None:
+    def add(self, rewards, infos, progress=None) -> None:
         self.returns.append(float(np.sum(rewards)))
         self.lengths.append(len(rewards))
+        if progress is not None:
+            progress(f"episode {len(self.returns)}: return {self.returns[-1]:.3f}, length {self.lengths[-1]}")
         parts = [np.asarray(i["reward_components"], float) for i in infos if isinstance(i, dict)
                  and "reward_components" in i]
         if parts:
@@ -79,8 +81,9 @@ def _kind(path: Path) -> str | None:
 
 
 def evaluate(checkpoint, episodes: int = 10, explore: bool = False, env_config: dict | None = None,
-             seed: int = 0, video: Path | None = None) -> Episodes:
-    """Runs ``episodes`` episodes of the checkpoint's policy (Ray must be initialised for RLlib checkpoints)."""
+             seed: int = 0, video: Path | None = None, progress=None) -> Episodes:
+    """Runs ``episodes`` episodes of the checkpoint's policy, episode k from a reset seeded ``seed + k`` (Ray must
+    be initialised for RLlib checkpoints); ``progress(line)`` hears of each episode as it ends."""
     if episodes < 1:
         raise ValueError(f"--episodes must be a positive int, got {episodes}")
     path = find_checkpoint(checkpoint)
@@ -90,9 +93,9 @@ def evaluate(checkpoint, episodes: int = 10, explore: bool = False, env_config: 
         recorder = Recorder(Path(video), episodes)
     kind = _kind(path)
     if kind == "mcts":
-        return _evaluate_mcts(path, episodes, env_config, seed, recorder)
+        return _evaluate_mcts(path, episodes, env_config, seed, recorder, progress)
     return (_evaluate_new_stack if kind == "new-stack" else _evaluate_old_stack)(
-        path, episodes, explore, env_config, seed, recorder)
+        path, episodes, explore, env_config, seed, recorder, progress)
 
 
 def _config_with(config, env_config: dict | None, seed: int, recorder: "Recorder | None"):
@@ -113,7 +116,9 @@ def _config_with(config, env_config: dict | None, seed: int, recorder: "Recorder
     return config
 
 
-def _evaluate_new_stack(path, episodes, explore, env_config, seed, recorder) -> Episodes:
+def _evaluate_new_stack(path, episodes, explore, env_config, seed, recorder, progress) -> Episodes:
+    from rllib_factored import upstream
+
     with open(path / "class_and_ctor_args.pkl", "rb") as f:
         saved = pickle.load(f)
     algorithm_class = saved["class"]
@@ -127,40 +132,29 @@ def _evaluate_new_stack(path, episodes, explore, env_config, seed, recorder) -> 
     try:
         algo.restore_from_path(path)
         out = Episodes()
-        for episode in algo.env_runner.sample(num_episodes=episodes, explore=explore):
-            out.add(episode.get_rewards(), episode.get_infos()[1:])
+        for k in range(episodes):  # episode k from a reset seeded seed + k, as on the other paths
+            upstream.seed_next_reset(algo.env_runner, seed + k)
+            (episode,) = algo.env_runner.sample(num_episodes=1, explore=explore)
+            out.add(episode.get_rewards(), episode.get_infos()[1:], progress)
         return out
     finally:
         algo.stop()  # closes the env, and with it the last video
 
 
-def _evaluate_old_stack(path, episodes, explore, env_config, seed, recorder) -> Episodes:
+def _evaluate_old_stack(path, episodes, explore, env_config, seed, recorder, progress) -> Episodes:
     from ray.rllib.algorithms.algorithm import Algorithm
 
     algo = Algorithm.from_checkpoint(str(path))
     try:
         config = algo.config
-        merged = {**(config.env_config or {}), **(env_config or {})}
-        out = Episodes()
-        env = _make(config.env, merged, recorder)
-        for k in range(episodes):
-            obs, _ = env.reset(seed=seed + k)
-            rewards, infos, done = [], [], False
-            while not done:
-                action = algo.compute_single_action(obs, explore=explore)
-                obs, reward, terminated, truncated, info = env.step(action)
-                rewards.append(reward), infos.append(info)
-                done = terminated or truncated
-            out.add(rewards, infos)
-        env.close()
-        return out
+        env = _make(config.env, {**(config.env_config or {}), **(env_config or {})}, recorder)
+        return _play(env, lambda obs: algo.compute_single_action(obs, explore=explore), episodes, seed, progress)
     finally:
         algo.stop()
 
 
-def _evaluate_mcts(path, episodes, env_config, seed, recorder) -> Episodes:
+def _evaluate_mcts(path, episodes, env_config, seed, recorder, progress) -> Episodes:
     from rllib_factored.factored_mcts import FactoredMCTS
-    from rllib_factored.uct import search
 
     params = path.parent / "params.json"
     if not params.is_file():
@@ -171,25 +165,27 @@ def _evaluate_mcts(path, episodes, env_config, seed, recorder) -> Episodes:
     trainer = FactoredMCTS(config={**config, "seed": seed})
     try:
         trainer.restore(str(path))
-        cfg = trainer.cfg
-        out = Episodes()
-        env = _make(cfg.env, cfg.env_config, recorder)
+        env = _make(trainer.cfg.env, trainer.cfg.env_config, recorder)
+        return _play(env, lambda obs: trainer.env_action(trainer.plan(obs)), episodes, seed, progress)
+    finally:
+        trainer.stop()
+
+
+def _play(env, act, episodes: int, seed: int, progress=None) -> Episodes:
+    """``episodes`` episodes of ``env`` (reset with seeds ``seed``, ``seed + 1``, ...), ``act(obs)`` acting; closes it."""
+    out = Episodes()
+    try:
         for k in range(episodes):
             obs, _ = env.reset(seed=seed + k)
             rewards, infos, done = [], [], False
             while not done:
-                joint, _ = search(obs, trainer._model_step, trainer.joint_actions, cfg.rollouts, cfg.search_depth,
-                                  cfg.gamma, cfg.ucb_constant, trainer.rng)
-                components = trainer.joint_actions[joint]
-                action = components.astype(np.int64) if len(trainer.nvec) > 1 else int(components[0])
-                obs, reward, terminated, truncated, info = env.step(action)
+                obs, reward, terminated, truncated, info = env.step(act(obs))
                 rewards.append(reward), infos.append(info)
                 done = terminated or truncated
-            out.add(rewards, infos)
-        env.close()
-        return out
+            out.add(rewards, infos, progress)
     finally:
-        trainer.stop()
+        env.close()
+    return out
 
 
 def _make(env_id, env_config: dict, recorder: "Recorder | None" = None):

@@ -131,8 +131,7 @@ class FactoredMCTS(tune.Trainable):
                 joint = int(self.rng.integers(len(self.joint_actions)))
             else:
                 start = time.perf_counter()
-                joint, _ = search(self.obs, self._model_step, self.joint_actions, self.cfg.rollouts,
-                                  self.cfg.search_depth, self.cfg.gamma, self.cfg.ucb_constant, self.rng)
+                joint = self.plan(self.obs)
                 search_time, searched = search_time + time.perf_counter() - start, searched + 1
             self._act(joint)
         if len(self.train_data) >= self.cfg.batch_size:
@@ -146,10 +145,20 @@ class FactoredMCTS(tune.Trainable):
             "search_time_per_step_s": search_time / searched if searched else float("nan"),
         }
 
+    def plan(self, obs: np.ndarray) -> int:
+        """The joint action the search picks at ``obs`` with the learned model."""
+        joint, _ = search(obs, self._model_step, self.joint_actions, self.cfg.rollouts, self.cfg.search_depth,
+                          self.cfg.gamma, self.cfg.ucb_constant, self.rng)
+        return joint
+
+    def env_action(self, joint: int):
+        """Joint action ``joint`` as the env takes it: its components, or one int for a Discrete action."""
+        components = self.joint_actions[joint]
+        return components.astype(np.int64) if len(self.nvec) > 1 else int(components[0])
+
     def _act(self, joint: int) -> None:
         components = self.joint_actions[joint]
-        action = components.astype(np.int64) if len(self.nvec) > 1 else int(components[0])
-        next_obs, reward, terminated, truncated, info = self.env.step(action)
+        next_obs, reward, terminated, truncated, info = self.env.step(self.env_action(joint))
         row_in, row_out = transition_row(self.obs, components, next_obs, info, terminated)
         buffer = self.held_out if self.steps % self.cfg.held_out_every == self.cfg.held_out_every - 1 else self.train_data
         buffer.add(row_in, row_out)

@@ -142,15 +142,21 @@ def reseed_after_restore(algorithm, **kwargs) -> None:
     def seed_for(worker_index: int) -> int:
         return int(np.random.SeedSequence([config.seed, worker_index + 1, algorithm.iteration]).generate_state(1)[0])
 
-    def reseed(runner) -> None:  # the env runner's own fields for its seed and its first reset (env_runner.py)
-        runner._seed = seed_for(runner.worker_index or 0) + (1_000_000 if runner.config.in_evaluation else 0)
+    def reseed(runner) -> None:
+        seed_next_reset(runner, seed_for(runner.worker_index or 0) + (1_000_000 if runner.config.in_evaluation else 0))
         update_global_seed_if_necessary(runner.config.framework_str, runner._seed)
-        runner._needs_initial_reset = True
 
     update_global_seed_if_necessary(config.framework_str, seed_for(-1))
     for group in (algorithm.env_runner_group, getattr(algorithm, "eval_env_runner_group", None)):
         if group is not None:
             group.foreach_env_runner(reseed, local_env_runner=True)
+
+
+def seed_next_reset(runner, seed: int) -> None:
+    """Makes an env runner's next ``sample`` reset its envs with ``seed`` (``SingleAgentEnvRunner`` seeds only its
+    first reset, from the private ``_seed``, where ``_needs_initial_reset`` says one is due)."""
+    runner._seed = int(seed)
+    runner._needs_initial_reset = True
 
 
 def reseeding_after_restore(config):

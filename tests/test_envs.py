@@ -44,11 +44,16 @@ def test_every_env_renders_rgb_array_frames_that_follow_its_state(env_id, kwargs
     env = make_env(env_id, {**kwargs, "render_mode": "rgb_array"})
     assert "rgb_array" in env.metadata["render_modes"] and env.metadata["render_fps"] > 0  # RecordVideo reads both
     env.reset(seed=0)
+    env.action_space.seed(0)
     first = env.render()
     assert first.shape == shape and first.dtype == np.uint8
-    for _ in range(3):
-        env.step(env.action_space.sample())
-    assert not np.array_equal(env.render(), first)  # a frame shows the state, not a still
+    frames = []
+    for _ in range(10):  # (a Taxi move into a wall changes nothing: look at several steps)
+        terminated = env.step(env.action_space.sample())[2]
+        frames.append(env.render())
+        if terminated:
+            break
+    assert any(not np.array_equal(frame, first) for frame in frames)  # a frame shows the state, not a still
     env.close()
 
 
