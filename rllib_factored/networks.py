@@ -152,6 +152,7 @@ class ComponentValues(nn.Module):
             index[k, :n] = np.arange(offsets[k], offsets[k] + n)
         self.register_buffer("index", torch.as_tensor(index), persistent=False)
         self.register_buffer("nvec", torch.as_tensor(nvec), persistent=False)
+        self.sizes = tuple(nvec)
 
     @staticmethod
     def layout(nvec) -> list[list[int]]:
@@ -175,11 +176,14 @@ class ComponentValues(nn.Module):
 def component_epsilon(epsilon: float, nvec) -> float:
     """The per-component exploration rate e for which per-component epsilon-greedy takes the greedy joint action
     as often as joint epsilon-greedy with ``epsilon`` does: prod_k (1 - e (1 - 1/n_k)) = 1 - epsilon (1 - 1/N),
-    N = prod_k n_k (a random draw can land on the greedy value, in a component and in the joint). Bisection."""
+    N = prod_k n_k (a random draw can land on the greedy value, in a component and in the joint). Closed form
+    where the components are alike, else bisection; called on the acting path as the schedule moves."""
     if epsilon <= 0 or epsilon >= 1:
         return float(min(max(epsilon, 0.0), 1.0))
     log_n = np.log(np.asarray(nvec, float))
     target = np.log1p(-epsilon * -np.expm1(-log_n.sum()))
+    if np.all(log_n == log_n[0]):  # (1 - e (1 - 1/n))^K = 1 - epsilon (1 - 1/N)
+        return float(-np.expm1(target / len(log_n)) / -np.expm1(-log_n[0]))
     low, high = 0.0, 1.0
     for _ in range(60):
         mid = (low + high) / 2

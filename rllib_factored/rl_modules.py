@@ -135,7 +135,7 @@ class FactoredDQNModule(_MatchingState, DefaultDQNTorchRLModule):
         self.epsilon_schedule.update(t)
         epsilon = float(self.epsilon_schedule.get_current_value())
         if self._component_epsilon[0] != epsilon:
-            self._component_epsilon = (epsilon, component_epsilon(epsilon, self.action_values.nvec.tolist()))
+            self._component_epsilon = (epsilon, component_epsilon(epsilon, self.action_values.sizes))
         nvec = self.action_values.nvec
         random = (torch.rand(greedy.shape, device=greedy.device) * nvec).long()
         explore = torch.rand(greedy.shape, device=greedy.device) < self._component_epsilon[1]
