@@ -7,6 +7,8 @@
     rllib benchmark SUITE|EXPERIMENT --preset smoke|local|long|paper [--sizes N ...] [--storage-path DIR]
                 [--address ADDR] [--resume]
     rllib compare RESULTS [RESULTS ...] [--plot FILE.png] [--plots DIR] [--save DIR]   (rllib_factored.compare)
+    rllib graph discover --env ID --steps N [--out graph.yaml] | check --env ID --graph graph.yaml --steps N
+                                                                                   (rllib_factored.graph_cli)
 
 ``train`` and ``benchmark`` end with ``compare``'s report of each experiment they ran. On a local Ray, a trial whose
 env runners do not fit samples on the learner's process (``--exact-resources`` refuses it instead).
@@ -35,6 +37,14 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.command == "evaluate":
         return _evaluate(args)
+    if args.command == "graph":
+        from rllib_factored import graph_cli
+
+        try:
+            return graph_cli.main(args)
+        except ValueError as e:
+            print(f"rllib: error: {e}", file=sys.stderr)
+            return 2
     if args.command == "compare":
         from rllib_factored import compare
 
@@ -340,6 +350,11 @@ def _parser() -> argparse.ArgumentParser:
     compare.add_arguments(commands.add_parser(
         "compare", help="factored vs ordinary: final returns, sample efficiency, model loss, plots",
         description=compare.__doc__.split("\n\n")[0]))
+    from rllib_factored import graph_cli
+
+    graph_cli.add_arguments(commands.add_parser(
+        "graph", help="discover a transition graph from an env's transitions, or check one against them",
+        description=graph_cli.__doc__.split("\n\n")[0]))
     return parser
 
 

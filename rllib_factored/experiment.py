@@ -171,7 +171,7 @@ def load_file(path, overrides: Mapping | None = None, stop: Mapping | None = Non
     if not isinstance(data, dict) or not data:
         raise ValueError(f"{path}: expected {{experiment_name: {{run: ..., env: ..., config: ...}}}}")
     return [from_spec(name, spec, overrides=overrides, stop=stop, num_samples=num_samples,
-                      storage_path=storage_path, where=f"{path}: experiment {name!r}")
+                      storage_path=storage_path, where=f"{path}: experiment {name!r}", base_dir=path.parent)
             for name, spec in data.items()]
 
 
@@ -190,7 +190,10 @@ class UniqueKeyLoader(yaml.SafeLoader):
 
 
 def from_spec(name: str, spec: Mapping, overrides: Mapping | None = None, stop: Mapping | None = None,
-              num_samples: int | None = None, storage_path: str | None = None, where: str = "") -> Experiment:
+              num_samples: int | None = None, storage_path: str | None = None, where: str = "",
+              base_dir: Path | None = None) -> Experiment:
+    """One experiment from its spec; graph files its config names are relative to ``base_dir`` (the YAML's
+    folder), those of ``overrides`` (``--config``) to the working directory."""
     where = where or f"experiment {name!r}"
     if not isinstance(spec, Mapping):
         raise ValueError(f"{where}: expected a mapping with 'run', 'env' and 'config'")
@@ -205,7 +208,8 @@ def from_spec(name: str, spec: Mapping, overrides: Mapping | None = None, stop: 
     for key, value in (("config", spec.get("config")), ("stop", spec.get("stop"))):
         if value is not None and not isinstance(value, Mapping):
             raise ValueError(f"{where}: {key!r} must be a mapping, got {value!r}")
-    raw = _deep_merge(_without_aliases(dict(spec.get("config") or {}), overrides or {}), dict(overrides or {}))
+    own = _graph_files(dict(spec.get("config") or {}), run, base_dir or Path.cwd(), where)
+    raw = _deep_merge(_without_aliases(own, overrides or {}), _graph_files(dict(overrides or {}), run, Path.cwd(), where))
     env = raw.pop("env", spec.get("env"))
     if env is None:
         raise ValueError(f"{where}: 'env' is missing")
@@ -246,11 +250,38 @@ VALUE_CHECKS = {
 }
 
 
+def _graph_files(config: dict, run: str, base_dir: Path, where: str) -> dict:
+    """``config`` with the graph files it names (model_config's ``graph`` and ``value_graph``, FactoredMCTS's
+    ``graph``; also inside a ``grid_search``) made absolute against ``base_dir``; a missing file is an error."""
+    from rllib_factored.graph import is_graph_file
+
+    def absolute(key: str, value):
+        if schema.is_search(value):
+            return {**value, "grid_search": [absolute(key, option) for option in value["grid_search"]]}
+        if not is_graph_file(value):
+            return value
+        path = (base_dir / Path(value).expanduser()).resolve()
+        if not path.is_file():
+            raise ValueError(f"{where}: {key} names the graph file {value!r}, which does not exist ({path})")
+        return str(path)
+
+    if run in DICT_CONFIGS:
+        return {**config, "graph": absolute("'graph'", config["graph"])} if "graph" in config else config
+    model_config = config.get("model_config")
+    if isinstance(model_config, Mapping):
+        config["model_config"] = {k: absolute(f"model_config {k!r}", v) if k in ("graph", "value_graph") else v
+                                  for k, v in model_config.items()}
+    return config
+
+
 def translate(run: str, env: str, raw: Mapping, where: str = "config"):
     """The AlgorithmConfig for ``run`` on ``env`` from a config dict in old or new key names."""
     if run in DICT_CONFIGS:
         schema.check_keys(_load(DICT_CONFIGS[run]), raw, f"{where}: {run} config")
-        return {**copy.deepcopy(dict(raw)), "env": env}
+        raw = copy.deepcopy(dict(raw))
+        if "graph" in raw:  # read here, on the driver: a trial on another node has no such file
+            raw["graph"] = _transition_graph_file(raw["graph"], env, raw.get("env_config") or {}, where)
+        return {**raw, "env": env}
     config = algorithm_class(run).get_default_config()
     known = set(config.to_dict())
     raw = copy.deepcopy(dict(raw))
@@ -343,6 +374,21 @@ def translate(run: str, env: str, raw: Mapping, where: str = "config"):
     if model_config is not None or module is not None:
         _set_module(config, run, module, model_config, where)
     return config
+
+
+def _transition_graph_file(value, env, env_config, where: str):
+    """FactoredMCTS's ``graph`` with graph files read (a grid over files included), sizes checked where the env
+    config is fixed."""
+    from rllib_factored.graph import FactoredGraph, graph_of_kind, is_graph_file
+    from rllib_factored.model_config import graph_file
+
+    if schema.is_search(value):
+        return {**value, "grid_search": [_transition_graph_file(v, env, env_config, where) for v in value["grid_search"]]}
+    if not is_graph_file(value):
+        return value
+    if schema.contains_search(env_config):
+        return graph_of_kind(FactoredGraph.load(value), "transition", f"{where}: graph file {value!r}").to_dict()
+    return graph_file(value, "transition", env, env_config, f"{where}: 'graph'").to_dict()
 
 
 def _classic_model(model, model_config, where: str) -> dict:

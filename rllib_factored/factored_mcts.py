@@ -37,8 +37,11 @@ MAX_JOINT_ACTIONS = 2 ** 12
 
 
 def _optional_graph(name: str, value):
+    from rllib_factored.graph import FactoredGraph, graph_of_kind, is_graph_file
     from rllib_factored.model_config import _graph
 
+    if is_graph_file(value):  # a file rllib graph discover wrote: its transition graph
+        return graph_of_kind(FactoredGraph.load(value), "transition", f"{name}: graph file {value!r}")
     return None if value is None else _graph(name, value)
 
 
@@ -51,8 +54,8 @@ class MCTSConfig:
 
     env: str = schema.key("rllib_factored/MultiCartPole-v0", schema.text, "the env id (a discrete action)")
     env_config: dict = schema.key(None, schema.mapping, "the env's config", factory=dict)
-    graph: Any = schema.key(None, _optional_graph, "the transition graph as a dict (default: the env's "
-                            "`transition` kind), e.g. one that `rllib graph discover` wrote")
+    graph: Any = schema.key(None, _optional_graph, "the transition graph, as a dict or a graph file "
+                            "(default: the env's `transition` kind), e.g. one that `rllib graph discover` wrote")
     rollouts: int = schema.key(50, schema.positive_int, "UCT rollouts per real step (Table 1: \"MCTS rollouts\")")
     search_depth: int = schema.key(2, schema.positive_int, "the depth of a rollout (the tables' \"horizon\")")
     gamma: float = schema.key(0.9, schema.discount, "the search's discount")

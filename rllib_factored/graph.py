@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Mapping, NamedTuple, Sequence
 
 import numpy as np
@@ -259,6 +260,31 @@ class FactoredGraph:
                 raise ValueError(f"Factored graph has {have} {side} but{where} there are {want}{detail}")
         return self
 
+    # ------------------------------------------------------------------ files
+    def save(self, path) -> None:
+        """Writes the plain form as YAML (``rllib graph discover --out``; a tuned example's ``graph: FILE``)."""
+        import yaml
+
+        Path(path).write_text(yaml.safe_dump(self.to_dict(), sort_keys=False, default_flow_style=None))
+
+    @classmethod
+    def load(cls, path) -> "FactoredGraph":
+        """Reads a graph file that :meth:`save` wrote (or any YAML/JSON of the plain form), with ``yaml.safe_load``;
+        a missing or malformed file is a ValueError naming it."""
+        import yaml
+
+        path = Path(path)
+        if not path.is_file():
+            raise ValueError(f"graph file {str(path)!r} does not exist")
+        try:
+            data = yaml.safe_load(path.read_text())
+        except yaml.YAMLError as e:
+            raise ValueError(f"graph file {str(path)!r} is not valid YAML: {' '.join(str(e).split())}") from None
+        try:
+            return cls.from_dict(data)
+        except ValueError as e:
+            raise ValueError(f"graph file {str(path)!r}: {e}") from None
+
     def __eq__(self, other):
         return isinstance(other, FactoredGraph) and self.to_dict() == other.to_dict()
 
@@ -280,9 +306,11 @@ class FactoredGraph:
     def __repr__(self) -> str:
         return f"FactoredGraph.from_dict({self.to_dict()!r})"
 
-    def draw(self, path=None, title: str | None = None):
+    def draw(self, path=None, title: str | None = None, reference: "FactoredGraph | None" = None):
         """Draws the bipartite graph (inputs left, outputs right, one edge per parent) like the paper's Figure 2.
 
+        With a ``reference`` graph of the same groups (an env's own, beside one discovered from data), the edges
+        where the two differ are marked: this graph's alone in orange, the reference's alone dashed red.
         Saves a PNG when ``path`` is given; returns the matplotlib figure.
         """
         import matplotlib.pyplot as plt
@@ -292,9 +320,16 @@ class FactoredGraph:
         fig, ax = plt.subplots(figsize=(6.5, 0.9 + 0.38 * rows))
         y_in = {name: rows - 1 - k * (rows - 1) / max(len(ins) - 1, 1) for k, name in enumerate(ins)}
         y_out = {name: rows - 1 - k * (rows - 1) / max(len(outs) - 1, 1) for k, name in enumerate(outs)}
-        for out, parents in self.parents.items():
-            for name in parents:
-                ax.plot([0, 1], [y_in[name], y_out[out]], color="0.6", lw=0.8, zorder=1)
+        if reference is not None and (list(reference.inputs) != ins or list(reference.outputs) != outs):
+            raise ValueError("draw: the reference graph must have the same input and output groups")
+        ours = {(out, name) for out, parents in self.parents.items() for name in parents}
+        theirs = ours if reference is None else {(o, n) for o, parents in reference.parents.items() for n in parents}
+        styles = {"both": dict(color="0.6", lw=0.8), "only here": dict(color="tab:orange", lw=1.6),
+                  "only in the reference": dict(color="tab:red", lw=1.2, ls="--")}
+        for kind, edges in (("both", ours & theirs), ("only here", ours - theirs), ("only in the reference", theirs - ours)):
+            for k, (out, name) in enumerate(sorted(edges)):
+                ax.plot([0, 1], [y_in[name], y_out[out]], zorder=1, label=kind if k == 0 and kind != "both" else None,
+                        **styles[kind])
         ax.scatter([0] * len(ins), list(y_in.values()), s=90, color="tab:blue", zorder=2, label="inputs")
         ax.scatter([1] * len(outs), list(y_out.values()), s=90, color="tab:green", zorder=2, label="outputs")
         for name, y in y_in.items():
@@ -306,6 +341,8 @@ class FactoredGraph:
         ax.set_xlim(-0.9, 1.9)
         ax.set_ylim(-0.7, rows - 0.3)
         ax.axis("off")
+        if ours != theirs:
+            ax.legend(loc="lower center", fontsize=7, frameon=False, ncol=2, bbox_to_anchor=(0.5, -0.08))
         ax.set_title(title or f"{self.n_inputs} inputs -> {self.n_outputs} outputs", fontsize=10)
         fig.tight_layout()
         if path is not None:
@@ -430,6 +467,43 @@ def transition_graph(observation: Mapping[str, Sequence[int]], action: Mapping[s
                            rewards=list(reward_parents))
 
 
+def _ancestors(transition: TransitionGraph, reward: str) -> set[str]:
+    """The observation groups that can reach a reward component through the dynamics (the backward closure over
+    the next-observation parents)."""
+    observation = set(transition.observation)
+    reach = {p for p in transition.parents[reward] if p in observation}
+    frontier = set(reach)
+    while frontier:
+        frontier = {p for g in frontier for p in transition.parents[transition.next(g)] if p in observation} - reach
+        reach |= frontier
+    return reach
+
+
+def policy_graph(transition: TransitionGraph) -> FactoredGraph:
+    """Observation -> action components, from a :class:`TransitionGraph` (one discovered from data, say).
+
+    Action component a sees the observation groups that are ancestors (:func:`value_graph`'s closure) of the
+    reward components a can reach: directly, or through the next value of an observation group that is such an
+    ancestor. For BitFlip that is bit i and target i for flip i. An action that reaches no reward is an error
+    naming it: no policy graph says what it should see.
+    """
+    if not isinstance(transition, TransitionGraph):
+        raise ValueError(f"policy_graph needs a TransitionGraph, got {type(transition).__name__}")
+    ancestors = {r: _ancestors(transition, r) for r in transition.rewards}
+    parents = {}
+    for a in transition.action:
+        moves = {g for g in transition.observation if a in transition.parents[transition.next(g)]}
+        reached = [r for r in transition.rewards if a in transition.parents[r] or moves & ancestors[r]]
+        seen = set().union(*(ancestors[r] for r in reached)) if reached else set()
+        if not seen:
+            raise ValueError(f"policy_graph: action group {a!r} reaches no reward component (through "
+                             f"{sorted(moves) or 'no observation group'}), so no observation matters to it")
+        parents[a] = [g for g in transition.observation if g in seen]
+    n_obs = transition.n_obs
+    return FactoredGraph({g: list(transition.inputs[g]) for g in transition.observation},
+                         {a: [i - n_obs for i in transition.inputs[a]] for a in transition.action}, parents)
+
+
 def value_graph(transition: TransitionGraph) -> FactoredGraph:
     """Observation -> one value per reward component, from a :class:`TransitionGraph`.
 
@@ -440,14 +514,29 @@ def value_graph(transition: TransitionGraph) -> FactoredGraph:
     if not isinstance(transition, TransitionGraph):
         raise ValueError(f"value_graph needs a TransitionGraph (observation, action, rewards named), got "
                          f"{type(transition).__name__}")
-    observation = set(transition.observation)
     parents = {}
     for r in transition.rewards:
-        reach = {p for p in transition.parents[r] if p in observation}
-        frontier = set(reach)
-        while frontier:
-            frontier = {p for g in frontier for p in transition.parents[transition.next(g)] if p in observation} - reach
-            reach |= frontier
+        reach = _ancestors(transition, r)
         parents[r] = [g for g in transition.observation if g in reach]
     inputs = {name: list(transition.inputs[name]) for name in transition.observation}
     return FactoredGraph(inputs, {r: [k] for k, r in enumerate(transition.rewards)}, parents)
+
+
+#: A string ending so is a graph file (``model_config: {graph: graph.yaml}``); any other string is a graph kind.
+GRAPH_FILE_SUFFIXES = (".yaml", ".yml", ".json")
+
+
+def is_graph_file(value) -> bool:
+    return isinstance(value, str) and value.lower().endswith(GRAPH_FILE_SUFFIXES)
+
+
+def graph_of_kind(graph: FactoredGraph, kind: str, where: str = "graph") -> FactoredGraph:
+    """The ``kind`` graph (``policy``, ``value``, ``transition``) that a graph file gives: a transition graph
+    gives all three (:func:`policy_graph`, :func:`value_graph`, itself); any other graph is used as it is, as a
+    policy or value graph."""
+    if isinstance(graph, TransitionGraph):
+        return {"policy": policy_graph, "value": value_graph, "transition": lambda g: g}[kind](graph)
+    if kind == "transition":
+        raise ValueError(f"{where} holds no transition graph (no 'transition' entry naming its observation, action "
+                         f"and reward groups), and a transition graph is needed here")
+    return graph

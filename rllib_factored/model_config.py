@@ -22,7 +22,7 @@ from typing import Any, Mapping
 import gymnasium as gym
 
 from rllib_factored import schema, upstream
-from rllib_factored.graph import FactoredGraph
+from rllib_factored.graph import FactoredGraph, graph_of_kind, is_graph_file
 from rllib_factored.nn import ACTIVATIONS, MODES
 
 CRITICS = ("ordinary", "factored", "none")
@@ -31,6 +31,9 @@ PPO_KEYS, DQN_KEYS = ("critic", "value_graph", "critic_hiddens"), ("action_nvec"
 
 
 def _graph(name: str, value):
+    if is_graph_file(value):
+        raise ValueError(f"{name} is the graph file {value!r}: a module takes the graph itself, as a dict. "
+                         f"rllib train and with_factored_model read graph files (FactoredGraph.load reads one)")
     if isinstance(value, str):
         raise ValueError(f"{name} is the graph kind {value!r}: a module takes the graph itself, as a dict. Build "
                          f"model_config with rllib_factored.with_factored_model(config, ...), which resolves kinds of "
@@ -200,6 +203,11 @@ def resolve_model_config(model_config: Mapping, env, env_config: Mapping, dqn: b
     if schema.contains_search(env_config):
         from ray import tune
 
+        searched = [key for key, value in wanted.items() if schema.is_search(value)]
+        if searched:
+            raise ValueError(f"model_config {searched[0]!r} and env_config both hold a Tune search: a graph is "
+                             f"resolved per env, so search one of them (one experiment per env size, say)")
+
         for key, value in wanted.items():
             out[key] = tune.sample_from(_PerTrial(key, value, env))
         return out
@@ -218,12 +226,39 @@ class _PerTrial:
         return _resolve(self.key, self.value, self.env, upstream.trial_env_config(spec))
 
 
+#: The graph kind each graph key of model_config needs.
+KIND_OF_KEY = {"graph": "policy", "value_graph": "value"}
+
+
 def _resolve(key: str, value, env, env_config):
     if key == "action_nvec":
         return list(with_env(env, env_config, _action_components)) if value is None else value
+    if schema.is_search(value):
+        return {"grid_search": [_resolve(key, option, env, env_config) for option in value["grid_search"]]}
+    if is_graph_file(value):
+        return graph_file(value, KIND_OF_KEY[key], env, env_config, f"model_config {key!r}").to_dict()
     if isinstance(value, str):
         return env_graph(env, env_config, value).to_dict()
     return value.to_dict() if isinstance(value, FactoredGraph) else value
+
+
+def graph_file(path: str, kind: str, env, env_config, where: str) -> FactoredGraph:
+    """The ``kind`` graph a graph file gives (:func:`~rllib_factored.graph.graph_of_kind`), checked against the
+    sizes of the env's own graph of that kind where it has one; a mistake is a ValueError naming the file."""
+    where = f"{where}: graph file {path!r}"
+    try:
+        graph = graph_of_kind(FactoredGraph.load(path), kind, where)
+    except ValueError as e:
+        raise ValueError(f"{where}: {e}" if where not in str(e) and path not in str(e) else str(e)) from None
+    try:
+        own = env_graph(env, env_config, kind)
+    except ValueError:  # an env with no graphs of its own: the module's build checks the sizes
+        return graph
+    try:
+        name = env if isinstance(env, str) else _name(env)
+        return graph.check_sizes(own.n_inputs, own.n_outputs, f"in {name}'s own {kind} graph (its env config's)")
+    except ValueError as e:
+        raise ValueError(f"{where}: {e}") from None
 
 
 def env_graph(env, env_config: Mapping | None, kind: str) -> FactoredGraph:

@@ -1,0 +1,125 @@
+"""Beyond the paper: how well discovery recovers each env's hand-written transition graph from random-policy data.
+
+    python benchmarks/graph_discovery.py recover [--envs ...] [--sizes 1000 5000 20000] [--seeds 0 1 2 3 4]
+                                                 [--out benchmarks/results/graph-recovery.csv] [--resume]
+    python benchmarks/graph_discovery.py report [--csv benchmarks/results/graph-recovery.csv]
+
+``recover`` collects N transitions of a random policy per (env, N, seed), runs
+:func:`rllib_factored.discovery.discover` with its defaults over the env's own groups, and appends one row to the
+CSV: edge precision and recall against the env's hand-written graph (identity edges left out), the same with the
+``done`` edges left out too, the edges found and missed, and the wall time of collection and discovery.
+``--resume`` skips the (env, N, seed) rows the CSV has. ``report`` prints the table of RESULTS.md from the CSV.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import time
+from pathlib import Path
+
+ENVS = {
+    "multi-cartpole-4": ("rllib_factored/MultiCartPole-v0", {"num_cartpoles": 4}),
+    "bitflip-8": ("rllib_factored/BitFlip-v0", {"n_bits": 8}),
+    "simple-taxi": ("rllib_factored/SimpleTaxi-v0", {}),
+    "multi-cartpole-8": ("rllib_factored/MultiCartPole-v0", {"num_cartpoles": 8}),
+}
+FIELDS = ["env", "n", "seed", "precision", "recall", "precision_no_done", "recall_no_done", "edges_found",
+          "edges_true", "extra", "missing", "seconds"]
+DEFAULT_CSV = Path(__file__).parent / "results" / "graph-recovery.csv"
+
+
+def recover(env_name: str, n: int, seed: int) -> dict:
+    import rllib_factored  # noqa: F401  (registers the envs)
+    from rllib_factored.discovery import Transitions, discover, recovery
+    from rllib_factored.model_config import env_graph
+
+    env, config = ENVS[env_name]
+    start = time.perf_counter()
+    data = Transitions.collect(env, n, config, seed=seed)
+    truth = env_graph(env, config, "transition")
+    found = discover(data, truth, seed=seed)
+    seconds = time.perf_counter() - start
+    kept = found.edges[found.edges.kept & ~found.edges.forced]  # a fallback edge is not a found one
+    found_edges = set(zip(kept.output, kept.input))
+    all_r = _scores(found_edges, truth, recovery)
+    no_done = _scores({e for e in found_edges if e[0] != "done"}, truth, recovery, without="done")
+    return {"env": env_name, "n": n, "seed": seed, "precision": all_r["precision"], "recall": all_r["recall"],
+            "precision_no_done": no_done["precision"], "recall_no_done": no_done["recall"],
+            "edges_found": len(found_edges), "edges_true": all_r["n_true"],
+            "extra": " ".join(f"{o}<-{i}" for o, i in all_r["extra"]),
+            "missing": " ".join(f"{o}<-{i}" for o, i in all_r["missing"] if o != "done") +
+                       (f" +{sum(o == 'done' for o, _ in all_r['missing'])} done" if any(
+                           o == "done" for o, _ in all_r["missing"]) else ""),
+            "seconds": round(seconds, 1)}
+
+
+def _scores(found_edges: set, truth, recovery, without: str | None = None) -> dict:
+    from rllib_factored.discovery import edges_of
+
+    true_edges = {e for e in edges_of(truth) if e[0] != without}
+    hits = len(found_edges & true_edges)
+    return {"precision": round(hits / len(found_edges), 4) if found_edges else 1.0,
+            "recall": round(hits / len(true_edges), 4), "n_true": len(true_edges),
+            "extra": sorted(found_edges - true_edges), "missing": sorted(true_edges - found_edges)}
+
+
+def main_recover(args) -> None:
+    done = set()
+    if args.resume and args.out.is_file():
+        with args.out.open() as f:
+            done = {(r["env"], int(r["n"]), int(r["seed"])) for r in csv.DictReader(f)}
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    new = not args.out.is_file() or not args.resume
+    with args.out.open("w" if new else "a", newline="") as f:
+        writer = csv.DictWriter(f, FIELDS)
+        if new:
+            writer.writeheader()
+        for env in args.envs:
+            for n in args.sizes:
+                for seed in args.seeds:
+                    if (env, n, seed) in done:
+                        continue
+                    row = recover(env, n, seed)
+                    writer.writerow(row)
+                    f.flush()
+                    print(f"{env:17s} N={n:>6,} seed {seed}: precision {row['precision']:.2f} recall "
+                          f"{row['recall']:.2f} (without done: {row['precision_no_done']:.2f} / "
+                          f"{row['recall_no_done']:.2f}), {row['seconds']:.0f} s; extra: {row['extra'] or '-'}",
+                          flush=True)
+
+
+def main_report(args) -> None:
+    import pandas as pd
+
+    rows = pd.read_csv(args.csv)
+    table = rows.groupby(["env", "n"], sort=False).agg(
+        seeds=("seed", "count"), precision=("precision", "mean"), recall=("recall", "mean"),
+        precision_no_done=("precision_no_done", "mean"), recall_no_done=("recall_no_done", "mean"),
+        min_recall_no_done=("recall_no_done", "min"), seconds=("seconds", "mean"))
+    print("| env | N | seeds | precision | recall | precision, no done | recall, no done (worst seed) | s per run |")
+    print("|---|---|---|---|---|---|---|---|")
+    for (env, n), r in table.iterrows():
+        print(f"| {env} | {n:,} | {r.seeds} | {r.precision:.2f} | {r.recall:.2f} | {r.precision_no_done:.2f} | "
+              f"{r.recall_no_done:.2f} ({r.min_recall_no_done:.2f}) | {r.seconds:.0f} |")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+    rec = commands.add_parser("recover")
+    rec.add_argument("--envs", nargs="+", choices=list(ENVS), default=list(ENVS))
+    rec.add_argument("--sizes", nargs="+", type=int, default=[1000, 5000, 20000])
+    rec.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
+    rec.add_argument("--out", type=Path, default=DEFAULT_CSV)
+    rec.add_argument("--resume", action="store_true", help="skip the rows the CSV already has")
+    rep = commands.add_parser("report")
+    rep.add_argument("--csv", type=Path, default=DEFAULT_CSV)
+    args = parser.parse_args()
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    main_recover(args) if args.command == "recover" else main_report(args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,194 @@
+"""Beyond the paper: learning with a discovered graph, and the cost of a wrong graph.
+
+    python benchmarks/wrong_graph.py dqn-bitflip   [--variants ...] [--seeds 0 1 2 3 4] [--resume]
+    python benchmarks/wrong_graph.py mcts-cartpole [--variants ...] [--seeds 0 1 2 3 4] [--resume]
+    python benchmarks/wrong_graph.py report [--csv ...]
+
+Each experiment is a RESULTS.md row run again with another graph, at that row's budget and the tuned example's
+values: factored DQN on BitFlip-8 (``tuned_examples/bitflip_dqn.yaml``, 20,000 steps; its graph is the Q-function's
+over the 8 flips) and Factored MCTS on Multi-CartPole-4 (``tuned_examples/mcts_cartpole.yaml`` at the suite's
+``local`` 5,000 steps; its graph is the transition graph). The variants:
+
+  hand        the env's own graph                 dense       the ordinary NN (the graph made dense)
+  discovered  discovered from 5,000 random-policy transitions of the same seed (DQN: the policy graph derived
+              from it by rllib_factored.graph.policy_graph)
+  drop-P      the env's graph with a fraction P of its edges dropped (never an output's last), one corruption per
+              seed (numpy's generator seeded with the seed)
+  add-P       the same number of false edges added instead
+
+Every run is a real training in this process (Ray started with 1 CPU); one row per run goes to the CSV: the
+final return (the last iteration's mean episode return), the mean of the last three, the number of edges
+dropped/added, and for MCTS whether ``check_graph`` on 5,000 transitions flags each dropped edge.
+``--resume`` skips the (variant, seed) rows the CSV has.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+RESULTS = Path(__file__).parent / "results"
+EXAMPLES = Path(__file__).resolve().parents[1] / "tuned_examples"
+FRACTIONS = (0.1, 0.25, 0.5)
+VARIANTS = ["hand", "discovered", "dense", *[f"{k}-{p}" for k in ("drop", "add") for p in FRACTIONS]]
+EXPERIMENTS = {
+    "dqn-bitflip": dict(file="bitflip_dqn.yaml", env="rllib_factored/BitFlip-v0", env_config={"n_bits": 8},
+                        kind="policy", steps=20_000),
+    "mcts-cartpole": dict(file="mcts_cartpole.yaml", env="rllib_factored/MultiCartPole-v0",
+                          env_config={"num_cartpoles": 4}, kind="transition", steps=5_000),
+}
+FIELDS = ["experiment", "variant", "seed", "final_return", "last3_return", "edges_changed", "flagged", "seconds"]
+
+
+def corrupt(graph, fraction: float, add: bool, rng: np.random.Generator):
+    """``graph`` with round(fraction x its edges) edges dropped (never an output's last) or false ones added."""
+    import dataclasses
+
+    edges = [(o, p) for o, parents in graph.parents.items() for p in parents]
+    k = max(1, round(fraction * len(edges)))
+    parents = {o: list(p) for o, p in graph.parents.items()}
+    if add:
+        absent = [(o, i) for o in graph.outputs for i in graph.inputs if i not in parents[o]]
+        chosen = [absent[j] for j in rng.choice(len(absent), size=k, replace=False)]
+        for o, i in chosen:
+            parents[o].append(i)
+    else:
+        chosen = []
+        for j in rng.permutation(len(edges)):
+            o, p = edges[j]
+            if len(chosen) < k and len(parents[o]) > 1:
+                parents[o].remove(p)
+                chosen.append((o, p))
+    order = list(graph.inputs)
+    parents = {o: sorted(p, key=order.index) for o, p in parents.items()}
+    return dataclasses.replace(graph, parents=parents, sharing=None), chosen
+
+
+def graph_for(name: str, variant: str, seed: int):
+    """(the graph of this variant as the experiment's graph key wants it, the edges changed)."""
+    from rllib_factored.discovery import Transitions, discover
+    from rllib_factored.graph import graph_of_kind
+    from rllib_factored.model_config import env_graph
+
+    spec = EXPERIMENTS[name]
+    own = env_graph(spec["env"], spec["env_config"], spec["kind"])
+    if variant in ("hand", "dense"):
+        return own, []
+    if variant == "discovered":
+        truth = env_graph(spec["env"], spec["env_config"], "transition")
+        data = Transitions.collect(spec["env"], 5000, spec["env_config"], seed=seed)
+        found = discover(data, truth, seed=seed).graph
+        return graph_of_kind(found, spec["kind"]), []
+    kind, fraction = variant.split("-")
+    return corrupt(own, float(fraction), kind == "add", np.random.default_rng(seed))
+
+
+def run(name: str, variant: str, seed: int) -> dict:
+    import ray
+
+    import rllib_factored  # noqa: F401
+    from rllib_factored.experiment import load_file
+
+    spec = EXPERIMENTS[name]
+    start = time.perf_counter()
+    graph, changed = graph_for(name, variant, seed)
+    if name == "dqn-bitflip":
+        overrides = {"env_config": {"n_bits": 8, "joint_action": True}, "seed": seed,
+                     "model_config": {"dense": variant == "dense", "graph": graph.to_dict()}}
+    else:
+        overrides = {"env_config": spec["env_config"], "seed": seed, "dense": variant == "dense",
+                     "graph": graph.to_dict()}
+    experiment = load_file(EXAMPLES / spec["file"], overrides=overrides)[0]
+    ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
+    try:
+        if isinstance(experiment.config, dict):  # FactoredMCTS: a Tune Trainable of a plain config
+            algo = experiment.trainable(config=experiment.config)
+        else:
+            (config,) = experiment.trial_configs()
+            algo = config.build_algo()
+        returns = []
+        while True:
+            result = algo.train()
+            ret = result.get("env_runners", {}).get("episode_return_mean",
+                                                    result.get("env_runners/episode_return_mean"))
+            returns.append(np.nan if ret is None else float(ret))
+            steps = result.get("num_env_steps_sampled_lifetime", 0)
+            if steps >= spec["steps"]:
+                break
+        algo.stop()
+    finally:
+        ray.shutdown()
+    flagged = ""
+    if name == "mcts-cartpole" and variant.startswith("drop"):
+        from rllib_factored.discovery import Transitions, check_graph
+
+        data = Transitions.collect(spec["env"], 5000, spec["env_config"], seed=seed)
+        missing = set(zip(*[check_graph(graph, data, seed=seed).missing[c] for c in ("output", "input")]))
+        flagged = f"{sum(e in missing for e in changed)}/{len(changed)}"
+    return {"experiment": name, "variant": variant, "seed": seed, "final_return": round(returns[-1], 4),
+            "last3_return": round(float(np.nanmean(returns[-3:])), 4),
+            "edges_changed": " ".join(f"{o}<-{i}" for o, i in changed), "flagged": flagged,
+            "seconds": round(time.perf_counter() - start, 1)}
+
+
+def main_run(args) -> None:
+    out = args.out or RESULTS / f"wrong-graph-{args.command}.csv"
+    done = set()
+    if args.resume and out.is_file():
+        with out.open() as f:
+            done = {(r["variant"], int(r["seed"])) for r in csv.DictReader(f)}
+    new = not (args.resume and out.is_file())
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with out.open("w" if new else "a", newline="") as f:
+        writer = csv.DictWriter(f, FIELDS)
+        if new:
+            writer.writeheader()
+        for seed in args.seeds:
+            for variant in args.variants:
+                if (variant, seed) in done:
+                    continue
+                row = run(args.command, variant, seed)
+                writer.writerow(row)
+                f.flush()
+                print(f"{args.command} {variant:10s} seed {seed}: final {row['final_return']:.3f} "
+                      f"(last 3: {row['last3_return']:.3f}), {row['seconds']:.0f} s {row['flagged']}", flush=True)
+
+
+def main_report(args) -> None:
+    import pandas as pd
+
+    for path in args.csv:
+        rows = pd.read_csv(path)
+        print(f"{path}:")
+        print("| variant | seeds | final return | per seed | check_graph flags the dropped edges |")
+        print("|---|---|---|---|---|")
+        for variant, r in rows.groupby("variant", sort=False):
+            flags = ", ".join(str(v) for v in r.flagged if isinstance(v, str)) or "—"
+            print(f"| {variant} | {len(r)} | {r.final_return.mean():.2f} ± {r.final_return.std(ddof=0):.2f} | "
+                  f"{', '.join(f'{v:.2f}' for v in r.final_return)} | {flags} |")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+    for name in EXPERIMENTS:
+        sub = commands.add_parser(name)
+        sub.add_argument("--variants", nargs="+", choices=VARIANTS, default=VARIANTS)
+        sub.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
+        sub.add_argument("--out", type=Path)
+        sub.add_argument("--resume", action="store_true", help="skip the runs the CSV already has")
+    rep = commands.add_parser("report")
+    rep.add_argument("--csv", nargs="+", type=Path,
+                     default=sorted(RESULTS.glob("wrong-graph-*.csv")))
+    args = parser.parse_args()
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    main_report(args) if args.command == "report" else main_run(args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,451 @@
+"""Factored graphs from data: :func:`discover` a transition graph from logged transitions, :func:`check_graph` a
+hand-written one against them.
+
+The method is Causal Dynamics Learning's (Wang et al. 2022): an output of the transition (a next-state group,
+a reward component, termination) depends on an input group when a model that sees the group predicts it
+better than one that does not. Both are this library's own model, fit together: one
+:class:`~rllib_factored.nn.FactoredMLP` in ``independent`` mode whose graph holds the full model and, for each
+of the G input groups, a copy of every output that sees every input group but that one: ``1 + G`` sub-networks,
+one batched matmul per layer, one fit.
+
+**The score** of edge ``g -> o``, on held-out transitions (used neither to fit nor to stop the fit), is the mean
+gain in o's predictive log-likelihood from seeing g, in nats per transition:
+``log p(o | all inputs) - log p(o | all inputs but g)``, an estimate of the conditional mutual information
+I(o; g | the other inputs), CDL's score. Each entry of o is Gaussian around its model's prediction, with the
+variance of that model's training residuals floored at :data:`VARIANCE_FLOOR` of the standardised target's,
+mixed with a broad component of weight :data:`OUTLIERS` (a rare transition every model misses then costs each a
+bounded amount); termination is Bernoulli.
+
+**The rule: a permutation null.** Two fits of the same inputs differ by more than their held-out samples
+suggest (measured: a model that lacks a pure-noise input scores 0.1-0.5 nats better or worse than the full
+one on Multi-CartPole), so a t-test over held-out transitions alone invents edges. Discovery therefore adds
+``decoys`` (default 4) input groups: copies of real input groups with their rows shuffled, which carry each
+group's values and no information, and scores dropping them like any other group. Per output, the decoys'
+mean gain is the null (what a useless input scores); their spread around it, pooled over outputs, is its
+noise. An edge is kept where its gain over the null is significant at level ``alpha / m`` (one-sided normal
+test, Bonferroni over the m tested edges: the chance of any false edge in the graph is at most ``alpha``,
+default 0.01) and at least ``min_gain`` nats (default 0.1: a dependence worth less than a tenth of a nat per
+transition is not worth a parameter; the pooled spread underestimates the noise of the noisier outputs, and on
+BitFlip-8 this is what keeps out significant gains of 0.02-0.04 nats from inputs the env's code does not read,
+where its true edges gain 2.3-2.8). All of o's models start from the same weights and
+see the same minibatches and stop at the same step, so what differs at the end is the input left out.
+``next_g <- g`` is always kept, not tested: the model predicts the change from g, so g reaches next_g through
+the identity (a variable that never changes shows no dependence on itself, and must still carry over). An
+output with no edge kept keeps its best-scoring input (a graph output needs a parent); the table says so.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Mapping, Sequence
+
+import numpy as np
+import pandas as pd
+import torch
+import torch.nn.functional as F
+
+from rllib_factored.graph import FactoredGraph, TransitionGraph, transition_graph
+from rllib_factored.nn import BlockLinear
+
+#: The residual variance below which two fits count as equally exact, in units of the standardised target's.
+VARIANCE_FLOOR = 0.01
+#: The weight of the broad component (the target's own spread) in each entry's predictive density: a rare
+#: transition the models all miss then costs each a bounded amount, rather than deciding the mean gain.
+OUTLIERS = 0.01
+Progress = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class Transitions:
+    """Logged transitions: ``obs`` and ``next_obs`` (N, n_obs), ``action`` (N, n_components), ``rewards`` the
+    reward components (N, n_rewards), ``done`` terminations (N,). Truncations are not transitions of the dynamics:
+    a step that was cut off is logged as it happened, with ``done`` false."""
+
+    obs: np.ndarray
+    action: np.ndarray
+    next_obs: np.ndarray
+    rewards: np.ndarray
+    done: np.ndarray
+
+    def __post_init__(self):
+        arrays = {f.name: np.asarray(getattr(self, f.name), dtype=np.float32) for f in dataclasses.fields(self)}
+        for name in ("action", "rewards"):
+            if arrays[name].ndim == 1:
+                arrays[name] = arrays[name][:, None]
+        n = len(arrays["obs"])
+        for name, a in arrays.items():
+            want = 1 if name == "done" else 2
+            if a.ndim != want or len(a) != n:
+                raise ValueError(f"Transitions {name!r} must be {'(N,)' if want == 1 else '(N, width)'} with the "
+                                 f"obs' N = {n}, got shape {a.shape}")
+            if not np.isfinite(a).all():
+                raise ValueError(f"Transitions {name!r} has non-finite values")
+        if arrays["next_obs"].shape != arrays["obs"].shape:
+            raise ValueError(f"Transitions 'next_obs' {arrays['next_obs'].shape} and 'obs' {arrays['obs'].shape} differ")
+        for name, a in arrays.items():
+            object.__setattr__(self, name, a)
+
+    def __len__(self) -> int:
+        return len(self.obs)
+
+    @property
+    def inputs(self) -> np.ndarray:
+        """obs ‖ action: a transition graph's input layout."""
+        return np.concatenate([self.obs, self.action], 1)
+
+    @property
+    def targets(self) -> np.ndarray:
+        """next obs ‖ reward components ‖ done: a transition graph's output layout."""
+        return np.concatenate([self.next_obs, self.rewards, self.done[:, None]], 1)
+
+    @classmethod
+    def collect(cls, env, n: int, env_config: Mapping | None = None, seed: int = 0,
+                progress: Progress | None = None) -> "Transitions":
+        """``n`` transitions of a random policy in ``env`` (an env id, registered or gymnasium's, or a class), made
+        as RLlib would make it. Reward components are ``info["reward_components"]`` where the env reports them,
+        else the reward; a joint ``Discrete`` action is logged as its components."""
+        from rllib_factored.model_config import make_env_as_rllib
+
+        if int(n) < 1:
+            raise ValueError(f"Transitions.collect needs n >= 1 transitions, got {n!r}")
+        env = make_env_as_rllib(env, env_config)
+        codec = getattr(env, "codec", None)
+        rows = {f.name: [] for f in dataclasses.fields(cls)}
+        try:
+            env.action_space.seed(seed)
+            obs, _ = env.reset(seed=seed)
+            every = max(int(n) // 10, 1)
+            while len(rows["obs"]) < n:
+                action = env.action_space.sample()
+                next_obs, reward, terminated, truncated, info = env.step(action)
+                for name, value in (("obs", obs), ("next_obs", next_obs), ("done", float(terminated)),
+                                    ("action", codec.decode(action) if codec else np.ravel(action)),
+                                    ("rewards", info.get("reward_components", [reward]))):
+                    rows[name].append(np.asarray(value, dtype=np.float32).ravel() if name != "done" else value)
+                obs = env.reset()[0] if terminated or truncated else next_obs
+                if progress and len(rows["obs"]) % every == 0:
+                    progress(f"collected {len(rows['obs']):,} / {int(n):,} transitions")
+        finally:
+            env.close()
+        return cls(**{name: np.array(values) for name, values in rows.items()})
+
+    def save(self, path) -> None:
+        np.savez_compressed(path, **{f.name: getattr(self, f.name) for f in dataclasses.fields(self)})
+
+    @classmethod
+    def load(cls, path) -> "Transitions":
+        with np.load(path) as data:
+            missing = [f.name for f in dataclasses.fields(cls) if f.name not in data]
+            if missing:
+                raise ValueError(f"{path}: not a Transitions file (no {missing})")
+            return cls(**{f.name: data[f.name] for f in dataclasses.fields(cls)})
+
+
+# ------------------------------------------------------------------------------------------------- groups
+def transition_groups(groups, transitions: Transitions) -> TransitionGraph:
+    """The groups to discover over, as a dense :class:`TransitionGraph` of the transitions' widths.
+
+    ``groups``: a TransitionGraph (an env's own: its groups, not its edges), or a dict
+    ``{"observation": {name: [indices]}, "action": {name: [indices]}, "rewards": [names]}`` with any key left out
+    meaning one group per entry (``obs0``, ``action0``, ``reward0``, ...), or None for all of them so.
+    """
+    n_obs, n_act, n_rew = transitions.obs.shape[1], transitions.action.shape[1], transitions.rewards.shape[1]
+    if isinstance(groups, TransitionGraph):
+        graph = groups
+    else:
+        if groups is not None and not isinstance(groups, Mapping):
+            raise ValueError(f"discovery groups must be a TransitionGraph or a dict with 'observation', 'action', "
+                             f"'rewards', got {type(groups).__name__}")
+        groups = dict(groups or {})
+        unknown = sorted(set(groups) - {"observation", "action", "rewards"})
+        if unknown:
+            raise ValueError(f"discovery groups: unknown key(s) {unknown}; the keys are observation, action, rewards")
+        obs = groups.get("observation") or {f"obs{i}": [i] for i in range(n_obs)}
+        act = groups.get("action") or {f"action{i}": [i] for i in range(n_act)}
+        rewards = list(groups.get("rewards") or [f"reward{k}" for k in range(n_rew)])
+        everything = [*obs, *act]
+        graph = transition_graph(obs, act, {g: everything for g in obs}, {r: everything for r in rewards},
+                                 everything)
+    widths = (graph.n_obs, graph.n_inputs - graph.n_obs, graph.n_rewards)
+    if widths != (n_obs, n_act, n_rew):
+        raise ValueError(f"discovery groups cover {widths[0]} observation, {widths[1]} action and {widths[2]} reward "
+                         f"entries, but the transitions have {n_obs}, {n_act} and {n_rew}")
+    return graph.dense()
+
+
+# ------------------------------------------------------------------------------------------------- the fit
+@dataclass(frozen=True)
+class Discovery:
+    """What :func:`discover` found: the graph, and one row per candidate edge in ``edges`` (``output``, ``input``,
+    ``gain`` in nats per transition, ``null`` the output's decoy gain, ``z`` and ``p_value`` of the gain over it,
+    ``kept``, ``forced`` for the identity edges ``next_g <- g``, ``fallback`` for an output's best input kept
+    because none passed)."""
+
+    graph: TransitionGraph
+    edges: pd.DataFrame
+    alpha: float
+    min_gain: float
+    null_spread: float
+    n_fit: int
+    n_test: int
+    seconds: float
+
+    def check(self, graph: TransitionGraph) -> "GraphCheck":
+        """This discovery's verdict on ``graph``, a graph over the same groups (:func:`check_graph`)."""
+        if list(graph.inputs) != list(self.graph.inputs) or list(graph.outputs) != list(self.graph.outputs):
+            raise ValueError(f"check: the graph's groups {list(graph.inputs)} -> {list(graph.outputs)} are not the "
+                             f"discovered ones {list(self.graph.inputs)} -> {list(self.graph.outputs)}")
+        edges = self.edges.copy()
+        edges["in_graph"] = [p in graph.parents[o] for o, p in zip(edges.output, edges.input)]
+        edges["verdict"] = np.select([edges.forced, edges.in_graph & edges.kept, edges.in_graph, edges.kept],
+                                     ["identity", "supported", "unsupported", "missing"], "absent")
+        return GraphCheck(self, edges)
+
+    def __str__(self) -> str:
+        tested = int((~self.edges.forced).sum())
+        lines = [f"{int(self.edges.kept.sum())} of {len(self.edges)} candidate edges kept ({tested} tested against "
+                 f"decoys, at {self.alpha}/{tested}, gain over the null >= {self.min_gain} nats; null spread "
+                 f"{self.null_spread:.3g} nats); fit on {self.n_fit:,} transitions, scored on {self.n_test:,} held "
+                 f"out, {self.seconds:.1f} s"]
+        for out, rows in self.edges.groupby("output", sort=False):
+            kept = rows[rows.kept | rows.fallback]
+            parents = ", ".join(f"{r.input} ({'identity' if r.forced else f'{r.gain:.3g}, z {r.z:.1f}'}"
+                                f"{': no input passes, the best stands' if r.fallback else ''})"
+                                for r in kept.itertuples())
+            lines.append(f"  {out} <- {parents or '(none)'}")
+        return "\n".join(lines)
+
+
+def discover(transitions: Transitions, groups=None, *, alpha: float = 0.01, min_gain: float = 0.1,
+             decoys: int = 4, hidden_sizes: Sequence[int] = (32, 32), max_steps: int = 3000, batch_size: int = 256,
+             lr: float = 3e-3, seed: int = 0, progress: Progress | None = None) -> Discovery:
+    """The transition graph the data supports, over ``groups`` (see :func:`transition_groups`), with a score
+    per candidate edge (the module docstring states the score and the rule)."""
+    if not 0 < alpha < 1:
+        raise ValueError(f"discover: alpha must be in (0, 1), got {alpha!r}")
+    if min_gain < 0:
+        raise ValueError(f"discover: min_gain must be >= 0, got {min_gain!r}")
+    if int(max_steps) < 1:
+        raise ValueError(f"discover: max_steps must be >= 1, got {max_steps!r}")
+    if int(decoys) < 2:
+        raise ValueError(f"discover: decoys must be >= 2 (the null's spread is estimated from them), got {decoys!r}")
+    start = time.perf_counter()
+    dense = transition_groups(groups, transitions)
+    with_decoys, data = _with_decoys(dense, transitions, int(decoys), seed)
+    gains, n_fit, n_test = _held_out_gains(with_decoys, data, hidden_sizes, max_steps, batch_size, lr, seed, progress)
+    gain = gains.mean(0)                                          # (outputs, real inputs + decoys)
+    real, null = gain[:, :len(dense.inputs)], gain[:, len(dense.inputs):]
+    offset = null.mean(1, keepdims=True)                          # each output's null: what a useless input scores
+    spread = float(np.sqrt(((null - offset) ** 2).sum() / (null.size - len(null))))
+    forced = {(dense.next(g), g) for g in dense.observation}
+    m = real.size - len(forced)
+    from scipy import stats
+
+    rows = []
+    for o, out in enumerate(dense.outputs):
+        for g, name in enumerate(dense.inputs):
+            z = (real[o, g] - offset[o, 0]) / (spread * math.sqrt(1 + 1 / null.shape[1]))
+            p = float(stats.norm.sf(z))
+            identity = (out, name) in forced
+            rows.append({"output": out, "input": name, "gain": float(real[o, g]), "null": float(offset[o, 0]),
+                         "z": float(z), "p_value": p, "forced": identity,
+                         "kept": identity or bool(p < alpha / m and real[o, g] - offset[o, 0] >= min_gain)})
+    edges = pd.DataFrame(rows)
+    edges["fallback"] = False
+    parents = {}
+    for out, chosen in edges.groupby("output", sort=False):
+        kept = chosen[chosen.kept]
+        if kept.empty:  # a graph output needs a parent: the best-scoring one stands, marked
+            kept = chosen.nlargest(1, "z")
+            edges.loc[kept.index, "fallback"] = True
+        parents[out] = list(kept.input)
+    graph = dataclasses.replace(dense, parents=parents)
+    return Discovery(graph, edges, alpha, min_gain, spread, n_fit, n_test, time.perf_counter() - start)
+
+
+def _with_decoys(dense: TransitionGraph, data: Transitions, k: int, seed: int) -> tuple[TransitionGraph, Transitions]:
+    """The groups and transitions with ``k`` decoy input groups appended to the action: copies of real input
+    groups (spread over them) with their rows shuffled, so each has its group's values and no relation to
+    anything."""
+    rng = np.random.default_rng([seed, 1])
+    names = list(dense.inputs)
+    x = data.inputs
+    columns, decoy_groups = [], {}
+    n_act = data.action.shape[1]
+    for j in range(k):
+        source = dense.inputs[names[j * len(names) // k]]
+        decoy_groups[f"decoy{j}"] = list(range(n_act + sum(map(len, decoy_groups.values())),
+                                               n_act + sum(map(len, decoy_groups.values())) + len(source)))
+        columns.append(x[rng.permutation(len(x))][:, list(source)])
+    obs = {g: list(dense.inputs[g]) for g in dense.observation}
+    act = {**{g: [i - dense.n_obs for i in dense.inputs[g]] for g in dense.action}, **decoy_groups}
+    everything = [*obs, *act]
+    graph = transition_graph(obs, act, {g: everything for g in obs}, {r: everything for r in dense.rewards}, everything)
+    return graph, dataclasses.replace(data, action=np.concatenate([data.action, *columns], 1))
+
+
+def _held_out_gains(dense: TransitionGraph, data: Transitions, hidden_sizes, max_steps, batch_size, lr, seed,
+                    progress) -> tuple[np.ndarray, int, int]:
+    """Per held-out transition, per output group, per input group: the log-likelihood gain from seeing it,
+    ``(n_test, n_output_groups, n_input_groups)``; and the numbers of fit and test transitions."""
+    n = len(data)
+    if n < 50:
+        raise ValueError(f"discover needs at least 50 transitions, got {n}")
+    x, y = data.inputs, data.targets
+    n_obs = dense.n_obs
+    t = np.concatenate([y[:, :n_obs] - x[:, :n_obs], y[:, n_obs:]], 1)  # the change of the obs, rewards, done
+    order = np.random.default_rng(seed).permutation(n)
+    n_test, n_valid = max(n // 5, 10), max(n // 10, 5)
+    test, valid, fit = order[:n_test], order[n_test:n_test + n_valid], order[n_test + n_valid:]
+    scale = lambda a: (a - a[fit].mean(0)) / np.where(a[fit].std(0) > 1e-6, a[fit].std(0), 1.0)
+    x, t[:, :-1] = scale(x), scale(t[:, :-1])
+    x, t = torch.as_tensor(x, dtype=torch.float32), torch.as_tensor(t, dtype=torch.float32)
+
+    net = CandidateModels(dense, hidden_sizes, seed)
+    outputs = [list(idx) for idx in dense.outputs.values()]
+    read = torch.tensor([idx + [idx[-1]] * (net.width - len(idx)) for idx in outputs])  # (O, k), padded
+    valid_rows = torch.tensor([[j < len(idx) for j in range(net.width)] for idx in outputs])
+    done = dense.n_outputs - 1
+
+    def losses(rows) -> torch.Tensor:  # (O, 1 + G): each model's mean loss on these rows
+        out = net(x[rows])                                        # (N, O, 1 + G, k)
+        target = t[rows][:, read].unsqueeze(2).expand_as(out)      # (N, O, 1 + G, k)
+        is_done = (read == done).view(1, len(outputs), 1, -1).expand_as(out)
+        loss = torch.where(is_done, F.binary_cross_entropy_with_logits(out, target.clamp(0, 1), reduction="none"),
+                           (out - target).pow(2))
+        return (loss * valid_rows.view(1, len(outputs), 1, -1)).sum(-1).mean(0)
+
+    optimizer = torch.optim.Adam(net.parameters(), lr=lr)
+    best = [p.detach().clone() for p in net.parameters()]
+    with torch.no_grad():
+        best_loss = losses(valid)
+    generator = torch.Generator().manual_seed(seed)
+    every, patience, waited = 100, 8, 0
+    fit_t = torch.as_tensor(fit)
+    for step in range(1, max_steps + 1):
+        rows = fit_t[torch.randint(len(fit), (min(batch_size, len(fit)),), generator=generator)]
+        optimizer.zero_grad()
+        losses(rows).sum().backward()  # the models share no weights: a sum trains each on its own loss
+        optimizer.step()
+        if step % every and step != max_steps:
+            continue
+        with torch.no_grad():
+            loss = losses(valid)
+            # o's models stop together, at o's best step (their summed loss): they stay a matched comparison
+            better = loss.sum(1) < best_loss.sum(1)
+            for p, b in zip(net.parameters(), best):  # every parameter is (models, ...), model (o, v) at o(1 + G) + v
+                b.view(*net.shape, -1)[better] = p.detach().view(*net.shape, -1)[better]
+            best_loss = torch.where(better[:, None], loss, best_loss)
+        waited = 0 if better.any() else waited + 1
+        if progress and (step % (10 * every) == 0 or waited >= patience or step == max_steps):
+            progress(f"fit step {step:,}: stopping-set loss of the full models {best_loss[:, 0].sum():.4f}")
+        if waited >= patience:
+            break
+    with torch.no_grad():
+        for p, b in zip(net.parameters(), best):
+            p.copy_(b)
+        fitted, out = net(x[fit]), net(x[test])
+        fit_target, target = t[fit][:, read].unsqueeze(2), t[test][:, read].unsqueeze(2).expand_as(out)
+        variance = (fitted - fit_target).pow(2).mean(0).clamp_min(VARIANCE_FLOOR)   # (O, 1 + G, k)
+        error = (out - target).pow(2)
+        gauss = torch.logaddexp(math.log(1 - OUTLIERS) - 0.5 * (torch.log(2 * math.pi * variance) + error / variance),
+                                math.log(OUTLIERS) - 0.5 * (math.log(2 * math.pi) + error))
+        bern = -F.binary_cross_entropy_with_logits(out, target.clamp(0, 1), reduction="none")
+        is_done = (read == done).view(1, len(outputs), 1, -1).expand_as(out)
+        ll = (torch.where(is_done, bern, gauss) * valid_rows.view(1, len(outputs), 1, -1)).sum(-1)  # (n, O, 1 + G)
+    return (ll[:, :, :1] - ll[:, :, 1:]).numpy(), len(fit), n_test
+
+
+class CandidateModels(torch.nn.Module):
+    """The models discovery compares, one small MLP per (output group o, input group left out or none): the
+    ``O x (1 + G)`` sub-networks of a Factored NN's ``independent`` mode, every layer one
+    :class:`~rllib_factored.nn.BlockLinear`. Model ``(o, v)`` sees every input but group ``v - 1`` (``v = 0``: all),
+    masked out of its first layer's weight; it predicts o's entries (``width``: the largest group's, padded).
+    ``(N, n_in) -> (N, O, 1 + G, width)``."""
+
+    def __init__(self, dense: TransitionGraph, hidden_sizes: Sequence[int], seed: int):
+        super().__init__()
+        groups, n_in = list(dense.inputs.values()), dense.n_inputs
+        self.shape = (len(dense.outputs), 1 + len(groups))
+        self.width = max(len(idx) for idx in dense.outputs.values())
+        sees = torch.ones(1 + len(groups), n_in)
+        for v, idx in enumerate(groups, start=1):
+            sees[v, list(idx)] = 0.0
+        self.register_buffer("sees", sees.repeat(self.shape[0], 1).unsqueeze(1), persistent=False)  # (B, 1, n_in)
+        models = self.shape[0] * self.shape[1]
+        sizes = [n_in, *hidden_sizes, self.width]
+        torch.manual_seed(seed)
+        self.layers = torch.nn.ModuleList(BlockLinear(models, a, b) for a, b in zip(sizes[:-1], sizes[1:]))
+        with torch.no_grad():  # o's models start as one: what differs at the end is the group left out, not luck
+            for p in self.parameters():
+                p.view(*self.shape, -1)[:, 1:] = p.view(*self.shape, -1)[:, :1]
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        first = self.layers[0]
+        h = torch.baddbmm(first.bias, first.weight * self.sees, x.t().expand(len(self.sees), -1, -1))
+        for layer in self.layers[1:]:
+            h = layer(F.relu(h))
+        return h.permute(2, 0, 1).reshape(x.shape[0], *self.shape, self.width)
+
+
+# ------------------------------------------------------------------------------------------------- checking
+def edges_of(graph: FactoredGraph) -> set[tuple[str, str]]:
+    """The (output, input) edges of a graph, without a transition graph's identity edges ``next_g <- g``."""
+    identity = {(TransitionGraph.next(g), g) for g in getattr(graph, "observation", ())}
+    return {(out, p) for out, parents in graph.parents.items() for p in parents} - identity
+
+
+def recovery(found: FactoredGraph, truth: FactoredGraph) -> dict:
+    """Edge precision and recall of ``found`` against ``truth`` (identity edges left out), and the edges each
+    lacks."""
+    found_edges, true_edges = edges_of(found), edges_of(truth)
+    hits = len(found_edges & true_edges)
+    return {"precision": hits / len(found_edges) if found_edges else 1.0,
+            "recall": hits / len(true_edges) if true_edges else 1.0,
+            "extra": sorted(found_edges - true_edges), "missing": sorted(true_edges - found_edges)}
+
+
+@dataclass(frozen=True)
+class GraphCheck:
+    """A graph checked against data: ``edges`` is :class:`Discovery`'s table with ``in_graph`` and ``verdict``
+    (``supported``, ``unsupported``: the graph has it, the data does not show it; ``missing``: the data shows it,
+    the graph lacks it; ``absent``; ``identity``)."""
+
+    discovery: Discovery
+    edges: pd.DataFrame
+
+    @property
+    def missing(self) -> pd.DataFrame:
+        return self.edges[self.edges.verdict == "missing"]
+
+    @property
+    def unsupported(self) -> pd.DataFrame:
+        return self.edges[self.edges.verdict == "unsupported"]
+
+    def __str__(self) -> str:
+        d = self.discovery
+        supported = int((self.edges.verdict == "supported").sum())
+        lines = [f"{supported} of the graph's {supported + len(self.unsupported)} tested edges supported by the data, "
+                 f"{len(self.missing)} edges the data shows that the graph lacks (fit on {d.n_fit:,} transitions, "
+                 f"scored on {d.n_test:,} held out; rule: above the decoys' null at {d.alpha}/m, gain over it >= "
+                 f"{d.min_gain} nats)"]
+        for title, rows in (("missing from the graph (the data shows them)", self.missing),
+                            ("in the graph, not shown by the data", self.unsupported)):
+            if len(rows):
+                lines.append(f"{title}:")
+                lines.extend(f"  {r.output} <- {r.input}: gain {r.gain:.3g} nats (null {r.null:.3g}), z = {r.z:.1f}"
+                             for r in rows.itertuples())
+        return "\n".join(lines)
+
+
+def check_graph(graph: TransitionGraph, transitions: Transitions, **discover_kwargs) -> GraphCheck:
+    """Checks a hand-written transition graph against logged transitions: per edge, whether the data supports it,
+    with its score; and the edges the data shows that the graph lacks. ``discover_kwargs`` go to :func:`discover`."""
+    if not isinstance(graph, TransitionGraph):
+        raise ValueError(f"check_graph needs a TransitionGraph (an env's 'transition' kind), got "
+                         f"{type(graph).__name__}")
+    return discover(transitions, graph, **discover_kwargs).check(graph)

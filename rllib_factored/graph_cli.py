@@ -1,0 +1,98 @@
+"""``rllib graph``: discover a transition graph from an env's transitions, or check one against them.
+
+    rllib graph discover --env ID [--env-config JSON] --steps N [--policy random] [--seed S]
+                         [--out graph.yaml] [--draw graph.png]
+    rllib graph check --env ID --graph graph.yaml [--env-config JSON] --steps N [--seed S]
+
+Both collect ``--steps`` transitions of a random policy (:meth:`rllib_factored.discovery.Transitions.collect`) and
+fit :func:`rllib_factored.discovery.discover`'s models, printing progress. ``discover`` prints the graph it found
+with each edge's score and, where the env has a transition graph of its own, the edges where the two differ;
+``--out`` writes it (a tuned example reads it as ``model_config: {graph: graph.yaml}``), ``--draw`` draws it with
+those edges marked. ``check`` prints, for a graph file, the edges the data does not support and the ones it shows
+that the graph lacks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    commands = parser.add_subparsers(dest="graph_command", required=True)
+    for name, help_text in (("discover", "find the transition graph the data supports"),
+                            ("check", "check a graph file against the data")):
+        sub = commands.add_parser(name, help=help_text)
+        sub.add_argument("--env", required=True, help="the env id (registered, or gymnasium's)")
+        sub.add_argument("--env-config", help="JSON: the env's config")
+        sub.add_argument("--steps", type=int, default=5000, help="transitions to collect (default 5000)")
+        sub.add_argument("--policy", choices=["random"], default="random", help="the policy that collects them")
+        sub.add_argument("--seed", type=int, default=0)
+        sub.add_argument("--alpha", type=float, default=0.01, help="the family-wise error rate of the edge tests")
+        sub.add_argument("--fit-steps", type=int, default=3000, help="the most gradient steps of the fit")
+        if name == "discover":
+            sub.add_argument("--out", type=Path, help="write the graph here (YAML)")
+            sub.add_argument("--draw", type=Path, help="draw it here (PNG), edges that differ from the env's marked")
+        else:
+            sub.add_argument("--graph", type=Path, required=True, help="the graph file to check (YAML)")
+
+
+def main(args) -> int:
+    """Runs ``rllib graph``; a mistake in the arguments is a ValueError, which the caller prints."""
+    from rllib_factored import discovery
+    from rllib_factored.graph import FactoredGraph, TransitionGraph
+    from rllib_factored.model_config import env_graph
+
+    env_config = _env_config(args.env_config)
+    if args.steps < 50:
+        raise ValueError(f"--steps must be at least 50, got {args.steps}")
+    graph = None
+    if args.graph_command == "check":
+        graph = FactoredGraph.load(args.graph)
+        if not isinstance(graph, TransitionGraph):
+            raise ValueError(f"graph file {str(args.graph)!r} holds no transition graph (no 'transition' entry): "
+                             f"rllib graph check checks a transition graph")
+    try:
+        own = env_graph(args.env, env_config, "transition")
+    except ValueError:
+        own = None
+    say = lambda line: print(f"  {line}", flush=True)
+    print(f"collecting {args.steps:,} transitions of a {args.policy} policy in {args.env}", flush=True)
+    data = discovery.Transitions.collect(args.env, args.steps, env_config, seed=args.seed, progress=say)
+    groups = graph or own
+    if graph is not None:
+        graph.check_sizes(data.inputs.shape[1], data.targets.shape[1], f"{args.env}'s transitions")
+        print("fitting the models", flush=True)
+        print(discovery.check_graph(graph, data, alpha=args.alpha, seed=args.seed, max_steps=args.fit_steps,
+                                    progress=say), flush=True)
+        return 0
+    print("fitting the models", flush=True)
+    found = discovery.discover(data, groups, alpha=args.alpha, seed=args.seed, max_steps=args.fit_steps,
+                               progress=say)
+    print(found)
+    if own is not None:
+        r = discovery.recovery(found.graph, own)
+        print(f"against {args.env}'s own transition graph: precision {r['precision']:.2f}, recall {r['recall']:.2f}")
+        for title, edges in (("found, not in the env's graph", r["extra"]), ("in the env's graph, not found", r["missing"])):
+            if edges:
+                print(f"  {title}: " + ", ".join(f"{o} <- {i}" for o, i in edges))
+    if args.out is not None:
+        found.graph.save(args.out)
+        print(f"wrote {args.out}")
+    if args.draw is not None:
+        found.graph.draw(args.draw, title=f"{args.env}: discovered from {args.steps:,} transitions", reference=own)
+        print(f"drew {args.draw}")
+    return 0
+
+
+def _env_config(text):
+    if text is None:
+        return {}
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise ValueError(f"--env-config is not valid JSON ({e.msg}): {text!r}") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"--env-config must be a JSON object, got {text!r}")
+    return value

@@ -1,0 +1,247 @@
+"""Graph discovery and checking (rllib_factored.discovery) on a system whose graph is known, the derived policy
+graph, graph files, and ``rllib graph``."""
+
+import json
+import subprocess
+
+import numpy as np
+import pytest
+import yaml
+
+import rllib_factored  # noqa: F401  (registers the envs)
+from rllib_factored.discovery import Transitions, check_graph, discover, edges_of, recovery
+from rllib_factored.graph import FactoredGraph, TransitionGraph, policy_graph, transition_graph, value_graph
+from rllib_factored.model_config import env_graph
+
+OBS = {f"x{i}": [i] for i in range(6)}
+ACT = {"a0": [0], "a1": [1]}
+#: The synthetic system's graph: a sparse, partly nonlinear one, with an input (x4) that never changes.
+TRUTH = transition_graph(
+    OBS, ACT,
+    next_parents={"x0": ["x0", "x1", "a0"], "x1": ["x1", "x2"], "x2": ["x2", "a1"], "x3": ["x3", "x0"],
+                  "x4": ["x4"], "x5": ["x5", "x4"]},
+    reward_parents={"r0": ["x0", "a0"], "r1": ["x3"]},
+    done_parents=["x2"])
+
+
+def synthetic(n: int, seed: int) -> Transitions:
+    rng = np.random.default_rng(seed)
+    x, a = rng.standard_normal((n, 6)), rng.uniform(-1, 1, (n, 2))
+    nxt = np.stack([x[:, 0] + 0.5 * np.tanh(x[:, 1]) + 0.5 * a[:, 0], x[:, 1] + 0.5 * np.sin(x[:, 2]),
+                    0.9 * x[:, 2] + 0.5 * a[:, 1], x[:, 3] + 0.5 * x[:, 0], x[:, 4], x[:, 5] + 0.5 * x[:, 4]], 1)
+    nxt += 0.05 * rng.standard_normal(nxt.shape) * (np.arange(6) != 4)
+    rewards = np.stack([x[:, 0] * a[:, 0], np.tanh(x[:, 3])], 1)
+    return Transitions(x, a, nxt, rewards, (x[:, 2] > 1.5).astype(float))
+
+
+@pytest.fixture(scope="module")
+def found():
+    return discover(synthetic(3000, 0), TRUTH, max_steps=1500)
+
+
+def test_discovery_recovers_a_known_graph_exactly(found):
+    assert {o: set(p) for o, p in found.graph.parents.items()} == {o: set(p) for o, p in TRUTH.parents.items()}, \
+        str(found)
+    assert recovery(found.graph, TRUTH) == {"precision": 1.0, "recall": 1.0, "extra": [], "missing": []}
+    # the identity edge of a variable that never changes is kept, untested; no fallback was needed
+    row = found.edges[(found.edges.output == "next_x4") & (found.edges.input == "x4")].iloc[0]
+    assert row.forced and row.kept and not found.edges.fallback.any()
+    # a true edge scores far above its output's null, and the null of every output is near zero
+    scores = found.edges.set_index(["output", "input"])
+    assert scores.loc[("next_x0", "a0"), "z"] > 10 and scores.loc[("done", "x2"), "z"] > 4
+    assert scores.null.abs().max() < 0.5
+
+
+def test_discovery_invents_no_edge_from_few_transitions():
+    small = discover(synthetic(300, 1), TRUTH, max_steps=1500)
+    kept = small.edges[small.edges.kept & ~small.edges.forced]
+    assert set(zip(kept.output, kept.input)) <= edges_of(TRUTH), str(small)
+    assert len(kept) >= 4  # not vacuous: the strongest dependencies show even at 300 transitions
+
+
+def test_check_graph_flags_a_dropped_and_an_added_edge(found):
+    wrong = dict(TRUTH.parents)
+    wrong["next_x0"] = ["x0", "a0"]                   # drops x1 -> next_x0
+    wrong["r1"] = ["x3", "x5"]                        # adds x5 -> r1
+    graph = TransitionGraph(TRUTH.inputs, TRUTH.outputs, wrong, observation=TRUTH.observation,
+                            action=TRUTH.action, rewards=TRUTH.rewards)
+    check = found.check(graph)
+    assert list(zip(check.missing.output, check.missing.input)) == [("next_x0", "x1")]
+    assert list(zip(check.unsupported.output, check.unsupported.input)) == [("r1", "x5")]
+    assert "next_x0 <- x1" in str(check) and "r1 <- x5" in str(check)
+    assert (check.edges.verdict == "supported").sum() == len(edges_of(TRUTH)) - 1
+
+
+def test_check_graph_refuses_a_graph_that_is_not_a_transition_graph():
+    with pytest.raises(ValueError, match="needs a TransitionGraph"):
+        check_graph(value_graph(TRUTH), synthetic(100, 0))
+
+
+@pytest.mark.parametrize("bad, match", [
+    (dict(action=np.zeros((10, 2))), "'action' must be .* N = 100"),
+    (dict(next_obs=np.zeros((100, 5))), "'next_obs' .* differ"),
+    (dict(rewards=np.full((100, 2), np.nan)), "'rewards' has non-finite"),
+])
+def test_transitions_name_the_bad_array(bad, match):
+    data = synthetic(100, 0)
+    fields = {k: getattr(data, k) for k in ("obs", "action", "next_obs", "rewards", "done")}
+    with pytest.raises(ValueError, match=match):
+        Transitions(**{**fields, **bad})
+
+
+def test_groups_that_do_not_fit_the_transitions_are_named():
+    with pytest.raises(ValueError, match="discovery groups cover 6 observation, 2 action and 2 reward entries, but "
+                                         "the transitions have 6, 3 and 2"):
+        data = synthetic(100, 0)
+        discover(Transitions(data.obs, np.zeros((100, 3)), data.next_obs, data.rewards, data.done), TRUTH)
+    with pytest.raises(ValueError, match="unknown key"):
+        discover(synthetic(100, 0), {"observations": OBS})
+
+
+def test_collected_transitions_are_an_envs_own_steps():
+    data = Transitions.collect("rllib_factored/BitFlip-v0", 200, {"n_bits": 3}, seed=0)
+    assert data.obs.shape == (200, 6) and data.action.shape == (200, 3) and data.rewards.shape == (200, 3)
+    flipped = data.obs[:, :3] != data.next_obs[:, :3]
+    assert np.array_equal(flipped, data.action == 1)     # BitFlip's rule: a bit changes where its flip is 1
+    assert np.array_equal(data.rewards != 0, data.action == 1)  # a flip is paid +1 or -1, a kept bit 0
+    joint = Transitions.collect("rllib_factored/BitFlip-v0", 50, {"n_bits": 3, "joint_action": True}, seed=0)
+    assert joint.action.shape == (50, 3)                # a joint action is logged as its components
+
+
+@pytest.mark.parametrize("env, config", [("rllib_factored/BitFlip-v0", {"n_bits": 4}),
+                                         ("rllib_factored/MultiCartPole-v0", {"num_cartpoles": 3})])
+def test_the_policy_graph_derived_from_the_transition_graph_is_the_envs_own(env, config):
+    derived = policy_graph(env_graph(env, config, "transition"))
+    own = env_graph(env, config, "policy")
+    assert derived.parents == own.parents and derived.inputs == own.inputs and derived.outputs == own.outputs
+
+
+def test_policy_graph_follows_the_dynamics_to_the_rewards():
+    # a1 moves x2, which reaches r0 through x1 and x0, and r1 through x0 and x3; x4 and x5 reach no reward
+    derived = policy_graph(TRUTH)
+    assert derived.parents == {"a0": ("x0", "x1", "x2", "x3"), "a1": ("x0", "x1", "x2", "x3")}
+    parents = dict(TRUTH.parents, next_x2=["x2"], next_x4=["x4", "a1"])  # now a1 moves only x4
+    graph = TransitionGraph(TRUTH.inputs, TRUTH.outputs, parents, observation=TRUTH.observation,
+                            action=TRUTH.action, rewards=TRUTH.rewards)
+    with pytest.raises(ValueError, match=r"action group 'a1' reaches no reward component \(through \['x4'\]\)"):
+        policy_graph(graph)
+
+
+def test_a_graph_file_round_trips_and_bad_files_are_named(tmp_path):
+    path = tmp_path / "graph.yaml"
+    TRUTH.save(path)
+    assert FactoredGraph.load(path) == TRUTH and isinstance(FactoredGraph.load(path), TransitionGraph)
+    assert yaml.safe_load(path.read_text())["transition"]["rewards"] == ["r0", "r1"]
+    with pytest.raises(ValueError, match="graph file .*nothing.yaml.* does not exist"):
+        FactoredGraph.load(tmp_path / "nothing.yaml")
+    (tmp_path / "bad.yaml").write_text("inputs: [unclosed")
+    with pytest.raises(ValueError, match="bad.yaml.* is not valid YAML"):
+        FactoredGraph.load(tmp_path / "bad.yaml")
+    (tmp_path / "list.yaml").write_text("- 1\n- 2\n")
+    with pytest.raises(ValueError, match="list.yaml.*must be a dict"):
+        FactoredGraph.load(tmp_path / "list.yaml")
+
+
+def test_draw_marks_the_edges_that_differ(tmp_path, found):
+    wrong = dict(TRUTH.parents, r1=["x3", "x5"])
+    graph = TransitionGraph(TRUTH.inputs, TRUTH.outputs, wrong, observation=TRUTH.observation,
+                            action=TRUTH.action, rewards=TRUTH.rewards)
+    figure = graph.draw(tmp_path / "g.png", reference=found.graph)
+    labels = [line.get_label() for line in figure.axes[0].lines]
+    assert labels.count("only here") == 1 and "only in the reference" not in labels
+    assert (tmp_path / "g.png").stat().st_size > 1000
+
+
+@pytest.mark.slow
+def test_rllib_graph_discover_writes_a_graph_that_check_then_reads(tmp_path):
+    env = ["--env", "rllib_factored/MultiCartPole-v0", "--env-config", json.dumps({"num_cartpoles": 2})]
+    out = subprocess.run(["rllib", "graph", "discover", *env, "--steps", "2000", "--fit-steps", "1500",
+                          "--out", str(tmp_path / "g.yaml"), "--draw", str(tmp_path / "g.png")],
+                         capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "collected 2,000 / 2,000 transitions" in out.stdout and "fit step" in out.stdout
+    graph = FactoredGraph.load(tmp_path / "g.yaml")
+    own = env_graph("rllib_factored/MultiCartPole-v0", {"num_cartpoles": 2}, "transition")
+    assert graph.parents["next_cart0"] == ("cart0", "push0") and graph.parents["reward1"] == ("cart1",), out.stdout
+    assert "against rllib_factored/MultiCartPole-v0's own transition graph: precision 1.00" in out.stdout
+    assert (tmp_path / "g.png").is_file() and set(graph.inputs) == set(own.inputs)
+    # check: the env's own graph with an edge taken away, against the same kind of data
+    parents = dict(own.parents, next_cart1=["cart1"])
+    TransitionGraph(own.inputs, own.outputs, parents, observation=own.observation, action=own.action,
+                    rewards=own.rewards).save(tmp_path / "wrong.yaml")
+    out = subprocess.run(["rllib", "graph", "check", *env, "--graph", str(tmp_path / "wrong.yaml"), "--steps", "2000",
+                          "--fit-steps", "1500"], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "missing from the graph (the data shows them):\n  next_cart1 <- push1" in out.stdout, out.stdout
+    bad = subprocess.run(["rllib", "graph", "check", *env, "--graph", str(tmp_path / "none.yaml")],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "none.yaml' does not exist" in bad.stderr
+
+
+def _yaml(tmp_path, config: dict, run: str = "FastDQN", env: str = "rllib_factored/BitFlip-v0"):
+    path = tmp_path / "example.yaml"
+    path.write_text(yaml.safe_dump({"exp": {"run": run, "env": env, "stop": {"timesteps_total": 600},
+                                            "config": config}}))
+    return path
+
+
+def test_a_tuned_example_reads_a_graph_file_relative_to_itself(tmp_path):
+    from rllib_factored.experiment import load_file
+
+    (tmp_path / "graphs").mkdir()
+    env_graph("rllib_factored/BitFlip-v0", {"n_bits": 3}, "transition").save(tmp_path / "graphs" / "bits.yaml")
+    path = _yaml(tmp_path, {"env_config": {"n_bits": 3, "joint_action": True}, "rl_module": "factored",
+                            "dueling": False, "model_config": {"graph": "graphs/bits.yaml"}})
+    (experiment,) = load_file(path)
+    graph = FactoredGraph.from_dict(experiment.config.model_config["graph"])
+    own = env_graph("rllib_factored/BitFlip-v0", {"n_bits": 3}, "policy")
+    assert graph.parents == own.parents  # the policy graph, derived from the file's transition graph
+    experiment.check()
+    # FactoredMCTS takes the file's transition graph itself, read on the driver
+    cartpoles = tmp_path / "cartpoles.yaml"
+    env_graph("rllib_factored/MultiCartPole-v0", {"num_cartpoles": 2}, "transition").save(cartpoles)
+    (mcts,) = load_file(_yaml(tmp_path, {"env_config": {"num_cartpoles": 2}, "graph": "cartpoles.yaml"},
+                              run="FactoredMCTS", env="rllib_factored/MultiCartPole-v0"))
+    assert FactoredGraph.from_dict(mcts.config["graph"]) == FactoredGraph.load(cartpoles)
+    mcts.check()
+
+
+@pytest.mark.parametrize("case, match", [
+    ("missing", r"model_config 'graph' names the graph file 'none.yaml', which does not exist"),
+    ("wrong size", r"graph file '.*bits4.yaml': Factored graph has 8 inputs but in rllib_factored/BitFlip-v0's "
+                   r"own policy graph \(its env config's\) there are 6"),
+    ("not a graph", r"graph file '.*junk.yaml': A factored graph dict needs the keys"),
+    ("mcts, no transition graph", r"graph file '.*policy.yaml' holds no transition graph"),
+])
+def test_a_bad_graph_file_is_named_before_training(tmp_path, case, match):
+    from rllib_factored.experiment import load_file
+
+    env_graph("rllib_factored/BitFlip-v0", {"n_bits": 4}, "transition").save(tmp_path / "bits4.yaml")
+    env_graph("rllib_factored/MultiCartPole-v0", {"num_cartpoles": 2}, "policy").save(tmp_path / "policy.yaml")
+    (tmp_path / "junk.yaml").write_text("inputs: {a: [0]}\n")
+    dqn = {"env_config": {"n_bits": 3, "joint_action": True}, "rl_module": "factored", "dueling": False}
+    config = {"missing": {**dqn, "model_config": {"graph": "none.yaml"}},
+              "wrong size": {**dqn, "model_config": {"graph": "bits4.yaml"}},
+              "not a graph": {**dqn, "model_config": {"graph": "junk.yaml"}},
+              "mcts, no transition graph": {"env_config": {"num_cartpoles": 2}, "graph": "policy.yaml"}}[case]
+    mcts = dict(run="FactoredMCTS", env="rllib_factored/MultiCartPole-v0") if case.startswith("mcts") else {}
+    path = _yaml(tmp_path, config, **mcts)
+    with pytest.raises(ValueError, match=match):
+        load_file(path)
+
+
+@pytest.mark.slow
+def test_rllib_train_trains_with_a_graph_file(tmp_path):
+    env_graph("rllib_factored/BitFlip-v0", {"n_bits": 3}, "transition").save(tmp_path / "g.yaml")
+    path = _yaml(tmp_path, {"env_config": {"n_bits": 3, "joint_action": True}, "rl_module": "factored", "seed": 0,
+                            "dueling": False, "min_sample_timesteps_per_iteration": 200, "num_steps_sampled_before_learning_starts": 100,
+                            "model_config": {"graph": "g.yaml"}})
+    out = subprocess.run(["rllib", "train", "-f", str(path), "--storage-path", str(tmp_path / "runs")],
+                         capture_output=True, text=True, timeout=600, cwd="/")
+    assert out.returncode == 0, out.stderr[-3000:]
+    (trial,) = [p for p in (tmp_path / "runs" / "exp").iterdir() if p.is_dir() and p.name.startswith("FastDQN")]
+    params = json.loads((trial / "params.json").read_text())
+    own = env_graph("rllib_factored/BitFlip-v0", {"n_bits": 3}, "policy")
+    assert FactoredGraph.from_dict(params["_model_config"]["graph"]).parents == own.parents
+    results = [json.loads(line) for line in (trial / "result.json").read_text().splitlines()]
+    assert results[-1]["num_env_steps_sampled_lifetime"] == 600
