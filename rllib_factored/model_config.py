@@ -50,7 +50,8 @@ def _graph(name: str, value):
 class FactoredModelConfig:
     graph: Any = schema.key(None, _graph, "the policy graph (PPO) or the Q-function's graph over action "
                             "components (DQN), as a `FactoredGraph` dict; `with_factored_model` and `rllib train` "
-                            "accept a graph kind of the env (`\"policy\"`) and resolve it on the driver")
+                            "accept a graph kind of the env (`\"policy\"`) or a graph file (`graph.yaml`: its "
+                            "policy graph) and resolve it on the driver")
     value_graph: Any = schema.key(None, _graph, "PPO's factored critic: observation -> one value per reward "
                                   "component (a graph dict; kind `\"value\"` by default where the critic is "
                                   "factored)")

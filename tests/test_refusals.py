@@ -97,6 +97,9 @@ CLI_CASES = [
     ("a key given twice in a YAML file", "exp:\n  run: PPO\n  env: rllib_factored/BitFlip-v0\n  config:\n"
                                          "    lr: 0.1\n    lr: 0.2\n", "key 'lr' is given twice in one mapping"),
     ("an env that is not an id", "exp:\n  run: PPO\n  env: 5\n", "'env' must be an env id (a string), got 5"),
+    ("a graph file that does not exist", "exp:\n  run: PPO\n  env: rllib_factored/BitFlip-v0\n  config:\n"
+                                         "    rl_module: factored\n    model_config: {graph: mine.yaml}\n",
+     "model_config 'graph' names the graph file 'mine.yaml', which does not exist"),
     ("num_samples: -1", "exp:\n  run: PPO\n  env: rllib_factored/BitFlip-v0\n  num_samples: -1\n",
      "'num_samples' (--num-samples) must be a positive int, got -1"),
     ("checkpoint_freq that is not a number",
