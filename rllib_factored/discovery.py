@@ -19,15 +19,19 @@ bounded amount); termination is Bernoulli.
 **The rule: a permutation null.** Two fits of the same inputs differ by more than their held-out samples
 suggest (measured: a model that lacks a pure-noise input scores 0.1-0.5 nats better or worse than the full
 one on Multi-CartPole), so a t-test over held-out transitions alone invents edges. Discovery therefore adds
-``decoys`` (default 4) input groups: copies of real input groups with their rows shuffled, which carry each
+``decoys`` (default 6) input groups: copies of real input groups with their rows shuffled, which carry each
 group's values and no information, and scores dropping them like any other group. Per output, the decoys'
-mean gain is the null (what a useless input scores); their spread around it, pooled over outputs, is its
-noise. An edge is kept where its gain over the null is significant at level ``alpha / m`` (one-sided normal
-test, Bonferroni over the m tested edges: the chance of any false edge in the graph is at most ``alpha``,
-default 0.01) and at least ``min_gain`` nats (default 0.1: a dependence worth less than a tenth of a nat per
-transition is not worth a parameter; the pooled spread underestimates the noise of the noisier outputs, and on
-BitFlip-8 this is what keeps out significant gains of 0.02-0.04 nats from inputs the env's code does not read,
-where its true edges gain 2.3-2.8). All of o's models start from the same weights and
+mean gain is the null (what a useless input scores); their spread around it is its noise: the output's own, or
+the spread pooled over all outputs where that is larger (six decoys estimate one output's spread loosely). An
+edge is kept where its gain over the null is significant at level ``alpha / m`` (one-sided normal test,
+Bonferroni over the m tested edges: the chance of any false edge in the graph is at most ``alpha``, default
+0.01), and the gain over the null is at least ``min_gain`` nats (default 0.1: a dependence worth less than a
+tenth of a nat per transition is not worth a parameter; on BitFlip-8 this keeps out significant gains of
+0.02-0.04 nats from inputs the env's code does not read, where its true edges gain 2.3-2.8) and at least
+``relative`` (default 0.2) of the output's strongest input's (on Multi-CartPole-4 a model of one cart's next
+state can gain 0.3-0.8 nats from another cart's, by chance, where the cart's own push gains 5-7; the true
+parents of every env here score within a factor of 2 of each other, above 0.6 of the strongest). A weak true
+parent beside a strong one is what this rule gives up. All of o's models start from the same weights,
 see the same minibatches and stop at the same step, so what differs at the end is the input left out.
 ``next_g <- g`` is always kept, not tested: the model predicts the change from g, so g reaches next_g through
 the identity (a variable that never changes shows no dependence on itself, and must still carry over). An
@@ -189,6 +193,7 @@ class Discovery:
     edges: pd.DataFrame
     alpha: float
     min_gain: float
+    relative: float
     null_spread: float
     n_fit: int
     n_test: int
@@ -208,8 +213,8 @@ class Discovery:
     def __str__(self) -> str:
         tested = int((~self.edges.forced).sum())
         lines = [f"{int(self.edges.kept.sum())} of {len(self.edges)} candidate edges kept ({tested} tested against "
-                 f"decoys, at {self.alpha}/{tested}, gain over the null >= {self.min_gain} nats; null spread "
-                 f"{self.null_spread:.3g} nats); fit on {self.n_fit:,} transitions, scored on {self.n_test:,} held "
+                 f"decoys, at {self.alpha}/{tested}, gain over the null >= {self.min_gain} nats and >= "
+                 f"{self.relative} of the output's strongest; null spread {self.null_spread:.3g} nats); fit on {self.n_fit:,} transitions, scored on {self.n_test:,} held "
                  f"out, {self.seconds:.1f} s"]
         for out, rows in self.edges.groupby("output", sort=False):
             kept = rows[rows.kept | rows.fallback]
@@ -221,7 +226,7 @@ class Discovery:
 
 
 def discover(transitions: Transitions, groups=None, *, alpha: float = 0.01, min_gain: float = 0.1,
-             decoys: int = 4, hidden_sizes: Sequence[int] = (32, 32), max_steps: int = 3000, batch_size: int = 256,
+             relative: float = 0.2, decoys: int = 6, hidden_sizes: Sequence[int] = (32, 32), max_steps: int = 3000, batch_size: int = 256,
              lr: float = 3e-3, seed: int = 0, progress: Progress | None = None) -> Discovery:
     """The transition graph the data supports, over ``groups`` (see :func:`transition_groups`), with a score
     per candidate edge (the module docstring states the score and the rule)."""
@@ -229,6 +234,8 @@ def discover(transitions: Transitions, groups=None, *, alpha: float = 0.01, min_
         raise ValueError(f"discover: alpha must be in (0, 1), got {alpha!r}")
     if min_gain < 0:
         raise ValueError(f"discover: min_gain must be >= 0, got {min_gain!r}")
+    if not 0 <= relative < 1:
+        raise ValueError(f"discover: relative must be in [0, 1), got {relative!r}")
     if int(max_steps) < 1:
         raise ValueError(f"discover: max_steps must be >= 1, got {max_steps!r}")
     if int(decoys) < 2:
@@ -241,19 +248,23 @@ def discover(transitions: Transitions, groups=None, *, alpha: float = 0.01, min_
     real, null = gain[:, :len(dense.inputs)], gain[:, len(dense.inputs):]
     offset = null.mean(1, keepdims=True)                          # each output's null: what a useless input scores
     spread = float(np.sqrt(((null - offset) ** 2).sum() / (null.size - len(null))))
+    own_spread = np.maximum(null.std(1, ddof=1), spread)          # a noisier output than most is tested as noisy
     forced = {(dense.next(g), g) for g in dense.observation}
     m = real.size - len(forced)
+    tested = np.array([[(out, name) not in forced for name in dense.inputs] for out in dense.outputs])
+    strongest = np.where(tested, real - offset, -np.inf).max(1)  # each output's strongest tested gain over its null
     from scipy import stats
 
     rows = []
     for o, out in enumerate(dense.outputs):
         for g, name in enumerate(dense.inputs):
-            z = (real[o, g] - offset[o, 0]) / (spread * math.sqrt(1 + 1 / null.shape[1]))
+            z = (real[o, g] - offset[o, 0]) / (own_spread[o] * math.sqrt(1 + 1 / null.shape[1]))
             p = float(stats.norm.sf(z))
             identity = (out, name) in forced
             rows.append({"output": out, "input": name, "gain": float(real[o, g]), "null": float(offset[o, 0]),
                          "z": float(z), "p_value": p, "forced": identity,
-                         "kept": identity or bool(p < alpha / m and real[o, g] - offset[o, 0] >= min_gain)})
+                         "kept": identity or bool(p < alpha / m and real[o, g] - offset[o, 0] >= max(
+                             min_gain, relative * strongest[o]))})
     edges = pd.DataFrame(rows)
     edges["fallback"] = False
     parents = {}
@@ -264,7 +275,7 @@ def discover(transitions: Transitions, groups=None, *, alpha: float = 0.01, min_
             edges.loc[kept.index, "fallback"] = True
         parents[out] = list(kept.input)
     graph = dataclasses.replace(dense, parents=parents)
-    return Discovery(graph, edges, alpha, min_gain, spread, n_fit, n_test, time.perf_counter() - start)
+    return Discovery(graph, edges, alpha, min_gain, relative, spread, n_fit, n_test, time.perf_counter() - start)
 
 
 def _with_decoys(dense: TransitionGraph, data: Transitions, k: int, seed: int) -> tuple[TransitionGraph, Transitions]:
