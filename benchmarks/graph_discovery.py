@@ -32,7 +32,7 @@ DEFAULT_CSV = Path(__file__).parent / "results" / "graph-recovery.csv"
 
 def recover(env_name: str, n: int, seed: int) -> dict:
     import rllib_factored  # noqa: F401  (registers the envs)
-    from rllib_factored.discovery import Transitions, discover, recovery
+    from rllib_factored.discovery import Transitions, discover, edges_of, recovery
     from rllib_factored.model_config import env_graph
 
     env, config = ENVS[env_name]
@@ -41,28 +41,16 @@ def recover(env_name: str, n: int, seed: int) -> dict:
     truth = env_graph(env, config, "transition")
     found = discover(data, truth, seed=seed)
     seconds = time.perf_counter() - start
-    kept = found.edges[found.edges.kept & ~found.edges.forced]  # a fallback edge is not a found one
-    found_edges = set(zip(kept.output, kept.input))
-    all_r = _scores(found_edges, truth, recovery)
-    no_done = _scores({e for e in found_edges if e[0] != "done"}, truth, recovery, without="done")
-    return {"env": env_name, "n": n, "seed": seed, "precision": all_r["precision"], "recall": all_r["recall"],
-            "precision_no_done": no_done["precision"], "recall_no_done": no_done["recall"],
-            "edges_found": len(found_edges), "edges_true": all_r["n_true"],
-            "extra": " ".join(f"{o}<-{i}" for o, i in all_r["extra"]),
-            "missing": " ".join(f"{o}<-{i}" for o, i in all_r["missing"] if o != "done") +
-                       (f" +{sum(o == 'done' for o, _ in all_r['missing'])} done" if any(
-                           o == "done" for o, _ in all_r["missing"]) else ""),
+    every, no_done = recovery(found, truth), recovery(found, truth, without=["done"])
+    done_missed = sum(o == "done" for o, _ in every["missing"])
+    return {"env": env_name, "n": n, "seed": seed, "precision": round(every["precision"], 4),
+            "recall": round(every["recall"], 4), "precision_no_done": round(no_done["precision"], 4),
+            "recall_no_done": round(no_done["recall"], 4),
+            "edges_found": len(every["extra"]) + len(edges_of(truth)) - len(every["missing"]),
+            "edges_true": len(edges_of(truth)), "extra": " ".join(f"{o}<-{i}" for o, i in every["extra"]),
+            "missing": " ".join(f"{o}<-{i}" for o, i in no_done["missing"]) + (f" +{done_missed} done" if done_missed
+                                                                               else ""),
             "seconds": round(seconds, 1)}
-
-
-def _scores(found_edges: set, truth, recovery, without: str | None = None) -> dict:
-    from rllib_factored.discovery import edges_of
-
-    true_edges = {e for e in edges_of(truth) if e[0] != without}
-    hits = len(found_edges & true_edges)
-    return {"precision": round(hits / len(found_edges), 4) if found_edges else 1.0,
-            "recall": round(hits / len(true_edges), 4), "n_true": len(true_edges),
-            "extra": sorted(found_edges - true_edges), "missing": sorted(true_edges - found_edges)}
 
 
 def main_recover(args) -> None:

@@ -2,7 +2,7 @@
 
     python benchmarks/wrong_graph.py dqn-bitflip   [--variants ...] [--seeds 0 1 2 3 4] [--resume]
     python benchmarks/wrong_graph.py mcts-cartpole [--variants ...] [--seeds 0 1 2 3 4] [--resume]
-    python benchmarks/wrong_graph.py report [--csv ...]
+    python benchmarks/wrong_graph.py report [--csv ...] [--plot docs/plots/wrong-graph.png]
 
 Each experiment is a RESULTS.md row run again with another graph, at that row's budget and the tuned example's
 values: factored DQN on BitFlip-8 (``tuned_examples/bitflip_dqn.yaml``, 20,000 steps; its graph is the Q-function's
@@ -162,6 +162,8 @@ def main_run(args) -> None:
 def main_report(args) -> None:
     import pandas as pd
 
+    if args.plot is not None:
+        plot(args.csv, args.plot)
     for path in args.csv:
         rows = pd.read_csv(path)
         print(f"{path}:")
@@ -171,6 +173,36 @@ def main_report(args) -> None:
             flags = ", ".join(str(v) for v in r.flagged if isinstance(v, str)) or "—"
             print(f"| {variant} | {len(r)} | {r.final_return.mean():.2f} ± {r.final_return.std(ddof=0):.2f} | "
                   f"{', '.join(f'{v:.2f}' for v in r.final_return)} | {flags} |")
+
+
+def plot(paths, out: Path) -> None:
+    """Final return against the fraction of edges dropped or added, one panel per experiment, mean ± std over
+    seeds, the env's own graph (and the dense one, where run) as lines across."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import pandas as pd
+
+    fig, axes = plt.subplots(1, len(paths), figsize=(5.5 * len(paths), 3.8), squeeze=False)
+    for ax, path in zip(axes[0], paths):
+        rows = pd.read_csv(path)
+        for kind, color in (("drop", "tab:red"), ("add", "tab:blue")):
+            part = rows[rows.variant.str.startswith(kind)].copy()
+            part["p"] = part.variant.str.split("-").str[1].astype(float)
+            stats = part.groupby("p").final_return.agg(["mean", "std", "count"])
+            ax.errorbar(stats.index, stats["mean"], yerr=stats["std"].fillna(0), marker="o", capsize=3,
+                        color=color, label=f"{kind} a fraction p of the edges")
+        for variant, style in (("hand", "-"), ("discovered", ":"), ("dense", "--")):
+            part = rows[rows.variant == variant].final_return
+            if len(part):
+                ax.axhline(part.mean(), color="0.3", ls=style, lw=1,
+                           label=f"{variant} ({part.mean():.2f}, {len(part)} seeds)")
+        ax.set_xlabel("p"), ax.set_ylabel("final return"), ax.set_title(Path(path).stem, fontsize=10)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    print(f"wrote {out}")
 
 
 def main() -> None:
@@ -185,6 +217,7 @@ def main() -> None:
     rep = commands.add_parser("report")
     rep.add_argument("--csv", nargs="+", type=Path,
                      default=sorted(RESULTS.glob("wrong-graph-*.csv")))
+    rep.add_argument("--plot", type=Path, help="draw final return against p here (PNG)")
     args = parser.parse_args()
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     main_report(args) if args.command == "report" else main_run(args)

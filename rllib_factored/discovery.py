@@ -410,10 +410,17 @@ def edges_of(graph: FactoredGraph) -> set[tuple[str, str]]:
     return {(out, p) for out, parents in graph.parents.items() for p in parents} - identity
 
 
-def recovery(found: FactoredGraph, truth: FactoredGraph) -> dict:
-    """Edge precision and recall of ``found`` against ``truth`` (identity edges left out), and the edges each
-    lacks."""
-    found_edges, true_edges = edges_of(found), edges_of(truth)
+def recovery(found, truth: FactoredGraph, without: Sequence[str] = ()) -> dict:
+    """Edge precision and recall of ``found`` (a graph, or a :class:`Discovery`: its kept edges, an output's
+    fallback parent not counted) against ``truth``, identity edges and the outputs ``without`` left out; and the
+    edges each lacks."""
+    if isinstance(found, Discovery):
+        kept = found.edges[found.edges.kept & ~found.edges.forced]
+        found_edges = set(zip(kept.output, kept.input))
+    else:
+        found_edges = edges_of(found)
+    found_edges = {e for e in found_edges if e[0] not in without}
+    true_edges = {e for e in edges_of(truth) if e[0] not in without}
     hits = len(found_edges & true_edges)
     return {"precision": hits / len(found_edges) if found_edges else 1.0,
             "recall": hits / len(true_edges) if true_edges else 1.0,

@@ -60,7 +60,6 @@ def main(args) -> int:
     say = lambda line: print(f"  {line}", flush=True)
     print(f"collecting {args.steps:,} transitions of a {args.policy} policy in {args.env}", flush=True)
     data = discovery.Transitions.collect(args.env, args.steps, env_config, seed=args.seed, progress=say)
-    groups = graph or own
     if graph is not None:
         graph.check_sizes(data.inputs.shape[1], data.targets.shape[1], f"{args.env}'s transitions")
         print("fitting the models", flush=True)
@@ -68,11 +67,11 @@ def main(args) -> int:
                                     progress=say), flush=True)
         return 0
     print("fitting the models", flush=True)
-    found = discovery.discover(data, groups, alpha=args.alpha, seed=args.seed, max_steps=args.fit_steps,
+    found = discovery.discover(data, own, alpha=args.alpha, seed=args.seed, max_steps=args.fit_steps,
                                progress=say)
     print(found)
     if own is not None:
-        r = discovery.recovery(found.graph, own)
+        r = discovery.recovery(found, own)
         print(f"against {args.env}'s own transition graph: precision {r['precision']:.2f}, recall {r['recall']:.2f}")
         for title, edges in (("found, not in the env's graph", r["extra"]), ("in the env's graph, not found", r["missing"])):
             if edges:
