@@ -82,14 +82,15 @@ def main_report(args) -> None:
     import pandas as pd
 
     rows = pd.read_csv(args.csv)
-    table = rows.groupby(["env", "n"], sort=False).agg(
+    rows["order"] = rows.env.map(list(ENVS).index)
+    table = rows.sort_values(["order", "n"]).groupby(["env", "n"], sort=False).agg(
         seeds=("seed", "count"), precision=("precision", "mean"), recall=("recall", "mean"),
         precision_no_done=("precision_no_done", "mean"), recall_no_done=("recall_no_done", "mean"),
         min_recall_no_done=("recall_no_done", "min"), seconds=("seconds", "mean"))
     print("| env | N | seeds | precision | recall | precision, no done | recall, no done (worst seed) | s per run |")
     print("|---|---|---|---|---|---|---|---|")
     for (env, n), r in table.iterrows():
-        print(f"| {env} | {n:,} | {r.seeds} | {r.precision:.2f} | {r.recall:.2f} | {r.precision_no_done:.2f} | "
+        print(f"| {env} | {n:,} | {int(r.seeds)} | {r.precision:.2f} | {r.recall:.2f} | {r.precision_no_done:.2f} | "
               f"{r.recall_no_done:.2f} ({r.min_recall_no_done:.2f}) | {r.seconds:.0f} |")
 
 

@@ -166,13 +166,14 @@ def main_report(args) -> None:
         plot(args.csv, args.plot)
     for path in args.csv:
         rows = pd.read_csv(path)
+        checked = rows.flagged.map(lambda v: isinstance(v, str)).any()  # MCTS runs check the dropped edges
         print(f"{path}:")
-        print("| variant | seeds | final return | per seed | check_graph flags the dropped edges |")
-        print("|---|---|---|---|---|")
+        print("| variant | seeds | final return | per seed |" + (" check_graph flags the dropped edges |" if checked else ""))
+        print("|---|---|---|---|" + ("---|" if checked else ""))
         for variant, r in rows.groupby("variant", sort=False):
             flags = ", ".join(str(v) for v in r.flagged if isinstance(v, str)) or "—"
             print(f"| {variant} | {len(r)} | {r.final_return.mean():.2f} ± {r.final_return.std(ddof=0):.2f} | "
-                  f"{', '.join(f'{v:.2f}' for v in r.final_return)} | {flags} |")
+                  f"{', '.join(f'{v:.2f}' for v in r.final_return)} |" + (f" {flags} |" if checked else ""))
 
 
 def plot(paths, out: Path) -> None:
