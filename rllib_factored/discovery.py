@@ -186,7 +186,8 @@ def transition_groups(groups, transitions: Transitions) -> TransitionGraph:
 class Discovery:
     """What :func:`discover` found: the graph, and one row per candidate edge in ``edges`` (``output``, ``input``,
     ``gain`` in nats per transition, ``null`` the output's decoy gain, ``z`` and ``p_value`` of the gain over it,
-    ``kept``, ``forced`` for the identity edges ``next_g <- g``, ``fallback`` for an output's best input kept
+    ``shown`` where it passes the rule, ``kept``, ``forced`` for the identity edges ``next_g <- g`` (kept, shown or
+    not), ``fallback`` for an output's best input kept
     because none passed)."""
 
     graph: TransitionGraph
@@ -206,8 +207,9 @@ class Discovery:
                              f"discovered ones {list(self.graph.inputs)} -> {list(self.graph.outputs)}")
         edges = self.edges.copy()
         edges["in_graph"] = [p in graph.parents[o] for o, p in zip(edges.output, edges.input)]
-        edges["verdict"] = np.select([edges.forced, edges.in_graph & edges.kept, edges.in_graph, edges.kept],
-                                     ["identity", "supported", "unsupported", "missing"], "absent")
+        # an identity edge the graph lacks is missing where the data shows g's change depends on g
+        edges["verdict"] = np.select([edges.in_graph & edges.forced, edges.in_graph & edges.kept, edges.in_graph,
+                                      edges.shown], ["identity", "supported", "unsupported", "missing"], "absent")
         return GraphCheck(self, edges)
 
     def __str__(self) -> str:
@@ -261,10 +263,10 @@ def discover(transitions: Transitions, groups=None, *, alpha: float = 0.01, min_
             z = (real[o, g] - offset[o, 0]) / (own_spread[o] * math.sqrt(1 + 1 / null.shape[1]))
             p = float(stats.norm.sf(z))
             identity = (out, name) in forced
+            shown = bool(p < alpha / m and real[o, g] - offset[o, 0] >= max(min_gain, relative * strongest[o]))
             rows.append({"output": out, "input": name, "gain": float(real[o, g]), "null": float(offset[o, 0]),
-                         "z": float(z), "p_value": p, "forced": identity,
-                         "kept": identity or bool(p < alpha / m and real[o, g] - offset[o, 0] >= max(
-                             min_gain, relative * strongest[o]))})
+                         "z": float(z), "p_value": p, "forced": identity, "shown": shown,
+                         "kept": identity or shown})
     edges = pd.DataFrame(rows)
     edges["fallback"] = False
     parents = {}
@@ -431,7 +433,8 @@ def recovery(found, truth: FactoredGraph, without: Sequence[str] = ()) -> dict:
 class GraphCheck:
     """A graph checked against data: ``edges`` is :class:`Discovery`'s table with ``in_graph`` and ``verdict``
     (``supported``, ``unsupported``: the graph has it, the data does not show it; ``missing``: the data shows it,
-    the graph lacks it; ``absent``; ``identity``)."""
+    the graph lacks it, an identity edge ``next_g <- g`` included where g's change depends on g; ``absent``;
+    ``identity``: the graph has that edge, which is never tested as unsupported)."""
 
     discovery: Discovery
     edges: pd.DataFrame

@@ -63,11 +63,13 @@ def test_check_graph_flags_a_dropped_and_an_added_edge(found):
     wrong = dict(TRUTH.parents)
     wrong["next_x0"] = ["x0", "a0"]                   # drops x1 -> next_x0
     wrong["r1"] = ["x3", "x5"]                        # adds x5 -> r1
+    wrong["next_x2"] = ["a1"]                         # drops x2 -> next_x2: x2's change depends on x2 (0.9 x2)
+    wrong["next_x4"] = ["x5"]                         # drops x4 -> next_x4 (x4 never changes), adds x5
     graph = TransitionGraph(TRUTH.inputs, TRUTH.outputs, wrong, observation=TRUTH.observation,
                             action=TRUTH.action, rewards=TRUTH.rewards)
     check = found.check(graph)
-    assert list(zip(check.missing.output, check.missing.input)) == [("next_x0", "x1")]
-    assert list(zip(check.unsupported.output, check.unsupported.input)) == [("r1", "x5")]
+    assert list(zip(check.missing.output, check.missing.input)) == [("next_x0", "x1"), ("next_x2", "x2")]
+    assert list(zip(check.unsupported.output, check.unsupported.input)) == [("next_x4", "x5"), ("r1", "x5")]
     assert "next_x0 <- x1" in str(check) and "r1 <- x5" in str(check)
     assert (check.edges.verdict == "supported").sum() == len(edges_of(TRUTH)) - 1
 
