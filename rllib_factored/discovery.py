@@ -453,7 +453,7 @@ class GraphCheck:
         lines = [f"{supported} of the graph's {supported + len(self.unsupported)} tested edges supported by the data, "
                  f"{len(self.missing)} edges the data shows that the graph lacks (fit on {d.n_fit:,} transitions, "
                  f"scored on {d.n_test:,} held out; rule: above the decoys' null at {d.alpha}/m, gain over it >= "
-                 f"{d.min_gain} nats)"]
+                 f"{d.min_gain} nats and >= {d.relative} of the output's strongest)"]
         for title, rows in (("missing from the graph (the data shows them)", self.missing),
                             ("in the graph, not shown by the data", self.unsupported)):
             if len(rows):
