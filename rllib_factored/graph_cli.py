@@ -15,7 +15,6 @@ that the graph lacks.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 
@@ -44,7 +43,9 @@ def main(args) -> int:
     from rllib_factored.graph import FactoredGraph, TransitionGraph
     from rllib_factored.model_config import env_graph
 
-    env_config = _env_config(args.env_config)
+    from rllib_factored.cli import _json
+
+    env_config = _json(args.env_config, "--env-config")
     if args.steps < 50:
         raise ValueError(f"--steps must be at least 50, got {args.steps}")
     graph = None
@@ -84,14 +85,3 @@ def main(args) -> int:
         print(f"drew {args.draw}")
     return 0
 
-
-def _env_config(text):
-    if text is None:
-        return {}
-    try:
-        value = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise ValueError(f"--env-config is not valid JSON ({e.msg}): {text!r}") from None
-    if not isinstance(value, dict):
-        raise ValueError(f"--env-config must be a JSON object, got {text!r}")
-    return value
