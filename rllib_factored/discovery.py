@@ -3,10 +3,10 @@ hand-written one against them.
 
 The method is Causal Dynamics Learning's (Wang et al. 2022): an output of the transition (a next-state group,
 a reward component, termination) depends on an input group when a model that sees the group predicts it
-better than one that does not. Both are this library's own model, fit together: one
-:class:`~rllib_factored.nn.FactoredMLP` in ``independent`` mode whose graph holds the full model and, for each
-of the G input groups, a copy of every output that sees every input group but that one: ``1 + G`` sub-networks,
-one batched matmul per layer, one fit.
+better than one that does not. Both are the Factored NN's ``independent`` blocks, fit together
+(:class:`CandidateModels`): for each of the O output groups, a model that sees every input and one for each of
+the G input groups that sees all but that one, ``O x (1 + G)`` small MLPs as one
+:class:`~rllib_factored.nn.BlockLinear` per layer, one batched matmul, one fit.
 
 **The score** of edge ``g -> o``, on held-out transitions (used neither to fit nor to stop the fit), is the mean
 gain in o's predictive log-likelihood from seeing g, in nats per transition:
@@ -44,7 +44,6 @@ import dataclasses
 import math
 import time
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Callable, Mapping, Sequence
 
 import numpy as np

@@ -81,17 +81,10 @@ def transition_row(obs, action, next_obs, info, terminated) -> tuple[np.ndarray,
 
 
 def random_transitions(env_id: str, n: int, seed: int, **env_kwargs):
-    """``n`` random-action transitions of ``env_id``: (its transition graph, inputs, targets)."""
-    import gymnasium as gym
+    """``n`` random-action transitions of ``env_id``: (its transition graph, inputs, targets), in the layout of
+    :class:`rllib_factored.discovery.Transitions`, which collects them."""
+    from rllib_factored.discovery import Transitions
+    from rllib_factored.model_config import env_graph
 
-    env = gym.make(env_id, **env_kwargs)
-    env.action_space.seed(seed)
-    obs, _ = env.reset(seed=seed)
-    rows = []
-    while len(rows) < n:
-        action = env.action_space.sample()
-        next_obs, _, terminated, truncated, info = env.step(action)
-        rows.append(transition_row(obs, action, next_obs, info, terminated))
-        obs = env.reset()[0] if terminated or truncated else next_obs
-    inputs, targets = map(np.array, zip(*rows))
-    return env.unwrapped.factored_graph("transition"), inputs, targets
+    data = Transitions.collect(env_id, n, env_kwargs, seed=seed)
+    return env_graph(env_id, env_kwargs, "transition"), data.inputs, data.targets
