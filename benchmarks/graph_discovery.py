@@ -7,7 +7,8 @@
 ``recover`` collects N transitions of a random policy per (env, N, seed), runs
 :func:`rllib_factored.discovery.discover` with its defaults over the env's own groups, and appends one row to the
 CSV: edge precision and recall against the env's hand-written graph (identity edges left out), the same with the
-``done`` edges left out too, the edges found and missed, and the wall time of collection and discovery.
+``done`` edges left out too, the edges found and missed, and the wall time of the discovery (the first rows' include
+the collection's second or so). Each discovery is saved under ``results/discoveries/`` and read back from there.
 ``--resume`` skips the (env, N, seed) rows the CSV has. ``report`` prints the table of RESULTS.md from the CSV.
 """
 
@@ -16,7 +17,6 @@ from __future__ import annotations
 import argparse
 import csv
 import os
-import time
 from pathlib import Path
 
 ENVS = {
@@ -28,19 +28,39 @@ ENVS = {
 FIELDS = ["env", "n", "seed", "precision", "recall", "precision_no_done", "recall_no_done", "edges_found",
           "edges_true", "extra", "missing", "seconds"]
 DEFAULT_CSV = Path(__file__).parent / "results" / "graph-recovery.csv"
+#: Each (env, N, seed)'s Discovery (graph and scores), so a reader can re-check a row and other benchmarks reuse it.
+DISCOVERIES = Path(__file__).parent / "results" / "discoveries"
 
 
-def recover(env_name: str, n: int, seed: int) -> dict:
+def discovered(env_name: str, n: int, seed: int):
+    """(the transitions, the Discovery) of the env's N random-policy transitions of this seed, over its own groups
+    with discover's defaults; the Discovery is read from DISCOVERIES where an earlier run saved it (this
+    benchmark's, or wrong_graph.py's, which learns with the same seeds' graphs and checks graphs against them)."""
     import rllib_factored  # noqa: F401  (registers the envs)
-    from rllib_factored.discovery import Transitions, discover, edges_of, recovery
+    from rllib_factored.discovery import Discovery, Transitions, discover
     from rllib_factored.model_config import env_graph
 
     env, config = ENVS[env_name]
-    start = time.perf_counter()
     data = Transitions.collect(env, n, config, seed=seed)
+    path = DISCOVERIES / f"{env_name}-{n}-seed{seed}.json.gz"
+    if path.is_file():
+        return data, Discovery.load(path)
+    found = discover(data, env_graph(env, config, "transition"), seed=seed)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    part = path.with_name(f"{path.name}.{os.getpid()}.gz")  # whole or absent, with two benchmarks running
+    found.save(part)
+    part.replace(path)
+    return data, found
+
+
+def recover(env_name: str, n: int, seed: int) -> dict:
+    from rllib_factored.discovery import edges_of, recovery
+    from rllib_factored.model_config import env_graph
+
+    env, config = ENVS[env_name]
+    _, found = discovered(env_name, n, seed)
     truth = env_graph(env, config, "transition")
-    found = discover(data, truth, seed=seed)
-    seconds = time.perf_counter() - start
+    seconds = found.seconds
     every, no_done = recovery(found, truth), recovery(found, truth, without=["done"])
     done_missed = sum(o == "done" for o, _ in every["missing"])
     return {"env": env_name, "n": n, "seed": seed, "precision": round(every["precision"], 4),

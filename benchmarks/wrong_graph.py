@@ -11,14 +11,16 @@ over the 8 flips) and Factored MCTS on Multi-CartPole-4 (``tuned_examples/mcts_c
 
   hand        the env's own graph                 dense       the ordinary NN (the graph made dense)
   discovered  discovered from 5,000 random-policy transitions of the same seed (DQN: the policy graph derived
-              from it by rllib_factored.graph.policy_graph)
+              from it by rllib_factored.graph.policy_graph): graph_discovery.py's discovery of that (env, N, seed),
+              read from results/discoveries/ where that has run
   drop-P      the env's graph with a fraction P of its edges dropped (never an output's last), one corruption per
               seed (numpy's generator seeded with the seed)
   add-P       the same number of false edges added instead
 
 Every run is a real training in this process (Ray started with 1 CPU); one row per run goes to the CSV: the
 final return (the last iteration's mean episode return), the mean of the last three, the number of edges
-dropped/added, and for MCTS whether ``check_graph`` on 5,000 transitions flags each dropped edge.
+dropped/added, and for MCTS whether ``check_graph`` on the same 5,000 transitions flags each dropped edge (the
+discovered variant's fit checks the graph: ``Discovery.check``).
 ``--resume`` skips the (variant, seed) rows the CSV has.
 """
 
@@ -31,6 +33,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from graph_discovery import discovered
 
 RESULTS = Path(__file__).parent / "results"
 EXAMPLES = Path(__file__).resolve().parents[1] / "tuned_examples"
@@ -38,9 +41,10 @@ FRACTIONS = (0.1, 0.25, 0.5)
 VARIANTS = ["hand", "discovered", "dense", *[f"{k}-{p}" for k in ("drop", "add") for p in FRACTIONS]]
 EXPERIMENTS = {
     "dqn-bitflip": dict(file="bitflip_dqn.yaml", env="rllib_factored/BitFlip-v0", env_config={"n_bits": 8},
-                        kind="policy", steps=20_000),
+                        kind="policy", steps=20_000, discovered_as="bitflip-8"),
     "mcts-cartpole": dict(file="mcts_cartpole.yaml", env="rllib_factored/MultiCartPole-v0",
-                          env_config={"num_cartpoles": 4}, kind="transition", steps=5_000),
+                          env_config={"num_cartpoles": 4}, kind="transition", steps=5_000,
+                          discovered_as="multi-cartpole-4"),
 }
 FIELDS = ["experiment", "variant", "seed", "final_return", "last3_return", "edges_changed", "flagged", "seconds"]
 
@@ -71,7 +75,6 @@ def corrupt(graph, fraction: float, add: bool, rng: np.random.Generator):
 
 def graph_for(name: str, variant: str, seed: int):
     """(the graph of this variant as the experiment's graph key wants it, the edges changed)."""
-    from rllib_factored.discovery import Transitions, discover
     from rllib_factored.graph import graph_of_kind
     from rllib_factored.model_config import env_graph
 
@@ -80,10 +83,7 @@ def graph_for(name: str, variant: str, seed: int):
     if variant in ("hand", "dense"):
         return own, []
     if variant == "discovered":
-        truth = env_graph(spec["env"], spec["env_config"], "transition")
-        data = Transitions.collect(spec["env"], 5000, spec["env_config"], seed=seed)
-        found = discover(data, truth, seed=seed).graph
-        return graph_of_kind(found, spec["kind"]), []
+        return graph_of_kind(discovered(spec["discovered_as"], 5000, seed)[1].graph, spec["kind"]), []
     kind, fraction = variant.split("-")
     return corrupt(own, float(fraction), kind == "add", np.random.default_rng(seed))
 
@@ -125,10 +125,8 @@ def run(name: str, variant: str, seed: int) -> dict:
         ray.shutdown()
     flagged = ""
     if name == "mcts-cartpole" and variant.startswith("drop"):
-        from rllib_factored.discovery import Transitions, check_graph
-
-        data = Transitions.collect(spec["env"], 5000, spec["env_config"], seed=seed)
-        missing = set(zip(*[check_graph(graph, data, seed=seed).missing[c] for c in ("output", "input")]))
+        check = discovered(spec["discovered_as"], 5000, seed)[1].check(graph)  # check_graph on those transitions
+        missing = set(zip(check.missing.output, check.missing.input))
         flagged = f"{sum(e in missing for e in changed)}/{len(changed)}"
     return {"experiment": name, "variant": variant, "seed": seed, "final_return": round(returns[-1], 4),
             "last3_return": round(float(np.nanmean(returns[-3:])), 4),

@@ -41,6 +41,8 @@ output with no edge kept keeps its best-scoring input (a graph output needs a pa
 from __future__ import annotations
 
 import dataclasses
+import gzip
+import json
 import math
 import time
 from dataclasses import dataclass
@@ -210,6 +212,31 @@ class Discovery:
         edges["verdict"] = np.select([edges.in_graph & edges.forced, edges.in_graph & edges.kept, edges.in_graph,
                                       edges.shown], ["identity", "supported", "unsupported", "missing"], "absent")
         return GraphCheck(self, edges)
+
+    def save(self, path) -> None:
+        """Writes the graph, the scores and the rule's settings as JSON (gzipped where ``path`` ends in ``.gz``),
+        so a graph can be checked against this discovery again without refitting."""
+        meta = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in ("graph", "edges")}
+        text = json.dumps({**meta, "graph": self.graph.to_dict(), "edges": self.edges.to_dict("list")})
+        opener = gzip.open if str(path).endswith(".gz") else open
+        with opener(path, "wt") as f:
+            f.write(text)
+
+    @classmethod
+    def load(cls, path) -> "Discovery":
+        """Reads what :meth:`save` wrote; a missing or foreign file is a ValueError naming it."""
+        opener = gzip.open if str(path).endswith(".gz") else open
+        try:
+            with opener(path, "rt") as f:
+                data = json.load(f)
+            fields = {f.name for f in dataclasses.fields(cls)}
+            if not isinstance(data, dict) or set(data) != fields:
+                raise ValueError(f"it has keys {sorted(data) if isinstance(data, dict) else type(data).__name__}, "
+                                 f"not {sorted(fields)}")
+            return cls(**{**data, "graph": FactoredGraph.from_dict(data["graph"]),
+                          "edges": pd.DataFrame(data["edges"])})
+        except (OSError, ValueError) as e:
+            raise ValueError(f"discovery file {str(path)!r} cannot be read: {e}") from None
 
     def __str__(self) -> str:
         tested = int((~self.edges.forced).sum())

@@ -5,11 +5,12 @@ import json
 import subprocess
 
 import numpy as np
+import pandas as pd
 import pytest
 import yaml
 
 import rllib_factored  # noqa: F401  (registers the envs)
-from rllib_factored.discovery import Transitions, check_graph, discover, edges_of, recovery
+from rllib_factored.discovery import Discovery, Transitions, check_graph, discover, edges_of, recovery
 from rllib_factored.graph import FactoredGraph, TransitionGraph, policy_graph, transition_graph, value_graph
 from rllib_factored.model_config import env_graph
 
@@ -72,6 +73,22 @@ def test_check_graph_flags_a_dropped_and_an_added_edge(found):
     assert list(zip(check.unsupported.output, check.unsupported.input)) == [("next_x4", "x5"), ("r1", "x5")]
     assert "next_x0 <- x1" in str(check) and "r1 <- x5" in str(check)
     assert (check.edges.verdict == "supported").sum() == len(edges_of(TRUTH)) - 1
+
+
+@pytest.mark.parametrize("name", ["found.json", "found.json.gz"])
+def test_a_saved_discovery_checks_a_graph_as_the_fit_did(found, tmp_path, name):
+    found.save(tmp_path / name)
+    again = Discovery.load(tmp_path / name)
+    assert again.graph == found.graph and again.n_test == found.n_test and again.alpha == found.alpha
+    pd.testing.assert_frame_equal(again.edges, found.edges)
+    wrong = TransitionGraph(TRUTH.inputs, TRUTH.outputs, dict(TRUTH.parents, next_x0=["x0", "a0"]),
+                            observation=TRUTH.observation, action=TRUTH.action, rewards=TRUTH.rewards)
+    assert list(again.check(wrong).edges.verdict) == list(found.check(wrong).edges.verdict)
+    (tmp_path / "other.json").write_text(json.dumps({"graph": {}}))
+    with pytest.raises(ValueError, match="discovery file .*other.json.* cannot be read: it has keys"):
+        Discovery.load(tmp_path / "other.json")
+    with pytest.raises(ValueError, match="discovery file .*absent.json.* cannot be read"):
+        Discovery.load(tmp_path / "absent.json")
 
 
 def test_check_graph_refuses_a_graph_that_is_not_a_transition_graph():
