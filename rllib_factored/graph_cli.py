@@ -3,13 +3,15 @@
     rllib graph discover --env ID [--env-config JSON] --steps N [--policy random] [--seed S]
                          [--out graph.yaml] [--draw graph.png]
     rllib graph check --env ID --graph graph.yaml [--env-config JSON] --steps N [--seed S]
+    rllib graph check --scores found.json.gz --graph graph.yaml
 
 Both collect ``--steps`` transitions of a random policy (:meth:`rllib_factored.discovery.Transitions.collect`) and
 fit :func:`rllib_factored.discovery.discover`'s models, printing progress. ``discover`` prints the graph it found
 with each edge's score and, where the env has a transition graph of its own, the edges where the two differ;
 ``--out`` writes it (a tuned example reads it as ``model_config: {graph: graph.yaml}``), ``--draw`` draws it with
-those edges marked. ``check`` prints, for a graph file, the edges the data does not support and the ones it shows
-that the graph lacks.
+those edges marked, ``--scores`` saves the whole discovery (:meth:`~rllib_factored.discovery.Discovery.save`).
+``check`` prints, for a graph file, the edges the data does not support and the ones it shows that the graph
+lacks: from a new fit, or from a discovery saved with ``--scores`` (no collection, no fit).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     for name, help_text in (("discover", "find the transition graph the data supports"),
                             ("check", "check a graph file against the data")):
         sub = commands.add_parser(name, help=help_text)
-        sub.add_argument("--env", required=True, help="the env id (registered, or gymnasium's)")
+        sub.add_argument("--env", required=name == "discover", help="the env id (registered, or gymnasium's)")
         sub.add_argument("--env-config", help="JSON: the env's config")
         sub.add_argument("--steps", type=int, default=5000, help="transitions to collect (default 5000)")
         sub.add_argument("--policy", choices=["random"], default="random", help="the policy that collects them")
@@ -33,8 +35,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         if name == "discover":
             sub.add_argument("--out", type=Path, help="write the graph here (YAML)")
             sub.add_argument("--draw", type=Path, help="draw it here (PNG), edges that differ from the env's marked")
+            sub.add_argument("--scores", type=Path,
+                             help="save the discovery (the graph, every candidate edge's score) here (.json[.gz])")
         else:
             sub.add_argument("--graph", type=Path, required=True, help="the graph file to check (YAML)")
+            sub.add_argument("--scores", type=Path,
+                             help="check against this saved discovery (rllib graph discover --scores) instead of "
+                                  "collecting and fitting; --env and the collection flags are then not used")
 
 
 def main(args) -> int:
@@ -54,6 +61,11 @@ def main(args) -> int:
         if not isinstance(graph, TransitionGraph):
             raise ValueError(f"graph file {str(args.graph)!r} holds no transition graph (no 'transition' entry): "
                              f"rllib graph check checks a transition graph")
+        if args.scores is not None:
+            print(discovery.Discovery.load(args.scores).check(graph), flush=True)
+            return 0
+        if args.env is None:
+            raise ValueError("rllib graph check needs --env (to collect and fit) or --scores (a saved discovery)")
     try:
         own = env_graph(args.env, env_config, "transition")
     except ValueError:
@@ -77,9 +89,10 @@ def main(args) -> int:
         for title, edges in (("found, not in the env's graph", r["extra"]), ("in the env's graph, not found", r["missing"])):
             if edges:
                 print(f"  {title}: " + ", ".join(f"{o} <- {i}" for o, i in edges))
-    if args.out is not None:
-        found.graph.save(args.out)
-        print(f"wrote {args.out}")
+    for path, write in ((args.out, found.graph.save), (args.scores, found.save)):
+        if path is not None:
+            write(path)
+            print(f"wrote {path}")
     if args.draw is not None:
         found.graph.draw(args.draw, title=f"{args.env}: discovered from {args.steps:,} transitions", reference=own)
         print(f"drew {args.draw}")

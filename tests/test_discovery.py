@@ -175,7 +175,8 @@ def test_draw_marks_the_edges_that_differ(tmp_path, found):
 def test_rllib_graph_discover_writes_a_graph_that_check_then_reads(tmp_path):
     env = ["--env", "rllib_factored/MultiCartPole-v0", "--env-config", json.dumps({"num_cartpoles": 2})]
     out = subprocess.run(["rllib", "graph", "discover", *env, "--steps", "2000", "--fit-steps", "1500",
-                          "--out", str(tmp_path / "g.yaml"), "--draw", str(tmp_path / "g.png")],
+                          "--out", str(tmp_path / "g.yaml"), "--draw", str(tmp_path / "g.png"),
+                          "--scores", str(tmp_path / "found.json.gz")],
                          capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
     assert "collected 2,000 / 2,000 transitions" in out.stdout and "fit step" in out.stdout
@@ -192,6 +193,14 @@ def test_rllib_graph_discover_writes_a_graph_that_check_then_reads(tmp_path):
                           "--fit-steps", "1500"], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
     assert "missing from the graph (the data shows them):\n  next_cart1 <- push1" in out.stdout, out.stdout
+    # the same check against the discovery saved with --scores: no env, no collection, no fit
+    saved = subprocess.run(["rllib", "graph", "check", "--scores", str(tmp_path / "found.json.gz"), "--graph",
+                            str(tmp_path / "wrong.yaml")], capture_output=True, text=True, timeout=120)
+    assert saved.returncode == 0, saved.stderr[-3000:]
+    assert "next_cart1 <- push1" in saved.stdout and "collecting" not in saved.stdout, saved.stdout
+    neither = subprocess.run(["rllib", "graph", "check", "--graph", str(tmp_path / "wrong.yaml")],
+                             capture_output=True, text=True, timeout=120)
+    assert neither.returncode == 2 and "needs --env (to collect and fit) or --scores" in neither.stderr
     bad = subprocess.run(["rllib", "graph", "check", *env, "--graph", str(tmp_path / "none.yaml")],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "none.yaml' does not exist" in bad.stderr
