@@ -1,18 +1,23 @@
 """Env steps per second of RLlib DQN and PPO with the factored modules, against a pure-PyTorch floor, in one run.
 
-    python benchmarks/rllib_speed.py [--seconds 15] [--only dqn|ppo] [--profile]
+    python benchmarks/rllib_speed.py [--seconds 15] [--only dqn|ppo] [--dqn factored ordinary 'factored MD']
+                                     [--repeats 1] [--compile] [--profile]
 
-DQN: BitFlip-4 as one Discrete(16) action, Q network [64, 64, 64] (appendix Table 3), batch 128, one update
-per env step, target every 10 steps, double Q, Adam 1e-3, RLlib's Huber loss and grad clip 40.
+DQN: BitFlip-4 as one Discrete(16) action (factored, ordinary), and as its own MultiDiscrete([2, 2, 2, 2])
+(factored MD: the factored Q's per-component path, no joint action), Q network [64, 64, 64] (appendix Table 3),
+batch 128, one update per env step, target every 10 steps, double Q, Adam 1e-3, RLlib's Huber loss, grad clip 40.
   rllib       RLlib's DQN pipeline as RLlib runs it (episode replay, learner connectors), rollout_fragment_length 1
   fast k=1    FastDQN with the same schedule as rllib (one sampled step, one update)
   fast k=8    FastDQN sampling 8 steps then doing 8 updates in one learner call: the same ratio
-  floor       a minimal PyTorch loop: the same network and update, a numpy uniform replay, no RLlib
+  floor       a minimal PyTorch loop: the same network and update, a numpy uniform replay, no RLlib (for factored
+              MD: per-component greedy actions and epsilon, the summed Q's update on the component values)
 PPO: Multi-CartPole-8, policy [64, 64], train batch 2000, minibatch 250, 5 epochs, single env.
   rllib       RLlib's own default PPO module (an MLP policy and critic) with the same hidden sizes
   factored / ordinary   FactoredPPOModule (mode shared) with the policy graph / the dense graph
   floor       a minimal PyTorch PPO loop with the same network, batch, epochs and minibatches
-Each row runs after one warm-up iteration; steps/s counts env steps sampled in the timed iterations.
+Each row runs after one warm-up iteration; steps/s counts env steps sampled in the timed iterations (with
+``--repeats``: the median of that many interleaved timings). ``--compile`` adds FastDQN k=8 with RLlib's
+``torch_compile_learner``.
 """
 
 from __future__ import annotations
@@ -34,9 +39,11 @@ from rllib_factored import with_factored_model
 from rllib_factored.envs import make_env
 from rllib_factored.fast_dqn import FastDQNConfig
 from rllib_factored.model_config import FactoredModelConfig
-from rllib_factored.networks import FactoredQ, critic_network, policy_network
+from rllib_factored.networks import ComponentValues, FactoredQ, component_epsilon, critic_network, policy_network
 
 BITS = ("rllib_factored/BitFlip-v0", {"n_bits": 4, "joint_action": True})
+#: The Q-function variants: (dense, joint action).
+DQN_VARIANTS = {"factored": (False, True), "ordinary": (True, True), "factored MD": (False, False)}
 CARTS = ("rllib_factored/MultiCartPole-v0", {"num_cartpoles": 8})
 DQN_NET = {"fcnet_hiddens": [64, 64, 64], "mode": "shared"}
 PPO_NET = {"fcnet_hiddens": [64, 64], "mode": "shared"}
@@ -53,9 +60,10 @@ def timed(algo, seconds: float) -> float:
             return (steps - steps0) / (time.perf_counter() - start)
 
 
-def dqn_algo(config_class, dense: bool, k: int):
+def dqn_algo(config_class, dense: bool, joint: bool, k: int, compiled: bool = False):
     env, env_config = BITS
-    config = (config_class().environment(env, env_config=env_config)
+    config = (config_class().environment(env, env_config=dict(env_config, joint_action=joint))
+            .framework("torch", torch_compile_learner=compiled)
             .env_runners(num_env_runners=0, rollout_fragment_length=k)
             .training(train_batch_size=128, lr=1e-3, dueling=False, double_q=True, target_network_update_freq=10,
                       num_steps_sampled_before_learning_starts=256, training_intensity=128 if k > 1 else None)
@@ -64,23 +72,34 @@ def dqn_algo(config_class, dense: bool, k: int):
     return with_factored_model(config, dense=dense, **DQN_NET).build_algo()
 
 
-def dqn_floor(dense: bool, seconds: float) -> float:
-    env = make_env(*BITS)
-    config = FactoredModelConfig(graph=env.factored_graph("policy"), dense=dense, **{
+def dqn_floor(dense: bool, joint: bool, seconds: float) -> float:
+    env = make_env(BITS[0], dict(BITS[1], joint_action=joint))
+    nvec = tuple(int(n) for n in (env.nvec if joint else env.action_space.nvec))
+    config = FactoredModelConfig(graph=env.unwrapped.factored_graph("policy"), dense=dense, **{
         "fcnet_hiddens": (64, 64, 64), "mode": "shared"})
-    q = FactoredQ(config, env.observation_space, env.nvec)
-    target = FactoredQ(config, env.observation_space, env.nvec)
+    q = FactoredQ(config, env.observation_space, nvec, joint=joint)
+    target = FactoredQ(config, env.observation_space, nvec, joint=joint)
     target.load_state_dict(q.state_dict())
     opt = torch.optim.Adam(q.parameters(), lr=1e-3)
+    values, epsilon = ComponentValues(nvec), component_epsilon(0.1, nvec)
+    if joint:  # one value per joint action: pick it out of the row; else each component's, summed
+        greedy, value_of = (lambda v: v.argmax(-1)), (lambda v, a: v.gather(1, a[:, None]).squeeze(1))
+    else:
+        greedy, value_of = values.greedy, values.of
     n_obs, cap = env.observation_space.shape[0], 50000
     obs_buf, next_buf = np.zeros((cap, n_obs), np.float32), np.zeros((cap, n_obs), np.float32)
-    act_buf, rew_buf, done_buf = np.zeros(cap, np.int64), np.zeros(cap, np.float32), np.zeros(cap, np.float32)
+    act_buf = np.zeros((cap,) if joint else (cap, len(nvec)), np.int64)
+    rew_buf, done_buf = np.zeros(cap, np.float32), np.zeros(cap, np.float32)
     rng, size, steps = np.random.default_rng(0), 0, 0
     obs, _ = env.reset(seed=0)
     start = None
     while True:
         with torch.no_grad():
-            action = int(q(torch.as_tensor(obs)[None]).argmax()) if rng.random() > 0.1 else int(rng.integers(16))
+            best = greedy(q(torch.as_tensor(obs)[None]))[0].numpy()
+        if joint:
+            action = int(best) if rng.random() > 0.1 else int(rng.integers(env.action_space.n))
+        else:
+            action = np.where(rng.random(len(nvec)) < epsilon, rng.integers(0, nvec), best)
         nxt, reward, terminated, truncated, _ = env.step(action)
         i = steps % cap
         obs_buf[i], next_buf[i], act_buf[i], rew_buf[i], done_buf[i] = obs, nxt, action, reward, terminated
@@ -91,11 +110,10 @@ def dqn_floor(dense: bool, seconds: float) -> float:
             idx = rng.integers(0, size, 128)
             o, n = torch.as_tensor(obs_buf[idx]), torch.as_tensor(next_buf[idx])
             both = q(torch.cat([o, n]))
-            q_sa = both[:128].gather(1, torch.as_tensor(act_buf[idx])[:, None]).squeeze(1)
+            q_sa = value_of(both[:128], torch.as_tensor(act_buf[idx]))
             with torch.no_grad():
-                best = both[128:].argmax(1, keepdim=True)
                 y = torch.as_tensor(rew_buf[idx]) + 0.99 * (1 - torch.as_tensor(done_buf[idx])) * \
-                    target(n).gather(1, best).squeeze(1)
+                    value_of(target(n), greedy(both[128:]))
             loss = F.huber_loss(q_sa, y)
             opt.zero_grad()
             loss.backward()
@@ -165,27 +183,38 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=15)
     parser.add_argument("--only", choices=["dqn", "ppo"])
-    parser.add_argument("--profile", action="store_true", help="profile one FastDQN k=8 iteration")
+    parser.add_argument("--dqn", nargs="+", choices=list(DQN_VARIANTS), default=list(DQN_VARIANTS),
+                        help="the DQN Q-functions to time")
+    parser.add_argument("--profile", action="store_true", help="profile one FastDQN k=8 iteration of each")
+    parser.add_argument("--compile", action="store_true",
+                        help="add FastDQN k=8 with RLlib's torch_compile_learner (row 'k=8 comp')")
+    parser.add_argument("--repeats", type=int, default=1,
+                        help="time every DQN row this many times, interleaved, and report the median")
     args = parser.parse_args()
     torch.set_num_threads(1)
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     if args.only != "ppo":
-        print("DQN, BitFlip-4 (Discrete(16)), one update of 128 per env step")
+        print("DQN, BitFlip-4 (Discrete(16); MD: MultiDiscrete([2, 2, 2, 2])), one update of 128 per env step")
         rows = {}
-        for dense in (False, True):
-            name = "ordinary" if dense else "factored"
-            for label, config_class, k in (("rllib", DQNConfig, 1), ("fast k=1", FastDQNConfig, 1),
-                                           ("fast k=8", FastDQNConfig, 8)):
-                algo = dqn_algo(config_class, dense, k)
-                rows[(name, label)] = timed(algo, args.seconds)
-                if args.profile and (name, label) == ("factored", "fast k=8"):
-                    cProfile.runctx("algo.train()", globals(), locals(), "/tmp/fast_dqn.prof")
-                    pstats.Stats("/tmp/fast_dqn.prof").sort_stats("cumulative").print_stats(25)
-                algo.stop()
-            rows[(name, "floor")] = dqn_floor(dense, args.seconds)
-            for label in ("rllib", "fast k=1", "fast k=8", "floor"):
+        for name in args.dqn:
+            dense, joint = DQN_VARIANTS[name]
+            labels = [("rllib", DQNConfig, 1, False), ("fast k=1", FastDQNConfig, 1, False),
+                      ("fast k=8", FastDQNConfig, 8, False)]
+            if args.compile:
+                labels.append(("k=8 comp", FastDQNConfig, 8, True))
+            for repeat in range(args.repeats):  # interleaved, so a busy spell of the machine hits every row
+                for label, config_class, k, compiled in labels:
+                    algo = dqn_algo(config_class, dense, joint, k, compiled)
+                    rows.setdefault((name, label), []).append(timed(algo, args.seconds))
+                    if args.profile and label == "fast k=8" and not repeat:
+                        cProfile.runctx("algo.train()", globals(), locals(), "/tmp/fast_dqn.prof")
+                        pstats.Stats("/tmp/fast_dqn.prof").sort_stats("cumulative").print_stats(25)
+                    algo.stop()
+                rows.setdefault((name, "floor"), []).append(dqn_floor(dense, joint, args.seconds))
+            rows.update({key: float(np.median(v)) for key, v in rows.items() if isinstance(v, list)})
+            for label in [label for label, *_ in labels] + ["floor"]:
                 sps = rows[(name, label)]
-                print(f"  {name:>8} {label:>9}: {sps:7.1f} steps/s   x rllib {sps / rows[(name, 'rllib')]:5.2f}"
+                print(f"  {name:>11} {label:>9}: {sps:7.1f} steps/s   x rllib {sps / rows[(name, 'rllib')]:5.2f}"
                       f"   x floor {sps / rows[(name, 'floor')]:5.2f}")
     if args.only != "dqn":
         print("PPO, Multi-CartPole-8, train batch 2000, 5 epochs of minibatch 250")

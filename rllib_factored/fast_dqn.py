@@ -34,7 +34,6 @@ from ray.rllib.utils.metrics import (ENV_RUNNER_RESULTS, ENV_RUNNER_SAMPLING_TIM
                                      LEARNER_UPDATE_TIMER, NUM_AGENT_STEPS_SAMPLED_LIFETIME,
                                      NUM_ENV_STEPS_SAMPLED_LIFETIME, REPLAY_BUFFER_ADD_DATA_TIMER,
                                      REPLAY_BUFFER_SAMPLE_TIMER, SYNCH_WORKER_WEIGHTS_TIMER, TD_ERROR_KEY, TIMERS)
-from ray.rllib.utils.numpy import convert_to_numpy
 
 from rllib_factored import upstream
 
@@ -212,7 +211,8 @@ class FastDQN(DQN):
             # The round's updates in one learner call: consecutive minibatches of train_batch_size, in order.
             results = self.learner_group.update(batch=batch, timesteps=timesteps, minibatch_size=size, num_epochs=1,
                                                 shuffle_batch_per_epoch=False)
-            td_errors = [convert_to_numpy(r[DEFAULT_POLICY_ID].pop(TD_ERROR_KEY).peek()) for r in results
+            # RLlib logs the TD errors as an item series: a list of floats per minibatch, made an array at once
+            td_errors = [np.asarray(r[DEFAULT_POLICY_ID].pop(TD_ERROR_KEY).peek(), np.float64) for r in results
                          if TD_ERROR_KEY in r.get(DEFAULT_POLICY_ID, {})]
             self.metrics.aggregate(results, key=LEARNER_RESULTS)
         if td_errors:
