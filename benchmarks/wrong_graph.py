@@ -21,7 +21,8 @@ Every run is a real training in this process (Ray started with 1 CPU); one row p
 final return (the last iteration's mean episode return), the mean of the last three, the number of edges
 dropped/added, and for MCTS whether ``check_graph`` on the same 5,000 transitions flags each dropped edge (the
 discovered variant's fit checks the graph: ``Discovery.check``).
-``--resume`` skips the (variant, seed) rows the CSV has.
+``--resume`` skips the (variant, seed) rows the CSV has. A discovered graph that is the hand-written one (so its
+run would be the ``hand`` run of that seed again) gets that run's row, marked ``same_as: hand``.
 """
 
 from __future__ import annotations
@@ -46,7 +47,8 @@ EXPERIMENTS = {
                           env_config={"num_cartpoles": 4}, kind="transition", steps=5_000,
                           discovered_as="multi-cartpole-4"),
 }
-FIELDS = ["experiment", "variant", "seed", "final_return", "last3_return", "edges_changed", "flagged", "seconds"]
+FIELDS = ["experiment", "variant", "seed", "final_return", "last3_return", "edges_changed", "flagged", "seconds",
+          "same_as"]
 
 
 def corrupt(graph, fraction: float, add: bool, rng: np.random.Generator):
@@ -86,6 +88,14 @@ def graph_for(name: str, variant: str, seed: int):
         return graph_of_kind(discovered(spec["discovered_as"], 5000, seed)[1].graph, spec["kind"]), []
     kind, fraction = variant.split("-")
     return corrupt(own, float(fraction), kind == "add", np.random.default_rng(seed))
+
+
+def same_network(a, b) -> bool:
+    """Whether two graphs build the same network in these experiments: the same edges (sharing classes aside: the
+    tuned examples run the default ``masked`` mode, which has none), so the same seed's run is the same run."""
+    import dataclasses
+
+    return dataclasses.replace(a, sharing=None) == dataclasses.replace(b, sharing=None)
 
 
 def run(name: str, variant: str, seed: int) -> dict:
@@ -131,15 +141,21 @@ def run(name: str, variant: str, seed: int) -> dict:
     return {"experiment": name, "variant": variant, "seed": seed, "final_return": round(returns[-1], 4),
             "last3_return": round(float(np.nanmean(returns[-3:])), 4),
             "edges_changed": " ".join(f"{o}<-{i}" for o, i in changed), "flagged": flagged,
-            "seconds": round(time.perf_counter() - start, 1)}
+            "seconds": round(time.perf_counter() - start, 1), "same_as": ""}
 
 
 def main_run(args) -> None:
     out = args.out or RESULTS / f"wrong-graph-{args.command}.csv"
-    done = set()
+    rows = {}
     if args.resume and out.is_file():
         with out.open() as f:
-            done = {(r["variant"], int(r["seed"])) for r in csv.DictReader(f)}
+            reader = csv.DictReader(f)
+            rows = {(r["variant"], int(r["seed"])): r for r in reader}
+        if reader.fieldnames != FIELDS:  # a CSV from before a column was added: rewritten with it empty
+            with out.open("w", newline="") as f:
+                writer = csv.DictWriter(f, FIELDS, restval="")
+                writer.writeheader()
+                writer.writerows(rows.values())
     new = not (args.resume and out.is_file())
     out.parent.mkdir(parents=True, exist_ok=True)
     with out.open("w" if new else "a", newline="") as f:
@@ -148,9 +164,17 @@ def main_run(args) -> None:
             writer.writeheader()
         for seed in args.seeds:
             for variant in args.variants:
-                if (variant, seed) in done:
+                if (variant, seed) in rows:
                     continue
-                row = run(args.command, variant, seed)
+                hand = rows.get(("hand", seed))
+                if variant == "discovered" and hand and same_network(graph_for(args.command, variant, seed)[0],
+                                                                     graph_for(args.command, "hand", seed)[0]):
+                    row = {**hand, "variant": variant, "final_return": float(hand["final_return"]),
+                           "last3_return": float(hand["last3_return"]), "edges_changed": "", "flagged": "",
+                           "seconds": 0.0, "same_as": "hand"}
+                else:
+                    row = run(args.command, variant, seed)
+                rows[(variant, seed)] = row
                 writer.writerow(row)
                 f.flush()
                 print(f"{args.command} {variant:10s} seed {seed}: final {row['final_return']:.3f} "
@@ -168,8 +192,12 @@ def main_report(args) -> None:
         print(f"{path}:")
         print("| variant | seeds | final return | per seed |" + (" check_graph flags the dropped edges |" if checked else ""))
         print("|---|---|---|---|" + ("---|" if checked else ""))
+        same = rows.get("same_as", pd.Series("", index=rows.index)).fillna("")
         for variant, r in rows.groupby("variant", sort=False):
             flags = ", ".join(str(v) for v in r.flagged if isinstance(v, str)) or "—"
+            reused = same[r.index]
+            if (reused != "").any():  # rows that are another variant's run: its graph was the same
+                variant += f" ({(reused != '').sum()} of {len(r)}: the {reused[reused != ''].iloc[0]} graph, its run)"
             print(f"| {variant} | {len(r)} | {r.final_return.mean():.2f} ± {r.final_return.std(ddof=0):.2f} | "
                   f"{', '.join(f'{v:.2f}' for v in r.final_return)} |" + (f" {flags} |" if checked else ""))
 
