@@ -53,7 +53,8 @@ import pandas as pd
 import torch
 import torch.nn.functional as F
 
-from rllib_factored.graph import FactoredGraph, TransitionGraph, transition_graph
+from rllib_factored.graph import (FactoredGraph, TransitionGraph, _ancestors, policy_graph, transition_graph,
+                                  value_graph)
 from rllib_factored.nn import BlockLinear
 
 #: The residual variance below which two fits count as equally exact, in units of the standardised target's.
@@ -201,8 +202,12 @@ class Discovery:
     n_test: int
     seconds: float
 
-    def check(self, graph: TransitionGraph) -> "GraphCheck":
-        """This discovery's verdict on ``graph``, a graph over the same groups (:func:`check_graph`)."""
+    def check(self, graph: FactoredGraph) -> "GraphCheck":
+        """This discovery's verdict on ``graph``: a transition graph over the same groups (:func:`check_graph`), or
+        a policy or value graph over its observation groups, checked against the one the discovered transition
+        graph gives (:func:`~rllib_factored.graph.policy_graph`, :func:`~rllib_factored.graph.value_graph`)."""
+        if not isinstance(graph, TransitionGraph):
+            return self._check_derived(graph)
         if list(graph.inputs) != list(self.graph.inputs) or list(graph.outputs) != list(self.graph.outputs):
             raise ValueError(f"check: the graph's groups {list(graph.inputs)} -> {list(graph.outputs)} are not the "
                              f"discovered ones {list(self.graph.inputs)} -> {list(self.graph.outputs)}")
@@ -212,6 +217,34 @@ class Discovery:
         edges["verdict"] = np.select([edges.in_graph & edges.forced, edges.in_graph & edges.kept, edges.in_graph,
                                       edges.shown], ["identity", "supported", "unsupported", "missing"], "absent")
         return GraphCheck(self, edges)
+
+    def _check_derived(self, graph: FactoredGraph) -> "GraphCheck":
+        """A policy graph (observation -> action groups) or value graph (-> reward components) against the one
+        derived from the discovered transition graph; each edge's ``via`` names the reward components behind it."""
+        found = self.graph
+        kinds = {"policy": list(found.action), "value": list(found.rewards)}
+        kind = next((k for k, outs in kinds.items() if sorted(graph.outputs) == sorted(outs)), None)
+        if list(graph.inputs) != list(found.observation) or kind is None:
+            raise ValueError(f"check: a graph that is not a transition graph must be a policy graph (the observation "
+                             f"groups {list(found.observation)} -> the action groups {kinds['policy']}) or a value "
+                             f"graph (-> the reward components {kinds['value']}); got {list(graph.inputs)} -> "
+                             f"{list(graph.outputs)}")
+        derived = (policy_graph if kind == "policy" else value_graph)(found)
+        ancestors = {r: _ancestors(found, r) for r in found.rewards}
+
+        def via(out: str, g: str) -> str:  # the reward components that give out <- g
+            if kind == "value":
+                return out if g in ancestors[out] else ""
+            moves = {h for h in found.observation if out in found.parents[found.next(h)]}
+            return " ".join(r for r in found.rewards
+                            if g in ancestors[r] and (out in found.parents[r] or moves & ancestors[r]))
+
+        edges = pd.DataFrame([{"output": o, "input": g, "in_graph": g in graph.parents[o],
+                               "derived": g in derived.parents[o], "via": via(o, g)}
+                              for o in graph.outputs for g in graph.inputs])
+        edges["verdict"] = np.select([edges.in_graph & edges.derived, edges.in_graph, edges.derived],
+                                     ["supported", "unsupported", "missing"], "absent")
+        return GraphCheck(self, edges, kind)
 
     def save(self, path) -> None:
         """Writes the graph, the scores and the rule's settings as JSON (gzipped where ``path`` ends in ``.gz``),
@@ -460,10 +493,13 @@ class GraphCheck:
     """A graph checked against data: ``edges`` is :class:`Discovery`'s table with ``in_graph`` and ``verdict``
     (``supported``, ``unsupported``: the graph has it, the data does not show it; ``missing``: the data shows it,
     the graph lacks it, an identity edge ``next_g <- g`` included where g's change depends on g; ``absent``;
-    ``identity``: the graph has that edge, which is never tested as unsupported)."""
+    ``identity``: the graph has that edge, which is never tested as unsupported). For a transition graph the rows
+    are :class:`Discovery`'s, with their scores; for a policy or value graph (``kind``) they say whether the
+    discovered transition graph gives the edge (``derived``) and through which reward components (``via``)."""
 
     discovery: Discovery
     edges: pd.DataFrame
+    kind: str = "transition"
 
     @property
     def missing(self) -> pd.DataFrame:
@@ -476,6 +512,17 @@ class GraphCheck:
     def __str__(self) -> str:
         d = self.discovery
         supported = int((self.edges.verdict == "supported").sum())
+        if self.kind != "transition":
+            lines = [f"{supported} of the {self.kind} graph's {supported + len(self.unsupported)} edges given by the "
+                     f"discovered transition graph, {len(self.missing)} it gives that the graph lacks (an edge "
+                     f"a <- s where s reaches a reward component that a reaches; fit on {d.n_fit:,} transitions)"]
+            for title, rows in (("missing from the graph (the data shows them)", self.missing),
+                                ("in the graph, not shown by the data", self.unsupported)):
+                if len(rows):
+                    lines.append(f"{title}:")
+                    lines.extend(f"  {r.output} <- {r.input}" + (f" (via {r.via})" if r.via else "")
+                                 for r in rows.itertuples())
+            return "\n".join(lines)
         lines = [f"{supported} of the graph's {supported + len(self.unsupported)} tested edges supported by the data, "
                  f"{len(self.missing)} edges the data shows that the graph lacks (fit on {d.n_fit:,} transitions, "
                  f"scored on {d.n_test:,} held out; rule: above the decoys' null at {d.alpha}/m, gain over it >= "
@@ -489,10 +536,16 @@ class GraphCheck:
         return "\n".join(lines)
 
 
-def check_graph(graph: TransitionGraph, transitions: Transitions, **discover_kwargs) -> GraphCheck:
-    """Checks a hand-written transition graph against logged transitions: per edge, whether the data supports it,
-    with its score; and the edges the data shows that the graph lacks. ``discover_kwargs`` go to :func:`discover`."""
-    if not isinstance(graph, TransitionGraph):
-        raise ValueError(f"check_graph needs a TransitionGraph (an env's 'transition' kind), got "
-                         f"{type(graph).__name__}")
-    return discover(transitions, graph, **discover_kwargs).check(graph)
+def check_graph(graph: FactoredGraph, transitions: Transitions, groups=None, **discover_kwargs) -> GraphCheck:
+    """Checks a hand-written graph against logged transitions: per edge, whether the data supports it, and the
+    edges the data shows that the graph lacks. A transition graph is checked edge by edge, with scores; a policy
+    or value graph (what PPO's and DQN's ``graph`` and ``value_graph`` are) against the one the discovered
+    transition graph gives, over ``groups`` (the env's transition graph, or a dict: see :func:`transition_groups`).
+    ``discover_kwargs`` go to :func:`discover`."""
+    if isinstance(graph, TransitionGraph):
+        groups = graph
+    elif groups is None:
+        raise ValueError(f"check_graph: a {type(graph).__name__} that is not a transition graph (a policy or value "
+                         f"graph) is checked against a discovered transition graph, whose groups must be given "
+                         f"(groups=: the env's transition graph)")
+    return discover(transitions, groups, **discover_kwargs).check(graph)

@@ -11,7 +11,9 @@ with each edge's score and, where the env has a transition graph of its own, the
 ``--out`` writes it (a tuned example reads it as ``model_config: {graph: graph.yaml}``), ``--draw`` draws it with
 those edges marked, ``--scores`` saves the whole discovery (:meth:`~rllib_factored.discovery.Discovery.save`).
 ``check`` prints, for a graph file, the edges the data does not support and the ones it shows that the graph
-lacks: from a new fit, or from a discovery saved with ``--scores`` (no collection, no fit).
+lacks: from a new fit, or from a discovery saved with ``--scores`` (no collection, no fit). The file may hold a
+transition graph (checked edge by edge, with scores) or a policy or value graph, as PPO and DQN take (checked
+against the one the discovered transition graph gives).
 """
 
 from __future__ import annotations
@@ -38,7 +40,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
             sub.add_argument("--scores", type=Path,
                              help="save the discovery (the graph, every candidate edge's score) here (.json[.gz])")
         else:
-            sub.add_argument("--graph", type=Path, required=True, help="the graph file to check (YAML)")
+            sub.add_argument("--graph", type=Path, required=True,
+                             help="the graph file to check (YAML): a transition, policy or value graph")
             sub.add_argument("--scores", type=Path,
                              help="check against this saved discovery (rllib graph discover --scores) instead of "
                                   "collecting and fitting; --env and the collection flags are then not used")
@@ -58,9 +61,6 @@ def main(args) -> int:
     graph = None
     if args.graph_command == "check":
         graph = FactoredGraph.load(args.graph)
-        if not isinstance(graph, TransitionGraph):
-            raise ValueError(f"graph file {str(args.graph)!r} holds no transition graph (no 'transition' entry): "
-                             f"rllib graph check checks a transition graph")
         if args.scores is not None:
             print(discovery.Discovery.load(args.scores).check(graph), flush=True)
             return 0
@@ -70,14 +70,19 @@ def main(args) -> int:
         own = env_graph(args.env, env_config, "transition")
     except ValueError:
         own = None
+    if graph is not None and not isinstance(graph, TransitionGraph) and own is None:
+        raise ValueError(f"graph file {str(args.graph)!r} holds a policy or value graph, checked against the "
+                         f"transition graph discovered over {args.env}'s groups, and {args.env} has no transition "
+                         f"graph of its own to name them: give a transition graph file")
     say = lambda line: print(f"  {line}", flush=True)
     print(f"collecting {args.steps:,} transitions of a {args.policy} policy in {args.env}", flush=True)
     data = discovery.Transitions.collect(args.env, args.steps, env_config, seed=args.seed, progress=say)
     if graph is not None:
-        graph.check_sizes(data.inputs.shape[1], data.targets.shape[1], f"{args.env}'s transitions")
+        if isinstance(graph, TransitionGraph):
+            graph.check_sizes(data.inputs.shape[1], data.targets.shape[1], f"{args.env}'s transitions")
         print("fitting the models", flush=True)
-        print(discovery.check_graph(graph, data, alpha=args.alpha, seed=args.seed, max_steps=args.fit_steps,
-                                    progress=say), flush=True)
+        print(discovery.check_graph(graph, data, groups=own, alpha=args.alpha, seed=args.seed,
+                                    max_steps=args.fit_steps, progress=say), flush=True)
         return 0
     print("fitting the models", flush=True)
     found = discovery.discover(data, own, alpha=args.alpha, seed=args.seed, max_steps=args.fit_steps,

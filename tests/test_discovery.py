@@ -91,9 +91,25 @@ def test_a_saved_discovery_checks_a_graph_as_the_fit_did(found, tmp_path, name):
         Discovery.load(tmp_path / "absent.json")
 
 
-def test_check_graph_refuses_a_graph_that_is_not_a_transition_graph():
-    with pytest.raises(ValueError, match="needs a TransitionGraph"):
-        check_graph(value_graph(TRUTH), synthetic(100, 0))
+def test_a_policy_or_value_graph_is_checked_against_the_one_the_discovered_graph_gives(found):
+    # TRUTH's policy graph: both actions see x0-x3 (they reach r0 and r1 through x0); drop one edge, add a false one
+    own = policy_graph(TRUTH)
+    wrong = FactoredGraph(own.inputs, own.outputs, dict(own.parents, a0=["x0", "x2", "x3"], a1=[*own.parents["a1"], "x5"]))
+    check = found.check(wrong)
+    assert check.kind == "policy"
+    assert list(zip(check.missing.output, check.missing.input, check.missing.via)) == [("a0", "x1", "r0 r1")]
+    assert list(zip(check.unsupported.output, check.unsupported.input)) == [("a1", "x5")]
+    assert "a0 <- x1 (via r0 r1)" in str(check) and "a1 <- x5" in str(check)
+    assert found.check(own).missing.empty and found.check(own).unsupported.empty
+    values = value_graph(TRUTH)
+    check = found.check(FactoredGraph(values.inputs, values.outputs, dict(values.parents, r1=["x3"])))
+    assert check.kind == "value" and set(zip(check.missing.output, check.missing.input)) == {
+        ("r1", "x0"), ("r1", "x1"), ("r1", "x2")}  # r1 <- x3 <- x0 <- x1 <- x2 through the dynamics
+    # check_graph needs the transition groups for a graph that has none; a graph over other groups is named
+    with pytest.raises(ValueError, match="groups=: the env's transition graph"):
+        check_graph(own, synthetic(100, 0))
+    with pytest.raises(ValueError, match=r"must be a policy graph .* got \['x0', 'x1'\] -> \['a0'\]"):
+        found.check(FactoredGraph({"x0": [0], "x1": [1]}, {"a0": [0]}, {"a0": ["x0"]}))
 
 
 @pytest.mark.parametrize("bad, match", [
@@ -198,6 +214,14 @@ def test_rllib_graph_discover_writes_a_graph_that_check_then_reads(tmp_path):
                             str(tmp_path / "wrong.yaml")], capture_output=True, text=True, timeout=120)
     assert saved.returncode == 0, saved.stderr[-3000:]
     assert "next_cart1 <- push1" in saved.stdout and "collecting" not in saved.stdout, saved.stdout
+    # a policy graph (what PPO and DQN take) against the one the discovered transition graph gives
+    policy = env_graph("rllib_factored/MultiCartPole-v0", {"num_cartpoles": 2}, "policy")
+    FactoredGraph(policy.inputs, policy.outputs, dict(policy.parents, push1=["cart0"])).save(tmp_path / "pi.yaml")
+    checked = subprocess.run(["rllib", "graph", "check", "--scores", str(tmp_path / "found.json.gz"), "--graph",
+                              str(tmp_path / "pi.yaml")], capture_output=True, text=True, timeout=120)
+    assert checked.returncode == 0, checked.stderr[-3000:]
+    assert "missing from the graph (the data shows them):\n  push1 <- cart1 (via reward1)" in checked.stdout
+    assert "in the graph, not shown by the data:\n  push1 <- cart0" in checked.stdout, checked.stdout
     neither = subprocess.run(["rllib", "graph", "check", "--graph", str(tmp_path / "wrong.yaml")],
                              capture_output=True, text=True, timeout=120)
     assert neither.returncode == 2 and "needs --env (to collect and fit) or --scores" in neither.stderr
