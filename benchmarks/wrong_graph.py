@@ -19,8 +19,9 @@ over the 8 flips) and Factored MCTS on Multi-CartPole-4 (``tuned_examples/mcts_c
 
 Every run is a real training in this process (Ray started with 1 CPU); one row per run goes to the CSV: the
 final return (the last iteration's mean episode return), the mean of the last three, the number of edges
-dropped/added, and for MCTS whether ``check_graph`` on the same 5,000 transitions flags each dropped edge (the
-discovered variant's fit checks the graph: ``Discovery.check``).
+dropped/added, and whether ``check_graph`` on the same 5,000 transitions flags each dropped edge (the discovered
+variant's fit checks the graph: ``Discovery.check``; DQN's Q graph is a policy graph, checked against the one the
+discovered transition graph gives). A run that ends fills in the flags of rows that lack them.
 ``--resume`` skips the (variant, seed) rows the CSV has. A discovered graph that is the hand-written one (so its
 run would be the ``hand`` run of that seed again) gets that run's row, marked ``same_as: hand``.
 """
@@ -133,15 +134,22 @@ def run(name: str, variant: str, seed: int) -> dict:
         algo.stop()
     finally:
         ray.shutdown()
-    flagged = ""
-    if name == "mcts-cartpole" and variant.startswith("drop"):
-        check = discovered(spec["discovered_as"], 5000, seed)[1].check(graph)  # check_graph on those transitions
-        missing = set(zip(check.missing.output, check.missing.input))
-        flagged = f"{sum(e in missing for e in changed)}/{len(changed)}"
     return {"experiment": name, "variant": variant, "seed": seed, "final_return": round(returns[-1], 4),
             "last3_return": round(float(np.nanmean(returns[-3:])), 4),
-            "edges_changed": " ".join(f"{o}<-{i}" for o, i in changed), "flagged": flagged,
+            "edges_changed": " ".join(f"{o}<-{i}" for o, i in changed), "flagged": flags(name, variant, seed),
             "seconds": round(time.perf_counter() - start, 1), "same_as": ""}
+
+
+def flags(name: str, variant: str, seed: int) -> str:
+    """For a drop variant, how many of its dropped edges ``check_graph`` flags as missing ("k/n"), from the
+    discovery on the same 5,000 transitions as the discovered variant's (a policy graph is checked against the
+    one the discovered transition graph gives); "" for the other variants."""
+    if not variant.startswith("drop"):
+        return ""
+    graph, changed = graph_for(name, variant, seed)
+    check = discovered(EXPERIMENTS[name]["discovered_as"], 5000, seed)[1].check(graph)
+    missing = set(zip(check.missing.output, check.missing.input))
+    return f"{sum(e in missing for e in changed)}/{len(changed)}"
 
 
 def main_run(args) -> None:
@@ -179,6 +187,15 @@ def main_run(args) -> None:
                 f.flush()
                 print(f"{args.command} {variant:10s} seed {seed}: final {row['final_return']:.3f} "
                       f"(last 3: {row['last3_return']:.3f}), {row['seconds']:.0f} s {row['flagged']}", flush=True)
+    unflagged = [r for r in rows.values() if r["variant"].startswith("drop") and not r["flagged"]]
+    for r in unflagged:  # rows run before the check covered this experiment's graphs
+        r["flagged"] = flags(args.command, r["variant"], int(r["seed"]))
+        print(f"{args.command} {r['variant']:10s} seed {r['seed']}: check_graph flags {r['flagged']}", flush=True)
+    if unflagged:
+        with out.open("w", newline="") as f:
+            writer = csv.DictWriter(f, FIELDS, restval="")
+            writer.writeheader()
+            writer.writerows(rows.values())
 
 
 def main_report(args) -> None:
