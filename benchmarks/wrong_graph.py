@@ -209,7 +209,7 @@ def main_report(args) -> None:
         print(f"{path}:")
         print("| variant | seeds | final return | per seed |" + (" check_graph flags the dropped edges |" if checked else ""))
         print("|---|---|---|---|" + ("---|" if checked else ""))
-        same = rows.get("same_as", pd.Series("", index=rows.index)).fillna("")
+        same = rows.get("same_as", pd.Series("", index=rows.index)).astype(object).fillna("")
         for variant, r in rows.groupby("variant", sort=False):
             flags = ", ".join(str(v) for v in r.flagged if isinstance(v, str)) or "—"
             reused = same[r.index]
