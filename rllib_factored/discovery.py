@@ -450,8 +450,9 @@ class CandidateModels(torch.nn.Module):
         self.register_buffer("sees", sees.repeat(self.shape[0], 1).unsqueeze(1), persistent=False)  # (B, 1, n_in)
         models = self.shape[0] * self.shape[1]
         sizes = [n_in, *hidden_sizes, self.width]
-        torch.manual_seed(seed)
-        self.layers = torch.nn.ModuleList(BlockLinear(models, a, b) for a, b in zip(sizes[:-1], sizes[1:]))
+        with torch.random.fork_rng(devices=[]):  # seeded weights; the caller's torch RNG is left as it was
+            torch.manual_seed(seed)
+            self.layers = torch.nn.ModuleList(BlockLinear(models, a, b) for a, b in zip(sizes[:-1], sizes[1:]))
         with torch.no_grad():  # o's models start as one: what differs at the end is the group left out, not luck
             for p in self.parameters():
                 p.view(*self.shape, -1)[:, 1:] = p.view(*self.shape, -1)[:, :1]

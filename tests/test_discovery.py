@@ -7,6 +7,7 @@ import subprocess
 import numpy as np
 import pandas as pd
 import pytest
+import torch
 import yaml
 
 import rllib_factored  # noqa: F401  (registers the envs)
@@ -297,3 +298,16 @@ def test_rllib_train_trains_with_a_graph_file(tmp_path):
     assert FactoredGraph.from_dict(params["_model_config"]["graph"]).parents == own.parents
     results = [json.loads(line) for line in (trial / "result.json").read_text().splitlines()]
     assert results[-1]["num_env_steps_sampled_lifetime"] == 600
+
+
+def test_candidate_models_are_seeded_without_touching_the_callers_rng():
+    from rllib_factored.discovery import CandidateModels
+
+    torch.manual_seed(123)
+    expected = torch.rand(3)
+    torch.manual_seed(123)
+    first = CandidateModels(TRUTH.dense(), (8,), seed=0)
+    assert torch.equal(torch.rand(3), expected)  # the caller's torch RNG goes on as if nothing ran
+    second = CandidateModels(TRUTH.dense(), (8,), seed=0)
+    assert all(torch.equal(a, b) for a, b in zip(first.parameters(), second.parameters()))
+    assert not all(torch.equal(a, b) for a, b in zip(first.parameters(), CandidateModels(TRUTH.dense(), (8,), 1).parameters()))
