@@ -130,7 +130,7 @@ class Transitions:
                 next_obs, reward, terminated, truncated, info = env.step(action)
                 for name, value in (("obs", obs), ("next_obs", next_obs), ("done", float(terminated)),
                                     ("action", codec.decode(action) if codec else np.ravel(action)),
-                                    ("rewards", info.get("reward_components", [reward]))):
+                                    ("rewards", cls.reward_components(reward, info))):
                     rows[name].append(np.asarray(value, dtype=np.float32).ravel() if name != "done" else value)
                 obs = env.reset()[0] if terminated or truncated else next_obs
                 if progress and len(rows["obs"]) % every == 0:
@@ -138,6 +138,12 @@ class Transitions:
         finally:
             env.close()
         return cls(**{name: np.array(values) for name, values in rows.items()})
+
+    @staticmethod
+    def reward_components(reward, info) -> np.ndarray:
+        """A step's reward components: ``info["reward_components"]`` where the env reports them, else the reward."""
+        parts = info.get("reward_components") if isinstance(info, Mapping) else None
+        return np.asarray(parts if parts is not None else [reward], dtype=np.float32).ravel()
 
     def save(self, path) -> None:
         np.savez_compressed(path, **{f.name: getattr(self, f.name) for f in dataclasses.fields(self)})

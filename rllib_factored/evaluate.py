@@ -14,10 +14,16 @@ the env reports ``info["reward_components"]``, each component's return. ``--vide
 episode through gymnasium's ``RecordVideo``, from the env's ``rgb_array`` render (the PyBullet robots' camera,
 Multi-CartPole's cartpoles side by side by CartPole's own renderer, BitFlip's bits, Taxi's map); it needs
 ``pip install 'rllib-factored[video]'`` (moviepy, and pygame for CartPole's and Taxi's drawing).
+
+:func:`transitions` plays the same episodes for their transitions: what ``rllib graph discover --policy
+CHECKPOINT`` learns a graph from.
 """
 
 from __future__ import annotations
 
+import contextlib
+import functools
+import itertools
 import json
 import pickle
 from dataclasses import dataclass, field
@@ -91,11 +97,59 @@ def evaluate(checkpoint, episodes: int = 10, explore: bool = False, env_config: 
     if video is not None:
         _require_video()
         recorder = Recorder(Path(video), episodes)
+    out = Episodes()
+    with contextlib.closing(played(path, explore, env_config, seed, recorder)) as source:
+        for episode in itertools.islice(source, episodes):
+            out.add(episode.rewards, episode.infos, progress)
+    return out
+
+
+def transitions(checkpoint, n: int, explore: bool = True, env_config: dict | None = None, seed: int = 0,
+                progress=None):
+    """``n`` transitions of the checkpoint's policy (exploring, as in training, unless ``explore`` is False), from
+    whole episodes seeded as :func:`evaluate`'s, the last one cut at n: what ``rllib graph discover --policy
+    CHECKPOINT`` fits on, where a random policy rarely reaches what the graph is about (BitFlip's goal)."""
+    from rllib_factored.discovery import Transitions
+
+    if int(n) < 1:
+        raise ValueError(f"transitions: n must be >= 1, got {n!r}")
+    rows = {name: [] for name in ("obs", "action", "next_obs", "rewards", "done")}
+    with contextlib.closing(played(find_checkpoint(checkpoint), explore, env_config, seed, None)) as source:
+        for episode in source:
+            obs, steps = np.asarray(episode.obs, np.float32), len(episode.actions)
+            rows["obs"].append(obs[:-1]), rows["next_obs"].append(obs[1:])
+            rows["action"].append(np.stack(episode.actions).reshape(steps, -1))
+            rows["rewards"].append(np.stack([Transitions.reward_components(r, i)
+                                             for r, i in zip(episode.rewards, episode.infos)]))
+            rows["done"].append(np.arange(steps) == steps - 1 if episode.terminated else np.zeros(steps, bool))
+            have, before = sum(map(len, rows["obs"])), sum(map(len, rows["obs"][:-1]))
+            if progress and (have >= n or have * 10 // n > before * 10 // n):  # at each tenth of the way
+                progress(f"collected {min(have, int(n)):,} / {int(n):,} transitions ({len(rows['obs'])} episodes)")
+            if have >= n:
+                break
+    return Transitions(**{name: np.concatenate(parts)[:int(n)] for name, parts in rows.items()})
+
+
+@dataclass
+class Played:
+    """One episode of a checkpoint's policy: ``obs`` (T + 1), the env's ``actions`` as their components (a joint
+    action decoded), ``rewards`` and ``infos`` (T: each step's), whether it ended ``terminated``."""
+
+    obs: list
+    actions: list
+    rewards: list
+    infos: list
+    terminated: bool
+
+
+def played(path: Path, explore: bool, env_config: dict | None, seed: int, recorder: "Recorder | None"):
+    """Episodes of the checkpoint's policy, one after the other, episode k from a reset seeded ``seed + k``, for
+    as long as they are asked for; closing the generator stops the algorithm."""
     kind = _kind(path)
     if kind == "mcts":
-        return _evaluate_mcts(path, episodes, env_config, seed, recorder, progress)
-    return (_evaluate_new_stack if kind == "new-stack" else _evaluate_old_stack)(
-        path, episodes, explore, env_config, seed, recorder, progress)
+        return _played_mcts(path, env_config, seed, recorder)
+    return (_played_new_stack if kind == "new-stack" else _played_old_stack)(path, explore, env_config, seed,
+                                                                              recorder)
 
 
 def _config_with(config, env_config: dict | None, seed: int, recorder: "Recorder | None"):
@@ -116,7 +170,20 @@ def _config_with(config, env_config: dict | None, seed: int, recorder: "Recorder
     return config
 
 
-def _evaluate_new_stack(path, episodes, explore, env_config, seed, recorder, progress) -> Episodes:
+def _decoder(env_id, env_config: dict):
+    """The env's action as its components: a joint action decoded by the env's codec, any other flattened (the
+    env is made for its codec at the first action, so that evaluating makes none)."""
+    from rllib_factored.model_config import with_env
+
+    @functools.cache
+    def decode():
+        codec = with_env(env_id, env_config, lambda env: getattr(env, "codec", None))
+        return codec.decode if codec is not None else np.ravel
+
+    return lambda action: decode()(action)
+
+
+def _played_new_stack(path, explore, env_config, seed, recorder):
     from rllib_factored import upstream
 
     with open(path / "class_and_ctor_args.pkl", "rb") as f:
@@ -124,6 +191,7 @@ def _evaluate_new_stack(path, episodes, explore, env_config, seed, recorder, pro
     algorithm_class = saved["class"]
     (config_dict, *_), _ = saved["ctor_args_and_kwargs"]
     config = algorithm_class.get_default_config().update_from_dict(config_dict)
+    decode = _decoder(config.env, {**(config.env_config or {}), **(env_config or {})})
     config = _config_with(config, env_config, seed, recorder)
     try:
         algo = config.build_algo()
@@ -131,29 +199,30 @@ def _evaluate_new_stack(path, episodes, explore, env_config, seed, recorder, pro
         raise ValueError(f"--env-config {json.dumps(env_config)}: {e}" if env_config else str(e)) from None
     try:
         algo.restore_from_path(path)
-        out = Episodes()
-        for k in range(episodes):  # episode k from a reset seeded seed + k, as on the other paths
+        for k in itertools.count():  # episode k from a reset seeded seed + k, as on the other paths
             upstream.seed_next_reset(algo.env_runner, seed + k)
             (episode,) = algo.env_runner.sample(num_episodes=1, explore=explore)
-            out.add(episode.get_rewards(), episode.get_infos()[1:], progress)
-        return out
+            yield Played(episode.get_observations(), [decode(a) for a in episode.get_actions()],
+                         episode.get_rewards(), episode.get_infos()[1:], episode.is_terminated)
     finally:
         algo.stop()  # closes the env, and with it the last video
 
 
-def _evaluate_old_stack(path, episodes, explore, env_config, seed, recorder, progress) -> Episodes:
+def _played_old_stack(path, explore, env_config, seed, recorder):
     from ray.rllib.algorithms.algorithm import Algorithm
 
     algo = Algorithm.from_checkpoint(str(path))
     try:
         config = algo.config
-        env = _make(config.env, {**(config.env_config or {}), **(env_config or {})}, recorder)
-        return _play(env, lambda obs: algo.compute_single_action(obs, explore=explore), episodes, seed, progress)
+        env_config = {**(config.env_config or {}), **(env_config or {})}
+        env = _make(config.env, env_config, recorder)
+        yield from _play(env, lambda obs: algo.compute_single_action(obs, explore=explore), seed,
+                         _decoder(config.env, env_config))
     finally:
         algo.stop()
 
 
-def _evaluate_mcts(path, episodes, env_config, seed, recorder, progress) -> Episodes:
+def _played_mcts(path, env_config, seed, recorder):
     from rllib_factored.factored_mcts import FactoredMCTS
 
     params = path.parent / "params.json"
@@ -166,26 +235,28 @@ def _evaluate_mcts(path, episodes, env_config, seed, recorder, progress) -> Epis
     try:
         trainer.restore(str(path))
         env = _make(trainer.cfg.env, trainer.cfg.env_config, recorder)
-        return _play(env, lambda obs: trainer.env_action(trainer.plan(obs)), episodes, seed, progress)
+        yield from _play(env, lambda obs: trainer.env_action(trainer.plan(obs)), seed,
+                         _decoder(trainer.cfg.env, trainer.cfg.env_config))
     finally:
         trainer.stop()
 
 
-def _play(env, act, episodes: int, seed: int, progress=None) -> Episodes:
-    """``episodes`` episodes of ``env`` (reset with seeds ``seed``, ``seed + 1``, ...), ``act(obs)`` acting; closes it."""
-    out = Episodes()
+def _play(env, act, seed: int, decode):
+    """Episodes of ``env`` (reset with seeds ``seed``, ``seed + 1``, ...), ``act(obs)`` acting; closes it."""
     try:
-        for k in range(episodes):
+        for k in itertools.count():
             obs, _ = env.reset(seed=seed + k)
-            rewards, infos, done = [], [], False
+            episode, done = Played([obs], [], [], [], False), False
             while not done:
-                obs, reward, terminated, truncated, info = env.step(act(obs))
-                rewards.append(reward), infos.append(info)
+                action = act(obs)
+                obs, reward, terminated, truncated, info = env.step(action)
+                episode.obs.append(obs), episode.actions.append(decode(action))
+                episode.rewards.append(reward), episode.infos.append(info)
                 done = terminated or truncated
-            out.add(rewards, infos, progress)
+            episode.terminated = bool(terminated)
+            yield episode
     finally:
         env.close()
-    return out
 
 
 def _make(env_id, env_config: dict, recorder: "Recorder | None" = None):

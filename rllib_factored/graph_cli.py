@@ -1,12 +1,14 @@
 """``rllib graph``: discover a transition graph from an env's transitions, or check one against them.
 
-    rllib graph discover --env ID [--env-config JSON] --steps N [--policy random] [--seed S]
+    rllib graph discover --env ID [--env-config JSON] --steps N [--policy random|CHECKPOINT] [--seed S]
                          [--out graph.yaml] [--draw graph.png]
     rllib graph check --env ID --graph graph.yaml [--env-config JSON] --steps N [--seed S]
     rllib graph check --scores found.json.gz --graph graph.yaml
 
-Both collect ``--steps`` transitions of a random policy (:meth:`rllib_factored.discovery.Transitions.collect`) and
-fit :func:`rllib_factored.discovery.discover`'s models, printing progress. ``discover`` prints the graph it found
+Both collect ``--steps`` transitions of a random policy (:meth:`rllib_factored.discovery.Transitions.collect`), or
+of a trained one (``--policy CHECKPOINT``: :func:`rllib_factored.evaluate.transitions`, exploring as in training:
+data that reaches what a random policy rarely does, such as BitFlip's goal), and fit
+:func:`rllib_factored.discovery.discover`'s models, printing progress. ``discover`` prints the graph it found
 with each edge's score and, where the env has a transition graph of its own, the edges where the two differ;
 ``--out`` writes it (a tuned example reads it as ``model_config: {graph: graph.yaml}``), ``--draw`` draws it with
 those edges marked, ``--scores`` saves the whole discovery (:meth:`~rllib_factored.discovery.Discovery.save`).
@@ -30,7 +32,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         sub.add_argument("--env", required=name == "discover", help="the env id (registered, or gymnasium's)")
         sub.add_argument("--env-config", help="JSON: the env's config")
         sub.add_argument("--steps", type=int, default=5000, help="transitions to collect (default 5000)")
-        sub.add_argument("--policy", choices=["random"], default="random", help="the policy that collects them")
+        sub.add_argument("--policy", default="random",
+                         help="the policy that collects them: random (default), or a checkpoint rllib train wrote "
+                              "of a policy in --env (a trial folder: its latest), acting as in training")
         sub.add_argument("--seed", type=int, default=0)
         sub.add_argument("--alpha", type=float, default=0.01, help="the family-wise error rate of the edge tests")
         sub.add_argument("--fit-steps", type=int, default=3000, help="the most gradient steps of the fit")
@@ -75,8 +79,7 @@ def main(args) -> int:
                          f"transition graph discovered over {args.env}'s groups, and {args.env} has no transition "
                          f"graph of its own to name them: give a transition graph file")
     say = lambda line: print(f"  {line}", flush=True)
-    print(f"collecting {args.steps:,} transitions of a {args.policy} policy in {args.env}", flush=True)
-    data = discovery.Transitions.collect(args.env, args.steps, env_config, seed=args.seed, progress=say)
+    data = _collect(args, env_config, say)
     if graph is not None:
         if isinstance(graph, TransitionGraph):
             graph.check_sizes(data.inputs.shape[1], data.targets.shape[1], f"{args.env}'s transitions")
@@ -103,3 +106,21 @@ def main(args) -> int:
         print(f"drew {args.draw}")
     return 0
 
+
+
+def _collect(args, env_config, say):
+    """``--steps`` transitions of ``--policy`` in ``--env``: random, or a checkpoint's policy (on a local Ray)."""
+    from rllib_factored import discovery, evaluate
+
+    if args.policy == "random":
+        print(f"collecting {args.steps:,} transitions of a random policy in {args.env}", flush=True)
+        return discovery.Transitions.collect(args.env, args.steps, env_config, seed=args.seed, progress=say)
+    checkpoint = evaluate.find_checkpoint(args.policy)
+    print(f"collecting {args.steps:,} transitions of {checkpoint}'s policy in {args.env}", flush=True)
+    import ray
+
+    ray.init(include_dashboard=False, log_to_driver=False)  # RLlib restores the checkpoint's algorithm on it
+    try:
+        return evaluate.transitions(checkpoint, args.steps, env_config=env_config, seed=args.seed, progress=say)
+    finally:
+        ray.shutdown()

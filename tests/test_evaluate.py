@@ -9,7 +9,7 @@ import pytest
 from ray.rllib.algorithms.ppo import PPOConfig
 
 from rllib_factored import with_factored_model
-from rllib_factored.evaluate import evaluate, find_checkpoint
+from rllib_factored.evaluate import evaluate, find_checkpoint, transitions
 from rllib_factored.factored_mcts import FactoredMCTS
 from rllib_factored.fast_dqn import FastDQNConfig
 
@@ -45,6 +45,23 @@ def test_a_ppo_checkpoint_plays_greedy_and_exploring_episodes(ray_session, tmp_p
     with pytest.raises(ValueError, match=r'--env-config \{"num_cartpoles": 3\}: Factored graph has 8 inputs'):
         evaluate(checkpoint, episodes=1, env_config={"num_cartpoles": 3})
 
+    # the policy's transitions, for graph discovery: whole episodes, seeded, cut at n
+    data = transitions(checkpoint, 300, seed=3)
+    assert (data.obs.shape, data.action.shape, data.rewards.shape) == ((300, 8), (300, 2), (300, 2))
+    assert set(np.unique(data.action)) <= {0, 1} and np.all(data.rewards.sum(1) <= 2)
+    ends = np.flatnonzero(data.done)
+    assert len(ends) >= 1 and ends[-1] < 299  # episodes end where a terminated step is, not at the cut
+    inner = np.setdiff1d(np.arange(299), ends)
+    np.testing.assert_array_equal(data.next_obs[inner], data.obs[inner + 1])  # one step leads to the next
+    assert np.array_equal(transitions(checkpoint, 300, seed=3).action, data.action)
+    # rllib graph discover collects with it (--policy CHECKPOINT)
+    out = subprocess.run(["rllib", "graph", "discover", "--env", CARTS[0], "--env-config", json.dumps(CARTS[1]),
+                          "--policy", str(tmp_path / "trial"), "--steps", "300", "--fit-steps", "200"],
+                         capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert f"transitions of {checkpoint}'s policy" in out.stdout and "collected 300 / 300" in out.stdout
+    assert "next_cart0 <- cart0" in out.stdout, out.stdout
+
 
 def test_old_stack_fast_dqn_and_mcts_checkpoints_evaluate(ray_session, tmp_path):
     old = evaluate(ppo_checkpoint(tmp_path / "old", old_stack=True, iterations=1), episodes=2)
@@ -59,6 +76,9 @@ def test_old_stack_fast_dqn_and_mcts_checkpoints_evaluate(ray_session, tmp_path)
     algo.stop()
     dqn = evaluate(tmp_path / "dqn", episodes=3)
     assert len(dqn.returns) == 3 and all(n <= 15 for n in dqn.lengths)  # BitFlip-5 truncates after 15 steps
+    steps = transitions(tmp_path / "dqn", 60)
+    assert steps.action.shape == (60, 5)  # the MultiDiscrete action, a component per bit
+    assert np.array_equal(steps.obs[:, :5] != steps.next_obs[:, :5], steps.action == 1)  # a bit moves where flipped
 
     mcts_config = {"env_config": {"num_cartpoles": 2}, "env_steps_per_iteration": 60, "updates_per_iteration": 20,
                    "warmup_steps": 30, "rollouts": 5, "seed": 1}
@@ -71,6 +91,8 @@ def test_old_stack_fast_dqn_and_mcts_checkpoints_evaluate(ray_session, tmp_path)
     trainer.stop()
     mcts = evaluate(trial, episodes=2)
     assert len(mcts.returns) == 2 and min(mcts.lengths) > 15  # the search balances the cartpoles a while
+    searched = transitions(trial, 40, seed=1)
+    assert searched.action.shape == (40, 2) and set(np.unique(searched.action)) <= {0, 1}  # the joint push decoded
 
 
 def test_video_writes_an_mp4_per_episode_with_a_frame_per_step(ray_session, tmp_path):
