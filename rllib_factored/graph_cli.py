@@ -115,7 +115,10 @@ def _collect(args, env_config, say):
     if args.policy == "random":
         print(f"collecting {args.steps:,} transitions of a random policy in {args.env}", flush=True)
         return discovery.Transitions.collect(args.env, args.steps, env_config, seed=args.seed, progress=say)
-    checkpoint = evaluate.find_checkpoint(args.policy)
+    try:
+        checkpoint = evaluate.find_checkpoint(args.policy)
+    except ValueError as e:
+        raise ValueError(f"--policy is 'random' or a checkpoint, and {e}") from None
     print(f"collecting {args.steps:,} transitions of {checkpoint}'s policy in {args.env}", flush=True)
     import ray
 

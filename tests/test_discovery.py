@@ -311,3 +311,11 @@ def test_candidate_models_are_seeded_without_touching_the_callers_rng():
     second = CandidateModels(TRUTH.dense(), (8,), seed=0)
     assert all(torch.equal(a, b) for a, b in zip(first.parameters(), second.parameters()))
     assert not all(torch.equal(a, b) for a, b in zip(first.parameters(), CandidateModels(TRUTH.dense(), (8,), 1).parameters()))
+
+
+def test_rllib_graph_names_a_policy_that_is_neither_random_nor_a_checkpoint(tmp_path, capsys):
+    from rllib_factored.cli import main
+
+    code = main(["graph", "discover", "--env", "rllib_factored/BitFlip-v0", "--policy", str(tmp_path / "rnd")])
+    err = capsys.readouterr().err
+    assert code == 2 and "--policy is 'random' or a checkpoint, and checkpoint" in err and "rnd' does not exist" in err

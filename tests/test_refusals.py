@@ -156,7 +156,18 @@ def _own_dqn_learner():
     rllib_factored.with_factored_model(config)
 
 
+def _check_policy_graph_without_groups():
+    from rllib_factored.discovery import Transitions, check_graph
+    from rllib_factored.model_config import env_graph
+
+    env, config = "rllib_factored/BitFlip-v0", {"n_bits": 2}
+    check_graph(env_graph(env, config, "policy"), Transitions.collect(env, 60, config))
+
+
 PYTHON_CASES = [
+    ("check_graph of a policy graph with no transition groups to discover over", _check_policy_graph_without_groups,
+     "is checked against a discovered transition graph, whose groups must be given (groups=: the env's "
+     "transition graph)"),
     ("a DQN learner class of the user's that is not the factored one", _own_dqn_learner,
      "learner_class 'MyLearner': the factored DQN module trains with rllib_factored.learners.FactoredDQNLearner"),
     ("FactoredMLP hidden sizes [2.7]", _hidden([2.7]), "hidden_sizes must be a list of positive ints, got [2.7]"),
