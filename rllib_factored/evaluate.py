@@ -108,7 +108,9 @@ def transitions(checkpoint, n: int, explore: bool = True, env_config: dict | Non
                 progress=None):
     """``n`` transitions of the checkpoint's policy (exploring, as in training, unless ``explore`` is False), from
     whole episodes seeded as :func:`evaluate`'s, the last one cut at n: what ``rllib graph discover --policy
-    CHECKPOINT`` fits on, where a random policy rarely reaches what the graph is about (BitFlip's goal)."""
+    CHECKPOINT`` fits on, where a random policy rarely reaches what the graph is about (BitFlip's goal). A new-stack
+    checkpoint's observations are its episodes' (an env-to-module connector that rewrites them, such as RLlib's
+    MeanStdFilter, leaves them normalised: the same graph, each entry rescaled)."""
     from rllib_factored.discovery import Transitions
 
     if int(n) < 1:
