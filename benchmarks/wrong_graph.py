@@ -204,7 +204,7 @@ def main_report(args) -> None:
     if args.plot is not None:
         plot(args.csv, args.plot)
     for path in args.csv:
-        rows = pd.read_csv(path)
+        rows = pd.read_csv(path).sort_values("seed", kind="stable")  # per seed in seed order, however they ran
         checked = rows.flagged.map(lambda v: isinstance(v, str)).any()  # MCTS runs check the dropped edges
         print(f"{path}:")
         print("| variant | seeds | final return | per seed |" + (" check_graph flags the dropped edges |" if checked else ""))
