@@ -523,23 +523,18 @@ class GraphCheck:
             lines = [f"{supported} of the {self.kind} graph's {supported + len(self.unsupported)} edges given by the "
                      f"discovered transition graph, {len(self.missing)} it gives that the graph lacks (an edge "
                      f"a <- s where s reaches a reward component that a reaches; fit on {d.n_fit:,} transitions)"]
-            for title, rows in (("missing from the graph (the data shows them)", self.missing),
-                                ("in the graph, not shown by the data", self.unsupported)):
-                if len(rows):
-                    lines.append(f"{title}:")
-                    lines.extend(f"  {r.output} <- {r.input}" + (f" (via {r.via})" if r.via else "")
-                                 for r in rows.itertuples())
-            return "\n".join(lines)
-        lines = [f"{supported} of the graph's {supported + len(self.unsupported)} tested edges supported by the data, "
-                 f"{len(self.missing)} edges the data shows that the graph lacks (fit on {d.n_fit:,} transitions, "
-                 f"scored on {d.n_test:,} held out; rule: above the decoys' null at {d.alpha}/m, gain over it >= "
-                 f"{d.min_gain} nats and >= {d.relative} of the output's strongest)"]
+            why = lambda r: f" (via {r.via})" if r.via else ""
+        else:
+            lines = [f"{supported} of the graph's {supported + len(self.unsupported)} tested edges supported by the "
+                     f"data, {len(self.missing)} edges the data shows that the graph lacks (fit on {d.n_fit:,} "
+                     f"transitions, scored on {d.n_test:,} held out; rule: above the decoys' null at {d.alpha}/m, "
+                     f"gain over it >= {d.min_gain} nats and >= {d.relative} of the output's strongest)"]
+            why = lambda r: f": gain {r.gain:.3g} nats (null {r.null:.3g}), z = {r.z:.1f}"
         for title, rows in (("missing from the graph (the data shows them)", self.missing),
                             ("in the graph, not shown by the data", self.unsupported)):
             if len(rows):
                 lines.append(f"{title}:")
-                lines.extend(f"  {r.output} <- {r.input}: gain {r.gain:.3g} nats (null {r.null:.3g}), z = {r.z:.1f}"
-                             for r in rows.itertuples())
+                lines.extend(f"  {r.output} <- {r.input}{why(r)}" for r in rows.itertuples())
         return "\n".join(lines)
 
 
