@@ -18,7 +18,8 @@ figure's env sizes; a preset only changes the budget and the number of seeds:
 panels). Results go to ``<storage-path>/<experiment>-<preset>``, or ``<experiment>-<sizes>-<preset>`` when
 narrowed (``ppo-bitflip-8-local``); ``rllib_factored.analysis`` reads them back. ``--resume`` goes on with an
 interrupted run of the same command (Ctrl-C, a lost node, a session's end): finished trials and experiments
-stay, the interrupted one goes on, those not started yet start.
+stay, the interrupted one goes on (a ``long`` trial from its last checkpoint, taken every 5 iterations), those
+not started yet start.
 """
 
 from __future__ import annotations
@@ -73,6 +74,9 @@ PRESETS = {
     "paper": (None, 5),
 }
 PRESETS["long"] = ({**PRESETS["local"][0], "PPO": 1_000_000}, 5)  # local, but PPO long enough to decide Fig. 5a-c
+# preset -> checkpoint every this many iterations (the latest two kept), so that --resume goes on with a cut-off
+# trial from its last checkpoint instead of from its first iteration: a long PPO trial is up to an hour here
+CHECKPOINT_EVERY = {"long": 5}
 # a 2-core machine runs PPO on the learner's process (RLlib's default asks 2 more CPUs per trial)
 LOCAL_CONFIG = {"FactoredMCTS": {}, "FastDQN": {}, "PPO": {"num_env_runners": 0, "num_envs_per_env_runner": 8}}
 # smoke runs also shrink the per-iteration work so that each trial finishes in seconds
@@ -118,5 +122,7 @@ def experiments(suite: str, preset: str, storage_path: str | None = None, sizes:
         (narrowed,) = [e for e in load_file(EXAMPLES / filename, overrides=overrides, stop=stop,
                                             storage_path=storage_path) if e.name == experiment]
         narrowed.name = f"{folder}-{preset}"
+        if preset in CHECKPOINT_EVERY and not narrowed.checkpoint_freq:
+            narrowed.checkpoint_freq, narrowed.keep_checkpoints_num = CHECKPOINT_EVERY[preset], 2
         out.append(narrowed)
     return out

@@ -66,6 +66,17 @@ def test_one_experiment_narrowed_to_sizes():
     assert [e.name for e in suite.experiments("dqn-bitflip", "local")] == ["dqn-bitflip-local"]
 
 
+def test_long_trials_checkpoint_as_they_go_so_resume_continues_them():
+    """An hour-long trial cut off at iteration 37 goes on from iteration 35, not from 1 (tests/test_cli.py
+    resumes a run from such checkpoints); other presets keep the tuned example's own checkpointing."""
+    for run in suite.experiments("ppo-discrete", "long"):
+        assert (run.checkpoint_freq, run.keep_checkpoints_num, run.checkpoint_at_end) == (5, 2, True), run.name
+    for run in suite.experiments("all", "local"):
+        filename, experiment = suite.EXPERIMENTS[run.name.removesuffix("-local")][:2]
+        (spec,) = [e for e in load_file(suite.EXAMPLES / filename) if e.name == experiment]
+        assert (run.checkpoint_freq, run.keep_checkpoints_num) == (spec.checkpoint_freq, spec.keep_checkpoints_num)
+
+
 def test_resume_without_a_run_to_resume_is_an_error(tmp_path):
     out = subprocess.run([sys.executable, str(SCRIPT), "dqn-bitflip", "--storage-path", str(tmp_path), "--resume"],
                          capture_output=True, text=True, timeout=300)
