@@ -53,7 +53,7 @@ import pandas as pd
 import torch
 import torch.nn.functional as F
 
-from rllib_factored.graph import (FactoredGraph, TransitionGraph, _ancestors, policy_graph, transition_graph,
+from rllib_factored.graph import (FactoredGraph, TransitionGraph, policy_graph, transition_graph,
                                   value_graph)
 from rllib_factored.nn import BlockLinear
 
@@ -236,14 +236,12 @@ class Discovery:
                              f"graph (-> the reward components {kinds['value']}); got {list(graph.inputs)} -> "
                              f"{list(graph.outputs)}")
         derived = (policy_graph if kind == "policy" else value_graph)(found)
-        ancestors = {r: _ancestors(found, r) for r in found.rewards}
+        ancestors = {r: found.ancestors(r) for r in found.rewards}
 
         def via(out: str, g: str) -> str:  # the reward components that give out <- g
             if kind == "value":
                 return out if g in ancestors[out] else ""
-            moves = {h for h in found.observation if out in found.parents[found.next(h)]}
-            return " ".join(r for r in found.rewards
-                            if g in ancestors[r] and (out in found.parents[r] or moves & ancestors[r]))
+            return " ".join(r for r in found.rewards_reached(out) if g in ancestors[r])
 
         edges = pd.DataFrame([{"output": o, "input": g, "in_graph": g in graph.parents[o],
                                "derived": g in derived.parents[o], "via": via(o, g)}

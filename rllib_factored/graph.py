@@ -406,6 +406,23 @@ class TransitionGraph(FactoredGraph):
     def n_rewards(self) -> int:
         return len(self.rewards)
 
+    def ancestors(self, reward: str) -> set[str]:
+        """The observation groups that can reach a reward component through the dynamics (the backward closure
+        over the next-observation parents): what its value depends on."""
+        observation = set(self.observation)
+        reach = {p for p in self.parents[reward] if p in observation}
+        frontier = set(reach)
+        while frontier:
+            frontier = {p for g in frontier for p in self.parents[self.next(g)] if p in observation} - reach
+            reach |= frontier
+        return reach
+
+    def rewards_reached(self, action: str) -> list[str]:
+        """The reward components an action group reaches: directly, or through the next value of an observation
+        group that is one of the reward's ancestors."""
+        moves = {g for g in self.observation if action in self.parents[self.next(g)]}
+        return [r for r in self.rewards if action in self.parents[r] or moves & self.ancestors(r)]
+
     def to_dict(self) -> dict:
         return {**super().to_dict(), "transition": {role: list(getattr(self, role)) for role in _ROLES}}
 
@@ -467,35 +484,20 @@ def transition_graph(observation: Mapping[str, Sequence[int]], action: Mapping[s
                            rewards=list(reward_parents))
 
 
-def _ancestors(transition: TransitionGraph, reward: str) -> set[str]:
-    """The observation groups that can reach a reward component through the dynamics (the backward closure over
-    the next-observation parents)."""
-    observation = set(transition.observation)
-    reach = {p for p in transition.parents[reward] if p in observation}
-    frontier = set(reach)
-    while frontier:
-        frontier = {p for g in frontier for p in transition.parents[transition.next(g)] if p in observation} - reach
-        reach |= frontier
-    return reach
-
-
 def policy_graph(transition: TransitionGraph) -> FactoredGraph:
     """Observation -> action components, from a :class:`TransitionGraph` (one discovered from data, say).
 
-    Action component a sees the observation groups that are ancestors (:func:`value_graph`'s closure) of the
-    reward components a can reach: directly, or through the next value of an observation group that is such an
-    ancestor. For BitFlip that is bit i and target i for flip i. An action that reaches no reward is an error
-    naming it: no policy graph says what it should see.
+    Action component a sees the observation groups that are ancestors (:meth:`TransitionGraph.ancestors`) of the
+    reward components a reaches (:meth:`TransitionGraph.rewards_reached`). For BitFlip that is bit i and target i
+    for flip i. An action that reaches no reward is an error naming it: no policy graph says what it should see.
     """
     if not isinstance(transition, TransitionGraph):
         raise ValueError(f"policy_graph needs a TransitionGraph, got {type(transition).__name__}")
-    ancestors = {r: _ancestors(transition, r) for r in transition.rewards}
     parents = {}
     for a in transition.action:
-        moves = {g for g in transition.observation if a in transition.parents[transition.next(g)]}
-        reached = [r for r in transition.rewards if a in transition.parents[r] or moves & ancestors[r]]
-        seen = set().union(*(ancestors[r] for r in reached)) if reached else set()
+        seen = set().union(*(transition.ancestors(r) for r in transition.rewards_reached(a)))
         if not seen:
+            moves = {g for g in transition.observation if a in transition.parents[transition.next(g)]}
             raise ValueError(f"policy_graph: action group {a!r} reaches no reward component (through "
                              f"{sorted(moves) or 'no observation group'}), so no observation matters to it")
         parents[a] = [g for g in transition.observation if g in seen]
@@ -507,8 +509,8 @@ def policy_graph(transition: TransitionGraph) -> FactoredGraph:
 def value_graph(transition: TransitionGraph) -> FactoredGraph:
     """Observation -> one value per reward component, from a :class:`TransitionGraph`.
 
-    The value of reward component r depends on every observation group that can reach r's parents through
-    the dynamics (the backward closure over the next-observation parents); actions drop out, since a value is
+    The value of reward component r depends on its ancestors (:meth:`TransitionGraph.ancestors`: every
+    observation group that can reach r's parents through the dynamics); actions drop out, since a value is
     a function of the state alone. For Multi-CartPole that is cartpole k for reward k.
     """
     if not isinstance(transition, TransitionGraph):
@@ -516,7 +518,7 @@ def value_graph(transition: TransitionGraph) -> FactoredGraph:
                          f"{type(transition).__name__}")
     parents = {}
     for r in transition.rewards:
-        reach = _ancestors(transition, r)
+        reach = transition.ancestors(r)
         parents[r] = [g for g in transition.observation if g in reach]
     inputs = {name: list(transition.inputs[name]) for name in transition.observation}
     return FactoredGraph(inputs, {r: [k] for k, r in enumerate(transition.rewards)}, parents)

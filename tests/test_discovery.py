@@ -156,9 +156,12 @@ def test_policy_graph_follows_the_dynamics_to_the_rewards():
     # a1 moves x2, which reaches r0 through x1 and x0, and r1 through x0 and x3; x4 and x5 reach no reward
     derived = policy_graph(TRUTH)
     assert derived.parents == {"a0": ("x0", "x1", "x2", "x3"), "a1": ("x0", "x1", "x2", "x3")}
+    assert TRUTH.ancestors("r0") == {"x0", "x1", "x2"} and TRUTH.ancestors("r1") == {"x0", "x1", "x2", "x3"}
+    assert TRUTH.rewards_reached("a1") == ["r0", "r1"]
     parents = dict(TRUTH.parents, next_x2=["x2"], next_x4=["x4", "a1"])  # now a1 moves only x4
     graph = TransitionGraph(TRUTH.inputs, TRUTH.outputs, parents, observation=TRUTH.observation,
                             action=TRUTH.action, rewards=TRUTH.rewards)
+    assert graph.rewards_reached("a1") == []
     with pytest.raises(ValueError, match=r"action group 'a1' reaches no reward component \(through \['x4'\]\)"):
         policy_graph(graph)
 
