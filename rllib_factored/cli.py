@@ -2,15 +2,17 @@
 ``rllib benchmark`` runs the paper's experiments (:mod:`rllib_factored.benchmark`) the same way.
 
     rllib train -f tuned_examples/ant.yaml [--stop JSON] [--config JSON] [--storage-path DIR]
-                [--num-samples N] [--address ADDR] [--resume]
+                [--num-samples N] [--address ADDR] [--resume] [--save DIR]
     rllib train --run PPO --env rllib_factored/BitFlip-v0 --config '{"rl_module": "factored"}' --stop '{...}'
     rllib benchmark SUITE|EXPERIMENT --preset smoke|local|long|paper [--sizes N ...] [--storage-path DIR]
-                [--address ADDR] [--resume]
+                [--address ADDR] [--resume] [--save DIR]
     rllib compare RESULTS [RESULTS ...] [--plot FILE.png] [--plots DIR] [--save DIR]   (rllib_factored.compare)
     rllib graph discover --env ID --steps N [--out graph.yaml] | check --env ID --graph graph.yaml --steps N
                                                                                    (rllib_factored.graph_cli)
 
-``train`` and ``benchmark`` end with ``compare``'s report of each experiment they ran. On a local Ray, a trial whose
+``train`` and ``benchmark`` end with ``compare``'s report of each experiment they ran; ``--save DIR`` also writes
+its tidy curves as ``DIR/<experiment>.csv.gz`` (``rllib compare --save``'s file, which ``rllib compare`` reads
+back with no Tune folder), rewritten as a cut-off run goes on with ``--resume``. On a local Ray, a trial whose
 env runners do not fit samples on the learner's process (``--exact-resources`` refuses it instead).
 Without ``--address`` it attaches to the cluster in ``RAY_ADDRESS`` if set, else starts Ray on this machine.
 ``--resume`` continues an interrupted run of the same experiments where Tune saved it (Tune's ``Tuner.restore``):
@@ -61,7 +63,8 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as e:
         print(f"rllib: error: {e}", file=sys.stderr)
         return 2
-    return run(experiments, address=args.address, resume=args.resume, exact_resources=args.exact_resources)
+    return run(experiments, address=args.address, resume=args.resume, exact_resources=args.exact_resources,
+               save=args.save)
 
 
 def _evaluate(args) -> int:
@@ -90,10 +93,10 @@ def _evaluate(args) -> int:
 
 
 def run(experiments: list[Experiment], address: str | None = None, resume: bool = False,
-        exact_resources: bool = False) -> int:
+        exact_resources: bool = False, save: Path | None = None) -> int:
     """Runs the experiments one after the other on a local Ray or the cluster at ``address`` (default
-    ``RAY_ADDRESS``), fitting each to a local Ray's CPUs unless ``exact_resources`` (:func:`fit_resources`);
-    the exit status: 0, or 2 with a one-line error."""
+    ``RAY_ADDRESS``), fitting each to a local Ray's CPUs unless ``exact_resources`` (:func:`fit_resources`), each
+    one's curves saved under ``save`` if given; the exit status: 0, or 2 with a one-line error."""
     import ray
 
     attached = bool(address or os.environ.get("RAY_ADDRESS"))
@@ -104,7 +107,7 @@ def run(experiments: list[Experiment], address: str | None = None, resume: bool 
         for experiment in experiments:
             fit_resources(experiment, ray.cluster_resources(), attached, exact_resources)
         for experiment in experiments:
-            results = train(experiment, resume=resume)
+            results = train(experiment, resume=resume, save=save)
             unfinished = [r for r in results if r.error is None and not (r.metrics or {}).get("done")]
             if unfinished:
                 print(f"rllib: interrupted: {len(unfinished)} trial(s) of {experiment.name!r} did not finish; go on "
@@ -177,9 +180,10 @@ def run_path(experiment: Experiment) -> str:
                         experiment.name)
 
 
-def train(experiment: Experiment, resume: bool = False):
+def train(experiment: Experiment, resume: bool = False, save: Path | None = None):
     """Runs one experiment with Tune, or with ``resume`` goes on with its interrupted run where there is one;
-    prints a line per iteration and, at the end, where the results are."""
+    prints a line per iteration and, at the end, where the results are, their report, and with ``save`` the file
+    its curves were saved in."""
     from ray import tune
 
     path = run_path(experiment)
@@ -208,9 +212,16 @@ def train(experiment: Experiment, resume: bool = False):
     from rllib_factored import compare
 
     try:
-        print(compare.report(compare.load(path), experiment.name), flush=True)
+        df = compare.load(path)
     except ValueError:  # no trial reported a return yet (interrupted in its first iteration)
         print(f"{experiment.name}: no reported returns to compare yet", flush=True)
+        return results
+    print(compare.report(df, experiment.name), flush=True)
+    if save is not None:
+        from rllib_factored.analysis import save_results
+
+        print(f"{experiment.name}: curves saved in {save_results(df, Path(save) / f'{experiment.name}.csv.gz')}",
+              flush=True)
     return results
 
 
@@ -301,6 +312,10 @@ def _json(text: str | None, flag: str) -> dict:
     return value
 
 
+SAVE_HELP = ("also write each experiment's curves as DIR/<experiment>.csv.gz (small, tidy; rllib compare reads it "
+             "with no Tune folder), e.g. benchmarks/results")
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="rllib", description="RLlib's tuned-example runner, for RLlib 2.60.")
     commands = parser.add_subparsers(dest="command", required=True)
@@ -319,6 +334,7 @@ def _parser() -> argparse.ArgumentParser:
     train_cmd.add_argument("--exact-resources", action="store_true",
                            help="on a local Ray, refuse a trial whose env runners do not fit instead of sampling "
                                 "on the learner's process")
+    train_cmd.add_argument("--save", type=Path, help=SAVE_HELP)
     from rllib_factored.benchmark import EXPERIMENTS, PRESETS, SUITES
 
     bench = commands.add_parser("benchmark", help="run the paper's experiments at a budget preset",
@@ -333,6 +349,7 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--resume", action="store_true", help="go on with an interrupted run of this command")
     bench.add_argument("--exact-resources", action="store_true",
                        help="on a local Ray, refuse a trial whose env runners do not fit")
+    bench.add_argument("--save", type=Path, help=SAVE_HELP)
     ev = commands.add_parser("evaluate", help="run a checkpoint's policy for some episodes and print its returns",
                              description="Runs episodes of a checkpoint rllib train wrote (rllib_factored/evaluate.py)")
     ev.add_argument("checkpoint", help="a checkpoint_* folder, or a trial folder (its latest checkpoint)")

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from rllib_factored import benchmark as suite
-from rllib_factored.analysis import learning_curves, load_experiments, sample_efficiency
+from rllib_factored.analysis import learning_curves, load_experiments, load_results, sample_efficiency
 from rllib_factored.experiment import load_file
 from rllib_factored.factored_mcts import MCTSConfig
 
@@ -92,12 +92,15 @@ def test_unknown_suite_or_preset():
 
 
 def test_smoke_dqn_suite_runs_and_reads_back(tmp_path):
-    out = subprocess.run(["rllib", "benchmark", "dqn", "--preset", "smoke", "--storage-path", str(tmp_path)],
-                         capture_output=True, text=True, timeout=900)
+    out = subprocess.run(["rllib", "benchmark", "dqn", "--preset", "smoke", "--storage-path", str(tmp_path),
+                          "--save", str(tmp_path / "data")], capture_output=True, text=True, timeout=900)
     assert out.returncode == 0, out.stderr[-3000:]
     for name in ("dqn-bitflip-smoke", "dqn-multi-cartpole-smoke"):
         assert f"{name}: 4 trial(s), 0 failed; results in {tmp_path / name}" in out.stdout
+        assert f"{name}: curves saved in {tmp_path / 'data' / name}.csv.gz" in out.stdout
     df = load_experiments([tmp_path / "dqn-bitflip-smoke", tmp_path / "dqn-multi-cartpole-smoke"])
+    saved = load_results(sorted((tmp_path / "data").glob("*.csv.gz")))  # --save: the same curves, as data
+    assert len(saved) == len(df) and saved["episode_return"].sum() == pytest.approx(df["episode_return"].sum(), rel=1e-5)
     assert set(df["variant"]) == {"factored", "ordinary"} and set(df["seed"]) == {0, 1}
     assert df.groupby("trial")["env_steps"].max().min() >= 400
     efficiency = sample_efficiency(learning_curves(df))
