@@ -1,0 +1,52 @@
+"""benchmarks/RESULTS.md's final returns are those of the curves committed beside it (benchmarks/results/*.csv.gz):
+a reader re-checks them with no Tune folder, and a figure edited without its data, or data re-run without its
+figure, fails here."""
+
+import re
+from pathlib import Path
+
+import pytest
+
+from rllib_factored.analysis import final_returns, load_results
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
+
+# curves file -> (the heading of the RESULTS.md section that quotes its final returns, the decimals it quotes)
+QUOTED = {
+    "mcts-cartpole-local": ("## Factored MCTS on Multi-CartPole-4", 1),
+    "mcts-cartpole-8-local": ("## Factored MCTS on Multi-CartPole-8", 1),
+    "mcts-taxi-local": ("## Factored MCTS on the simplified Taxi", 1),
+    "ppo-bitflip-8-long": ("## PPO on BitFlip-8 ", 2),
+    "ppo-multi-cartpole-4-long": ("## PPO on Multi-CartPole-4 ", 1),
+    "ppo-multi-cartpole-8-long": ("## PPO on Multi-CartPole-8 ", 1),
+    "dqn-bitflip-large-seed0-20k": ("## Beyond the paper: large joint actions", 2),
+}
+
+
+def section(heading: str) -> str:
+    text = (ROOT / "benchmarks" / "RESULTS.md").read_text()
+    start = text.index(heading)
+    end = text.find("\n## ", start + len(heading))
+    return text[start:end if end > 0 else None]
+
+
+def curves_files() -> list[str]:
+    return sorted(p.name.removesuffix(".csv.gz") for p in RESULTS.glob("*.csv.gz"))
+
+
+def test_every_committed_curves_file_is_quoted_somewhere():
+    assert set(curves_files()) <= set(QUOTED), "add the new file's RESULTS.md section to QUOTED"
+
+
+@pytest.mark.parametrize("name", curves_files())
+def test_the_final_returns_results_md_quotes_are_the_committed_curves(name):
+    heading, decimals = QUOTED[name]
+    text = section(heading)
+    finals = final_returns(load_results([RESULTS / f"{name}.csv.gz"]))
+    assert len(finals) > 0
+    for row in finals.itertuples():
+        quoted = f"{row.mean:.{decimals}f}" + (f" ± {row.std:.{decimals}f}" if row.count > 1 else "")
+        assert re.search(rf"(?<![\d.]){re.escape(quoted)}(?!\d)", text), (
+            f"{name}: {row.variant} {row.env_config} ends at {quoted} over {row.count} seeds; {heading!r} does "
+            f"not say so")
