@@ -237,11 +237,12 @@ class Discovery:
                              f"{list(graph.outputs)}")
         derived = (policy_graph if kind == "policy" else value_graph)(found)
         ancestors = {r: found.ancestors(r) for r in found.rewards}
+        reached = {a: found.rewards_reached(a) for a in found.action} if kind == "policy" else {}
 
         def via(out: str, g: str) -> str:  # the reward components that give out <- g
             if kind == "value":
                 return out if g in ancestors[out] else ""
-            return " ".join(r for r in found.rewards_reached(out) if g in ancestors[r])
+            return " ".join(r for r in reached[out] if g in ancestors[r])
 
         edges = pd.DataFrame([{"output": o, "input": g, "in_graph": g in graph.parents[o],
                                "derived": g in derived.parents[o], "via": via(o, g)}

@@ -67,8 +67,9 @@ def test_one_experiment_narrowed_to_sizes():
 
 
 def test_long_trials_checkpoint_as_they_go_so_resume_continues_them():
-    """An hour-long trial cut off at iteration 37 goes on from iteration 35, not from 1 (tests/test_cli.py
-    resumes a run from such checkpoints); other presets keep the tuned example's own checkpointing."""
+    """An hour-long trial cut off at iteration 37 goes on from iteration 35, not from 1: Tune restores a trial
+    from its latest checkpoint (tests/test_resume.py checks that restore); other presets keep the tuned example's
+    own checkpointing."""
     for run in suite.experiments("ppo-discrete", "long"):
         assert (run.checkpoint_freq, run.keep_checkpoints_num, run.checkpoint_at_end) == (5, 2, True), run.name
     for run in suite.experiments("all", "local"):
