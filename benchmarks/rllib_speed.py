@@ -17,12 +17,15 @@ PPO: Multi-CartPole-8, policy [64, 64], train batch 2000, minibatch 250, 5 epoch
   floor       a minimal PyTorch PPO loop with the same network, batch, epochs and minibatches
 Each row runs after one warm-up iteration; steps/s counts env steps sampled in the timed iterations (with
 ``--repeats``: the median of that many interleaved timings). ``--compile`` adds FastDQN k=8 with RLlib's
-``torch_compile_learner``.
+``torch_compile_learner``; ``--rllib-paths`` adds FastDQN k=8 with RLlib's own weight sync, optimizer step and
+train/eval switches in place of rllib_factored's three shortcuts (upstream.sync_weights_from_learners,
+upstream.apply_finite_gradients, rl_modules._NoIdleModeSwitches): their before and after in one run.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import cProfile
 import pstats
 import time
@@ -70,6 +73,34 @@ def dqn_algo(config_class, dense: bool, joint: bool, k: int, compiled: bool = Fa
             .reporting(min_sample_timesteps_per_iteration=256)
             .debugging(seed=0))
     return with_factored_model(config, dense=dense, **DQN_NET).build_algo()
+
+
+@contextlib.contextmanager
+def rllib_paths():
+    """FastDQN as it ran before the three shortcuts: RLlib's sync_weights, apply_gradients and mode switches."""
+    from ray.rllib.algorithms.dqn.torch.dqn_torch_learner import DQNTorchLearner
+
+    from rllib_factored import learners, rl_modules, upstream
+
+    def rllib_sync(algorithm, policies, inference_only):
+        algorithm.env_runner_group.sync_weights(from_worker_or_learner_group=algorithm.learner_group,
+                                                policies=set(policies), global_vars=None, inference_only=inference_only)
+
+    def rllib_init(self, *args, **kwargs):
+        super(rl_modules._NoIdleModeSwitches, self).__init__(*args, **kwargs)
+
+    patches = [(upstream, "sync_weights_from_learners", rllib_sync),
+               (learners.FactoredDQNLearner, "apply_gradients", DQNTorchLearner.apply_gradients),
+               (rl_modules._NoIdleModeSwitches, "train", torch.nn.Module.train),
+               (rl_modules._NoIdleModeSwitches, "__init__", rllib_init)]
+    saved = [(owner, name, owner.__dict__[name]) for owner, name, _ in patches]
+    try:
+        for owner, name, value in patches:
+            setattr(owner, name, value)
+        yield
+    finally:
+        for owner, name, value in saved:
+            setattr(owner, name, value)
 
 
 def dqn_floor(dense: bool, joint: bool, seconds: float) -> float:
@@ -188,6 +219,9 @@ def main():
     parser.add_argument("--profile", action="store_true", help="profile one FastDQN k=8 iteration of each")
     parser.add_argument("--compile", action="store_true",
                         help="add FastDQN k=8 with RLlib's torch_compile_learner (row 'k=8 comp')")
+    parser.add_argument("--rllib-paths", action="store_true",
+                        help="add FastDQN k=8 with RLlib's own weight sync, optimizer step and mode switches "
+                             "(row 'k=8 rllib')")
     parser.add_argument("--repeats", type=int, default=1,
                         help="time every DQN row this many times, interleaved, and report the median")
     args = parser.parse_args()
@@ -202,10 +236,13 @@ def main():
                       ("fast k=8", FastDQNConfig, 8, False)]
             if args.compile:
                 labels.append(("k=8 comp", FastDQNConfig, 8, True))
+            if args.rllib_paths:
+                labels.append(("k=8 rllib", FastDQNConfig, 8, False))
             for repeat in range(args.repeats):  # interleaved, so a busy spell of the machine hits every row
                 for label, config_class, k, compiled in labels:
-                    algo = dqn_algo(config_class, dense, joint, k, compiled)
-                    rows.setdefault((name, label), []).append(timed(algo, args.seconds))
+                    with rllib_paths() if label == "k=8 rllib" else contextlib.nullcontext():
+                        algo = dqn_algo(config_class, dense, joint, k, compiled)
+                        rows.setdefault((name, label), []).append(timed(algo, args.seconds))
                     if args.profile and label == "fast k=8" and not repeat:
                         cProfile.runctx("algo.train()", globals(), locals(), "/tmp/fast_dqn.prof")
                         pstats.Stats("/tmp/fast_dqn.prof").sort_stats("cumulative").print_stats(25)

@@ -218,5 +218,4 @@ class FastDQN(DQN):
         if td_errors:
             self.local_replay_buffer.update_priorities(index, np.concatenate(td_errors, axis=None))
         with self.metrics.log_time((TIMERS, SYNCH_WORKER_WEIGHTS_TIMER)):
-            self.env_runner_group.sync_weights(from_worker_or_learner_group=self.learner_group,
-                                               policies={DEFAULT_POLICY_ID}, global_vars=None, inference_only=True)
+            upstream.sync_weights_from_learners(self, policies=[DEFAULT_POLICY_ID], inference_only=True)

@@ -6,7 +6,8 @@ from them, in O(sum n_k): Q(s, a) is the sum of the chosen components' values, a
 max_a' Q(s', a') is the sum of each component's maximum (double Q: each component's argmax under the online
 net, scored by the target net). It hands both to RLlib's own loss as a one-action Q, so the Huber/MSE choice,
 importance weights, loss masks, TD errors for the priorities and metrics are RLlib's. Any other module, and a
-factored Q over a joint ``Discrete`` action, go to RLlib's loss unchanged.
+factored Q over a joint ``Discrete`` action, go to RLlib's loss unchanged. The optimizer step is RLlib's, with
+one finiteness test of all the gradients instead of two per tensor (:func:`upstream.apply_finite_gradients`).
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ import torch
 from ray.rllib.algorithms.dqn.dqn_learner import QF_NEXT_PREDS, QF_PREDS, QF_TARGET_NEXT_PREDS
 from ray.rllib.algorithms.dqn.torch.dqn_torch_learner import DQNTorchLearner
 from ray.rllib.core.columns import Columns
+
+from rllib_factored import upstream
 
 
 class FactoredDQNLearner(DQNTorchLearner):
@@ -28,3 +31,7 @@ class FactoredDQNLearner(DQNTorchLearner):
         one_action = {QF_PREDS: q, QF_TARGET_NEXT_PREDS: q_next, QF_NEXT_PREDS: torch.zeros_like(q_next)}
         batch = {**batch, Columns.ACTIONS: torch.zeros(q.shape[0], dtype=torch.long, device=q.device)}
         return super().compute_loss_for_module(module_id=module_id, config=config, batch=batch, fwd_out=one_action)
+
+    def apply_gradients(self, gradients_dict) -> None:
+        if not upstream.apply_finite_gradients(self, gradients_dict):
+            super().apply_gradients(gradients_dict)

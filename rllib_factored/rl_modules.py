@@ -43,7 +43,26 @@ class _MatchingState:
                              f"network?): missing {sorted(missing)[:6]}, unexpected {sorted(extra)[:6]}")
 
 
-class FactoredPPOModule(_MatchingState, TorchRLModule, ValueFunctionAPI, InferenceOnlyAPI):
+class _NoIdleModeSwitches:
+    """A switch to the train/eval mode the module is already in returns at once; an inference-only module (an
+    env runner's copy, never trained) is built in eval mode.
+
+    No layer of these networks acts differently in training and in evaluation (no dropout, no batch norm), yet
+    RLlib's ``TorchRLModule`` calls ``train()`` before every ``forward_train`` and ``eval()`` then ``train()``
+    around every ``forward_exploration``: each a walk over every submodule, about 0.45 ms an env step of
+    FastDQN on CPU, more than the Q network's forward. A real switch still reaches every submodule.
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        if self.inference_only:
+            self.eval()
+
+    def train(self, mode: bool = True):
+        return self if self.training == mode else super().train(mode)
+
+
+class FactoredPPOModule(_MatchingState, _NoIdleModeSwitches, TorchRLModule, ValueFunctionAPI, InferenceOnlyAPI):
     """PPO: a factored policy pi(a|s) = prod_k pi(a^k | s^k) and an ordinary, factored or no critic."""
 
     def setup(self):
@@ -67,7 +86,7 @@ class FactoredPPOModule(_MatchingState, TorchRLModule, ValueFunctionAPI, Inferen
         return ["vf"] if self.factored.critic != "none" else []
 
 
-class FactoredDQNModule(_MatchingState, DefaultDQNTorchRLModule):
+class FactoredDQNModule(_MatchingState, _NoIdleModeSwitches, DefaultDQNTorchRLModule):
     """DQN with Q(s, a) = sum_k Q_k(s^k, a^k), RLlib's double-Q and target network; ``dueling=False`` (an
     additive Q has no separate value stream) and ``num_atoms=1``.
 

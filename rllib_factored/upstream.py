@@ -166,3 +166,50 @@ def reseeding_after_restore(config):
     if reseed_after_restore not in hooks:
         config.callbacks(on_checkpoint_loaded=[*hooks, reseed_after_restore])
     return config
+
+
+def sync_weights_from_learners(algorithm, policies, inference_only: bool) -> None:
+    """``EnvRunnerGroup.sync_weights(from_worker_or_learner_group=learner_group, ...)`` without its ``ray.put``
+    of the whole module state when no remote env runner is there to read it.
+
+    RLlib 2.60 puts the state into the object store on every sync, remote env runners or not, then hands the
+    local env runner the same state directly: with the env runner on the driver (``num_env_runners=0``) the
+    put is pure cost, about 3 ms a sync of a small Q network on CPU, and FastDQN syncs after every round.
+    """
+    from ray.rllib.core import COMPONENT_LEARNER, COMPONENT_RL_MODULE
+    from ray.rllib.utils.metrics import WEIGHTS_SEQ_NO
+
+    group = algorithm.env_runner_group
+    if group.num_remote_workers() or group.local_env_runner is None:
+        group.sync_weights(from_worker_or_learner_group=algorithm.learner_group, policies=policies,
+                           global_vars=None, inference_only=inference_only)
+        return
+    state = algorithm.learner_group.get_state(
+        components=[f"{COMPONENT_LEARNER}/{COMPONENT_RL_MODULE}/{p}" for p in policies],
+        inference_only=inference_only)[COMPONENT_LEARNER]
+    group.local_env_runner.set_state({k: v for k, v in state.items() if k in (COMPONENT_RL_MODULE, WEIGHTS_SEQ_NO)})
+
+
+def apply_finite_gradients(learner, gradients_dict) -> bool:
+    """``TorchLearner.apply_gradients`` in its default setting, with one finiteness test of all the gradients
+    instead of two per parameter tensor; returns False, having done nothing, where RLlib's own must run.
+
+    RLlib 2.60 tests ``isfinite(grad).all()`` for each tensor (to zero a non-finite one) and again for each
+    before ``optimizer.step()``: two small ops and a host sync per tensor, about 0.25 ms an update of an
+    8-tensor Q network on CPU. All gradients are finite when their total norm is; where it is not (a non-finite
+    gradient, or an overflow), or where RLlib's step does more (a grad scaler, torch lr schedulers,
+    ``torch_skip_nan_gradients``), RLlib's ``apply_gradients`` is left to do it.
+    """
+    import torch
+
+    grads = [g for g in gradients_dict.values() if g is not None]
+    if (not grads or learner.config.torch_skip_nan_gradients or learner._grad_scalers is not None
+            or learner._lr_scheduler_classes is not None
+            or not bool(torch.isfinite(torch.nn.utils.get_total_norm(grads)))):
+        return False
+    for pid, grad in gradients_dict.items():
+        learner._params[pid].grad = grad
+    for module_id, optimizer_names in learner._module_optimizers.items():
+        for name in optimizer_names:
+            learner.get_optimizer(module_id, name).step()
+    return True

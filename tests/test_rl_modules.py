@@ -195,3 +195,20 @@ def test_a_state_that_does_not_fit_the_module_is_refused():
     obs = torch.randn(3, 12)
     torch.testing.assert_close(inference.forward_inference({Columns.OBS: obs})[Columns.ACTION_DIST_INPUTS],
                                masked.forward_inference({Columns.OBS: obs})[Columns.ACTION_DIST_INPUTS])
+
+
+@pytest.mark.parametrize("module_class", [FactoredDQNModule, FactoredPPOModule])
+def test_mode_switches_reach_every_submodule_and_inference_only_modules_start_in_eval(module_class):
+    env_id, env_config = ("rllib_factored/BitFlip-v0", {"n_bits": 3}) if module_class is FactoredDQNModule \
+        else (CARTS["env_id"], CARTS["env_config"])
+    module, _ = build(module_class, env_id, env_config)
+    modes = lambda m: {sub.training for sub in m.modules()}  # noqa: E731
+    assert modes(module) == {True}
+    module.train()  # the mode it is in: nothing to do, nothing changes
+    assert modes(module) == {True}
+    module.eval()
+    assert modes(module) == {False}
+    module.train()
+    assert modes(module) == {True}
+    runner_copy, _ = build(module_class, env_id, env_config, inference_only=True)
+    assert modes(runner_copy) == {False}

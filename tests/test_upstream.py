@@ -90,3 +90,77 @@ def test_tunes_csv_logger_continues_a_resumed_file_with_other_fields(tmp_path):
     (tmp_path / "result.json").write_text("\n".join(json.dumps(r) for r in ({"a": 1}, {"a": 2, "b": {"c": 3}})))
     upstream.rewrite_progress_csv(tmp_path)
     assert pd.read_csv(tmp_path / "progress.csv").fillna(-1).to_dict("list") == {"a": [1, 2], "b/c": [-1, 3]}
+
+
+def _fast_dqn(n_bits=4):
+    from rllib_factored import with_factored_model
+    from rllib_factored.fast_dqn import FastDQNConfig
+
+    config = (FastDQNConfig().environment("rllib_factored/BitFlip-v0", env_config={"n_bits": n_bits})
+              .env_runners(num_env_runners=0).training(dueling=False, num_steps_sampled_before_learning_starts=32)
+              .reporting(min_sample_timesteps_per_iteration=64).debugging(seed=0))
+    return with_factored_model(config, fcnet_hiddens=[16]).build_algo()
+
+
+def test_local_weight_sync_gives_the_env_runner_the_learners_weights_without_a_put(ray_session, monkeypatch):
+    import torch
+    from ray.rllib.policy.sample_batch import DEFAULT_POLICY_ID
+
+    algo = _fast_dqn()
+    try:
+        runner_q = algo.env_runner_group.local_env_runner.module.q
+        initial = [p.detach().clone() for p in runner_q.parameters()]
+        puts = []
+        monkeypatch.setattr(ray, "put", lambda value, **kw: puts.append(value) or ray.ObjectRef.nil())
+        algo.train()  # FastDQN syncs after every round of updates, here through sync_weights_from_learners
+        assert puts == []
+        learner_q = algo.learner_group._learner.module[DEFAULT_POLICY_ID].q
+        for (name, mine), theirs in zip(learner_q.state_dict().items(), runner_q.state_dict().values()):
+            assert torch.equal(mine, theirs), name
+        assert not all(torch.equal(a, b) for a, b in zip(initial, runner_q.parameters()))
+        # RLlib's own sync puts the state into the object store, with no remote env runner to read it
+        algo.env_runner_group.sync_weights(from_worker_or_learner_group=algo.learner_group,
+                                           policies={DEFAULT_POLICY_ID}, inference_only=True)
+        assert len(puts) == 1
+    finally:
+        algo.stop()
+
+
+def test_one_finiteness_test_steps_exactly_as_rllibs_apply_gradients(ray_session):
+    import copy
+
+    import torch
+    from ray.rllib.algorithms.dqn.torch.dqn_torch_learner import DQNTorchLearner
+
+    algo = _fast_dqn()
+    try:
+        algo.train()
+        learner = algo.learner_group._learner
+        optimizer = learner.get_optimizer()
+        params = list(learner._params.values())
+        start = (copy.deepcopy([p.detach().clone() for p in params]), copy.deepcopy(optimizer.state_dict()))
+        grads = {pid: torch.randn_like(p) for pid, p in learner._params.items()}
+
+        def step(apply):
+            with torch.no_grad():
+                for p, value in zip(params, start[0]):
+                    p.copy_(value)
+            optimizer.load_state_dict(copy.deepcopy(start[1]))
+            apply({pid: g.clone() for pid, g in grads.items()})
+            return [p.detach().clone() for p in params]
+
+        rllib = step(lambda g: DQNTorchLearner.apply_gradients(learner, g))
+        ours = step(lambda g: assert_applied(upstream.apply_finite_gradients(learner, g)))
+        assert all(torch.equal(a, b) for a, b in zip(rllib, ours))
+        assert not all(torch.equal(a, b) for a, b in zip(rllib, start[0]))  # the step moved the weights
+
+        grads[next(iter(grads))][0] = float("nan")  # a non-finite gradient: RLlib's own zeroing must run
+        before = [p.detach().clone() for p in params]
+        assert upstream.apply_finite_gradients(learner, grads) is False
+        assert all(torch.equal(a, p) for a, p in zip(before, params))
+    finally:
+        algo.stop()
+
+
+def assert_applied(applied: bool) -> None:
+    assert applied is True
