@@ -119,26 +119,25 @@ def cost(repeats: int) -> None:
 
 
 def report(paths: list[Path], save: Path | None) -> None:
-    from rllib_factored.analysis import learning_curves, load_experiments, load_results, save_results
+    from rllib_factored.analysis import final_returns, learning_curves, load_experiments, load_results, save_results
 
     for path in paths:
         df = load_results([path]) if path.name.endswith(".csv.gz") else load_experiments([path])
         if save is not None:
             save_results(df, save / f"{path.name.removesuffix('.csv.gz')}.csv.gz")
         print(f"## {path.name.removesuffix('.csv.gz')}")
-        last = df.sort_values("env_steps").groupby("trial").tail(1)
-        curves = learning_curves(df)
-        for (env_config, variant), group in last.groupby(["env_config", "variant"]):
-            size = int(env_config.split("=")[1].split(",")[0]) if "n_bits=" in env_config else None
-            returns = group["episode_return"].to_numpy()
-            line = (f"  {env_config:<28} {variant:<9} final {returns.mean():8.3f} ± {returns.std():6.3f} "
-                    f"({len(returns)} seeds, {int(group['env_steps'].min()):,} steps)")
-            if size is not None:
-                best = optimum(size)
-                mean = curves[(curves["env_config"] == env_config) & (curves["variant"] == variant)]
+        finals, curves = final_returns(df), learning_curves(df)
+        steps = df.sort_values("env_steps").groupby("trial").tail(1).groupby(["env_config", "variant"])["env_steps"]
+        for row in finals.itertuples():
+            std = 0.0 if row.count < 2 else row.std  # one seed: no spread to give
+            line = (f"  {row.env_config:<28} {row.variant:<9} final {row.mean:8.3f} ± {std:6.3f} ({row.count} seeds, "
+                    f"{int(steps.min()[(row.env_config, row.variant)]):,} steps)")
+            if "n_bits=" in row.env_config:
+                best = optimum(int(row.env_config.split("n_bits=")[1].split(",")[0]))
+                mean = curves[(curves["env_config"] == row.env_config) & (curves["variant"] == row.variant)]
                 reached = mean[mean["mean"] >= 0.9 * best]
                 to_90 = f"{int(reached['env_steps'].iloc[0]):,}" if len(reached) else "not reached"
-                line += (f"  of the optimum {best:.2f}: {returns.mean() / best:.2f} ± {returns.std() / best:.2f}, "
+                line += (f"  of the optimum {best:.2f}: {row.mean / best:.2f} ± {std / best:.2f}, "
                          f"steps to 90%: {to_90}")
             print(line)
 
