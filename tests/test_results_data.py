@@ -21,6 +21,7 @@ QUOTED = {
     "ppo-multi-cartpole-4-long": ("## PPO on Multi-CartPole-4 ", 1),
     "ppo-multi-cartpole-8-long": ("## PPO on Multi-CartPole-8 ", 1),
     "dqn-bitflip-large-seed0-20k": ("## Beyond the paper: large joint actions", 2),
+    "dqn-bitflip-large-16-32-local": ("## Beyond the paper: large joint actions", 2),
 }
 
 
