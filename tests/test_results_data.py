@@ -22,6 +22,7 @@ QUOTED = {
     "ppo-multi-cartpole-8-long": ("## PPO on Multi-CartPole-8 ", 1),
     "dqn-bitflip-large-seed0-20k": ("## Beyond the paper: large joint actions", 2),
     "dqn-bitflip-large-16-32-local": ("## Beyond the paper: large joint actions", 2),
+    "bitflip-dqn-large-lr1e-4": ("## Beyond the paper: large joint actions", 2),
 }
 
 
