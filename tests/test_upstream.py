@@ -138,7 +138,7 @@ def test_one_finiteness_test_steps_exactly_as_rllibs_apply_gradients(ray_session
         learner = algo.learner_group._learner
         optimizer = learner.get_optimizer()
         params = list(learner._params.values())
-        start = (copy.deepcopy([p.detach().clone() for p in params]), copy.deepcopy(optimizer.state_dict()))
+        start = ([p.detach().clone() for p in params], copy.deepcopy(optimizer.state_dict()))
         grads = {pid: torch.randn_like(p) for pid, p in learner._params.items()}
 
         def step(apply):
@@ -149,8 +149,11 @@ def test_one_finiteness_test_steps_exactly_as_rllibs_apply_gradients(ray_session
             apply({pid: g.clone() for pid, g in grads.items()})
             return [p.detach().clone() for p in params]
 
+        def one_test(g):
+            assert upstream.apply_finite_gradients(learner, g) is True
+
         rllib = step(lambda g: DQNTorchLearner.apply_gradients(learner, g))
-        ours = step(lambda g: assert_applied(upstream.apply_finite_gradients(learner, g)))
+        ours = step(one_test)
         assert all(torch.equal(a, b) for a, b in zip(rllib, ours))
         assert not all(torch.equal(a, b) for a, b in zip(rllib, start[0]))  # the step moved the weights
 
@@ -160,7 +163,3 @@ def test_one_finiteness_test_steps_exactly_as_rllibs_apply_gradients(ray_session
         assert all(torch.equal(a, p) for a, p in zip(before, params))
     finally:
         algo.stop()
-
-
-def assert_applied(applied: bool) -> None:
-    assert applied is True
