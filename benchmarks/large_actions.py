@@ -13,7 +13,8 @@ built (up to 16 bits), and BitFlip's own step at n = 64 against n = 8.
 ``report`` reads the learning runs (Tune folders, or the CSVs ``--save`` writes) and prints, per env size, the
 final return as a fraction of the optimum (BitFlip: the expected number of wrong bits at the start, n/2 / (1 -
 2^-n), since the optimal policy flips exactly those, +1 each) and the steps to 90% of it (the mean curve over
-seeds, first reached).
+seeds, first reached); then, per seed, its final return, the first report at 90% of the optimum and its collapses
+(the spans of reports below half the optimum after that).
 """
 
 from __future__ import annotations
@@ -139,7 +140,33 @@ def report(paths: list[Path], save: Path | None) -> None:
                 to_90 = f"{int(reached['env_steps'].iloc[0]):,}" if len(reached) else "not reached"
                 line += (f"  of the optimum {best:.2f}: {row.mean / best:.2f} ± {std / best:.2f}, "
                          f"steps to 90%: {to_90}")
-            print(line)
+                print(line)
+                seeds = df[(df["env_config"] == row.env_config) & (df["variant"] == row.variant)]
+                for seed, runs in seeds.groupby("seed"):
+                    print("    " + seed_line(seed, runs, best))
+            else:
+                print(line)
+
+
+def seed_line(seed: int, runs, best: float) -> str:
+    """One seed's final return, when it first reached 90% of the optimum, and its collapses: the times it fell
+    below half the optimum after that (a diverging Q flips every bit the wrong way), each with how long it stayed
+    down."""
+    run = runs.sort_values("env_steps")
+    steps, returns = run["env_steps"].to_numpy(), run["episode_return"].to_numpy()
+    line = f"seed {seed}: final {returns[-1]:7.2f} ({returns[-1] / best:.2f})"
+    reached = np.flatnonzero(returns >= 0.9 * best)
+    if not len(reached):
+        return line + ", never at 90%"
+    line += f", 90% at {int(steps[reached[0]]):,}"
+    down = returns[reached[0]:] < 0.5 * best
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], down.astype(int), [0]])))  # starts and ends of runs of True
+    collapses = [(int(steps[reached[0] + a]), int(steps[reached[0] + b]) if reached[0] + b < len(steps) else None)
+                 for a, b in zip(edges[::2], edges[1::2])]
+    if not collapses:
+        return line + ", no collapse"
+    spans = [f"{a:,}-{b:,}" if b is not None else f"{a:,}-end" for a, b in collapses]
+    return line + f", below half at {', '.join(spans)}"
 
 
 def main(argv=None) -> int:

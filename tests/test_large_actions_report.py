@@ -1,0 +1,35 @@
+"""benchmarks/large_actions.py report: the per-seed lines that RESULTS.md's large-action section quotes."""
+
+import importlib.util
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "large_actions.py"
+
+
+@pytest.fixture(scope="module")
+def large_actions():
+    spec = importlib.util.spec_from_file_location("large_actions", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def run(returns):
+    return pd.DataFrame({"env_steps": [1000 * (i + 1) for i in range(len(returns))], "episode_return": returns})
+
+
+def test_optimum_is_the_expected_number_of_wrong_bits(large_actions):
+    assert large_actions.optimum(1) == pytest.approx(1.0)  # one bit: always wrong at the start, else it is done
+    assert large_actions.optimum(2) == pytest.approx(4 / 3)  # 1, 1 or 2 wrong bits, equally likely
+    assert large_actions.optimum(64) == pytest.approx(32.0)
+
+
+def test_a_seed_line_gives_its_first_90_percent_and_every_collapse_after_it(large_actions):
+    line = large_actions.seed_line(3, run([0.0, 3.0, 7.5, 8.0, 2.0, 1.0, 8.0, 3.0]), best=8.0)
+    # 1,000 and 2,000 are below half before the seed first reached 90%: learning, not a collapse
+    assert line == "seed 3: final    3.00 (0.38), 90% at 3,000, below half at 5,000-7,000, 8,000-end"
+    assert large_actions.seed_line(0, run([1.0, 7.3, 7.9]), 8.0).endswith("90% at 2,000, no collapse")
+    assert large_actions.seed_line(1, run([1.0, 7.1]), 8.0).endswith(", never at 90%")  # 7.1 < 0.9 * 8
