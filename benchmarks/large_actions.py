@@ -2,7 +2,7 @@
 
     python benchmarks/large_actions.py cost [--repeats R]
     rllib benchmark dqn-large --preset local [--resume]          # the learning runs: 5 seeds each
-    python benchmarks/large_actions.py report ~/ray_results/dqn-bitflip-large-local [...] [--save DIR]
+    python benchmarks/large_actions.py report ~/ray_results/dqn-bitflip-large-local [...] [--save DIR] [--plot PNG]
 
 ``cost`` measures, in one process, what one DQN update (RLlib's learner: forward, FactoredDQNLearner's loss,
 backward, Adam, target checks; a batch of 128) and one acting step (the module's exploration forward for one
@@ -119,11 +119,60 @@ def cost(repeats: int) -> None:
     print(f"BitFlip step: n=8 {small * 1e6:.1f} us, n=64 {large * 1e6:.1f} us, ratio {large / small:.2f}")
 
 
+def _n_bits(env_config: str) -> int | None:
+    return int(env_config.split("n_bits=")[1].split(",")[0]) if "n_bits=" in env_config else None
+
+
+def _load(path: Path):
+    from rllib_factored.analysis import load_experiments, load_results
+
+    return load_results([path]) if path.name.endswith(".csv.gz") else load_experiments([path])
+
+
+def plot(paths: list[Path], out: Path) -> None:
+    """Per env size, each run's return as a fraction of the optimum: every seed thin (a collapse is one seed's,
+    and a mean over seeds hides it), the mean over seeds thick, one colour per file."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from rllib_factored.analysis import learning_curves
+
+    frames = {path.name.removesuffix(".csv.gz"): _load(path) for path in paths}
+    sizes = sorted({n for df in frames.values() for n in map(_n_bits, df["env_config"].unique()) if n is not None})
+    if not sizes:
+        raise ValueError(f"{[str(p) for p in paths]}: no BitFlip runs (no n_bits in any env config) to plot")
+    fig, axes = plt.subplots(1, len(sizes), figsize=(4.4 * len(sizes), 3.4), squeeze=False, sharey=True)
+    for ax, n in zip(axes[0], sizes):
+        best = optimum(n)
+        for colour, (name, df) in zip(plt.rcParams["axes.prop_cycle"].by_key()["color"], frames.items()):
+            runs = df[df["env_config"].map(_n_bits) == n]
+            if runs.empty:
+                continue
+            for (variant, seed), run in runs.sort_values("env_steps").groupby(["variant", "seed"]):
+                ax.plot(run["env_steps"], run["episode_return"] / best, color=colour, lw=0.6, alpha=0.45)
+            for variant, mean in learning_curves(runs).groupby("variant"):
+                ax.plot(mean["env_steps"], mean["mean"] / best, color=colour, lw=2,
+                        label=f"{name} {variant} ({mean['seeds'].iloc[0]} seeds)")
+        ax.axhline(0.9, color="grey", ls=":", lw=1)
+        ax.set_title(f"BitFlip-{n} ({2.0 ** n:.3g} joint actions)", fontsize=9)
+        ax.set_xlabel("env steps")
+        ax.xaxis.set_major_formatter(lambda x, _: f"{x / 1000:g}k")
+        ax.legend(fontsize=7)
+    axes[0][0].set_ylabel("return / optimum")
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    print(f"plot: {out}")
+
+
 def report(paths: list[Path], save: Path | None) -> None:
-    from rllib_factored.analysis import final_returns, learning_curves, load_experiments, load_results, save_results
+    from rllib_factored.analysis import final_returns, learning_curves, save_results
 
     for path in paths:
-        df = load_results([path]) if path.name.endswith(".csv.gz") else load_experiments([path])
+        df = _load(path)
         if save is not None:
             save_results(df, save / f"{path.name.removesuffix('.csv.gz')}.csv.gz")
         print(f"## {path.name.removesuffix('.csv.gz')}")
@@ -133,8 +182,8 @@ def report(paths: list[Path], save: Path | None) -> None:
             std = 0.0 if row.count < 2 else row.std  # one seed: no spread to give
             line = (f"  {row.env_config:<28} {row.variant:<9} final {row.mean:8.3f} ± {std:6.3f} ({row.count} seeds, "
                     f"{int(steps.min()[(row.env_config, row.variant)]):,} steps)")
-            if "n_bits=" in row.env_config:
-                best = optimum(int(row.env_config.split("n_bits=")[1].split(",")[0]))
+            if _n_bits(row.env_config) is not None:
+                best = optimum(_n_bits(row.env_config))
                 mean = curves[(curves["env_config"] == row.env_config) & (curves["variant"] == row.variant)]
                 reached = mean[mean["mean"] >= 0.9 * best]
                 to_90 = f"{int(reached['env_steps'].iloc[0]):,}" if len(reached) else "not reached"
@@ -177,9 +226,15 @@ def main(argv=None) -> int:
     report_cmd = sub.add_parser("report", help="final return as a fraction of the optimum, steps to 90%")
     report_cmd.add_argument("paths", nargs="+", type=Path)
     report_cmd.add_argument("--save", type=Path)
+    report_cmd.add_argument("--plot", type=Path, help="draw every run's return / optimum per env size here (PNG)")
     args = parser.parse_args(argv)
     try:
-        cost(args.repeats) if args.command == "cost" else report(args.paths, args.save)
+        if args.command == "cost":
+            cost(args.repeats)
+        else:
+            report(args.paths, args.save)
+            if args.plot is not None:
+                plot(args.paths, args.plot)
     except ValueError as e:
         print(f"large_actions: error: {e}", file=sys.stderr)
         return 2

@@ -33,3 +33,11 @@ def test_a_seed_line_gives_its_first_90_percent_and_every_collapse_after_it(larg
     assert line == "seed 3: final    3.00 (0.38), 90% at 3,000, below half at 5,000-7,000, 8,000-end"
     assert large_actions.seed_line(0, run([1.0, 7.3, 7.9]), 8.0).endswith("90% at 2,000, no collapse")
     assert large_actions.seed_line(1, run([1.0, 7.1]), 8.0).endswith(", never at 90%")  # 7.1 < 0.9 * 8
+
+
+def test_the_plot_is_drawn_from_the_committed_curves_alone(large_actions, tmp_path):
+    results = SCRIPT.parent / "results"
+    large_actions.plot([results / "dqn-bitflip-large-seed0-20k.csv.gz"], tmp_path / "plots" / "large.png")
+    assert (tmp_path / "plots" / "large.png").stat().st_size > 10_000
+    with pytest.raises(ValueError, match="no BitFlip runs"):
+        large_actions.plot([results / "mcts-taxi-local.csv.gz"], tmp_path / "taxi.png")
