@@ -123,12 +123,6 @@ def _n_bits(env_config: str) -> int | None:
     return int(env_config.split("n_bits=")[1].split(",")[0]) if "n_bits=" in env_config else None
 
 
-def _load(path: Path):
-    from rllib_factored.analysis import load_experiments, load_results
-
-    return load_results([path]) if path.name.endswith(".csv.gz") else load_experiments([path])
-
-
 def plot(paths: list[Path], out: Path) -> None:
     """Per env size, each run's return as a fraction of the optimum: every seed thin (a collapse is one seed's,
     and a mean over seeds hides it), the mean over seeds thick, one colour per file."""
@@ -138,8 +132,9 @@ def plot(paths: list[Path], out: Path) -> None:
     import matplotlib.pyplot as plt
 
     from rllib_factored.analysis import learning_curves
+    from rllib_factored.compare import load, name_of
 
-    frames = {path.name.removesuffix(".csv.gz"): _load(path) for path in paths}
+    frames = {name_of(path): load(path) for path in paths}
     sizes = sorted({n for df in frames.values() for n in map(_n_bits, df["env_config"].unique()) if n is not None})
     if not sizes:
         raise ValueError(f"{[str(p) for p in paths]}: no BitFlip runs (no n_bits in any env config) to plot")
@@ -170,12 +165,13 @@ def plot(paths: list[Path], out: Path) -> None:
 
 def report(paths: list[Path], save: Path | None) -> None:
     from rllib_factored.analysis import final_returns, learning_curves, save_results
+    from rllib_factored.compare import load, name_of
 
     for path in paths:
-        df = _load(path)
+        df = load(path)
         if save is not None:
-            save_results(df, save / f"{path.name.removesuffix('.csv.gz')}.csv.gz")
-        print(f"## {path.name.removesuffix('.csv.gz')}")
+            save_results(df, save / f"{name_of(path)}.csv.gz")
+        print(f"## {name_of(path)}")
         finals, curves = final_returns(df), learning_curves(df)
         steps = df.sort_values("env_steps").groupby("trial").tail(1).groupby(["env_config", "variant"])["env_steps"]
         for row in finals.itertuples():
@@ -198,9 +194,9 @@ def report(paths: list[Path], save: Path | None) -> None:
 
 
 def seed_line(seed: int, runs, best: float) -> str:
-    """One seed's final return, when it first reached 90% of the optimum, and its collapses: the times it fell
-    below half the optimum after that (a diverging Q flips every bit the wrong way), each with how long it stayed
-    down."""
+    """One seed's final return, when it first reached 90% of the optimum, its collapses (the times it fell below
+    half the optimum after that: a diverging Q flips every bit the wrong way), each with how long it stayed down,
+    and the learner's largest Q value over the run where the table has it."""
     run = runs.sort_values("env_steps")
     steps, returns = run["env_steps"].to_numpy(), run["episode_return"].to_numpy()
     line = f"seed {seed}: final {returns[-1]:7.2f} ({returns[-1] / best:.2f})"
@@ -212,10 +208,11 @@ def seed_line(seed: int, runs, best: float) -> str:
     edges = np.flatnonzero(np.diff(np.concatenate([[0], down.astype(int), [0]])))  # starts and ends of runs of True
     collapses = [(int(steps[reached[0] + a]), int(steps[reached[0] + b]) if reached[0] + b < len(steps) else None)
                  for a, b in zip(edges[::2], edges[1::2])]
-    if not collapses:
-        return line + ", no collapse"
-    spans = [f"{a:,}-{b:,}" if b is not None else f"{a:,}-end" for a, b in collapses]
-    return line + f", below half at {', '.join(spans)}"
+    line += ", no collapse" if not collapses else ", below half at " + ", ".join(
+        f"{a:,}-{b:,}" if b is not None else f"{a:,}-end" for a, b in collapses)
+    if "q_max" in run and run["q_max"].notna().any():  # the true values are at most n/2
+        line += f"; qf_max peak {run['q_max'].max():,.0f}"
+    return line
 
 
 def main(argv=None) -> int:

@@ -22,12 +22,14 @@ import pandas as pd
 
 STEPS, RETURN, LOSS, TIME = ("num_env_steps_sampled_lifetime", "env_runners/episode_return_mean", "model_loss_held_out",
                              "time_total_s")
+#: DQN's learner metric, the largest Q value of a train batch: where a diverging Q shows
+Q_MAX = "learners/default_policy/qf_max"
 VARIANT_KEYS = ("experiment", "env_config", "variant", "mode", "critic")
 
 
 def load_experiments(paths: Iterable) -> pd.DataFrame:
     """Columns: experiment, trial, variant, mode, critic, env_config, seed, env_steps, episode_return, model_loss,
-    time_s (the trial's wall time so far)."""
+    time_s (the trial's wall time so far), q_max (DQN's largest Q value in a train batch; NaN for the others)."""
     from ray.tune import ExperimentAnalysis
 
     frames = []
@@ -48,7 +50,8 @@ def load_experiments(paths: Iterable) -> pd.DataFrame:
                 "env_config": _describe(config.get("env_config") or {}), "seed": config.get("seed"),
                 "env_steps": progress[STEPS].to_numpy(float), "episode_return": progress[RETURN].to_numpy(float),
                 "model_loss": progress[LOSS].to_numpy(float) if LOSS in progress else np.nan,
-                "time_s": progress[TIME].to_numpy(float) if TIME in progress else np.nan}))
+                "time_s": progress[TIME].to_numpy(float) if TIME in progress else np.nan,
+                "q_max": progress[Q_MAX].to_numpy(float) if Q_MAX in progress else np.nan}))
     if not frames:
         raise ValueError(f"No trial results with {STEPS!r} and {RETURN!r} under {list(map(str, paths))}")
     return pd.concat(frames, ignore_index=True)
@@ -57,6 +60,8 @@ def load_experiments(paths: Iterable) -> pd.DataFrame:
 #: The columns of a saved results table (``save_results``): one row per trial per reported iteration.
 RESULT_COLUMNS = ("experiment", "trial", "variant", "mode", "critic", "env_config", "seed", "env_steps",
                   "episode_return", "model_loss", "time_s")
+#: Columns a table saved before they existed lacks; read back as NaN.
+OPTIONAL_COLUMNS = ("q_max",)
 
 
 def save_results(df: pd.DataFrame, path) -> Path:
@@ -64,8 +69,8 @@ def save_results(df: pd.DataFrame, path) -> Path:
     small enough to commit, read back by :func:`load_results` with no Tune folder present."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    df.loc[:, list(RESULT_COLUMNS)].to_csv(path, index=False, float_format="%.6g",
-                                           compression={"method": "gzip", "mtime": 0})
+    columns = [*RESULT_COLUMNS, *(c for c in OPTIONAL_COLUMNS if c in df and df[c].notna().any())]
+    df.loc[:, columns].to_csv(path, index=False, float_format="%.6g", compression={"method": "gzip", "mtime": 0})
     return path
 
 
@@ -80,7 +85,7 @@ def load_results(paths: Iterable) -> pd.DataFrame:
         missing = sorted(set(RESULT_COLUMNS) - set(frame.columns))
         if missing:
             raise ValueError(f"{path}: not a results table (no columns {missing})")
-        frames.append(frame.fillna({"env_config": ""}))
+        frames.append(frame.fillna({"env_config": ""}).reindex(columns=[*RESULT_COLUMNS, *OPTIONAL_COLUMNS]))
     return pd.concat(frames, ignore_index=True)
 
 

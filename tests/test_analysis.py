@@ -24,8 +24,9 @@ def experiments(tmp_path_factory):
         speed = 1.0 if config["_model_config"]["dense"] else config["speed"]
         for it in range(1, 21):
             steps = 500 * it
+            dqn = {"learners": {"default_policy": {"qf_max": steps / 100}}} if config["speed"] < 1 else {}
             tune.report({"num_env_steps_sampled_lifetime": steps,
-                         "env_runners": {"episode_return_mean": speed * steps / 1000 + 0.1 * config["seed"]}})
+                         "env_runners": {"episode_return_mean": speed * steps / 1000 + 0.1 * config["seed"]}, **dqn})
 
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
@@ -46,6 +47,9 @@ def test_tidy_table(experiments):
     assert set(df["variant"]) == {"factored", "ordinary"} and set(df["seed"]) == {0, 1}
     assert set(df["env_config"]) == {"n_bits=4"} and set(df["experiment"]) == {"twice-as-fast", "slower"}
     assert df["time_s"].gt(0).all() and df.groupby("trial")["time_s"].apply(lambda t: t.is_monotonic_increasing).all()
+    slower = df["experiment"] == "slower"  # the one that reports a DQN learner's qf_max
+    np.testing.assert_allclose(df.loc[slower, "q_max"], df.loc[slower, "env_steps"] / 100)
+    assert df.loc[~slower, "q_max"].isna().all()
 
 
 def test_results_saved_as_csv_read_back_and_plot_without_the_tune_folder(experiments, tmp_path):

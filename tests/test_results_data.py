@@ -52,3 +52,10 @@ def test_the_final_returns_results_md_quotes_are_the_committed_curves(name):
         assert re.search(rf"(?<![\d.]){re.escape(quoted)}(?!\d)", text), (
             f"{name}: {row.variant} {row.env_config} ends at {quoted} over {row.count} seeds; {heading!r} does "
             f"not say so")
+
+
+def test_a_table_saved_before_q_max_existed_reads_back_without_it():
+    old = load_results([RESULTS / "dqn-bitflip-large-seed0-20k.csv.gz"])  # saved before the q_max column
+    new = load_results([RESULTS / "dqn-bitflip-large-16-32-local.csv.gz"])
+    assert list(old.columns) == list(new.columns) and old["q_max"].isna().all()
+    assert new["q_max"].notna().all() and new["q_max"].max() > 1000  # a diverged Q: true values are at most 16
