@@ -202,14 +202,15 @@ def seed_line(seed: int, runs, best: float) -> str:
     line = f"seed {seed}: final {returns[-1]:7.2f} ({returns[-1] / best:.2f})"
     reached = np.flatnonzero(returns >= 0.9 * best)
     if not len(reached):
-        return line + ", never at 90%"
-    line += f", 90% at {int(steps[reached[0]]):,}"
-    down = returns[reached[0]:] < 0.5 * best
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], down.astype(int), [0]])))  # starts and ends of runs of True
-    collapses = [(int(steps[reached[0] + a]), int(steps[reached[0] + b]) if reached[0] + b < len(steps) else None)
-                 for a, b in zip(edges[::2], edges[1::2])]
-    line += ", no collapse" if not collapses else ", below half at " + ", ".join(
-        f"{a:,}-{b:,}" if b is not None else f"{a:,}-end" for a, b in collapses)
+        line += ", never at 90%"
+    else:
+        line += f", 90% at {int(steps[reached[0]]):,}"
+        down = returns[reached[0]:] < 0.5 * best
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], down.astype(int), [0]])))  # where runs of True start, end
+        collapses = [(int(steps[reached[0] + a]), int(steps[reached[0] + b]) if reached[0] + b < len(steps) else None)
+                     for a, b in zip(edges[::2], edges[1::2])]
+        line += ", no collapse" if not collapses else ", below half at " + ", ".join(
+            f"{a:,}-{b:,}" if b is not None else f"{a:,}-end" for a, b in collapses)
     if "q_max" in run and run["q_max"].notna().any():  # the true values are at most n/2
         line += f"; qf_max peak {run['q_max'].max():,.0f}"
     return line

@@ -23,6 +23,7 @@ QUOTED = {
     "dqn-bitflip-large-seed0-20k": ("## Beyond the paper: large joint actions", 2),
     "dqn-bitflip-large-16-32-local": ("## Beyond the paper: large joint actions", 2),
     "bitflip-dqn-large-lr1e-4": ("## Beyond the paper: large joint actions", 2),
+    "dqn-bitflip-large-ordinary-8-local": ("## Beyond the paper: large joint actions", 2),
 }
 
 
