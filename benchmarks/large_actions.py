@@ -14,7 +14,7 @@ built (up to 16 bits), and BitFlip's own step at n = 64 against n = 8.
 final return as a fraction of the optimum (BitFlip: the expected number of wrong bits at the start, n/2 / (1 -
 2^-n), since the optimal policy flips exactly those, +1 each) and the steps to 90% of it (the mean curve over
 seeds, first reached); then, per seed, its final return, the first report at 90% of the optimum and its collapses
-(the spans of reports below half the optimum after that).
+(the spans of reports below half the optimum after that). Multi-CartPole's optimum is its episode length.
 """
 
 from __future__ import annotations
@@ -120,7 +120,21 @@ def cost(repeats: int) -> None:
 
 
 def _n_bits(env_config: str) -> int | None:
-    return int(env_config.split("n_bits=")[1].split(",")[0]) if "n_bits=" in env_config else None
+    return _setting(env_config, "n_bits")
+
+
+def _setting(env_config: str, key: str) -> int | None:
+    return int(env_config.split(f"{key}=")[1].split(",")[0]) if f"{key}=" in env_config else None
+
+
+def best_return(env_config: str) -> float | None:
+    """The most an episode can return: BitFlip's optimum, or Multi-CartPole's episode length (each step returns
+    the fraction of cartpoles upright, at most 1); None for any other env."""
+    if _n_bits(env_config) is not None:
+        return optimum(_n_bits(env_config))
+    if _setting(env_config, "num_cartpoles") is not None and _setting(env_config, "max_episode_steps") is not None:
+        return float(_setting(env_config, "max_episode_steps"))
+    return None
 
 
 def plot(paths: list[Path], out: Path) -> None:
@@ -178,8 +192,8 @@ def report(paths: list[Path], save: Path | None) -> None:
             std = 0.0 if row.count < 2 else row.std  # one seed: no spread to give
             line = (f"  {row.env_config:<28} {row.variant:<9} final {row.mean:8.3f} ± {std:6.3f} ({row.count} seeds, "
                     f"{int(steps.min()[(row.env_config, row.variant)]):,} steps)")
-            if _n_bits(row.env_config) is not None:
-                best = optimum(_n_bits(row.env_config))
+            best = best_return(row.env_config)
+            if best is not None:
                 mean = curves[(curves["env_config"] == row.env_config) & (curves["variant"] == row.variant)]
                 reached = mean[mean["mean"] >= 0.9 * best]
                 to_90 = f"{int(reached['env_steps'].iloc[0]):,}" if len(reached) else "not reached"
@@ -196,7 +210,8 @@ def report(paths: list[Path], save: Path | None) -> None:
 def seed_line(seed: int, runs, best: float) -> str:
     """One seed's final return, when it first reached 90% of the optimum, its collapses (the times it fell below
     half the optimum after that: a diverging Q flips every bit the wrong way), each with how long it stayed down,
-    and the learner's largest Q value over the run where the table has it."""
+    and the learner's largest Q value over the run where the table has it (BitFlip's true values are at most
+    n/2, Multi-CartPole's 1 / (1 - gamma))."""
     run = runs.sort_values("env_steps")
     steps, returns = run["env_steps"].to_numpy(), run["episode_return"].to_numpy()
     line = f"seed {seed}: final {returns[-1]:7.2f} ({returns[-1] / best:.2f})"
@@ -211,7 +226,7 @@ def seed_line(seed: int, runs, best: float) -> str:
                      for a, b in zip(edges[::2], edges[1::2])]
         line += ", no collapse" if not collapses else ", below half at " + ", ".join(
             f"{a:,}-{b:,}" if b is not None else f"{a:,}-end" for a, b in collapses)
-    if "q_max" in run and run["q_max"].notna().any():  # the true values are at most n/2
+    if "q_max" in run and run["q_max"].notna().any():
         line += f"; qf_max peak {run['q_max'].max():,.0f}"
     return line
 

@@ -41,3 +41,10 @@ def test_the_plot_is_drawn_from_the_committed_curves_alone(large_actions, tmp_pa
     assert (tmp_path / "plots" / "large.png").stat().st_size > 10_000
     with pytest.raises(ValueError, match="no BitFlip runs"):
         large_actions.plot([results / "mcts-taxi-local.csv.gz"], tmp_path / "taxi.png")
+
+
+def test_best_return_is_known_for_bitflip_and_multi_cartpole_only(large_actions):
+    assert large_actions.best_return("n_bits=16") == pytest.approx(8.0, rel=1e-4)
+    assert large_actions.best_return("max_episode_steps=200, num_cartpoles=16") == 200.0
+    assert large_actions.best_return("num_cartpoles=16") is None  # no episode length: no bound to give
+    assert large_actions.best_return("-") is None
