@@ -199,12 +199,11 @@ def report(paths: list[Path], save: Path | None) -> None:
                 to_90 = f"{int(reached['env_steps'].iloc[0]):,}" if len(reached) else "not reached"
                 line += (f"  of the optimum {best:.2f}: {row.mean / best:.2f} ± {std / best:.2f}, "
                          f"steps to 90%: {to_90}")
-                print(line)
+            print(line)
+            if best is not None:
                 seeds = df[(df["env_config"] == row.env_config) & (df["variant"] == row.variant)]
                 for seed, runs in seeds.groupby("seed"):
                     print("    " + seed_line(seed, runs, best))
-            else:
-                print(line)
 
 
 def seed_line(seed: int, runs, best: float) -> str:
