@@ -14,8 +14,8 @@ bitflip-dqn-large:
     gamma: 0.99
     # "Horizon 3n": BitFlip truncates itself after 3n steps
     train_batch_size: 128
-    # Table 3's rate. At 16 and 32 bits its Q diverges at times (the return collapses for thousands of steps);
-    # 0.0001 does not: benchmarks/RESULTS.md, "Beyond the paper: large joint actions"
+    # Table 3's rate. At 16-64 bits its Q diverges at times (the return collapses for thousands of steps); at
+    # 16 and 32 bits 0.0001 does not: benchmarks/RESULTS.md, "Beyond the paper: large joint actions"
     lr: 0.001
     exploration_config:           # joint-action rates; each bit explores at the rate that matches them
       initial_epsilon: 0.3
