@@ -12,7 +12,8 @@
 
 ``train`` and ``benchmark`` end with ``compare``'s report of each experiment they ran; ``--save DIR`` also writes
 its tidy curves as ``DIR/<experiment>.csv.gz`` (``rllib compare --save``'s file, which ``rllib compare`` reads
-back with no Tune folder), rewritten as a cut-off run goes on with ``--resume``. On a local Ray, a trial whose
+back with no Tune folder), rewritten as a cut-off run goes on with ``--resume``; a cut-off run's report and file
+leave out the trials that had not finished. On a local Ray, a trial whose
 env runners do not fit samples on the learner's process (``--exact-resources`` refuses it instead).
 Without ``--address`` it attaches to the cluster in ``RAY_ADDRESS`` if set, else starts Ray on this machine.
 ``--resume`` continues an interrupted run of the same experiments where Tune saved it (Tune's ``Tuner.restore``):
@@ -108,10 +109,10 @@ def run(experiments: list[Experiment], address: str | None = None, resume: bool 
             fit_resources(experiment, ray.cluster_resources(), attached, exact_resources)
         for experiment in experiments:
             results = train(experiment, resume=resume, save=save)
-            unfinished = [r for r in results if r.error is None and not (r.metrics or {}).get("done")]
-            if unfinished:
-                print(f"rllib: interrupted: {len(unfinished)} trial(s) of {experiment.name!r} did not finish; go on "
-                      f"with the same command and --resume", file=sys.stderr)
+            stopped = unfinished(results)
+            if stopped:
+                print(f"rllib: interrupted: {len(stopped)} trial(s) of {experiment.name!r} did not finish; go on with "
+                      f"the same command and --resume", file=sys.stderr)
                 return 130
             if any(r.error is not None for r in results):
                 return 1
@@ -216,6 +217,14 @@ def train(experiment: Experiment, resume: bool = False, save: Path | None = None
     except ValueError:  # no trial reported a return yet (interrupted in its first iteration)
         print(f"{experiment.name}: no reported returns to compare yet", flush=True)
         return results
+    left_out = unfinished(results)
+    if left_out:  # an interrupted run: a report over the trials that ended, not over where the others stopped
+        print(f"{experiment.name}: {len(left_out)} trial(s) did not finish; the report and saved curves leave them "
+              f"out (--resume finishes them)", flush=True)
+        df = df[~df["trial"].isin(left_out)]
+        if df.empty:
+            print(f"{experiment.name}: no finished trial to compare yet", flush=True)
+            return results
     print(compare.report(df, experiment.name), flush=True)
     if save is not None:
         from rllib_factored.analysis import save_results
@@ -223,6 +232,13 @@ def train(experiment: Experiment, resume: bool = False, save: Path | None = None
         print(f"{experiment.name}: curves saved in {save_results(df, Path(save) / f'{experiment.name}.csv.gz')}",
               flush=True)
     return results
+
+
+def unfinished(results) -> set[str]:
+    """The trial ids (``analysis``'s ``trial`` column) of the trials an interruption stopped: no error, not done; a
+    trial that never started has no id and no rows."""
+    return {(r.metrics or {}).get("trial_id", "") for r in results
+            if r.error is None and not (r.metrics or {}).get("done")}
 
 
 def error_cause(error: BaseException) -> str:
@@ -241,19 +257,21 @@ PROGRESS_KEYS = ("num_env_steps_sampled_lifetime", "training_iteration", "time_t
 
 class ProgressLines(Callback):
     """A line per trial start (its grid point) and per training iteration: steps (of the stop's, where it stops on
-    steps), return, time per iteration, and an estimate of the time left for the whole run."""
+    steps), return, time per iteration, and an estimate of the time left for the whole run. In a resumed run the
+    trials that had finished count as done and the estimate comes from the progress made since the resume."""
 
     def __init__(self, stop: dict | None = None, n_trials: int = 1):
         self._start = time.time()
         self._stop = {k: v for k, v in (stop or {}).items() if k in PROGRESS_KEYS and isinstance(v, (int, float))}
-        self._n_trials, self._done = max(n_trials, 1), {}
+        self._n_trials, self._done, self._base = max(n_trials, 1), {}, {}
 
     def setup(self, **info):  # the run's start, also when a resumed run brings this callback back
-        self._start = time.time()
+        self._start, self._done, self._base = time.time(), {}, {}
 
     def on_trial_start(self, iteration, trials, trial, **info):
         point = ", ".join(f"{k}={v}" for k, v in (trial.evaluated_params or {}).items())
         print(f"{trial.trial_id} started{': ' + point if point else ''}", flush=True)
+        self._base[trial.trial_id] = self._fraction(trial.last_result or {})  # a restored trial starts part-way
 
     def on_trial_result(self, iteration, trials, trial, result, **info):
         ret = result.get("env_runners", {}).get("episode_return_mean")
@@ -264,16 +282,25 @@ class ProgressLines(Callback):
         line = (f"[{time.time() - self._start:7.1f}s] {trial.trial_id} iter {result.get('training_iteration', 0):4d}"
                 f"  steps {int(steps):>9,}{of}  return {ret}  ({result.get('time_this_iter_s', 0):.1f}s/iter)")
         if self._stop:
-            self._done[trial.trial_id] = min(max(result.get(k, 0) / v for k, v in self._stop.items()), 1.0)
-            line += f"  {self._eta()}"
+            done = self._fraction(result)
+            if done < self._base.get(trial.trial_id, 0.0):  # restored without a checkpoint: it started over
+                self._base[trial.trial_id] = 0.0
+            self._done[trial.trial_id] = done
+            line += f"  {self._eta(trials)}"
         print(line, flush=True)
 
-    def _eta(self) -> str:
-        """The run's time left, from its elapsed time and the fraction of all trials' budgets done so far."""
-        done = sum(self._done.values()) / self._n_trials
-        if done <= 0:
-            return ""
-        left = (time.time() - self._start) * (1 - done) / done
+    def _fraction(self, result: dict) -> float:
+        return min(max((result.get(k, 0) / v for k, v in self._stop.items()), default=0.0), 1.0)
+
+    def _eta(self, trials) -> str:
+        """The run's time left: the fraction of all trials' budgets done (a trial finished before a resume counts
+        whole), at the pace of the progress made in this process."""
+        finished = {t.trial_id for t in trials if t.status == "TERMINATED"} - set(self._done)
+        done = (len(finished) + sum(self._done.values())) / self._n_trials
+        here = sum(d - self._base.get(t, 0.0) for t, d in self._done.items()) / self._n_trials
+        if here <= 0:
+            return f"run {done:.0%}"
+        left = (time.time() - self._start) * max(1 - done, 0.0) / here
         return f"run {done:.0%}, ~{left / 60:.0f} min left" if left >= 60 else f"run {done:.0%}, ~{left:.0f} s left"
 
     def on_trial_error(self, iteration, trials, trial, **info):

@@ -1,10 +1,12 @@
 """The ``rllib`` console script, run as a user runs it."""
 
 import json
+import re
 import signal
 import subprocess
 from pathlib import Path
 
+import pandas as pd
 import pytest
 from conftest import RayNodes
 
@@ -64,13 +66,25 @@ def test_resume_goes_on_with_an_interrupted_run(tmp_path):
             "--config", json.dumps({"env_config": {"n_bits": 3}, "seed": {"grid_search": [0, 1, 2]},
                                     "model_config": {"dense": False}, "min_sample_timesteps_per_iteration": 100,
                                     "num_steps_sampled_before_learning_starts": 100})]
-    first = subprocess.Popen(["rllib", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    for line in first.stdout:  # interrupt as a user does, once the first iteration has reported
-        if " iter " in line:
+    first = subprocess.Popen(["rllib", *args, "--save", str(tmp_path / "saved")], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+    started, first_out = [], []
+    for line in first.stdout:  # interrupt as a user does, once the third trial (2 CPUs: after one ended) reports
+        first_out.append(line)
+        if " started" in line:
+            started.append(line.split()[0])
+        if len(started) == 3 and f"{started[2]} iter" in line:
             first.send_signal(signal.SIGINT)
             break
-    _, first_err = first.communicate(timeout=300)
+    rest, first_err = first.communicate(timeout=300)
+    first_out = "".join(first_out) + rest
     assert first.returncode == 130 and "rllib: interrupted:" in first_err and "--resume" in first_err, first_err[-2000:]
+    # the report and the saved curves are the finished trials', not an average with where the others stopped
+    left_out = int(re.search(r"bitflip-dqn: (\d) trial\(s\) did not finish; the report and saved curves leave them "
+                             r"out", first_out).group(1))
+    assert 1 <= left_out <= 2 and f"{3 - left_out} trials, seeds" in first_out, first_out[-3000:]
+    saved = pd.read_csv(tmp_path / "saved" / "bitflip-dqn.csv.gz")
+    assert saved["trial"].nunique() == 3 - left_out and saved.groupby("trial")["env_steps"].max().min() >= 1000
     experiment = tmp_path / "bitflip-dqn"
 
     def steps_per_trial():
@@ -81,14 +95,15 @@ def test_resume_goes_on_with_an_interrupted_run(tmp_path):
         return sorted(steps)
 
     interrupted = steps_per_trial()
-    assert len(interrupted) == 3 and interrupted[0] < 1000  # 2 CPUs: the third trial waited
+    assert len(interrupted) == 3 and interrupted[0] < 1000 and interrupted[-1] >= 1000
     resumed = rllib(*args, "--resume")
     assert resumed.returncode == 0, resumed.stderr[-3000:]
+    # the progress lines count the trials that had finished: the run is past a third from its first line
+    first_line = next(line for line in resumed.stdout.splitlines() if " iter " in line)
+    assert int(re.search(r"run (\d+)%", first_line).group(1)) >= 100 * (3 - left_out) // 3, first_line
     finished = steps_per_trial()
     assert len(finished) == 3 and finished[0] >= 1000, resumed.stdout
-    assert "bitflip-dqn: 3 trial(s), 0 failed" in resumed.stdout
-    import pandas as pd
-
+    assert "bitflip-dqn: 3 trial(s), 0 failed" in resumed.stdout and "did not finish" not in resumed.stdout
     for trial in experiment.glob("FastDQN*"):  # Tune continues progress.csv with other fields: rewritten whole
         rows = (trial / "result.json").read_text().splitlines()
         assert len(pd.read_csv(trial / "progress.csv")) == len(rows)
