@@ -24,6 +24,7 @@ QUOTED = {
     "dqn-bitflip-large-16-32-local": ("## Beyond the paper: large joint actions", 2),
     "bitflip-dqn-large-lr1e-4": ("## Beyond the paper: large joint actions", 2),
     "dqn-bitflip-large-ordinary-8-local": ("## Beyond the paper: large joint actions", 2),
+    "dqn-bitflip-large-ordinary-12-local": ("## Beyond the paper: large joint actions", 2),
     "dqn-bitflip-large-64-local": ("## Beyond the paper: large joint actions", 2),
     "dqn-multi-cartpole-16-local": ("## Beyond the paper: large joint actions", 1),
 }
