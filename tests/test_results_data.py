@@ -18,6 +18,7 @@ QUOTED = {
     "mcts-cartpole-8-local": ("## Factored MCTS on Multi-CartPole-8", 1),
     "mcts-taxi-local": ("## Factored MCTS on the simplified Taxi", 1),
     "dqn-bitflip-local": ("## DQN on BitFlip ", 2),
+    "dqn-multi-cartpole-local": ("## DQN on Multi-CartPole ", 1),
     "ppo-bitflip-8-long": ("## PPO on BitFlip-8 ", 2),
     "ppo-multi-cartpole-4-long": ("## PPO on Multi-CartPole-4 ", 1),
     "ppo-multi-cartpole-8-long": ("## PPO on Multi-CartPole-8 ", 1),
