@@ -3,6 +3,7 @@
     df = load_experiments(["~/ray_results/bitflip-dqn"])      # one row per trial per reported iteration
     curves = learning_curves(df)                               # mean and std over seeds on a common step grid
     sample_efficiency(curves)                                  # the paper's "x% of the time" per experiment
+    stopped_at(df, 200_000)                                    # the same trials, as if stopped at a shorter budget
     plot_learning_curves(curves, "curves.png")
 
 Results are read with Tune's own ``ExperimentAnalysis``. A trial's variant is what it ran: this library's
@@ -87,6 +88,23 @@ def load_results(paths: Iterable) -> pd.DataFrame:
             raise ValueError(f"{path}: not a results table (no columns {missing})")
         frames.append(frame.fillna({"env_config": ""}).reindex(columns=[*RESULT_COLUMNS, *OPTIONAL_COLUMNS]))
     return pd.concat(frames, ignore_index=True)
+
+
+def stopped_at(df: pd.DataFrame, env_steps: int) -> pd.DataFrame:
+    """The table as if every trial had been stopped at ``env_steps`` (Tune's ``timesteps_total`` stop: up to its
+    first report at or past it), so that a longer run's curves give a shorter budget's report and plots. A
+    trial that ended before ``env_steps`` is a ValueError: its curve cannot say what it would have done."""
+    if env_steps <= 0:
+        raise ValueError(f"env steps to stop at must be positive, not {env_steps}")
+    last = df.groupby("trial")["env_steps"].max()
+    short = last[last < env_steps]
+    if len(short):
+        trial, steps = short.index[0], short.iloc[0]
+        raise ValueError(f"trial {trial} ended at {steps:,.0f} env steps, before {env_steps:,} "
+                         f"({len(short)} of {len(last)} trials did)")
+    df = df.sort_values(["trial", "env_steps"], kind="stable")
+    before = df.groupby("trial")["env_steps"].shift(fill_value=0) < env_steps  # the previous report was short
+    return df[before].reset_index(drop=True)
 
 
 #: This library's modules and ModelCatalog models, by name.

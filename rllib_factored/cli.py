@@ -52,7 +52,8 @@ def main(argv: list[str] | None = None) -> int:
         from rllib_factored import compare
 
         try:
-            print(compare.main(args.results, plot=args.plot, plots_dir=args.plots, save=args.save), flush=True)
+            print(compare.main(args.results, plot=args.plot, plots_dir=args.plots, save=args.save,
+                               steps=args.steps), flush=True)
         except ValueError as e:
             print(f"rllib: error: {e}", file=sys.stderr)
             return 2

@@ -1,6 +1,6 @@
 """``rllib compare``: did factored beat ordinary? Final returns, sample efficiency and model loss of runs.
 
-    rllib compare RESULTS [RESULTS ...] [--plot out.png] [--plots DIR] [--save DIR]
+    rllib compare RESULTS [RESULTS ...] [--steps N] [--plot out.png] [--plots DIR] [--save DIR]
 
 RESULTS is a Tune experiment folder (``rllib train`` / ``rllib benchmark`` wrote it) or a ``.csv.gz`` that
 ``--save`` wrote from one (``rllib_factored.analysis.save_results``: variant, seed, env config, steps, return,
@@ -11,8 +11,10 @@ Per results it prints what ran (trials, seeds, env steps, wall time per trial), 
 figure (the fraction of the ordinary NN's budget at which the factored NN's mean curve first reaches the
 ordinary NN's final mean return, and from which it stays there), and for MCTS the final held-out model loss.
 ``--plot`` draws every result's curves in one paper-style figure (a mean line and a ±1 std band per variant);
-``--plots DIR`` saves one per result (``<name>.png``, MCTS also ``<name>-loss.png``). ``rllib train`` prints the
-same report for the run it just finished.
+``--plots DIR`` saves one per result (``<name>.png``, MCTS also ``<name>-loss.png``). ``--steps N`` reports, plots
+and saves every result as if its trials had been stopped at N env steps (``analysis.stopped_at``): a ``long``
+run's curves re-check the ``local`` preset's figures, since a trial's first N steps do not depend on its budget.
+``rllib train`` prints the same report for the run it just finished.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from pathlib import Path
 import pandas as pd
 
 from rllib_factored.analysis import (final_returns, learning_curves, load_experiments, load_results,
-                                     plot_learning_curves, sample_efficiency, save_results)
+                                     plot_learning_curves, sample_efficiency, save_results, stopped_at)
 
 
 def load(path: Path) -> pd.DataFrame:
@@ -87,11 +89,20 @@ def plots(df: pd.DataFrame, folder: Path, name: str) -> list[Path]:
     return written
 
 
-def main(paths: list[Path], plot: Path | None = None, plots_dir: Path | None = None, save: Path | None = None) -> str:
-    """The report of every result, with the plots and saved tables asked for; a ValueError names a bad path."""
+def main(paths: list[Path], plot: Path | None = None, plots_dir: Path | None = None, save: Path | None = None,
+         steps: int | None = None) -> str:
+    """The report of every result (cut at ``steps`` env steps if given), with the plots and saved tables asked
+    for; a ValueError names a bad path, or a result whose trials end before ``steps``."""
     out, tables = [], []
     for path in paths:
         df, name = load(path), name_of(path)
+        if steps is not None:
+            try:
+                df = stopped_at(df, steps)
+            except ValueError as e:
+                raise ValueError(f"--steps {steps}: {path}: {e}") from None
+            name += f"-at-{steps}"
+            df["experiment"] += f", its first {steps:,} steps"  # the plots' panel titles say so
         tables.append(df)
         if save is not None:
             save_results(df, Path(save) / f"{name}.csv.gz")
@@ -109,6 +120,8 @@ def main(paths: list[Path], plot: Path | None = None, plots_dir: Path | None = N
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("results", nargs="+", type=Path, metavar="RESULTS",
                         help="Tune experiment folders (rllib train, rllib benchmark) or .csv.gz files --save wrote")
+    parser.add_argument("--steps", type=int, metavar="N",
+                        help="as if every trial had stopped at N env steps (its first report at or past N)")
     parser.add_argument("--plot", type=Path, help="one figure of every result's curves (a .png path)")
     parser.add_argument("--plots", type=Path, help="a figure per result in this folder")
     parser.add_argument("--save", type=Path, help="write each result's curves here as <name>.csv.gz")

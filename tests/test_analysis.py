@@ -9,7 +9,8 @@ from ray import tune
 from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
 from rllib_factored.analysis import (final_returns, learning_curves, load_experiments, load_results,
-                                     plot_learning_curves, sample_efficiency, save_results, trial_variant)
+                                     plot_learning_curves, sample_efficiency, save_results, stopped_at,
+                                     trial_variant)
 from rllib_factored.rl_modules import FactoredPPOModule
 
 pytestmark = pytest.mark.slow
@@ -130,3 +131,18 @@ def test_panel_titles_name_what_differs_from_the_defaults():
 def test_missing_folder_is_named(tmp_path):
     with pytest.raises(ValueError, match="does not exist"):
         load_experiments([tmp_path / "nope"])
+
+
+def test_stopped_at_keeps_each_trial_up_to_its_first_report_at_or_past_the_budget():
+    # Tune's timesteps_total stop ends a trial at the first iteration that reaches it; iterations overshoot
+    df = pd.DataFrame({"trial": ["a"] * 4 + ["b"] * 3, "env_steps": [1000, 2010, 3005, 4000, 1500, 3000, 4500],
+                       "episode_return": [1.0, 2.0, 3.0, 4.0, 10.0, 20.0, 30.0]}).sample(frac=1, random_state=0)
+    cut = stopped_at(df, 3000)
+    assert cut.groupby("trial")["env_steps"].apply(list).to_dict() == {"a": [1000, 2010, 3005], "b": [1500, 3000]}
+    assert final_returns(cut.assign(**{k: "x" for k in ("experiment", "env_config", "variant", "mode", "critic")})
+                         )["mean"].item() == pytest.approx((3.0 + 20.0) / 2)
+    assert stopped_at(df, 1).groupby("trial").size().to_dict() == {"a": 1, "b": 1}
+    with pytest.raises(ValueError, match=r"trial a ended at 4,000 env steps, before 4,200 \(1 of 2"):
+        stopped_at(df, 4200)
+    with pytest.raises(ValueError, match="positive"):
+        stopped_at(df, 0)

@@ -3,16 +3,18 @@ a reader re-checks them with no Tune folder, and a figure edited without its dat
 figure, fails here."""
 
 import re
+import subprocess
 from pathlib import Path
 
 import pytest
 
-from rllib_factored.analysis import final_returns, load_results
+from rllib_factored.analysis import final_returns, learning_curves, load_results, sample_efficiency, stopped_at
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 
-# curves file -> (the heading of the RESULTS.md section that quotes its final returns, the decimals it quotes)
+# curves file -> (the heading of the RESULTS.md section that quotes its final returns, or the headings where a file
+# holds several env sizes, each with its section; the decimals it quotes)
 QUOTED = {
     "mcts-cartpole-local": ("## Factored MCTS on Multi-CartPole-4", 1),
     "mcts-cartpole-8-local": ("## Factored MCTS on Multi-CartPole-8", 1),
@@ -31,12 +33,31 @@ QUOTED = {
     "dqn-multi-cartpole-16-local": ("## Beyond the paper: large joint actions", 1),
 }
 
+# curves file -> the shorter budget whose figures its trials' first env steps re-check (a trial's first N steps do
+# not depend on its budget: a `long` run's first 200,000 are the `local` run's), the section, the decimals
+QUOTED_AT = {
+    "ppo-bitflip-8-long": (200_000, "## PPO on BitFlip-8 ", 2),
+    "ppo-multi-cartpole-4-long": (200_000, "## PPO on Multi-CartPole-4 ", 1),
+    "ppo-multi-cartpole-8-long": (200_000, "## PPO on Multi-CartPole-8 ", 1),
+}
 
-def section(heading: str) -> str:
+
+def section(headings: str | tuple[str, ...]) -> str:
     text = (ROOT / "benchmarks" / "RESULTS.md").read_text()
-    start = text.index(heading)
-    end = text.find("\n## ", start + len(heading))
-    return text[start:end if end > 0 else None]
+    parts = []
+    for heading in [headings] if isinstance(headings, str) else headings:
+        start = text.index(heading)
+        end = text.find("\n## ", start + len(heading))
+        parts.append(text[start:end if end > 0 else None])
+    return "\n".join(parts)
+
+
+def assert_quoted(finals, text: str, decimals: int, what: str) -> None:
+    for row in finals.itertuples():
+        quoted = f"{row.mean:.{decimals}f}" + (f" ± {row.std:.{decimals}f}" if row.count > 1 else "")
+        assert re.search(rf"(?<![\d.]){re.escape(quoted)}(?!\d)", text), (
+            f"{what}: {row.variant} {row.env_config} ends at {quoted} over {row.count} seeds; the section does "
+            f"not say so")
 
 
 def curves_files() -> list[str]:
@@ -50,14 +71,20 @@ def test_every_committed_curves_file_is_quoted_somewhere():
 @pytest.mark.parametrize("name", curves_files())
 def test_the_final_returns_results_md_quotes_are_the_committed_curves(name):
     heading, decimals = QUOTED[name]
-    text = section(heading)
     finals = final_returns(load_results([RESULTS / f"{name}.csv.gz"]))
     assert len(finals) > 0
-    for row in finals.itertuples():
-        quoted = f"{row.mean:.{decimals}f}" + (f" ± {row.std:.{decimals}f}" if row.count > 1 else "")
-        assert re.search(rf"(?<![\d.]){re.escape(quoted)}(?!\d)", text), (
-            f"{name}: {row.variant} {row.env_config} ends at {quoted} over {row.count} seeds; {heading!r} does "
-            f"not say so")
+    assert_quoted(finals, section(heading), decimals, f"{name} ({heading!r})")
+
+
+@pytest.mark.parametrize("name", sorted(QUOTED_AT))
+def test_a_long_runs_first_steps_give_the_shorter_budgets_figures(name):
+    steps, heading, decimals = QUOTED_AT[name]
+    df = stopped_at(load_results([RESULTS / f"{name}.csv.gz"]), steps)
+    text = section(heading)
+    assert_quoted(final_returns(df), text, decimals, f"{name} at {steps:,} steps ({heading!r})")
+    (row,) = sample_efficiency(learning_curves(df)).itertuples()  # one env size per file, and its fraction
+    assert re.search(rf"factored reaches the ordinary final \| [^|\n]*\bat {row.fraction:.0%}", text), (
+        f"{name} at {steps:,} steps: the factored NN first reaches the ordinary final at {row.fraction:.0%}")
 
 
 def test_a_table_saved_before_q_max_existed_reads_back_without_it():
@@ -65,3 +92,9 @@ def test_a_table_saved_before_q_max_existed_reads_back_without_it():
     new = load_results([RESULTS / "dqn-bitflip-large-16-32-local.csv.gz"])
     assert list(old.columns) == list(new.columns) and old["q_max"].isna().all()
     assert new["q_max"].notna().all() and new["q_max"].max() > 1000  # a diverged Q: true values are at most 16
+
+
+def test_compare_refuses_a_budget_past_the_trials_end():
+    out = subprocess.run(["rllib", "compare", str(RESULTS / "ppo-bitflip-8-long.csv.gz"), "--steps", "2000000"],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and "--steps 2000000" in out.stderr and "before 2,000,000" in out.stderr, out.stderr
