@@ -215,7 +215,7 @@ def main_report(args) -> None:
             reused = same[r.index]
             if (reused != "").any():  # rows that are another variant's run: its graph was the same
                 variant += f" ({(reused != '').sum()} of {len(r)}: the {reused[reused != ''].iloc[0]} graph, its run)"
-            print(f"| {variant} | {len(r)} | {r.final_return.mean():.2f} ± {r.final_return.std(ddof=0):.2f} | "
+            print(f"| {variant} | {len(r)} | {r.final_return.mean():.2f} ± {r.final_return.std():.2f} | "
                   f"{', '.join(f'{v:.2f}' for v in r.final_return)} |" + (f" {flags} |" if checked else ""))
 
 

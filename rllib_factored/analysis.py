@@ -132,7 +132,8 @@ def learning_curves(df: pd.DataFrame, points: int = 50, value: str = "episode_re
     """Mean and std over seeds of ``value`` on a common grid of env steps, per experiment and variant.
 
     Each seed's curve is interpolated onto the grid, which ends at the fewest steps any of the group's seeds
-    reached, so every point averages the same seeds.
+    reached, so every point averages the same seeds. The std is the sample std over seeds (n - 1), as in
+    :func:`final_returns`, so a band and a final "mean ± std" say the same thing; NaN for a single seed.
     """
     rows = []
     for key, group in df.dropna(subset=[value]).groupby(list(VARIANT_KEYS)):
@@ -140,7 +141,7 @@ def learning_curves(df: pd.DataFrame, points: int = 50, value: str = "episode_re
         grid = np.linspace(max(r["env_steps"].iloc[0] for r in runs), min(r["env_steps"].iloc[-1] for r in runs), points)
         values = np.array([np.interp(grid, r["env_steps"], r[value]) for r in runs])
         rows.append(pd.DataFrame({**dict(zip(VARIANT_KEYS, key)), "env_steps": grid, "mean": values.mean(0),
-                                  "std": values.std(0), "seeds": len(runs)}))
+                                  "std": values.std(0, ddof=1) if len(runs) > 1 else np.nan, "seeds": len(runs)}))
     return pd.concat(rows, ignore_index=True)
 
 

@@ -90,7 +90,7 @@ def test_curves_efficiency_and_final_returns(experiments, tmp_path):
     curves = learning_curves(load_experiments(experiments))
     ordinary = curves[(curves.experiment == "slower") & (curves.variant == "ordinary")]
     np.testing.assert_allclose(ordinary["mean"], ordinary["env_steps"] / 1000 + 0.05)  # mean over seeds 0 and 1
-    np.testing.assert_allclose(ordinary["std"], 0.05)
+    np.testing.assert_allclose(ordinary["std"], 0.1 / np.sqrt(2))  # the sample std of two seeds 0.1 apart
     eff = sample_efficiency(curves).set_index("experiment")
     # factored at twice the speed reaches the ordinary final (10.05) at 5025 steps: half the budget, on the grid
     assert eff.loc["twice-as-fast", "reached"] and eff.loc["twice-as-fast", "fraction"] == pytest.approx(0.5, abs=0.03)

@@ -4,11 +4,13 @@ figure, fails here."""
 
 import re
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
 from rllib_factored.analysis import final_returns, learning_curves, load_results, sample_efficiency, stopped_at
+from rllib_factored.benchmark import PRESETS
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
@@ -33,13 +35,17 @@ QUOTED = {
     "dqn-multi-cartpole-16-local": ("## Beyond the paper: large joint actions", 1),
 }
 
-# curves file -> the shorter budget whose figures its trials' first env steps re-check (a trial's first N steps do
-# not depend on its budget: a `long` run's first 200,000 are the `local` run's), the section, the decimals
+# curves file -> its section and the (env steps, decimals) at which the section quotes every trial's return as if
+# it had stopped there (analysis.stopped_at): a `long` run's first 200,000 steps are the `local` run, its first
+# report, its mid-budget rows; the `local` run's sample-efficiency fraction is checked at the local budget too
 QUOTED_AT = {
-    "ppo-bitflip-8-long": (200_000, "## PPO on BitFlip-8 ", 2),
-    "ppo-multi-cartpole-4-long": (200_000, "## PPO on Multi-CartPole-4 ", 1),
-    "ppo-multi-cartpole-8-long": (200_000, "## PPO on Multi-CartPole-8 ", 1),
+    "ppo-bitflip-8-long": ("## PPO on BitFlip-8 ", [(25_000, 2), (200_000, 2), (500_000, 2), (750_000, 2)]),
+    "ppo-multi-cartpole-4-long": ("## PPO on Multi-CartPole-4 ",
+                                  [(25_000, 1), (100_000, 1), (200_000, 1), (500_000, 1), (750_000, 1)]),
+    "ppo-multi-cartpole-8-long": ("## PPO on Multi-CartPole-8 ",
+                                  [(25_000, 2), (200_000, 2), (200_000, 1), (500_000, 1), (750_000, 1)]),
 }
+LOCAL_PPO_BUDGET = PRESETS["local"][0]["PPO"]
 
 
 def section(headings: str | tuple[str, ...]) -> str:
@@ -78,13 +84,13 @@ def test_the_final_returns_results_md_quotes_are_the_committed_curves(name):
 
 @pytest.mark.parametrize("name", sorted(QUOTED_AT))
 def test_a_long_runs_first_steps_give_the_shorter_budgets_figures(name):
-    steps, heading, decimals = QUOTED_AT[name]
-    df = stopped_at(load_results([RESULTS / f"{name}.csv.gz"]), steps)
-    text = section(heading)
-    assert_quoted(final_returns(df), text, decimals, f"{name} at {steps:,} steps ({heading!r})")
-    (row,) = sample_efficiency(learning_curves(df)).itertuples()  # one env size per file, and its fraction
+    heading, points = QUOTED_AT[name]
+    df, text = load_results([RESULTS / f"{name}.csv.gz"]), section(heading)
+    for steps, decimals in points:
+        assert_quoted(final_returns(stopped_at(df, steps)), text, decimals, f"{name} at {steps:,} steps ({heading!r})")
+    (row,) = sample_efficiency(learning_curves(stopped_at(df, LOCAL_PPO_BUDGET))).itertuples()  # one env size a file
     assert re.search(rf"factored reaches the ordinary final \| [^|\n]*\bat {row.fraction:.0%}", text), (
-        f"{name} at {steps:,} steps: the factored NN first reaches the ordinary final at {row.fraction:.0%}")
+        f"{name} at {LOCAL_PPO_BUDGET:,} steps: the factored NN first reaches the ordinary final at {row.fraction:.0%}")
 
 
 def test_a_table_saved_before_q_max_existed_reads_back_without_it():
@@ -98,3 +104,12 @@ def test_compare_refuses_a_budget_past_the_trials_end():
     out = subprocess.run(["rllib", "compare", str(RESULTS / "ppo-bitflip-8-long.csv.gz"), "--steps", "2000000"],
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 2 and "--steps 2000000" in out.stderr and "before 2,000,000" in out.stderr, out.stderr
+
+
+def test_the_wrong_graph_tables_results_md_shows_are_the_committed_rows():
+    out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "wrong_graph.py"), "report"],
+                         capture_output=True, text=True, timeout=120, cwd=ROOT)
+    rows = [line for line in out.stdout.splitlines() if line.startswith("| ") and not line.startswith("| variant")]
+    assert out.returncode == 0 and len(rows) == 18, out.stderr[-2000:]  # 9 variants x 2 experiments
+    text = (ROOT / "benchmarks" / "RESULTS.md").read_text()
+    assert not [row for row in rows if row not in text], "benchmarks/wrong_graph.py report prints rows RESULTS.md lacks"
