@@ -27,6 +27,7 @@ QUOTED = {
     "ppo-multi-cartpole-4-long": ("## PPO on Multi-CartPole-4 ", 1),
     "ppo-multi-cartpole-8-long": ("## PPO on Multi-CartPole-8 ", 1),
     "ppo-multi-cartpole-no-critic-2-local": ("## PPO without a critic on Multi-CartPole-2", 1),
+    "ppo-multi-cartpole-no-critic-4-local": ("## PPO without a critic on Multi-CartPole-4", 1),
     "ppo-multi-cartpole-8-no-critic-local": ("## PPO without a critic on Multi-CartPole-8", 2),
     "dqn-bitflip-large-seed0-20k": ("## Beyond the paper: large joint actions", 2),
     "dqn-bitflip-large-16-32-local": ("## Beyond the paper: large joint actions", 2),
