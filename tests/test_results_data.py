@@ -26,6 +26,7 @@ QUOTED = {
     "ppo-bitflip-8-long": ("## PPO on BitFlip-8 ", 2),
     "ppo-multi-cartpole-4-long": ("## PPO on Multi-CartPole-4 ", 1),
     "ppo-multi-cartpole-8-long": ("## PPO on Multi-CartPole-8 ", 1),
+    "ppo-multi-cartpole-2-local": ("## PPO on Multi-CartPole-2 ", 1),
     "ppo-multi-cartpole-no-critic-2-local": ("## PPO without a critic on Multi-CartPole-2", 1),
     "ppo-multi-cartpole-no-critic-4-local": ("## PPO without a critic on Multi-CartPole-4", 1),
     "ppo-multi-cartpole-8-no-critic-local": ("## PPO without a critic on Multi-CartPole-8", 2),
