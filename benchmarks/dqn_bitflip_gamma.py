@@ -75,7 +75,8 @@ def main():
                 final, over = run(args.bits, gamma, seed, args.steps, overrides)
                 finals.append(final)
                 print(f"{gamma:>6} {seed:>4} {final:>12.2f} {over:>22.2f}", flush=True)
-            print(f"{gamma:>6} mean {np.mean(finals):>7.2f} ± {np.std(finals, ddof=1) if len(finals) > 1 else 0.0:.2f}", flush=True)
+            spread = np.std(finals, ddof=1) if len(finals) > 1 else 0.0  # the sample std, as everywhere
+            print(f"{gamma:>6} mean {np.mean(finals):>7.2f} ± {spread:.2f}", flush=True)
     finally:
         ray.shutdown()
 
