@@ -15,8 +15,7 @@ from rllib_factored.benchmark import PRESETS
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 
-# curves file -> (the heading of the RESULTS.md section that quotes its final returns, or the headings where a file
-# holds several env sizes, each with its section; the decimals it quotes)
+# curves file -> (the heading of the RESULTS.md section that quotes its final returns, the decimals it quotes)
 QUOTED = {
     "mcts-cartpole-local": ("## Factored MCTS on Multi-CartPole-4", 1),
     "mcts-cartpole-8-local": ("## Factored MCTS on Multi-CartPole-8", 1),
@@ -48,18 +47,16 @@ QUOTED_AT = {
                                   [(25_000, 1), (100_000, 1), (200_000, 1), (500_000, 1), (750_000, 1)]),
     "ppo-multi-cartpole-8-long": ("## PPO on Multi-CartPole-8 ",
                                   [(25_000, 2), (200_000, 2), (200_000, 1), (500_000, 1), (750_000, 1)]),
+    # (200,000 twice: the local table quotes 2 decimals, the long one's row 1)
 }
 LOCAL_PPO_BUDGET = PRESETS["local"][0]["PPO"]
 
 
-def section(headings: str | tuple[str, ...]) -> str:
+def section(heading: str) -> str:
     text = (ROOT / "benchmarks" / "RESULTS.md").read_text()
-    parts = []
-    for heading in [headings] if isinstance(headings, str) else headings:
-        start = text.index(heading)
-        end = text.find("\n## ", start + len(heading))
-        parts.append(text[start:end if end > 0 else None])
-    return "\n".join(parts)
+    start = text.index(heading)
+    end = text.find("\n## ", start + len(heading))
+    return text[start:end if end > 0 else None]
 
 
 def assert_quoted(finals, text: str, decimals: int, what: str) -> None:
