@@ -51,7 +51,8 @@ QUOTED_AT = {
     # (200,000 twice: the local table quotes 2 decimals, the long one's row 1)
     "ppo-multi-cartpole-2-local": ("## PPO on Multi-CartPole-2 ", [(25_000, 1), (100_000, 1)]),
     "ppo-multi-cartpole-no-critic-2-local": ("## PPO without a critic on Multi-CartPole-2", [(25_000, 1)]),
-    "ppo-multi-cartpole-no-critic-4-local": ("## PPO without a critic on Multi-CartPole-4", [(25_000, 1), (100_000, 1)]),
+    "ppo-multi-cartpole-no-critic-4-local": ("## PPO without a critic on Multi-CartPole-4",
+                                             [(25_000, 1), (100_000, 1)]),
     "ppo-multi-cartpole-8-no-critic-local": ("## PPO without a critic on Multi-CartPole-8", [(25_000, 2)]),
 }
 LOCAL_PPO_BUDGET = PRESETS["local"][0]["PPO"]
