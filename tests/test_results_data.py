@@ -29,6 +29,7 @@ QUOTED = {
     "ppo-multi-cartpole-no-critic-2-local": ("## PPO without a critic on Multi-CartPole-2", 1),
     "ppo-multi-cartpole-no-critic-4-local": ("## PPO without a critic on Multi-CartPole-4", 1),
     "ppo-multi-cartpole-8-no-critic-local": ("## PPO without a critic on Multi-CartPole-8", 2),
+    "ppo-bitflip-no-critic-2-local": ("## PPO without a critic on BitFlip-2", 2),
     "ppo-bitflip-no-critic-4-local": ("## PPO without a critic on BitFlip-4", 2),
     "dqn-bitflip-large-seed0-20k": ("## Beyond the paper: large joint actions", 2),
     "dqn-bitflip-large-16-32-local": ("## Beyond the paper: large joint actions", 2),
@@ -55,6 +56,7 @@ QUOTED_AT = {
     "ppo-multi-cartpole-no-critic-4-local": ("## PPO without a critic on Multi-CartPole-4",
                                              [(25_000, 1), (100_000, 1)]),
     "ppo-multi-cartpole-8-no-critic-local": ("## PPO without a critic on Multi-CartPole-8", [(25_000, 2)]),
+    "ppo-bitflip-no-critic-2-local": ("## PPO without a critic on BitFlip-2", [(25_000, 2), (100_000, 2)]),
     "ppo-bitflip-no-critic-4-local": ("## PPO without a critic on BitFlip-4", [(25_000, 2), (50_000, 2), (100_000, 2)]),
 }
 LOCAL_PPO_BUDGET = PRESETS["local"][0]["PPO"]
