@@ -41,25 +41,22 @@ QUOTED = {
     "dqn-multi-cartpole-16-local": ("## Beyond the paper: large joint actions", 1),
 }
 
-# curves file -> its section and the (env steps, decimals) at which the section quotes every trial's return as if
+# curves file -> the (env steps, decimals) at which its QUOTED section quotes every trial's return as if
 # it had stopped there (analysis.stopped_at): a `long` run's first 200,000 steps are the `local` run, its first
 # report, its mid-budget rows; a `local` run's first report and mid-budget rows; the `local` budget's
 # sample-efficiency fraction is checked too
 QUOTED_AT = {
-    "ppo-bitflip-8-long": ("## PPO on BitFlip-8 ", [(25_000, 2), (200_000, 2), (500_000, 2), (750_000, 2)]),
-    "ppo-multi-cartpole-4-long": ("## PPO on Multi-CartPole-4 ",
-                                  [(25_000, 1), (100_000, 1), (200_000, 1), (500_000, 1), (750_000, 1)]),
-    "ppo-multi-cartpole-8-long": ("## PPO on Multi-CartPole-8 ",
-                                  [(25_000, 2), (200_000, 2), (200_000, 1), (500_000, 1), (750_000, 1)]),
+    "ppo-bitflip-8-long": [(25_000, 2), (200_000, 2), (500_000, 2), (750_000, 2)],
+    "ppo-multi-cartpole-4-long": [(25_000, 1), (100_000, 1), (200_000, 1), (500_000, 1), (750_000, 1)],
+    "ppo-multi-cartpole-8-long": [(25_000, 2), (200_000, 2), (200_000, 1), (500_000, 1), (750_000, 1)],
     # (200,000 twice: the local table quotes 2 decimals, the long one's row 1)
-    "ppo-multi-cartpole-2-local": ("## PPO on Multi-CartPole-2 ", [(25_000, 1), (100_000, 1)]),
-    "ppo-bitflip-2-local": ("## PPO on BitFlip-2 ", [(25_000, 2), (100_000, 2)]),
-    "ppo-multi-cartpole-no-critic-2-local": ("## PPO without a critic on Multi-CartPole-2", [(25_000, 1)]),
-    "ppo-multi-cartpole-no-critic-4-local": ("## PPO without a critic on Multi-CartPole-4",
-                                             [(25_000, 1), (100_000, 1)]),
-    "ppo-multi-cartpole-8-no-critic-local": ("## PPO without a critic on Multi-CartPole-8", [(25_000, 2)]),
-    "ppo-bitflip-no-critic-2-local": ("## PPO without a critic on BitFlip-2", [(25_000, 2), (100_000, 2)]),
-    "ppo-bitflip-no-critic-4-local": ("## PPO without a critic on BitFlip-4", [(25_000, 2), (50_000, 2), (100_000, 2)]),
+    "ppo-multi-cartpole-2-local": [(25_000, 1), (100_000, 1)],
+    "ppo-bitflip-2-local": [(25_000, 2), (100_000, 2)],
+    "ppo-multi-cartpole-no-critic-2-local": [(25_000, 1)],
+    "ppo-multi-cartpole-no-critic-4-local": [(25_000, 1), (100_000, 1)],
+    "ppo-multi-cartpole-8-no-critic-local": [(25_000, 2)],
+    "ppo-bitflip-no-critic-2-local": [(25_000, 2), (100_000, 2)],
+    "ppo-bitflip-no-critic-4-local": [(25_000, 2), (50_000, 2), (100_000, 2)],
 }
 LOCAL_PPO_BUDGET = PRESETS["local"][0]["PPO"]
 
@@ -97,7 +94,7 @@ def test_the_final_returns_results_md_quotes_are_the_committed_curves(name):
 
 @pytest.mark.parametrize("name", sorted(QUOTED_AT))
 def test_the_rows_at_a_step_results_md_quotes_are_the_committed_curves(name):
-    heading, points = QUOTED_AT[name]
+    (heading, _), points = QUOTED[name], QUOTED_AT[name]
     df, text = load_results([RESULTS / f"{name}.csv.gz"]), section(heading)
     for steps, decimals in points:
         assert_quoted(final_returns(stopped_at(df, steps)), text, decimals, f"{name} at {steps:,} steps ({heading!r})")
