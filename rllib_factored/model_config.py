@@ -223,8 +223,8 @@ class _PerTrial:
     def __init__(self, key: str, value, env):
         self.key, self.value, self.env = key, value, env
 
-    def __call__(self, spec):
-        return _resolve(self.key, self.value, self.env, upstream.trial_env_config(spec))
+    def __call__(self, config):
+        return _resolve(self.key, self.value, self.env, upstream.trial_env_config(config))
 
 
 #: The graph kind each graph key of model_config needs.

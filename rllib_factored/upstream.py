@@ -62,9 +62,13 @@ def deprecated_config_keys(config) -> frozenset[str]:
                      and v == DEPRECATED_VALUE)
 
 
-def trial_env_config(spec) -> dict:
-    """A trial's resolved ``env_config``, from the spec Tune hands a ``tune.sample_from`` function."""
-    return dict(spec["config"]["env_config"])
+def trial_env_config(config) -> dict:
+    """A trial's resolved ``env_config``, from the config Tune hands a ``tune.sample_from`` function.
+
+    Tune 2.60 passes the trial's config itself; a function that reads the older spec dict
+    (``spec["config"]``) fails on it and is called again with the spec, with a deprecation warning per trial.
+    """
+    return dict(config["env_config"])
 
 
 def result_model_config(config: Mapping) -> dict | None:

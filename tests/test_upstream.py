@@ -2,6 +2,8 @@
 fails here, by name. (ray-project/ray#60491, the old-stack DQN crash that ``old_stack_replay_buffer`` works
 around, is pinned in tests/test_old_stack.py, which needs a Ray session.)"""
 
+import logging
+
 import pytest
 import ray
 from ray import tune
@@ -46,10 +48,17 @@ def test_the_keys_rllib_adds_to_model_config_are_the_auto_includes():
     assert {"vf_share_layers", "double_q", "dueling", "epsilon", "num_atoms"} <= keys
 
 
-def test_sample_from_sees_the_trials_resolved_env_config():
-    space = {"config": {"env_config": {"n": tune.grid_search([2, 3])},
-                        "seen": tune.sample_from(upstream.trial_env_config)}}
-    assert [resolved["config"]["seen"] for _, resolved in generate_variants(space)] == [{"n": 2}, {"n": 3}]
+def test_sample_from_sees_the_trials_resolved_env_config(caplog):
+    """Tune hands a sample_from function the trial's config (a Tuner's param_space, resolved); a function that
+    reads the older spec dict makes Tune warn per trial, which this would show."""
+    space = {"env_config": {"n": tune.grid_search([2, 3])}, "seen": tune.sample_from(upstream.trial_env_config)}
+    ray_logger = logging.getLogger("ray")  # does not propagate to the root logger caplog listens on
+    ray_logger.addHandler(caplog.handler)
+    try:
+        assert [resolved["seen"] for _, resolved in generate_variants(space)] == [{"n": 2}, {"n": 3}]
+    finally:
+        ray_logger.removeHandler(caplog.handler)
+    assert "deprecated" not in caplog.text, caplog.text
 
 
 def test_an_algorithm_config_dict_carries_its_model_config_and_module_spec():
