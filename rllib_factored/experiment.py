@@ -96,10 +96,10 @@ class Experiment:
 
         plain = isinstance(self.config, dict)
         configs = []
-        for _, resolved in generate_variants({"config": self.config if plain else self.config.to_dict()}):
+        for _, resolved in generate_variants(self.config if plain else self.config.to_dict()):  # as Tune's
             for _ in range(self.num_samples):
-                configs.append(_load(DICT_CONFIGS[self.run]).from_dict(resolved["config"]) if plain
-                               else type(self.config).from_dict(resolved["config"]))
+                configs.append(_load(DICT_CONFIGS[self.run]).from_dict(resolved) if plain
+                               else type(self.config).from_dict(resolved))
         return configs
 
     def check(self) -> None:
