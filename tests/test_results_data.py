@@ -27,6 +27,7 @@ QUOTED = {
     "ppo-multi-cartpole-8-long": ("## PPO on Multi-CartPole-8 ", 1),
     "ppo-multi-cartpole-2-local": ("## PPO on Multi-CartPole-2 ", 1),
     "ppo-bitflip-2-local": ("## PPO on BitFlip-2 ", 2),
+    "ppo-bitflip-4-local": ("## PPO on BitFlip-4 ", 2),
     "ppo-multi-cartpole-no-critic-2-local": ("## PPO without a critic on Multi-CartPole-2", 1),
     "ppo-multi-cartpole-no-critic-4-local": ("## PPO without a critic on Multi-CartPole-4", 1),
     "ppo-multi-cartpole-8-no-critic-local": ("## PPO without a critic on Multi-CartPole-8", 2),
@@ -52,6 +53,7 @@ QUOTED_AT = {
     # (200,000 twice: the local table quotes 2 decimals, the long one's row 1)
     "ppo-multi-cartpole-2-local": [(25_000, 1), (100_000, 1)],
     "ppo-bitflip-2-local": [(25_000, 2), (100_000, 2)],
+    "ppo-bitflip-4-local": [(25_000, 2), (50_000, 2), (100_000, 2), (175_000, 2)],
     "ppo-multi-cartpole-no-critic-2-local": [(25_000, 1)],
     "ppo-multi-cartpole-no-critic-4-local": [(25_000, 1), (100_000, 1)],
     "ppo-multi-cartpole-8-no-critic-local": [(25_000, 2)],
