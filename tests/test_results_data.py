@@ -33,6 +33,7 @@ QUOTED = {
     "ppo-multi-cartpole-8-no-critic-local": ("## PPO without a critic on Multi-CartPole-8", 2),
     "ppo-bitflip-no-critic-2-local": ("## PPO without a critic on BitFlip-2", 2),
     "ppo-bitflip-no-critic-4-local": ("## PPO without a critic on BitFlip-4", 2),
+    "ppo-bitflip-no-critic-8-local": ("## PPO without a critic on BitFlip-8", 2),
     "dqn-bitflip-large-seed0-20k": ("## Beyond the paper: large joint actions", 2),
     "dqn-bitflip-large-16-32-local": ("## Beyond the paper: large joint actions", 2),
     "bitflip-dqn-large-lr1e-4": ("## Beyond the paper: large joint actions", 2),
@@ -59,6 +60,7 @@ QUOTED_AT = {
     "ppo-multi-cartpole-8-no-critic-local": [(25_000, 2)],
     "ppo-bitflip-no-critic-2-local": [(25_000, 2), (100_000, 2)],
     "ppo-bitflip-no-critic-4-local": [(25_000, 2), (50_000, 2), (100_000, 2)],
+    "ppo-bitflip-no-critic-8-local": [(25_000, 2), (100_000, 2), (175_000, 2)],
 }
 LOCAL_PPO_BUDGET = PRESETS["local"][0]["PPO"]
 
