@@ -4,6 +4,7 @@ stops itself, by the processes it started (never ``ray stop``, which ends every 
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import subprocess
 import tempfile
@@ -45,11 +46,13 @@ class RayNodes:
 
     def __init__(self):
         self.groups: list[int] = []
+        self.temp_dirs: list[str] = []
 
     def start(self, *args: str, env: dict | None = None, prefix: tuple[str, ...] = ()) -> None:
         """``[prefix] ray start ARGS``; a head gets a temp dir of its own (``/tmp/ray`` may be a user's)."""
         if "--head" in args:
-            args = (*args, f"--temp-dir={tempfile.mkdtemp(prefix='rf-ray-')}")
+            self.temp_dirs.append(tempfile.mkdtemp(prefix="rf-ray-"))
+            args = (*args, f"--temp-dir={self.temp_dirs[-1]}")
         proc = subprocess.Popen([*prefix, "ray", "start", *args, "--disable-usage-stats"], stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
         self.groups.append(proc.pid)  # a new session: its process group is its own pid
@@ -77,7 +80,9 @@ class RayNodes:
             while self.processes() and time.time() < deadline:
                 time.sleep(0.5)
             if not self.processes():
-                return
+                break
+        for path in self.temp_dirs:  # the nodes' logs and sockets, once nothing of theirs runs
+            shutil.rmtree(path, ignore_errors=True)
 
 
 @pytest.fixture

@@ -126,19 +126,17 @@ def test_train_without_a_file(tmp_path):
 
 
 def test_errors_are_one_line_and_exit_2(tmp_path):
+    """The console script's side of tests/test_refusals.py (which runs its cases in this process): its exit
+    status, and the one refusal that asks Ray what it has."""
     cases = [
         (["train", "-f", str(tmp_path / "nope.yaml")], "does not exist"),
-        (["train", "-f", str(EXAMPLES / "ant.yaml"), "--config", "{num_sgd_iter: 3}"], "--config is not valid JSON"),
-        (["train", "-f", str(EXAMPLES / "ant.yaml"), "--stop", "[1]"], "--stop must be a JSON object"),
-        (["train", "-f", str(EXAMPLES / "ant.yaml"), "--config", '{"sgd_minibatch": 3}'],
-         "unknown config key 'sgd_minibatch'; did you mean 'sgd_minibatch_size'"),
-        (["train", "--run", "PPO"], "give -f FILE.yaml, or --run ALGORITHM and --env ID"),
         (["train", "--run", "PPO", "--env", "CartPole-v1", "--config", '{"num_env_runners": 8}', "--exact-resources"],
          "a trial needs 9 CPU (num_env_runners=8, plus the learner), but Ray has"),
     ]
     for args, message in cases:
         out = rllib(*args)
         assert out.returncode == 2 and message in out.stderr and "Traceback" not in out.stderr, (args, out.stderr)
+        assert len([line for line in out.stderr.splitlines() if line.startswith("rllib: error: ")]) == 1, out.stderr
 
 
 def test_the_ant_example_fits_its_sampling_to_a_two_cpu_machine(tmp_path):

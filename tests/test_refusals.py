@@ -19,6 +19,7 @@ import torch
 BITS = ["--run", "PPO", "--env", "rllib_factored/BitFlip-v0"]
 MCTS = ["--run", "FactoredMCTS", "--env", "rllib_factored/MultiCartPole-v0"]
 DQN = ["--run", "FastDQN", "--env", "rllib_factored/BitFlip-v0"]
+EXAMPLES = Path(__file__).resolve().parents[1] / "tuned_examples"
 
 
 def config(value) -> list[str]:
@@ -31,6 +32,14 @@ def factored(**model_config) -> list[str]:
 
 #: (what is wrong, rllib train arguments or a YAML file's text, the message it must give)
 CLI_CASES = [
+    ("a file that does not exist", ["-f", "no/such/experiment.yaml"], "Tuned-example file 'no/such/experiment.yaml' does not exist"),
+    ("neither a file nor an algorithm and env", ["--run", "PPO"], "give -f FILE.yaml, or --run ALGORITHM and --env ID"),
+    ("--config that is not JSON", ["-f", str(EXAMPLES / "ant.yaml"), "--config", "{num_sgd_iter: 3}"],
+     "--config is not valid JSON"),
+    ("--stop that is not a JSON object", ["-f", str(EXAMPLES / "ant.yaml"), "--stop", "[1]"],
+     "--stop must be a JSON object"),
+    ("a misspelled config key", ["-f", str(EXAMPLES / "ant.yaml"), "--config", '{"sgd_minibatch": 3}'],
+     "unknown config key 'sgd_minibatch'; did you mean 'sgd_minibatch_size'"),
     ("a misspelled model_config key", BITS + factored(fcnet_hidden=[8]),
      "unknown key(s) ['fcnet_hidden']; did you mean 'fcnet_hiddens'?"),
     ("a graph kind the env does not have", BITS + factored(graph="foo"), "BitFlipEnv has no 'foo' factored graph"),
