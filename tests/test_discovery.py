@@ -11,6 +11,7 @@ import torch
 import yaml
 
 import rllib_factored  # noqa: F401  (registers the envs)
+from rllib_factored.cli import main
 from rllib_factored.discovery import Discovery, Transitions, check_graph, discover, edges_of, recovery
 from rllib_factored.graph import FactoredGraph, TransitionGraph, policy_graph, transition_graph, value_graph
 from rllib_factored.model_config import env_graph
@@ -192,7 +193,7 @@ def test_draw_marks_the_edges_that_differ(tmp_path, found):
 
 
 @pytest.mark.slow
-def test_rllib_graph_discover_writes_a_graph_that_check_then_reads(tmp_path):
+def test_rllib_graph_discover_writes_a_graph_that_check_then_reads(tmp_path, capsys):
     env = ["--env", "rllib_factored/MultiCartPole-v0", "--env-config", json.dumps({"num_cartpoles": 2})]
     out = subprocess.run(["rllib", "graph", "discover", *env, "--steps", "2000", "--fit-steps", "1500",
                           "--out", str(tmp_path / "g.yaml"), "--draw", str(tmp_path / "g.png"),
@@ -226,12 +227,11 @@ def test_rllib_graph_discover_writes_a_graph_that_check_then_reads(tmp_path):
     assert checked.returncode == 0, checked.stderr[-3000:]
     assert "missing from the graph (the data shows them):\n  push1 <- cart1 (via reward1)" in checked.stdout
     assert "in the graph, not shown by the data:\n  push1 <- cart0" in checked.stdout, checked.stdout
-    neither = subprocess.run(["rllib", "graph", "check", "--graph", str(tmp_path / "wrong.yaml")],
-                             capture_output=True, text=True, timeout=120)
-    assert neither.returncode == 2 and "needs --env (to collect and fit) or --scores" in neither.stderr
-    bad = subprocess.run(["rllib", "graph", "check", *env, "--graph", str(tmp_path / "none.yaml")],
-                         capture_output=True, text=True, timeout=120)
-    assert bad.returncode == 2 and "none.yaml' does not exist" in bad.stderr
+    capsys.readouterr()  # the refusals, in this process (they start no env and no Ray)
+    assert main(["graph", "check", "--graph", str(tmp_path / "wrong.yaml")]) == 2
+    assert "needs --env (to collect and fit) or --scores" in capsys.readouterr().err
+    assert main(["graph", "check", *env, "--graph", str(tmp_path / "none.yaml")]) == 2
+    assert "none.yaml' does not exist" in capsys.readouterr().err
 
 
 def _yaml(tmp_path, config: dict, run: str = "FastDQN", env: str = "rllib_factored/BitFlip-v0"):
@@ -317,8 +317,6 @@ def test_candidate_models_are_seeded_without_touching_the_callers_rng():
 
 
 def test_rllib_graph_names_a_policy_that_is_neither_random_nor_a_checkpoint(tmp_path, capsys):
-    from rllib_factored.cli import main
-
     code = main(["graph", "discover", "--env", "rllib_factored/BitFlip-v0", "--policy", str(tmp_path / "rnd")])
     err = capsys.readouterr().err
     assert code == 2 and "--policy is 'random' or a checkpoint, and checkpoint" in err and "rnd' does not exist" in err

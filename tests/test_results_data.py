@@ -34,6 +34,7 @@ QUOTED = {
     "ppo-bitflip-no-critic-2-local": ("## PPO without a critic on BitFlip-2", 2),
     "ppo-bitflip-no-critic-4-local": ("## PPO without a critic on BitFlip-4", 2),
     "ppo-bitflip-no-critic-8-local": ("## PPO without a critic on BitFlip-8", 2),
+    "ppo-halfcheetah-local": ("## PPO on HalfCheetah", 1),
     "dqn-bitflip-large-seed0-20k": ("## Beyond the paper: large joint actions", 2),
     "dqn-bitflip-large-16-32-local": ("## Beyond the paper: large joint actions", 2),
     "bitflip-dqn-large-lr1e-4": ("## Beyond the paper: large joint actions", 2),
@@ -61,6 +62,7 @@ QUOTED_AT = {
     "ppo-bitflip-no-critic-2-local": [(25_000, 2), (100_000, 2)],
     "ppo-bitflip-no-critic-4-local": [(25_000, 2), (50_000, 2), (100_000, 2)],
     "ppo-bitflip-no-critic-8-local": [(25_000, 2), (100_000, 2), (175_000, 2)],
+    "ppo-halfcheetah-local": [(16_384, 1), (98_304, 1)],  # 13 iterations of 16,384: the `local` budget is 212,992
 }
 LOCAL_PPO_BUDGET = PRESETS["local"][0]["PPO"]
 
