@@ -69,7 +69,9 @@ class RayNodes:
                 return mine
             mine |= children
 
-    def stop(self, timeout: float = 30) -> None:
+    def stop(self, timeout: float = 5) -> None:
+        """SIGTERM, then SIGKILL what is left after ``timeout`` s: Ray 2.60's GCS server (and one Python daemon)
+        outlive a SIGTERM by more than 40 s, and a test's own nodes have nothing to save."""
         for sig in (signal.SIGTERM, signal.SIGKILL):
             for pid in self.processes():
                 try:

@@ -184,6 +184,7 @@ def test_attaches_to_an_existing_cluster_by_address_and_by_ray_address(tmp_path,
         theirs = other.processes()
         ray_nodes.stop()
         assert not ray_nodes.processes() and theirs and other.processes() == theirs
+        assert not any(Path(d).exists() for d in ray_nodes.temp_dirs) and all(Path(d).is_dir() for d in other.temp_dirs)
     finally:
         other.stop()
 
