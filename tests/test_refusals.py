@@ -32,7 +32,8 @@ def factored(**model_config) -> list[str]:
 
 #: (what is wrong, rllib train arguments or a YAML file's text, the message it must give)
 CLI_CASES = [
-    ("a file that does not exist", ["-f", "no/such/experiment.yaml"], "Tuned-example file 'no/such/experiment.yaml' does not exist"),
+    ("a file that does not exist", ["-f", "no/such/experiment.yaml"],
+     "Tuned-example file 'no/such/experiment.yaml' does not exist"),
     ("neither a file nor an algorithm and env", ["--run", "PPO"], "give -f FILE.yaml, or --run ALGORITHM and --env ID"),
     ("--config that is not JSON", ["-f", str(EXAMPLES / "ant.yaml"), "--config", "{num_sgd_iter: 3}"],
      "--config is not valid JSON"),
