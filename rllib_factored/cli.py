@@ -34,6 +34,7 @@ from pathlib import Path
 from ray.tune import Callback
 
 from rllib_factored.experiment import Experiment, from_spec, load_file
+from rllib_factored.schema import positive_int
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -62,6 +63,8 @@ def main(argv: list[str] | None = None) -> int:
         experiments = _experiments(args) if args.command == "train" else _benchmark(args)
         for experiment in experiments:
             experiment.check()
+        if args.resume:
+            check_resumable(experiments)
     except ValueError as e:
         print(f"rllib: error: {e}", file=sys.stderr)
         return 2
@@ -77,6 +80,7 @@ def _evaluate(args) -> int:
     try:
         env_config = _json(args.env_config, "--env-config") if args.env_config else None
         checkpoint = evaluate.find_checkpoint(args.checkpoint)
+        positive_int("--episodes", args.episodes)  # before Ray starts, as the other refusals
         ray.init(address=args.address, include_dashboard=False, log_to_driver=False)
         try:
             episodes = evaluate.evaluate(checkpoint, episodes=args.episodes, explore=args.explore,
@@ -104,8 +108,6 @@ def run(experiments: list[Experiment], address: str | None = None, resume: bool 
     attached = bool(address or os.environ.get("RAY_ADDRESS"))
     ray.init(address=address, include_dashboard=False, log_to_driver=False)  # address None -> RAY_ADDRESS
     try:
-        if resume:
-            check_resumable(experiments)
         for experiment in experiments:
             fit_resources(experiment, ray.cluster_resources(), attached, exact_resources)
         for experiment in experiments:

@@ -31,6 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
+from rllib_factored.schema import positive_int
+
 
 @dataclass
 class Episodes:
@@ -90,8 +92,7 @@ def evaluate(checkpoint, episodes: int = 10, explore: bool = False, env_config: 
              seed: int = 0, video: Path | None = None, progress=None) -> Episodes:
     """Runs ``episodes`` episodes of the checkpoint's policy, episode k from a reset seeded ``seed + k`` (Ray must
     be initialised for RLlib checkpoints); ``progress(line)`` hears of each episode as it ends."""
-    if episodes < 1:
-        raise ValueError(f"--episodes must be a positive int, got {episodes}")
+    positive_int("--episodes", episodes)
     path = find_checkpoint(checkpoint)
     recorder = None
     if video is not None:

@@ -11,6 +11,7 @@ from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 from rllib_factored.analysis import (final_returns, learning_curves, load_experiments, load_results,
                                      plot_learning_curves, sample_efficiency, save_results, stopped_at,
                                      trial_variant)
+from rllib_factored.cli import main
 from rllib_factored.rl_modules import FactoredPPOModule
 
 pytestmark = pytest.mark.slow
@@ -35,7 +36,7 @@ def experiments(tmp_path_factory):
             space = {"_model_config": {"dense": tune.grid_search([False, True])}, "seed": tune.grid_search([0, 1]),
                      "_rl_module_spec": RLModuleSpec(module_class=FactoredPPOModule),
                      "speed": speed, "env_config": {"n_bits": 4}}
-            tune.Tuner(trainable, param_space=space,
+            tune.Tuner(trainable, param_space=space, tune_config=tune.TuneConfig(reuse_actors=True),  # 2x faster
                        run_config=tune.RunConfig(name=name, storage_path=str(root), verbose=0)).fit()
     finally:
         ray.shutdown()
@@ -53,11 +54,7 @@ def test_tidy_table(experiments):
     assert df.loc[~slower, "q_max"].isna().all()
 
 
-def test_results_saved_as_csv_read_back_and_plot_without_the_tune_folder(experiments, tmp_path):
-    import subprocess
-    import sys
-    from pathlib import Path
-
+def test_results_saved_as_csv_read_back_and_plot_without_the_tune_folder(experiments, tmp_path, capsys):
     df = load_experiments(experiments)
     path = save_results(df, tmp_path / "results" / "twice-as-fast.csv.gz")
     assert path.stat().st_size < 20_000  # small enough to commit, not Tune's whole folder
@@ -66,10 +63,9 @@ def test_results_saved_as_csv_read_back_and_plot_without_the_tune_folder(experim
                                   rtol=1e-5)
     pd.testing.assert_frame_equal(sample_efficiency(learning_curves(back)), sample_efficiency(learning_curves(df)),
                                   rtol=1e-5)
-    report = Path(__file__).resolve().parents[1] / "benchmarks" / "report.py"
-    out = subprocess.run([sys.executable, str(report), str(path), "--plots", str(tmp_path / "plots")],
-                         capture_output=True, text=True, timeout=300)
-    assert out.returncode == 0 and "## twice-as-fast" in out.stdout, out.stderr[-2000:]
+    capsys.readouterr()
+    assert main(["compare", str(path), "--plots", str(tmp_path / "plots")]) == 0  # rllib compare, in this process
+    assert "## twice-as-fast" in capsys.readouterr().out
     assert (tmp_path / "plots" / "twice-as-fast.png").stat().st_size > 10_000
     with pytest.raises(ValueError, match="does not exist"):
         load_results([tmp_path / "nowhere.csv.gz"])

@@ -60,7 +60,7 @@ def test_train_file_writes_results_and_a_checkpoint_and_prints_progress(tmp_path
     assert len(params["_model_config"]["graph"]["outputs"]) == 3 and params["_model_config"]["action_nvec"] == [2, 2, 2]
 
 
-def test_resume_goes_on_with_an_interrupted_run(tmp_path):
+def test_resume_goes_on_with_an_interrupted_run(tmp_path, capsys):
     args = ["train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
             "--stop", '{"timesteps_total": 1000}',
             "--config", json.dumps({"env_config": {"n_bits": 3}, "seed": {"grid_search": [0, 1, 2]},
@@ -109,8 +109,11 @@ def test_resume_goes_on_with_an_interrupted_run(tmp_path):
         assert len(pd.read_csv(trial / "progress.csv")) == len(rows)
         # restored trials reseed their env runners (tests/test_resume.py): the hook is in every trial's config
         assert "reseed_after_restore" in str(json.loads((trial / "params.json").read_text())["callbacks_on_checkpoint_loaded"])
-    missing = rllib(*args[:3], "--storage-path", str(tmp_path / "elsewhere"), "--resume")
-    assert missing.returncode == 2 and "no run to resume: experiment 'bitflip-dqn' has none in" in missing.stderr
+    from rllib_factored.cli import main
+
+    capsys.readouterr()  # a wrong --storage-path: refused before Ray starts (in this process)
+    assert main([*args[:3], "--storage-path", str(tmp_path / "elsewhere"), "--resume"]) == 2
+    assert "no run to resume: experiment 'bitflip-dqn' has none in" in capsys.readouterr().err
 
 
 def test_train_without_a_file(tmp_path):

@@ -194,40 +194,39 @@ def test_draw_marks_the_edges_that_differ(tmp_path, found):
 
 @pytest.mark.slow
 def test_rllib_graph_discover_writes_a_graph_that_check_then_reads(tmp_path, capsys):
+    """``rllib graph`` in this process (a random policy needs no Ray; tests/test_evaluate.py runs the console
+    script, with a checkpoint's policy)."""
     env = ["--env", "rllib_factored/MultiCartPole-v0", "--env-config", json.dumps({"num_cartpoles": 2})]
-    out = subprocess.run(["rllib", "graph", "discover", *env, "--steps", "2000", "--fit-steps", "1500",
-                          "--out", str(tmp_path / "g.yaml"), "--draw", str(tmp_path / "g.png"),
-                          "--scores", str(tmp_path / "found.json.gz")],
-                         capture_output=True, text=True, timeout=600)
-    assert out.returncode == 0, out.stderr[-3000:]
-    assert "collected 2,000 / 2,000 transitions" in out.stdout and "fit step" in out.stdout
+    assert main(["graph", "discover", *env, "--steps", "2000", "--fit-steps", "1500", "--out", str(tmp_path / "g.yaml"),
+                 "--draw", str(tmp_path / "g.png"), "--scores", str(tmp_path / "found.json.gz")]) == 0
+    out = capsys.readouterr().out
+    assert "collected 2,000 / 2,000 transitions" in out and "fit step" in out
     graph = FactoredGraph.load(tmp_path / "g.yaml")
     own = env_graph("rllib_factored/MultiCartPole-v0", {"num_cartpoles": 2}, "transition")
-    assert graph.parents["next_cart0"] == ("cart0", "push0") and graph.parents["reward1"] == ("cart1",), out.stdout
-    assert "against rllib_factored/MultiCartPole-v0's own transition graph: precision 1.00" in out.stdout
+    assert graph.parents["next_cart0"] == ("cart0", "push0") and graph.parents["reward1"] == ("cart1",), out
+    assert "against rllib_factored/MultiCartPole-v0's own transition graph: precision 1.00" in out
     assert (tmp_path / "g.png").is_file() and set(graph.inputs) == set(own.inputs)
     # check: the env's own graph with an edge taken away, against the same kind of data
     parents = dict(own.parents, next_cart1=["cart1"])
     TransitionGraph(own.inputs, own.outputs, parents, observation=own.observation, action=own.action,
                     rewards=own.rewards).save(tmp_path / "wrong.yaml")
-    out = subprocess.run(["rllib", "graph", "check", *env, "--graph", str(tmp_path / "wrong.yaml"), "--steps", "2000",
-                          "--fit-steps", "1500"], capture_output=True, text=True, timeout=600)
-    assert out.returncode == 0, out.stderr[-3000:]
-    assert "missing from the graph (the data shows them):\n  next_cart1 <- push1" in out.stdout, out.stdout
+    assert main(["graph", "check", *env, "--graph", str(tmp_path / "wrong.yaml"), "--steps", "2000",
+                 "--fit-steps", "1500"]) == 0
+    out = capsys.readouterr().out
+    assert "missing from the graph (the data shows them):\n  next_cart1 <- push1" in out, out
     # the same check against the discovery saved with --scores: no env, no collection, no fit
-    saved = subprocess.run(["rllib", "graph", "check", "--scores", str(tmp_path / "found.json.gz"), "--graph",
-                            str(tmp_path / "wrong.yaml")], capture_output=True, text=True, timeout=120)
-    assert saved.returncode == 0, saved.stderr[-3000:]
-    assert "next_cart1 <- push1" in saved.stdout and "collecting" not in saved.stdout, saved.stdout
+    assert main(["graph", "check", "--scores", str(tmp_path / "found.json.gz"), "--graph",
+                 str(tmp_path / "wrong.yaml")]) == 0
+    saved = capsys.readouterr().out
+    assert "next_cart1 <- push1" in saved and "collecting" not in saved, saved
     # a policy graph (what PPO and DQN take) against the one the discovered transition graph gives
     policy = env_graph("rllib_factored/MultiCartPole-v0", {"num_cartpoles": 2}, "policy")
     FactoredGraph(policy.inputs, policy.outputs, dict(policy.parents, push1=["cart0"])).save(tmp_path / "pi.yaml")
-    checked = subprocess.run(["rllib", "graph", "check", "--scores", str(tmp_path / "found.json.gz"), "--graph",
-                              str(tmp_path / "pi.yaml")], capture_output=True, text=True, timeout=120)
-    assert checked.returncode == 0, checked.stderr[-3000:]
-    assert "missing from the graph (the data shows them):\n  push1 <- cart1 (via reward1)" in checked.stdout
-    assert "in the graph, not shown by the data:\n  push1 <- cart0" in checked.stdout, checked.stdout
-    capsys.readouterr()  # the refusals, in this process (they start no env and no Ray)
+    assert main(["graph", "check", "--scores", str(tmp_path / "found.json.gz"), "--graph",
+                 str(tmp_path / "pi.yaml")]) == 0
+    checked = capsys.readouterr().out
+    assert "missing from the graph (the data shows them):\n  push1 <- cart1 (via reward1)" in checked
+    assert "in the graph, not shown by the data:\n  push1 <- cart0" in checked, checked
     assert main(["graph", "check", "--graph", str(tmp_path / "wrong.yaml")]) == 2
     assert "needs --env (to collect and fit) or --scores" in capsys.readouterr().err
     assert main(["graph", "check", *env, "--graph", str(tmp_path / "none.yaml")]) == 2

@@ -9,6 +9,7 @@ import pytest
 from ray.rllib.algorithms.ppo import PPOConfig
 
 from rllib_factored import with_factored_model
+from rllib_factored.cli import main
 from rllib_factored.evaluate import evaluate, find_checkpoint, transitions
 from rllib_factored.factored_mcts import FactoredMCTS
 from rllib_factored.fast_dqn import FastDQNConfig
@@ -109,7 +110,7 @@ def test_video_writes_an_mp4_per_episode_with_a_frame_per_step(ray_session, tmp_
         assert frames[0].shape[1] == 2 * 300  # Multi-CartPole-2: two CartPole drawings side by side
 
 
-def test_the_command_prints_returns_and_refuses_what_is_not_a_checkpoint(ray_session, tmp_path):
+def test_the_command_prints_returns_and_refuses_what_is_not_a_checkpoint(ray_session, tmp_path, capsys):
     checkpoint = ppo_checkpoint(tmp_path / "ppo", iterations=1)
     out = subprocess.run(["rllib", "evaluate", str(checkpoint), "--episodes", "3", "--seed", "1"],
                          capture_output=True, text=True, timeout=600)
@@ -121,5 +122,6 @@ def test_the_command_prints_returns_and_refuses_what_is_not_a_checkpoint(ray_ses
                           ([str(tmp_path)], "is not a checkpoint rllib train wrote"),
                           ([str(checkpoint), "--env-config", "[1]"], "--env-config must be a JSON object"),
                           ([str(checkpoint), "--episodes", "0"], "--episodes must be a positive int, got 0")]:
-        bad = subprocess.run(["rllib", "evaluate", *args], capture_output=True, text=True, timeout=600)
-        assert bad.returncode == 2 and message in bad.stderr and "Traceback" not in bad.stderr, (args, bad.stderr)
+        # in this process, whose Ray is up: a refusal comes before the command starts its own
+        assert main(["evaluate", *args]) == 2, args
+        assert message in capsys.readouterr().err, args

@@ -26,6 +26,6 @@ def images(nb):
 @pytest.mark.parametrize("path", [p for p in NOTEBOOKS if not nbformat.read(p, as_version=4).metadata.get(
     "rllib_factored", {}).get("needs_results")], ids=lambda p: p.name)
 def test_notebook_runs_and_is_stored_without_outputs(path, tmp_path, monkeypatch):
-    monkeypatch.setenv("RLLIB_FACTORED_BUDGET", "12000")  # your_own_env's trainings: 3 iterations, not 15
+    monkeypatch.setenv("RLLIB_FACTORED_BUDGET", "8000")  # your_own_env's trainings: 2 iterations, not 15
     nb = run_notebook(path, tmp_path)
     assert len(images(nb)) >= 3  # the graph drawing, the mask, the robot drawing

@@ -11,6 +11,7 @@ import pytest
 
 from rllib_factored.analysis import final_returns, learning_curves, load_results, sample_efficiency, stopped_at
 from rllib_factored.benchmark import PRESETS
+from rllib_factored.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
@@ -116,10 +117,10 @@ def test_a_table_saved_before_q_max_existed_reads_back_without_it():
     assert new["q_max"].notna().all() and new["q_max"].max() > 1000  # a diverged Q: true values are at most 16
 
 
-def test_compare_refuses_a_budget_past_the_trials_end():
-    out = subprocess.run(["rllib", "compare", str(RESULTS / "ppo-bitflip-8-long.csv.gz"), "--steps", "2000000"],
-                         capture_output=True, text=True, timeout=120)
-    assert out.returncode == 2 and "--steps 2000000" in out.stderr and "before 2,000,000" in out.stderr, out.stderr
+def test_compare_refuses_a_budget_past_the_trials_end(capsys):
+    assert main(["compare", str(RESULTS / "ppo-bitflip-8-long.csv.gz"), "--steps", "2000000"]) == 2
+    err = capsys.readouterr().err
+    assert "--steps 2000000" in err and "before 2,000,000" in err, err
 
 
 def test_the_wrong_graph_tables_results_md_shows_are_the_committed_rows():

@@ -10,6 +10,7 @@ import pytest
 
 from rllib_factored import benchmark as suite
 from rllib_factored.analysis import learning_curves, load_experiments, load_results, sample_efficiency
+from rllib_factored.cli import main
 from rllib_factored.experiment import load_file
 from rllib_factored.factored_mcts import MCTSConfig
 
@@ -78,11 +79,10 @@ def test_long_trials_checkpoint_as_they_go_so_resume_continues_them():
         assert (run.checkpoint_freq, run.keep_checkpoints_num) == (spec.checkpoint_freq, spec.keep_checkpoints_num)
 
 
-def test_resume_without_a_run_to_resume_is_an_error(tmp_path):
-    out = subprocess.run([sys.executable, str(SCRIPT), "dqn-bitflip", "--storage-path", str(tmp_path), "--resume"],
-                         capture_output=True, text=True, timeout=300)
-    assert out.returncode == 2 and "Traceback" not in out.stderr
-    assert f"no run to resume: experiment 'dqn-bitflip-smoke' has none in {tmp_path / 'dqn-bitflip-smoke'}" in out.stderr
+def test_resume_without_a_run_to_resume_is_an_error(tmp_path, capsys):
+    assert main(["benchmark", "dqn-bitflip", "--storage-path", str(tmp_path), "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert f"no run to resume: experiment 'dqn-bitflip-smoke' has none in {tmp_path / 'dqn-bitflip-smoke'}" in err
 
 
 def test_unknown_suite_or_preset():
@@ -92,7 +92,7 @@ def test_unknown_suite_or_preset():
         suite.experiments("dqn", "huge")
 
 
-def test_smoke_dqn_suite_runs_and_reads_back(tmp_path):
+def test_smoke_dqn_suite_runs_and_reads_back(tmp_path, capsys):
     out = subprocess.run(["rllib", "benchmark", "dqn", "--preset", "smoke", "--storage-path", str(tmp_path),
                           "--save", str(tmp_path / "data")], capture_output=True, text=True, timeout=900)
     assert out.returncode == 0, out.stderr[-3000:]
@@ -106,25 +106,25 @@ def test_smoke_dqn_suite_runs_and_reads_back(tmp_path):
     assert df.groupby("trial")["env_steps"].max().min() >= 400
     efficiency = sample_efficiency(learning_curves(df))
     assert set(efficiency["experiment"]) == {"dqn-bitflip-smoke", "dqn-multi-cartpole-smoke"}
-    # the report that benchmarks/RESULTS.md is written from
-    report = subprocess.run([sys.executable, str(SCRIPT.parent / "report.py"), str(tmp_path / "dqn-bitflip-smoke"),
-                             "--plots", str(tmp_path / "plots")], capture_output=True, text=True, timeout=300)
-    assert report.returncode == 0, report.stderr[-3000:]
-    assert "4 trials, seeds [0, 1], env steps per trial" in report.stdout
-    assert len(re.findall(r"n_bits=2 +factored +-?\d", report.stdout)) == 1
-    assert len(re.findall(r"n_bits=2 +ordinary +-?\d", report.stdout)) == 1
+    # the report that benchmarks/RESULTS.md is written from (rllib compare; run in this process)
+    capsys.readouterr()
+    assert main(["compare", str(tmp_path / "dqn-bitflip-smoke"), "--plots", str(tmp_path / "plots")]) == 0
+    report = capsys.readouterr().out
+    assert "4 trials, seeds [0, 1], env steps per trial" in report
+    assert len(re.findall(r"n_bits=2 +factored +-?\d", report)) == 1
+    assert len(re.findall(r"n_bits=2 +ordinary +-?\d", report)) == 1
     assert (tmp_path / "plots" / "dqn-bitflip-smoke.png").stat().st_size > 10_000
     # the suite's own output ended with the same report for each experiment it ran
     assert out.stdout.count("final return (mean ± std over seeds):") == 2
     assert re.search(r"n_bits=2: factored -?\d+\.\d\d ± \d+\.\d\d vs ordinary -?\d+\.\d\d ± \d+\.\d\d", out.stdout)
     # rllib compare: both results in one figure, and their tables
-    both = subprocess.run(["rllib", "compare", str(tmp_path / "dqn-bitflip-smoke"),
-                           str(tmp_path / "dqn-multi-cartpole-smoke"), "--plot", str(tmp_path / "both.png")],
-                          capture_output=True, text=True, timeout=300)
-    assert both.returncode == 0, both.stderr[-3000:]
-    assert "## dqn-bitflip-smoke" in both.stdout and "## dqn-multi-cartpole-smoke" in both.stdout
-    assert "sample efficiency (factored reaches the ordinary NN's final mean return):" in both.stdout
+    assert main(["compare", str(tmp_path / "dqn-bitflip-smoke"), str(tmp_path / "dqn-multi-cartpole-smoke"),
+                 "--plot", str(tmp_path / "both.png")]) == 0
+    both = capsys.readouterr().out
+    assert "## dqn-bitflip-smoke" in both and "## dqn-multi-cartpole-smoke" in both
+    assert "sample efficiency (factored reaches the ordinary NN's final mean return):" in both
     assert (tmp_path / "both.png").stat().st_size > 10_000
+    # benchmarks/report.py is rllib compare under its old name: the script, with its exit status
     missing = subprocess.run([sys.executable, str(SCRIPT.parent / "report.py"), str(tmp_path / "nowhere")],
                              capture_output=True, text=True, timeout=300)
     assert missing.returncode == 2 and "nowhere' does not exist" in missing.stderr
