@@ -71,6 +71,8 @@ CLI_CASES = [
     ("an env id gymnasium has renamed", ["--run", "PPO", "--env", "Pendulum-v0"], "Please use `Pendulum-v1` instead"),
     ("an env kwarg the env does not take", BITS + config({"env_config": {"n_bitz": 3}}),
      "does not take env_config {'n_bitz': 3}"),
+    ("--resume where no run was saved (a wrong --storage-path, say)", BITS + ["--resume"],
+     "no run to resume: experiment 'PPO_rllib_factored_BitFlip-v0' has none in"),
     ("--num-samples 0", BITS + ["--num-samples", "0"], "'num_samples' (--num-samples) must be a positive int, got 0"),
     ("a negative train batch", BITS + config({"train_batch_size": -5, "minibatch_size": -10}),
      "config 'train_batch_size' must be a positive int, got -5"),
