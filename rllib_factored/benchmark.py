@@ -18,8 +18,8 @@ figure's env sizes; a preset only changes the budget and the number of seeds:
 panels). Results go to ``<storage-path>/<experiment>-<preset>``, or ``<experiment>-<sizes>-<preset>`` when
 narrowed (``ppo-bitflip-8-local``); ``rllib_factored.analysis`` reads them back. ``--resume`` goes on with an
 interrupted run of the same command (Ctrl-C, a lost node, a session's end): finished trials and experiments
-stay, the interrupted one goes on (a ``long`` trial from its last checkpoint, taken every 5 iterations), those
-not started yet start.
+stay, the interrupted one goes on (a ``long`` trial from its last checkpoint, taken every 5 iterations;
+``--checkpoint-freq N``: every N), those not started yet start.
 """
 
 from __future__ import annotations
@@ -88,9 +88,11 @@ SMOKE_CONFIG = {
 }
 
 
-def experiments(suite: str, preset: str, storage_path: str | None = None, sizes: list[int] | None = None):
+def experiments(suite: str, preset: str, storage_path: str | None = None, sizes: list[int] | None = None,
+                checkpoint_freq: int | None = None):
     """The suite's (or one experiment's) runs at the preset's budget, as rllib_factored.experiment.Experiment
-    objects; ``sizes`` keeps only those env sizes of the figures that have several."""
+    objects; ``sizes`` keeps only those env sizes of the figures that have several; ``checkpoint_freq`` (given:
+    not None) stands over the preset's and the tuned example's."""
     from rllib_factored.experiment import load_file
 
     if suite not in SUITES and suite not in EXPERIMENTS:
@@ -120,9 +122,12 @@ def experiments(suite: str, preset: str, storage_path: str | None = None, sizes:
         budget = budgets.get(name, budgets[spec.run]) if budgets else None  # None: the tuned example's own
         stop = {"timesteps_total": budget} if budget else None
         (narrowed,) = [e for e in load_file(EXAMPLES / filename, overrides=overrides, stop=stop,
-                                            storage_path=storage_path) if e.name == experiment]
+                                            storage_path=storage_path, checkpoint_freq=checkpoint_freq)
+                       if e.name == experiment]
         narrowed.name = f"{folder}-{preset}"
-        if preset in CHECKPOINT_EVERY and not narrowed.checkpoint_freq:
-            narrowed.checkpoint_freq, narrowed.keep_checkpoints_num = CHECKPOINT_EVERY[preset], 2
+        every = CHECKPOINT_EVERY.get(preset)
+        if checkpoint_freq is None and every and not 0 < narrowed.checkpoint_freq <= every:
+            # the tuned examples' own (50 for the robots) is for the paper's budget: more than a long trial has
+            narrowed.checkpoint_freq, narrowed.keep_checkpoints_num = every, 2
         out.append(narrowed)
     return out

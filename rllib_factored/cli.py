@@ -316,18 +316,19 @@ def _experiments(args) -> list[Experiment]:
         if args.run or args.env:
             raise ValueError("give either -f FILE or --run/--env, not both")
         return load_file(args.file, overrides=config, stop=stop, num_samples=args.num_samples,
-                         storage_path=args.storage_path)
+                         storage_path=args.storage_path, checkpoint_freq=args.checkpoint_freq)
     if not (args.run and args.env):
         raise ValueError("give -f FILE.yaml, or --run ALGORITHM and --env ID")
     name = args.experiment_name or f"{args.run}_{args.env.replace('/', '_')}"
     return [from_spec(name, {"run": args.run, "env": args.env, "config": config}, stop=stop,
-                      num_samples=args.num_samples, storage_path=args.storage_path)]
+                      num_samples=args.num_samples, storage_path=args.storage_path,
+                      checkpoint_freq=args.checkpoint_freq)]
 
 
 def _benchmark(args) -> list[Experiment]:
     from rllib_factored.benchmark import experiments
 
-    return experiments(args.suite, args.preset, args.storage_path, args.sizes)
+    return experiments(args.suite, args.preset, args.storage_path, args.sizes, args.checkpoint_freq)
 
 
 def _json(text: str | None, flag: str) -> dict:
@@ -344,6 +345,9 @@ def _json(text: str | None, flag: str) -> dict:
 
 SAVE_HELP = ("also write each experiment's curves as DIR/<experiment>.csv.gz (small, tidy; rllib compare reads it "
              "with no Tune folder), e.g. benchmarks/results")
+
+CHECKPOINT_HELP = ("checkpoint each trial every N iterations (0: only at the end), over the file's checkpoint_freq, "
+                   "so that --resume goes on with a cut-off trial from there; a resumed run keeps the one it began with")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -365,6 +369,7 @@ def _parser() -> argparse.ArgumentParser:
                            help="on a local Ray, refuse a trial whose env runners do not fit instead of sampling "
                                 "on the learner's process")
     train_cmd.add_argument("--save", type=Path, help=SAVE_HELP)
+    train_cmd.add_argument("--checkpoint-freq", type=int, metavar="N", help=CHECKPOINT_HELP)
     from rllib_factored.benchmark import EXPERIMENTS, PRESETS, SUITES
 
     bench = commands.add_parser("benchmark", help="run the paper's experiments at a budget preset",
@@ -380,6 +385,7 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--exact-resources", action="store_true",
                        help="on a local Ray, refuse a trial whose env runners do not fit")
     bench.add_argument("--save", type=Path, help=SAVE_HELP)
+    bench.add_argument("--checkpoint-freq", type=int, metavar="N", help=CHECKPOINT_HELP + "; default: the preset's")
     ev = commands.add_parser("evaluate", help="run a checkpoint's policy for some episodes and print its returns",
                              description="Runs episodes of a checkpoint rllib train wrote (rllib_factored/evaluate.py)")
     ev.add_argument("checkpoint", help="a checkpoint_* folder, or a trial folder (its latest checkpoint)")

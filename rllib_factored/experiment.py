@@ -159,8 +159,10 @@ def _build_model(config, obs_space, action_space) -> None:
 
 
 def load_file(path, overrides: Mapping | None = None, stop: Mapping | None = None,
-              num_samples: int | None = None, storage_path: str | None = None) -> list[Experiment]:
-    """Reads a tuned-example YAML file; ``overrides`` (``--config``) is merged over every experiment's config."""
+              num_samples: int | None = None, storage_path: str | None = None,
+              checkpoint_freq: int | None = None) -> list[Experiment]:
+    """Reads a tuned-example YAML file; ``overrides`` (``--config``) is merged over every experiment's config,
+    ``num_samples`` and ``checkpoint_freq`` (given: not None) over its own."""
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"Tuned-example file {str(path)!r} does not exist")
@@ -171,7 +173,8 @@ def load_file(path, overrides: Mapping | None = None, stop: Mapping | None = Non
     if not isinstance(data, dict) or not data:
         raise ValueError(f"{path}: expected {{experiment_name: {{run: ..., env: ..., config: ...}}}}")
     return [from_spec(name, spec, overrides=overrides, stop=stop, num_samples=num_samples,
-                      storage_path=storage_path, where=f"{path}: experiment {name!r}", base_dir=path.parent)
+                      storage_path=storage_path, checkpoint_freq=checkpoint_freq,
+                      where=f"{path}: experiment {name!r}", base_dir=path.parent)
             for name, spec in data.items()]
 
 
@@ -190,8 +193,8 @@ class UniqueKeyLoader(yaml.SafeLoader):
 
 
 def from_spec(name: str, spec: Mapping, overrides: Mapping | None = None, stop: Mapping | None = None,
-              num_samples: int | None = None, storage_path: str | None = None, where: str = "",
-              base_dir: Path | None = None) -> Experiment:
+              num_samples: int | None = None, storage_path: str | None = None, checkpoint_freq: int | None = None,
+              where: str = "", base_dir: Path | None = None) -> Experiment:
     """One experiment from its spec; graph files its config names are relative to ``base_dir`` (the YAML's
     folder), those of ``overrides`` (``--config``) to the working directory."""
     where = where or f"experiment {name!r}"
@@ -218,10 +221,10 @@ def from_spec(name: str, spec: Mapping, overrides: Mapping | None = None, stop: 
     config = translate(run, env, raw, where)
     merged_stop = {**(spec.get("stop") or {}), **(stop or {})}
     samples = num_samples if num_samples is not None else spec.get("num_samples", 1)
+    every = checkpoint_freq if checkpoint_freq is not None else spec.get("checkpoint_freq", 0)
     keep = spec.get("keep_checkpoints_num")
     return Experiment(name=name, run=run, config=config, stop=translate_stop(merged_stop, where, run),
-                      checkpoint_freq=schema.non_negative_int(f"{where}: 'checkpoint_freq'",
-                                                              spec.get("checkpoint_freq", 0)),
+                      checkpoint_freq=schema.non_negative_int(f"{where}: 'checkpoint_freq' (--checkpoint-freq)", every),
                       checkpoint_at_end=schema.boolean(f"{where}: 'checkpoint_at_end'",
                                                        spec.get("checkpoint_at_end", True)),
                       keep_checkpoints_num=None if keep is None else schema.positive_int(

@@ -38,7 +38,7 @@ def tensorboard_scalars(trial: Path) -> dict[str, list[float]]:
 
 def test_train_file_writes_results_and_a_checkpoint_and_prints_progress(tmp_path):
     out = rllib("train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
-                "--stop", '{"timesteps_total": 600}',
+                "--stop", '{"timesteps_total": 600}', "--checkpoint-freq", "1",
                 "--config", json.dumps({"env_config": {"n_bits": 3}, "seed": 0, "model_config": {"dense": False},
                                         "min_sample_timesteps_per_iteration": 200,
                                         "num_steps_sampled_before_learning_starts": 100}))
@@ -53,7 +53,8 @@ def test_train_file_writes_results_and_a_checkpoint_and_prints_progress(tmp_path
     # TensorBoard's event file is there (tensorboard --logdir shows it): the return curve, one point an iteration
     returns = tensorboard_scalars(trial)["ray/tune/env_runners/episode_return_mean"]
     assert returns == pytest.approx([r["env_runners"]["episode_return_mean"] for r in results], rel=1e-6)
-    assert list(trial.glob("checkpoint_*/algorithm_state.pkl"))
+    # --checkpoint-freq 1: one an iteration (the file keeps all; the one at the end is the third)
+    assert len(list(trial.glob("checkpoint_*/algorithm_state.pkl"))) == 3
     params = json.loads((trial / "params.json").read_text())
     assert params["env_config"] == {"n_bits": 3, "joint_action": True}
     # the trial's module carries the 3-bit graph, resolved on the driver, and the joint action's components

@@ -1,7 +1,6 @@
 """The benchmark suite: every suite and preset builds from the tuned examples; a smoke suite runs end to end."""
 
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -71,12 +70,17 @@ def test_long_trials_checkpoint_as_they_go_so_resume_continues_them():
     """An hour-long trial cut off at iteration 37 goes on from iteration 35, not from 1: Tune restores a trial
     from its latest checkpoint (tests/test_resume.py checks that restore); other presets keep the tuned example's
     own checkpointing."""
-    for run in suite.experiments("ppo-discrete", "long"):
+    for run in suite.experiments("ppo-discrete", "long") + suite.experiments("ppo-humanoid", "long"):
+        # Humanoid's tuned example checkpoints every 50 iterations, for the paper's budget: a long trial has 40
         assert (run.checkpoint_freq, run.keep_checkpoints_num, run.checkpoint_at_end) == (5, 2, True), run.name
     for run in suite.experiments("all", "local"):
         filename, experiment = suite.EXPERIMENTS[run.name.removesuffix("-local")][:2]
         (spec,) = [e for e in load_file(suite.EXAMPLES / filename) if e.name == experiment]
         assert (run.checkpoint_freq, run.keep_checkpoints_num) == (spec.checkpoint_freq, spec.keep_checkpoints_num)
+    # --checkpoint-freq stands over both: a local Humanoid trial (8 iterations of minutes each) loses at most one
+    (run,) = suite.experiments("ppo-humanoid", "local", checkpoint_freq=1)
+    assert (run.checkpoint_freq, run.keep_checkpoints_num) == (1, None)
+    assert {r.checkpoint_freq for r in suite.experiments("ppo-discrete", "long", checkpoint_freq=0)} == {0}
 
 
 def test_resume_without_a_run_to_resume_is_an_error(tmp_path, capsys):
@@ -93,17 +97,26 @@ def test_unknown_suite_or_preset():
 
 
 def test_smoke_dqn_suite_runs_and_reads_back(tmp_path, capsys):
-    out = subprocess.run(["rllib", "benchmark", "dqn", "--preset", "smoke", "--storage-path", str(tmp_path),
-                          "--save", str(tmp_path / "data")], capture_output=True, text=True, timeout=900)
+    # the first of the suite's two experiments, then the suite with --resume: it keeps the finished experiment and
+    # runs the one not started (as after a suite cut short between its experiments)
+    data = tmp_path / "data"
+    out = subprocess.run(["rllib", "benchmark", "dqn-bitflip", "--preset", "smoke", "--storage-path", str(tmp_path),
+                          "--save", str(data)], capture_output=True, text=True, timeout=900)
     assert out.returncode == 0, out.stderr[-3000:]
-    for name in ("dqn-bitflip-smoke", "dqn-multi-cartpole-smoke"):
-        assert f"{name}: 4 trial(s), 0 failed; results in {tmp_path / name}" in out.stdout
-        assert f"{name}: curves saved in {tmp_path / 'data' / name}.csv.gz" in out.stdout
+    before = sorted(p.name for p in (tmp_path / "dqn-bitflip-smoke").glob("FastDQN*"))
+    assert len(before) == 4 and not (tmp_path / "dqn-multi-cartpole-smoke").exists()
+    resumed = subprocess.run([sys.executable, str(SCRIPT), "dqn", "--preset", "smoke", "--storage-path", str(tmp_path),
+                              "--save", str(data), "--resume"], capture_output=True, text=True, timeout=900)
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert sorted(p.name for p in (tmp_path / "dqn-bitflip-smoke").glob("FastDQN*")) == before
+    for name, run in (("dqn-bitflip-smoke", out), ("dqn-multi-cartpole-smoke", resumed)):
+        assert f"{name}: 4 trial(s), 0 failed; results in {tmp_path / name}" in run.stdout
+        assert f"{name}: curves saved in {data / name}.csv.gz" in run.stdout
     df = load_experiments([tmp_path / "dqn-bitflip-smoke", tmp_path / "dqn-multi-cartpole-smoke"])
-    saved = load_results(sorted((tmp_path / "data").glob("*.csv.gz")))  # --save: the same curves, as data
+    saved = load_results(sorted(data.glob("*.csv.gz")))  # --save: the same curves, as data
     assert len(saved) == len(df) and saved["episode_return"].sum() == pytest.approx(df["episode_return"].sum(), rel=1e-5)
     assert set(df["variant"]) == {"factored", "ordinary"} and set(df["seed"]) == {0, 1}
-    assert df.groupby("trial")["env_steps"].max().min() >= 400
+    assert df["trial"].nunique() == 8 and df.groupby("trial")["env_steps"].max().min() >= 400
     efficiency = sample_efficiency(learning_curves(df))
     assert set(efficiency["experiment"]) == {"dqn-bitflip-smoke", "dqn-multi-cartpole-smoke"}
     # the report that benchmarks/RESULTS.md is written from (rllib compare; run in this process)
@@ -114,8 +127,8 @@ def test_smoke_dqn_suite_runs_and_reads_back(tmp_path, capsys):
     assert len(re.findall(r"n_bits=2 +factored +-?\d", report)) == 1
     assert len(re.findall(r"n_bits=2 +ordinary +-?\d", report)) == 1
     assert (tmp_path / "plots" / "dqn-bitflip-smoke.png").stat().st_size > 10_000
-    # the suite's own output ended with the same report for each experiment it ran
-    assert out.stdout.count("final return (mean ± std over seeds):") == 2
+    # the suite's own output ended with the same report for the experiment it ran
+    assert out.stdout.count("final return (mean ± std over seeds):") == 1
     assert re.search(r"n_bits=2: factored -?\d+\.\d\d ± \d+\.\d\d vs ordinary -?\d+\.\d\d ± \d+\.\d\d", out.stdout)
     # rllib compare: both results in one figure, and their tables
     assert main(["compare", str(tmp_path / "dqn-bitflip-smoke"), str(tmp_path / "dqn-multi-cartpole-smoke"),
@@ -128,16 +141,6 @@ def test_smoke_dqn_suite_runs_and_reads_back(tmp_path, capsys):
     missing = subprocess.run([sys.executable, str(SCRIPT.parent / "report.py"), str(tmp_path / "nowhere")],
                              capture_output=True, text=True, timeout=300)
     assert missing.returncode == 2 and "nowhere' does not exist" in missing.stderr
-    # a suite cut short between its experiments: --resume keeps the finished one and runs the one not started
-    shutil.rmtree(tmp_path / "dqn-multi-cartpole-smoke")
-    before = sorted(p.name for p in (tmp_path / "dqn-bitflip-smoke").iterdir())
-    resumed = subprocess.run([sys.executable, str(SCRIPT), "dqn", "--preset", "smoke", "--storage-path", str(tmp_path),
-                              "--resume"], capture_output=True, text=True, timeout=900)
-    assert resumed.returncode == 0, resumed.stderr[-3000:]
-    assert sorted(p.name for p in (tmp_path / "dqn-bitflip-smoke").glob("FastDQN*")) == [
-        name for name in before if name.startswith("FastDQN")]
-    again = load_experiments([tmp_path / "dqn-multi-cartpole-smoke"])
-    assert again["trial"].nunique() == 4 and again.groupby("trial")["env_steps"].max().min() >= 400
     # the results notebook, run on these smoke results (as a user points it at a suite's folders)
     import os
 
