@@ -15,6 +15,18 @@ import pytest
 import ray
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _algorithm_logdirs_in_a_temp_folder(tmp_path_factory):
+    """An Algorithm built outside Tune (``config.build_algo()``) makes a log dir in Ray's DEFAULT_STORAGE_PATH,
+    ``~/ray_results``, read once at import: the tests' go to a temp folder instead of the user's."""
+    from ray.tune.trainable import trainable
+
+    patch = pytest.MonkeyPatch()
+    patch.setattr(trainable, "DEFAULT_STORAGE_PATH", str(tmp_path_factory.mktemp("ray_results")))
+    yield
+    patch.undo()
+
+
 @pytest.fixture(scope="module")
 def ray_session():
     """Ray on this machine with 2 CPUs and no dashboard, for one test module."""
