@@ -53,9 +53,9 @@ def two_node_cluster(ray_nodes):
 
 def test_smoke_suite_trials_run_on_both_nodes(two_node_cluster, tmp_path):
     head, address, env = two_node_cluster
-    out = subprocess.run(["ip", "netns", "exec", head, sys.executable, str(SUITE), "dqn", "--preset", "smoke",
+    out = subprocess.run(["ip", "netns", "exec", head, sys.executable, str(SUITE), "dqn-bitflip", "--preset", "smoke",
                           "--address", address, "--storage-path", str(tmp_path)],
                          capture_output=True, text=True, timeout=900, env=env)
     assert out.returncode == 0, out.stderr[-3000:]
     nodes = [json.loads(path.read_text().splitlines()[-1])["node_ip"] for path in tmp_path.glob("*/*/result.json")]
-    assert len(nodes) == 8 and set(nodes) == {f"{SUBNET}.1", f"{SUBNET}.2"}, nodes
+    assert len(nodes) == 4 and set(nodes) == {f"{SUBNET}.1", f"{SUBNET}.2"}, nodes  # 1 CPU a node: 2 at once
