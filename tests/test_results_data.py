@@ -36,6 +36,7 @@ QUOTED = {
     "ppo-bitflip-no-critic-4-local": ("## PPO without a critic on BitFlip-4", 2),
     "ppo-bitflip-no-critic-8-local": ("## PPO without a critic on BitFlip-8", 2),
     "ppo-halfcheetah-local": ("## PPO on HalfCheetah", 1),
+    "ppo-ant-local": ("## PPO on Ant", 1),
     "dqn-bitflip-large-seed0-20k": ("## Beyond the paper: large joint actions", 2),
     "dqn-bitflip-large-16-32-local": ("## Beyond the paper: large joint actions", 2),
     "bitflip-dqn-large-lr1e-4": ("## Beyond the paper: large joint actions", 2),
@@ -64,6 +65,7 @@ QUOTED_AT = {
     "ppo-bitflip-no-critic-4-local": [(25_000, 2), (50_000, 2), (100_000, 2)],
     "ppo-bitflip-no-critic-8-local": [(25_000, 2), (100_000, 2), (175_000, 2)],
     "ppo-halfcheetah-local": [(16_384, 1), (98_304, 1)],  # 13 iterations of 16,384: the `local` budget is 212,992
+    "ppo-ant-local": [(40_000, 1), (120_000, 1), (160_000, 1)],  # reports every ~40,000 (1st at 40,000-40,007)
 }
 LOCAL_PPO_BUDGET = PRESETS["local"][0]["PPO"]
 
@@ -106,8 +108,9 @@ def test_the_rows_at_a_step_results_md_quotes_are_the_committed_curves(name):
     for steps, decimals in points:
         assert_quoted(final_returns(stopped_at(df, steps)), text, decimals, f"{name} at {steps:,} steps ({heading!r})")
     (row,) = sample_efficiency(learning_curves(stopped_at(df, LOCAL_PPO_BUDGET))).itertuples()  # one env size a file
-    assert re.search(rf"factored reaches the ordinary final \| [^|\n]*\bat {row.fraction:.0%}", text), (
-        f"{name} at {LOCAL_PPO_BUDGET:,} steps: the factored NN first reaches the ordinary final at {row.fraction:.0%}")
+    reached = f"at {row.fraction:.0%}" if row.reached else "not within the budget"
+    assert re.search(rf"factored reaches the ordinary final \| [^|\n]*\b{reached}", text), (
+        f"{name} at {LOCAL_PPO_BUDGET:,} steps: the factored NN reaches the ordinary final {reached}")
 
 
 def test_a_table_saved_before_q_max_existed_reads_back_without_it():
