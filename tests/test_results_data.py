@@ -37,6 +37,7 @@ QUOTED = {
     "ppo-bitflip-no-critic-8-local": ("## PPO without a critic on BitFlip-8", 2),
     "ppo-halfcheetah-local": ("## PPO on HalfCheetah", 1),
     "ppo-ant-local": ("## PPO on Ant", 1),
+    "ppo-humanoid-local": ("## PPO on Humanoid", 1),
     "dqn-bitflip-large-seed0-20k": ("## Beyond the paper: large joint actions", 2),
     "dqn-bitflip-large-16-32-local": ("## Beyond the paper: large joint actions", 2),
     "bitflip-dqn-large-lr1e-4": ("## Beyond the paper: large joint actions", 2),
@@ -66,6 +67,7 @@ QUOTED_AT = {
     "ppo-bitflip-no-critic-8-local": [(25_000, 2), (100_000, 2), (175_000, 2)],
     "ppo-halfcheetah-local": [(16_384, 1), (98_304, 1)],  # 13 iterations of 16,384: the `local` budget is 212,992
     "ppo-ant-local": [(40_000, 1), (120_000, 1), (160_000, 1)],  # reports every ~40,000 (1st at 40,000-40,007)
+    "ppo-humanoid-local": [(25_000, 1), (100_000, 1), (175_000, 1)],  # reports every ~25,000 (1st at 25,000-25,006)
 }
 LOCAL_PPO_BUDGET = PRESETS["local"][0]["PPO"]
 
