@@ -37,8 +37,9 @@ def discovered(env_name: str, n: int, seed: int):
     with discover's defaults; the Discovery is read from DISCOVERIES where an earlier run saved it (this
     benchmark's, or wrong_graph.py's, which learns with the same seeds' graphs and checks graphs against them)."""
     import rllib_factored  # noqa: F401  (registers the envs)
-    from rllib_factored.discovery import Discovery, Transitions, discover
-    from rllib_factored.model_config import env_graph
+    from rllib_factored.discovery import Discovery, discover
+    from rllib_factored.transitions import Transitions
+    from rllib_factored.envs.access import env_graph
 
     env, config = ENVS[env_name]
     data = Transitions.collect(env, n, config, seed=seed)
@@ -55,7 +56,7 @@ def discovered(env_name: str, n: int, seed: int):
 
 def recover(env_name: str, n: int, seed: int) -> dict:
     from rllib_factored.discovery import edges_of, recovery
-    from rllib_factored.model_config import env_graph
+    from rllib_factored.envs.access import env_graph
 
     env, config = ENVS[env_name]
     _, found = discovered(env_name, n, seed)

@@ -38,6 +38,18 @@ class JointActionCodec:
         return self.decode(np.arange(self.size))
 
 
+def value_offsets(nvec) -> np.ndarray:
+    """Where each component's values start when the components' values lie side by side (``sum n_k`` of them,
+    as a MultiDiscrete action's logits and the factored Q's outputs do): ``[0, n_0, n_0 + n_1, ..., sum n_k]``."""
+    return np.concatenate([[0], np.cumsum([int(n) for n in np.atleast_1d(nvec)])]).astype(np.int64)
+
+
+def value_layout(nvec) -> list[list[int]]:
+    """For each component, the positions of its values among the ``sum n_k`` side by side."""
+    offsets = value_offsets(nvec)
+    return [list(range(offsets[k], offsets[k + 1])) for k in range(len(offsets) - 1)]
+
+
 class JointDiscreteAction(gym.ActionWrapper):
     """A MultiDiscrete env with one ``Discrete(prod(nvec))`` action; its graphs stay over the components."""
 

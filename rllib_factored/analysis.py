@@ -4,7 +4,7 @@
     curves = learning_curves(df)                               # mean and std over seeds on a common step grid
     sample_efficiency(curves)                                  # the paper's "x% of the time" per experiment
     stopped_at(df, 200_000)                                    # the same trials, as if stopped at a shorter budget
-    plot_learning_curves(curves, "curves.png")
+    plot_learning_curves(curves, "curves.png")         # rllib_factored.plots
 
 Results are read with Tune's own ``ExperimentAnalysis``. A trial's variant is what it ran: this library's
 models (the factored RLModules, the ``factored_policy`` / ``factored_q`` ModelCatalog models, FactoredMCTS)
@@ -20,6 +20,8 @@ from typing import Iterable
 
 import numpy as np
 import pandas as pd
+
+from rllib_factored import registry, upstream
 
 STEPS, RETURN, LOSS, TIME = ("num_env_steps_sampled_lifetime", "env_runners/episode_return_mean", "model_loss_held_out",
                              "time_total_s")
@@ -107,22 +109,15 @@ def stopped_at(df: pd.DataFrame, env_steps: int) -> pd.DataFrame:
     return df[before].reset_index(drop=True)
 
 
-#: This library's modules and ModelCatalog models, by name.
-FACTORED_MODULES = ("FactoredPPOModule", "FactoredDQNModule")
-FACTORED_CATALOG_MODELS = ("factored_policy", "factored_q")
-
-
 def trial_variant(config: dict) -> tuple[str, dict]:
     """``(variant, model_config)`` of a trial from its config: what network it actually trained."""
-    from rllib_factored import upstream
-
     model_config = upstream.result_model_config(config)
     if model_config is None:  # not an RLlib algorithm: FactoredMCTS's plain dict, whose keys are its own
         return ("ordinary" if config.get("dense") else "factored"), config
-    if upstream.result_module_class(config) in FACTORED_MODULES:
+    if registry.is_factored_module(upstream.result_module_class(config)):
         return ("ordinary" if model_config.get("dense") else "factored"), model_config
     old_stack = config.get("model") or {}
-    if old_stack.get("custom_model") in FACTORED_CATALOG_MODELS:
+    if registry.model_named(old_stack.get("custom_model")) is not None:
         custom = old_stack.get("custom_model_config") or {}
         return ("ordinary" if custom.get("dense") else "factored"), custom
     return "rllib", {}
@@ -177,31 +172,6 @@ def final_returns(df: pd.DataFrame, value: str = "episode_return") -> pd.DataFra
     experiment and variant."""
     last = df.dropna(subset=[value]).sort_values("env_steps").groupby("trial").tail(1)
     return last.groupby(list(VARIANT_KEYS))[value].agg(["mean", "std", "count"]).reset_index()
-
-
-def plot_learning_curves(curves: pd.DataFrame, path=None, ylabel: str = "episode return"):
-    """One panel per experiment (and env config), a mean line and a ±1 std band per variant, like the paper."""
-    import matplotlib.pyplot as plt
-
-    panels = list(curves.groupby(["experiment", "env_config", "mode", "critic"]))
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.2), squeeze=False)
-    for ax, (key, panel) in zip(axes[0], panels):
-        for variant, curve in panel.groupby("variant"):
-            ax.plot(curve["env_steps"], curve["mean"], label=f"{variant} ({curve['seeds'].iloc[0]} seeds)")
-            ax.fill_between(curve["env_steps"], curve["mean"] - curve["std"], curve["mean"] + curve["std"], alpha=0.25)
-        experiment, env_config, mode, critic = key
-        rest = [env_config] if env_config else []
-        rest += [f"mode: {mode}"] if mode != "masked" else []
-        rest += [f"critic: {critic}"] if critic != "-" else []
-        ax.set_title("\n".join([experiment, *rest]), fontsize=9)
-        ax.set_xlabel("env steps")
-        ax.set_ylabel(ylabel)
-        ax.legend(fontsize=8)
-    fig.tight_layout()
-    if path is not None:
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
-    return fig
 
 
 def _describe(env_config: dict) -> str:

@@ -27,6 +27,8 @@ from __future__ import annotations
 from importlib.resources import files
 from pathlib import Path
 
+from rllib_factored.experiment import load_file
+
 #: The tuned examples, installed with the package as ``rllib_factored.tuned_examples`` (the repo's tuned_examples/).
 EXAMPLES = Path(str(files("rllib_factored.tuned_examples")))
 
@@ -93,8 +95,6 @@ def experiments(suite: str, preset: str, storage_path: str | None = None, sizes:
     """The suite's (or one experiment's) runs at the preset's budget, as rllib_factored.experiment.Experiment
     objects; ``sizes`` keeps only those env sizes of the figures that have several; ``checkpoint_freq`` (given:
     not None) stands over the preset's and the tuned example's."""
-    from rllib_factored.experiment import load_file
-
     if suite not in SUITES and suite not in EXPERIMENTS:
         raise ValueError(f"Unknown suite {suite!r}; the suites are {sorted(SUITES)}, the experiments "
                          f"{sorted(EXPERIMENTS)}")

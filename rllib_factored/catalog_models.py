@@ -1,4 +1,5 @@
-"""The same Factored NNs for RLlib's old API stack, registered in ModelCatalog when rllib_factored is imported.
+"""The same Factored NNs for RLlib's old API stack, registered in ModelCatalog when rllib_factored is imported
+(under the names :mod:`rllib_factored.registry` gives them).
 
     config.api_stack(enable_rl_module_and_learner=False, enable_env_runner_and_connector_v2=False)
     rllib_factored.with_factored_model(config, mode="shared")                  # PPO: "factored_policy"
@@ -15,15 +16,11 @@ from __future__ import annotations
 
 import gymnasium as gym
 import torch
-from ray.rllib.models import ModelCatalog
 from ray.rllib.models.torch.torch_modelv2 import TorchModelV2
 from torch import nn
 
 from rllib_factored.model_config import FactoredModelConfig
 from rllib_factored.networks import FactoredQ, critic_network, policy_network
-
-POLICY_MODEL, Q_MODEL = "factored_policy", "factored_q"
-
 
 class FactoredPolicyModel(TorchModelV2, nn.Module):
     """Action-distribution inputs from the factored policy; ``value_function()`` from the chosen critic."""
@@ -67,7 +64,3 @@ class FactoredQModel(TorchModelV2, nn.Module):
     def forward(self, input_dict, state, seq_lens):
         return self.q(input_dict["obs_flat"].float()), state
 
-
-def register_models() -> None:
-    ModelCatalog.register_custom_model(POLICY_MODEL, FactoredPolicyModel)
-    ModelCatalog.register_custom_model(Q_MODEL, FactoredQModel)

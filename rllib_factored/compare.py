@@ -25,7 +25,8 @@ from pathlib import Path
 import pandas as pd
 
 from rllib_factored.analysis import (final_returns, learning_curves, load_experiments, load_results,
-                                     plot_learning_curves, sample_efficiency, save_results, stopped_at)
+                                     sample_efficiency, save_results, stopped_at)
+from rllib_factored.plots import plot_learning_curves
 
 
 def load(path: Path) -> pd.DataFrame:

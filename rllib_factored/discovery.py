@@ -1,41 +1,14 @@
 """Factored graphs from data: :func:`discover` a transition graph from logged transitions, :func:`check_graph` a
 hand-written one against them.
 
-The method is Causal Dynamics Learning's (Wang et al. 2022): an output of the transition (a next-state group,
-a reward component, termination) depends on an input group when a model that sees the group predicts it
-better than one that does not. Both are the Factored NN's ``independent`` blocks, fit together
-(:class:`CandidateModels`): for each of the O output groups, a model that sees every input and one for each of
-the G input groups that sees all but that one, ``O x (1 + G)`` small MLPs as one
-:class:`~rllib_factored.nn.BlockLinear` per layer, one batched matmul, one fit.
-
-**The score** of edge ``g -> o``, on held-out transitions (used neither to fit nor to stop the fit), is the mean
-gain in o's predictive log-likelihood from seeing g, in nats per transition:
-``log p(o | all inputs) - log p(o | all inputs but g)``, an estimate of the conditional mutual information
-I(o; g | the other inputs), CDL's score. Each entry of o is Gaussian around its model's prediction, with the
-variance of that model's training residuals floored at :data:`VARIANCE_FLOOR` of the standardised target's,
-mixed with a broad component of weight :data:`OUTLIERS` (a rare transition every model misses then costs each a
-bounded amount); termination is Bernoulli.
-
-**The rule: a permutation null.** Two fits of the same inputs differ by more than their held-out samples
-suggest (measured: a model that lacks a pure-noise input scores 0.1-0.5 nats better or worse than the full
-one on Multi-CartPole), so a t-test over held-out transitions alone invents edges. Discovery therefore adds
-``decoys`` (default 6) input groups: copies of real input groups with their rows shuffled, which carry each
-group's values and no information, and scores dropping them like any other group. Per output, the decoys'
-mean gain is the null (what a useless input scores); their spread around it is its noise: the output's own, or
-the spread pooled over all outputs where that is larger (six decoys estimate one output's spread loosely). An
-edge is kept where its gain over the null is significant at level ``alpha / m`` (one-sided normal test,
-Bonferroni over the m tested edges: the chance of any false edge in the graph is at most ``alpha``, default
-0.01), and the gain over the null is at least ``min_gain`` nats (default 0.1: a dependence worth less than a
-tenth of a nat per transition is not worth a parameter; on BitFlip-8 this keeps out significant gains of
-0.02-0.04 nats from inputs the env's code does not read, where its true edges gain 2.3-2.8) and at least
-``relative`` (default 0.2) of the output's strongest input's (on Multi-CartPole-4 a model of one cart's next
-state can gain 0.3-0.8 nats from another cart's, by chance, where the cart's own push gains 5-7; the true
-parents of every env here score within a factor of 2 of each other, above 0.6 of the strongest). A weak true
-parent beside a strong one is what this rule gives up. All of o's models start from the same weights,
-see the same minibatches and stop at the same step, so what differs at the end is the input left out.
-``next_g <- g`` is always kept, not tested: the model predicts the change from g, so g reaches next_g through
-the identity (a variable that never changes shows no dependence on itself, and must still carry over). An
-output with no edge kept keeps its best-scoring input (a graph output needs a parent); the table says so.
+The method is Causal Dynamics Learning's (Wang et al. 2022): an output of the transition (a next-state group, a
+reward component, termination) depends on an input group when a model that sees the group predicts it better
+on held-out transitions than one that does not (the gain, in nats per transition: an estimate of the
+conditional mutual information). All ``O x (1 + G)`` models are one :class:`CandidateModels`, fit together.
+An edge is kept where its gain beats that of shuffled copies of real inputs (decoys: the null) significantly,
+Bonferroni-corrected so that the chance of any false edge is at most ``alpha``, and by at least ``min_gain``
+nats and ``relative`` of the output's strongest input's. The rule, its constants and the measurements behind
+them are in ``docs/guide.md``, "How discovery decides".
 """
 
 from __future__ import annotations
@@ -56,105 +29,13 @@ import torch.nn.functional as F
 from rllib_factored.graph import (FactoredGraph, TransitionGraph, policy_graph, transition_graph,
                                   value_graph)
 from rllib_factored.nn import BlockLinear
+from rllib_factored.transitions import Progress, Transitions
 
 #: The residual variance below which two fits count as equally exact, in units of the standardised target's.
 VARIANCE_FLOOR = 0.01
 #: The weight of the broad component (the target's own spread) in each entry's predictive density: a rare
 #: transition the models all miss then costs each a bounded amount, rather than deciding the mean gain.
 OUTLIERS = 0.01
-Progress = Callable[[str], None]
-
-
-@dataclass(frozen=True)
-class Transitions:
-    """Logged transitions: ``obs`` and ``next_obs`` (N, n_obs), ``action`` (N, n_components), ``rewards`` the
-    reward components (N, n_rewards), ``done`` terminations (N,). Truncations are not transitions of the dynamics:
-    a step that was cut off is logged as it happened, with ``done`` false."""
-
-    obs: np.ndarray
-    action: np.ndarray
-    next_obs: np.ndarray
-    rewards: np.ndarray
-    done: np.ndarray
-
-    def __post_init__(self):
-        arrays = {f.name: np.asarray(getattr(self, f.name), dtype=np.float32) for f in dataclasses.fields(self)}
-        for name in ("action", "rewards"):
-            if arrays[name].ndim == 1:
-                arrays[name] = arrays[name][:, None]
-        n = len(arrays["obs"])
-        for name, a in arrays.items():
-            want = 1 if name == "done" else 2
-            if a.ndim != want or len(a) != n:
-                raise ValueError(f"Transitions {name!r} must be {'(N,)' if want == 1 else '(N, width)'} with the "
-                                 f"obs' N = {n}, got shape {a.shape}")
-            if not np.isfinite(a).all():
-                raise ValueError(f"Transitions {name!r} has non-finite values")
-        if arrays["next_obs"].shape != arrays["obs"].shape:
-            raise ValueError(f"Transitions 'next_obs' {arrays['next_obs'].shape} and 'obs' {arrays['obs'].shape} differ")
-        for name, a in arrays.items():
-            object.__setattr__(self, name, a)
-
-    def __len__(self) -> int:
-        return len(self.obs)
-
-    @property
-    def inputs(self) -> np.ndarray:
-        """obs ‖ action: a transition graph's input layout."""
-        return np.concatenate([self.obs, self.action], 1)
-
-    @property
-    def targets(self) -> np.ndarray:
-        """next obs ‖ reward components ‖ done: a transition graph's output layout."""
-        return np.concatenate([self.next_obs, self.rewards, self.done[:, None]], 1)
-
-    @classmethod
-    def collect(cls, env, n: int, env_config: Mapping | None = None, seed: int = 0,
-                progress: Progress | None = None) -> "Transitions":
-        """``n`` transitions of a random policy in ``env`` (an env id, registered or gymnasium's, or a class), made
-        as RLlib would make it. Reward components are ``info["reward_components"]`` where the env reports them,
-        else the reward; a joint ``Discrete`` action is logged as its components."""
-        from rllib_factored.model_config import make_env_as_rllib
-
-        if int(n) < 1:
-            raise ValueError(f"Transitions.collect needs n >= 1 transitions, got {n!r}")
-        env = make_env_as_rllib(env, env_config)
-        codec = getattr(env, "codec", None)
-        rows = {f.name: [] for f in dataclasses.fields(cls)}
-        try:
-            env.action_space.seed(seed)
-            obs, _ = env.reset(seed=seed)
-            every = max(int(n) // 10, 1)
-            while len(rows["obs"]) < n:
-                action = env.action_space.sample()
-                next_obs, reward, terminated, truncated, info = env.step(action)
-                for name, value in (("obs", obs), ("next_obs", next_obs), ("done", float(terminated)),
-                                    ("action", codec.decode(action) if codec else np.ravel(action)),
-                                    ("rewards", cls.reward_components(reward, info))):
-                    rows[name].append(np.asarray(value, dtype=np.float32).ravel() if name != "done" else value)
-                obs = env.reset()[0] if terminated or truncated else next_obs
-                if progress and len(rows["obs"]) % every == 0:
-                    progress(f"collected {len(rows['obs']):,} / {int(n):,} transitions")
-        finally:
-            env.close()
-        return cls(**{name: np.array(values) for name, values in rows.items()})
-
-    @staticmethod
-    def reward_components(reward, info) -> np.ndarray:
-        """A step's reward components: ``info["reward_components"]`` where the env reports them, else the reward."""
-        parts = info.get("reward_components") if isinstance(info, Mapping) else None
-        return np.asarray(parts if parts is not None else [reward], dtype=np.float32).ravel()
-
-    def save(self, path) -> None:
-        np.savez_compressed(path, **{f.name: getattr(self, f.name) for f in dataclasses.fields(self)})
-
-    @classmethod
-    def load(cls, path) -> "Transitions":
-        with np.load(path) as data:
-            missing = [f.name for f in dataclasses.fields(cls) if f.name not in data]
-            if missing:
-                raise ValueError(f"{path}: not a Transitions file (no {missing})")
-            return cls(**{f.name: data[f.name] for f in dataclasses.fields(cls)})
 
 
 # ------------------------------------------------------------------------------------------------- groups

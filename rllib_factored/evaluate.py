@@ -31,7 +31,11 @@ from pathlib import Path
 
 import numpy as np
 
+from rllib_factored import upstream
+from rllib_factored.envs.access import make_env_as_rllib, with_env
+from rllib_factored.factored_mcts import FactoredMCTS
 from rllib_factored.schema import positive_int
+from rllib_factored.transitions import Transitions
 
 
 @dataclass
@@ -112,8 +116,6 @@ def transitions(checkpoint, n: int, explore: bool = True, env_config: dict | Non
     CHECKPOINT`` fits on, where a random policy rarely reaches what the graph is about (BitFlip's goal). A new-stack
     checkpoint's observations are its episodes' (an env-to-module connector that rewrites them, such as RLlib's
     MeanStdFilter, leaves them normalised: the same graph, each entry rescaled)."""
-    from rllib_factored.discovery import Transitions
-
     if int(n) < 1:
         raise ValueError(f"transitions: n must be >= 1, got {n!r}")
     rows = {name: [] for name in ("obs", "action", "next_obs", "rewards", "done")}
@@ -158,8 +160,6 @@ def played(path: Path, explore: bool, env_config: dict | None, seed: int, record
 def _config_with(config, env_config: dict | None, seed: int, recorder: "Recorder | None"):
     """The training config, sampling here with one env (so that episodes are sequential and seeded), its
     env_config updated, its env recorded where asked."""
-    from rllib_factored.model_config import with_env
-
     merged = {**(config.env_config or {}), **(env_config or {})}
     try:
         with_env(config.env, merged, lambda env: None)  # the env must accept the overrides: a named error
@@ -176,8 +176,6 @@ def _config_with(config, env_config: dict | None, seed: int, recorder: "Recorder
 def _decoder(env_id, env_config: dict):
     """The env's action as its components: a joint action decoded by the env's codec, any other flattened (the
     env is made for its codec at the first action, so that evaluating makes none)."""
-    from rllib_factored.model_config import with_env
-
     @functools.cache
     def decode():
         codec = with_env(env_id, env_config, lambda env: getattr(env, "codec", None))
@@ -187,8 +185,6 @@ def _decoder(env_id, env_config: dict):
 
 
 def _played_new_stack(path, explore, env_config, seed, recorder):
-    from rllib_factored import upstream
-
     with open(path / "class_and_ctor_args.pkl", "rb") as f:
         saved = pickle.load(f)
     algorithm_class = saved["class"]
@@ -226,8 +222,6 @@ def _played_old_stack(path, explore, env_config, seed, recorder):
 
 
 def _played_mcts(path, env_config, seed, recorder):
-    from rllib_factored.factored_mcts import FactoredMCTS
-
     params = path.parent / "params.json"
     if not params.is_file():
         raise ValueError(f"{str(path)!r}: a FactoredMCTS checkpoint is read with its trial's params.json, which "
@@ -263,8 +257,6 @@ def _play(env, act, seed: int, decode):
 
 
 def _make(env_id, env_config: dict, recorder: "Recorder | None" = None):
-    from rllib_factored.model_config import make_env_as_rllib
-
     if recorder is None:
         return make_env_as_rllib(env_id, env_config)
     return recorder.wrap(make_env_as_rllib(env_id, {**env_config, "render_mode": "rgb_array"}))

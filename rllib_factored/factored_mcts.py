@@ -27,22 +27,19 @@ from ray import tune
 from rllib_factored import schema
 from rllib_factored.envs import make_env
 from rllib_factored.envs.joint_action import JointActionCodec
+from rllib_factored.graph_source import resolve_graph
 from rllib_factored.nn import MODES
 from rllib_factored.transition_model import TransitionModel, transition_row
 from rllib_factored.uct import search
 
 
 #: More children per node than this and a search step no longer fits in memory or time.
-MAX_JOINT_ACTIONS = 2 ** 12
+MAX_CHILDREN = 2 ** 12
 
 
 def _optional_graph(name: str, value):
-    from rllib_factored.graph import FactoredGraph, graph_of_kind, is_graph_file
-    from rllib_factored.model_config import _graph
-
-    if is_graph_file(value):  # a file rllib graph discover wrote: its transition graph
-        return graph_of_kind(FactoredGraph.load(value), "transition", f"{name}: graph file {value!r}")
-    return None if value is None else _graph(name, value)
+    """A transition graph (a dict, or a file ``rllib graph discover`` wrote), or None for the env's own."""
+    return None if value is None else resolve_graph(value, "transition", name)
 
 
 @dataclass(frozen=True)
@@ -96,15 +93,20 @@ class FactoredMCTS(tune.Trainable):
             env.close()
             raise ValueError(f"FactoredMCTS searches discrete actions; {cfg.env} has {space}")
         codec = JointActionCodec(nvec)
-        if codec.size > MAX_JOINT_ACTIONS:
+        if codec.size > MAX_CHILDREN:
             env.close()
             raise ValueError(f"FactoredMCTS expands every joint action of a node: {cfg.env} has {codec.size:,} "
-                             f"({' x '.join(map(str, nvec))}), over the {MAX_JOINT_ACTIONS:,} a search can "
+                             f"({' x '.join(map(str, nvec))}), over the {MAX_CHILDREN:,} a search can "
                              f"enumerate. Use factored DQN or PPO, whose cost grows with the components' sizes")
         graph = env.unwrapped.factored_graph("transition") if cfg.graph is None else cfg.graph
         graph.check_sizes(env.observation_space.shape[0] + len(nvec), graph.n_outputs,
                           f"for {cfg.env}'s obs and action")
         return env, codec, graph
+
+    @classmethod
+    def check_config(cls, cfg: MCTSConfig) -> None:
+        """What ``rllib train`` checks on the driver before Ray starts: the env, its actions and the graph fit."""
+        cls.env_and_graph(cfg)[0].close()
 
     def setup(self, config: dict):
         self.cfg = MCTSConfig.from_dict(config)

@@ -35,7 +35,8 @@ from ray.rllib.utils.metrics import (ENV_RUNNER_RESULTS, ENV_RUNNER_SAMPLING_TIM
                                      NUM_ENV_STEPS_SAMPLED_LIFETIME, REPLAY_BUFFER_ADD_DATA_TIMER,
                                      REPLAY_BUFFER_SAMPLE_TIMER, SYNCH_WORKER_WEIGHTS_TIMER, TD_ERROR_KEY, TIMERS)
 
-from rllib_factored import upstream
+from rllib_factored import registry, upstream
+from rllib_factored.learners import FactoredDQNLearner
 
 
 class TransitionReplay:
@@ -130,15 +131,14 @@ class FastDQNConfig(DQNConfig):
         self.store_buffer_in_checkpoints = True
 
     def get_default_learner_class(self):
-        from rllib_factored.learners import FactoredDQNLearner  # RLlib's DQNTorchLearner on any other module
-
-        return FactoredDQNLearner
+        return FactoredDQNLearner  # RLlib's DQNTorchLearner's loss on any other module
 
     def validate(self) -> None:
         super().validate()
         if not self.enable_env_runner_and_connector_v2:  # RLlib's own old-stack DQN, see FastDQN below
-            if self.model.get("custom_model") == "factored_q" and (self.hiddens or self.dueling):
-                raise ValueError("The factored_q model is the whole Q-function; RLlib would add layers on top: "
+            if self.model.get("custom_model") == registry.Q.catalog_name and (self.hiddens or self.dueling):
+                raise ValueError(f"The {registry.Q.catalog_name} model is the whole Q-function; RLlib would add "
+                                 f"layers on top: "
                                  "set config.training(hiddens=[], dueling=False)")
             return
         if self.n_step not in (1, (1, 1)):

@@ -298,57 +298,13 @@ class FactoredGraph:
                  f"{self.n_outputs} outputs in {len(self.outputs)} groups"]
         for out, idx in self.outputs.items():
             parents = ", ".join(self.parents[out])
-            lines.append(f"  {out:<{width}} {_span(idx):>9} <- {parents}")
+            lines.append(f"  {out:<{width}} {index_span(idx):>9} <- {parents}")
         if self.sharing:
             lines.extend(f"  shared {name}: {', '.join(groups)}" for name, groups in self.sharing.items())
         return "\n".join(lines)
 
     def __repr__(self) -> str:
         return f"FactoredGraph.from_dict({self.to_dict()!r})"
-
-    def draw(self, path=None, title: str | None = None, reference: "FactoredGraph | None" = None):
-        """Draws the bipartite graph (inputs left, outputs right, one edge per parent) like the paper's Figure 2.
-
-        With a ``reference`` graph of the same groups (an env's own, beside one discovered from data), the edges
-        where the two differ are marked: this graph's alone in orange, the reference's alone dashed red.
-        Saves a PNG when ``path`` is given; returns the matplotlib figure.
-        """
-        import matplotlib.pyplot as plt
-
-        ins, outs = list(self.inputs), list(self.outputs)
-        rows = max(len(ins), len(outs))
-        fig, ax = plt.subplots(figsize=(6.5, 0.9 + 0.38 * rows))
-        y_in = {name: rows - 1 - k * (rows - 1) / max(len(ins) - 1, 1) for k, name in enumerate(ins)}
-        y_out = {name: rows - 1 - k * (rows - 1) / max(len(outs) - 1, 1) for k, name in enumerate(outs)}
-        if reference is not None and (list(reference.inputs) != ins or list(reference.outputs) != outs):
-            raise ValueError("draw: the reference graph must have the same input and output groups")
-        ours = {(out, name) for out, parents in self.parents.items() for name in parents}
-        theirs = ours if reference is None else {(o, n) for o, parents in reference.parents.items() for n in parents}
-        styles = {"both": dict(color="0.6", lw=0.8), "only here": dict(color="tab:orange", lw=1.6),
-                  "only in the reference": dict(color="tab:red", lw=1.2, ls="--")}
-        for kind, edges in (("both", ours & theirs), ("only here", ours - theirs), ("only in the reference", theirs - ours)):
-            for k, (out, name) in enumerate(sorted(edges)):
-                ax.plot([0, 1], [y_in[name], y_out[out]], zorder=1, label=kind if k == 0 and kind != "both" else None,
-                        **styles[kind])
-        ax.scatter([0] * len(ins), list(y_in.values()), s=90, color="tab:blue", zorder=2, label="inputs")
-        ax.scatter([1] * len(outs), list(y_out.values()), s=90, color="tab:green", zorder=2, label="outputs")
-        for name, y in y_in.items():
-            ax.annotate(f"{name} {_span(self.inputs[name])}", (0, y), xytext=(-8, 0), textcoords="offset points",
-                        ha="right", va="center", fontsize=8)
-        for name, y in y_out.items():
-            ax.annotate(f"{name} {_span(self.outputs[name])}", (1, y), xytext=(8, 0), textcoords="offset points",
-                        ha="left", va="center", fontsize=8)
-        ax.set_xlim(-0.9, 1.9)
-        ax.set_ylim(-0.7, rows - 0.3)
-        ax.axis("off")
-        if ours != theirs:
-            ax.legend(loc="lower center", fontsize=7, frameon=False, ncol=2, bbox_to_anchor=(0.5, -0.08))
-        ax.set_title(title or f"{self.n_inputs} inputs -> {self.n_outputs} outputs", fontsize=10)
-        fig.tight_layout()
-        if path is not None:
-            fig.savefig(path, dpi=120)
-            plt.close(fig)
-        return fig
 
 
 _ROLES = ("observation", "action", "rewards")
@@ -456,7 +412,7 @@ def _check_partition(side: str, groups: Mapping[str, tuple[int, ...]]) -> None:
                          f"(the groups must cover 0..{max(owner)} exactly once)")
 
 
-def _span(idx: Sequence[int]) -> str:
+def index_span(idx: Sequence[int]) -> str:
     idx = list(idx)
     if idx == list(range(idx[0], idx[0] + len(idx))):
         return f"[{idx[0]}]" if len(idx) == 1 else f"[{idx[0]}:{idx[-1] + 1}]"
@@ -522,23 +478,3 @@ def value_graph(transition: TransitionGraph) -> FactoredGraph:
         parents[r] = [g for g in transition.observation if g in reach]
     inputs = {name: list(transition.inputs[name]) for name in transition.observation}
     return FactoredGraph(inputs, {r: [k] for k, r in enumerate(transition.rewards)}, parents)
-
-
-#: A string ending so is a graph file (``model_config: {graph: graph.yaml}``); any other string is a graph kind.
-GRAPH_FILE_SUFFIXES = (".yaml", ".yml", ".json")
-
-
-def is_graph_file(value) -> bool:
-    return isinstance(value, str) and value.lower().endswith(GRAPH_FILE_SUFFIXES)
-
-
-def graph_of_kind(graph: FactoredGraph, kind: str, where: str = "graph") -> FactoredGraph:
-    """The ``kind`` graph (``policy``, ``value``, ``transition``) that a graph file gives: a transition graph
-    gives all three (:func:`policy_graph`, :func:`value_graph`, itself); any other graph is used as it is, as a
-    policy or value graph."""
-    if isinstance(graph, TransitionGraph):
-        return {"policy": policy_graph, "value": value_graph, "transition": lambda g: g}[kind](graph)
-    if kind == "transition":
-        raise ValueError(f"{where} holds no transition graph (no 'transition' entry naming its observation, action "
-                         f"and reward groups), and a transition graph is needed here")
-    return graph

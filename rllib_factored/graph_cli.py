@@ -5,7 +5,7 @@
     rllib graph check --env ID --graph graph.yaml [--env-config JSON] --steps N [--seed S]
     rllib graph check --scores found.json.gz --graph graph.yaml
 
-Both collect ``--steps`` transitions of a random policy (:meth:`rllib_factored.discovery.Transitions.collect`), or
+Both collect ``--steps`` transitions of a random policy (:meth:`rllib_factored.transitions.Transitions.collect`), or
 of a trained one (``--policy CHECKPOINT``: :func:`rllib_factored.evaluate.transitions`, exploring as in training:
 data that reaches what a random policy rarely does, such as BitFlip's goal), and fit
 :func:`rllib_factored.discovery.discover`'s models, printing progress. ``discover`` prints the graph it found
@@ -22,6 +22,15 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+
+import ray
+
+from rllib_factored import discovery, evaluate
+from rllib_factored.envs.access import env_graph
+from rllib_factored.graph import FactoredGraph, TransitionGraph
+from rllib_factored.plots import draw_graph
+from rllib_factored.schema import json_object
+from rllib_factored.transitions import Transitions
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -53,13 +62,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def main(args) -> int:
     """Runs ``rllib graph``; a mistake in the arguments is a ValueError, which the caller prints."""
-    from rllib_factored import discovery
-    from rllib_factored.graph import FactoredGraph, TransitionGraph
-    from rllib_factored.model_config import env_graph
-
-    from rllib_factored.cli import _json
-
-    env_config = _json(args.env_config, "--env-config")
+    env_config = json_object("--env-config", args.env_config)
     if args.steps < 50:
         raise ValueError(f"--steps must be at least 50, got {args.steps}")
     graph = None
@@ -102,26 +105,21 @@ def main(args) -> int:
             write(path)
             print(f"wrote {path}")
     if args.draw is not None:
-        found.graph.draw(args.draw, title=f"{args.env}: discovered from {args.steps:,} transitions", reference=own)
+        draw_graph(found.graph, args.draw, title=f"{args.env}: discovered from {args.steps:,} transitions", reference=own)
         print(f"drew {args.draw}")
     return 0
 
 
-
 def _collect(args, env_config, say):
     """``--steps`` transitions of ``--policy`` in ``--env``: random, or a checkpoint's policy (on a local Ray)."""
-    from rllib_factored import discovery, evaluate
-
     if args.policy == "random":
         print(f"collecting {args.steps:,} transitions of a random policy in {args.env}", flush=True)
-        return discovery.Transitions.collect(args.env, args.steps, env_config, seed=args.seed, progress=say)
+        return Transitions.collect(args.env, args.steps, env_config, seed=args.seed, progress=say)
     try:
         checkpoint = evaluate.find_checkpoint(args.policy)
     except ValueError as e:
         raise ValueError(f"--policy is 'random' or a checkpoint, and {e}") from None
     print(f"collecting {args.steps:,} transitions of {checkpoint}'s policy in {args.env}", flush=True)
-    import ray
-
     ray.init(include_dashboard=False, log_to_driver=False)  # RLlib restores the checkpoint's algorithm on it
     try:
         return evaluate.transitions(checkpoint, args.steps, env_config=env_config, seed=args.seed, progress=say)

@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from rllib_factored.envs.joint_action import JointActionCodec
+from rllib_factored.envs.joint_action import JointActionCodec, value_layout, value_offsets
 from rllib_factored.graph import FactoredGraph
 from rllib_factored.model_config import FactoredModelConfig
 from rllib_factored.nn import FactoredMLP
@@ -35,8 +35,7 @@ def action_layout(space: gym.Space) -> list[list[int]]:
     if isinstance(space, gym.spaces.Discrete):
         return [list(range(int(space.n)))]
     if isinstance(space, gym.spaces.MultiDiscrete) and space.nvec.ndim == 1:
-        offsets = np.concatenate([[0], np.cumsum(space.nvec)])
-        return [list(range(offsets[k], offsets[k + 1])) for k in range(len(space.nvec))]
+        return value_layout(space.nvec)
     if isinstance(space, gym.spaces.Box) and len(space.shape) == 1:
         n = space.shape[0]
         return [[k, n + k] for k in range(n)]
@@ -91,7 +90,7 @@ def critic_network(config: FactoredModelConfig, obs_space: gym.Space) -> Critic 
 
 
 #: The most joint actions a Q-function enumerates (its outputs, or the factored Q's combine matrix's rows).
-MAX_JOINT_ACTIONS = 2 ** 16
+MAX_JOINT_Q_VALUES = 2 ** 16
 
 
 class FactoredQ(nn.Module):
@@ -110,23 +109,23 @@ class FactoredQ(nn.Module):
             raise ValueError(f"The ordinary NN (dense: true) has one Q value per joint action, and a MultiDiscrete "
                              f"action {list(nvec)} is not one: run it on the joint action (env_config joint_action: "
                              f"true), or drop dense for the factored Q, which takes the MultiDiscrete action")
-        if joint and n_joint > MAX_JOINT_ACTIONS:
+        if joint and n_joint > MAX_JOINT_Q_VALUES:
             sizes = f"{nvec[0]}^{len(nvec)}" if len(set(nvec)) == 1 else " x ".join(map(str, nvec))
             raise ValueError(f"A Q value per joint action: {sizes} = {n_joint:,} joint actions, "
-                             f"over the {MAX_JOINT_ACTIONS:,} this builds"
+                             f"over the {MAX_JOINT_Q_VALUES:,} this builds"
                              + (". The ordinary NN cannot go this far; the factored Q (dense: false) on the env's "
                                 "MultiDiscrete action can (no joint_action wrapper)" if config.dense else
                                 ": give the factored Q the env's MultiDiscrete action (no joint_action wrapper), "
                                 "whose cost grows with the sum of the components' sizes"))
         if not joint:
-            graph = graph.expand_outputs(ComponentValues.layout(nvec))
+            graph = graph.expand_outputs(value_layout(nvec))
             self.register_buffer("combine", None)
         elif config.dense:  # the paper's ordinary DQN: one Q value per joint action, from every input
             graph = FactoredGraph(graph.inputs, {"q": list(range(n_joint))}, {"q": list(graph.inputs)})
             self.register_buffer("combine", None)
         else:  # one Q value per value of each component, summed over the components of a joint action
-            offsets = np.concatenate([[0], np.cumsum(nvec)])
-            graph = graph.expand_outputs(ComponentValues.layout(nvec))
+            offsets = value_offsets(nvec)
+            graph = graph.expand_outputs(value_layout(nvec))
             combine = torch.zeros(n_joint, int(offsets[-1]))
             combine.scatter_(1, torch.as_tensor(JointActionCodec(nvec).table() + offsets[:-1]), 1.0)
             self.register_buffer("combine", combine, persistent=False)
@@ -145,7 +144,7 @@ class ComponentValues(nn.Module):
     def __init__(self, nvec):
         super().__init__()
         nvec = [int(n) for n in nvec]
-        width, offsets = max(nvec), np.concatenate([[0], np.cumsum(nvec)])
+        width, offsets = max(nvec), value_offsets(nvec)
         # (K, max n_k) positions into the values with a -inf column appended, so components of any sizes line up
         index = np.full((len(nvec), width), offsets[-1])
         for k, n in enumerate(nvec):
@@ -153,12 +152,6 @@ class ComponentValues(nn.Module):
         self.register_buffer("index", torch.as_tensor(index), persistent=False)
         self.register_buffer("nvec", torch.as_tensor(nvec), persistent=False)
         self.sizes = tuple(nvec)
-
-    @staticmethod
-    def layout(nvec) -> list[list[int]]:
-        """For each component, the positions of its values among the ``sum n_k`` outputs."""
-        offsets = np.concatenate([[0], np.cumsum([int(n) for n in nvec])])
-        return [list(range(offsets[k], offsets[k + 1])) for k in range(len(offsets) - 1)]
 
     def by_component(self, q: torch.Tensor) -> torch.Tensor:
         """``(B, K, max n_k)``, -inf where a component has fewer values."""

@@ -26,7 +26,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from rllib_factored import schema
-from rllib_factored.graph import FactoredGraph
+from rllib_factored.graph_source import as_graph
 
 ACTIVATIONS: dict[str, Callable[[torch.Tensor], torch.Tensor]] = {
     "tanh": torch.tanh, "relu": F.relu, "elu": F.elu, "silu": F.silu, "swish": F.silu, "gelu": F.gelu,
@@ -85,7 +85,7 @@ class FactoredMLP(nn.Module):
         if activation not in ACTIVATIONS:
             raise ValueError(f"FactoredMLP activation {activation!r} is not one of {sorted(ACTIVATIONS)}")
         hidden_sizes = list(schema.sizes("FactoredMLP hidden_sizes", hidden_sizes, allow_empty=True))
-        self.graph = _as_graph(graph)
+        self.graph = as_graph(graph, "FactoredMLP graph", masks=True)
         self.hidden_sizes, self.activation = hidden_sizes, activation
         self._act = ACTIVATIONS[activation]
         self.n_inputs, self.n_outputs = self.graph.n_inputs, self.graph.n_outputs
@@ -212,15 +212,6 @@ class SharedMLP(FactoredMLP):
 
 _BY_MODE = {cls.mode: cls for cls in (MaskedMLP, IndependentMLP, SharedMLP)}
 MODES = tuple(_BY_MODE)
-
-
-def _as_graph(graph) -> FactoredGraph:
-    if isinstance(graph, FactoredGraph):
-        return graph
-    if isinstance(graph, dict):
-        return FactoredGraph.from_dict(graph)
-    mask = graph.detach().cpu().numpy() if isinstance(graph, torch.Tensor) else np.asarray(graph)
-    return FactoredGraph.from_matrix(mask)
 
 
 def _mlp(sizes: Sequence[int]) -> nn.ModuleList:

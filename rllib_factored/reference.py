@@ -4,7 +4,7 @@
 
 The model_config and FactoredMCTS keys come from their schema fields (:mod:`rllib_factored.schema`), the modes
 from the Factored NN's classes, the envs from :data:`rllib_factored.envs.ENV_SPECS` and their classes, the key
-translations from :mod:`rllib_factored.experiment`, the suites and presets from
+translations from :mod:`rllib_factored.classic_keys`, the suites and presets from
 :mod:`rllib_factored.benchmark`, the tuned examples from each file's first comment line.
 """
 
@@ -14,7 +14,7 @@ import importlib
 import inspect
 import re
 
-from rllib_factored import benchmark, experiment, schema
+from rllib_factored import benchmark, classic_keys, schema
 from rllib_factored.envs import ENV_SPECS
 from rllib_factored.factored_mcts import MCTSConfig
 from rllib_factored.model_config import FactoredModelConfig
@@ -40,9 +40,9 @@ def _envs() -> str:
 
 def _translations() -> str:
     rows = ["| old key | RLlib 2.60 |", "|---|---|"]
-    rows += [f"| `{old}` | `{new}` |" for old, new in experiment.RENAMED.items()]
-    rows += [f"| stop `{old}` | stop `{new}` |" for old, new in experiment.STOP_RENAMED.items()]
-    rows += [f"| `{old}` | removed: {why} |" for old, why in experiment.REMOVED.items()]
+    rows += [f"| `{old}` | `{new}` |" for old, new in classic_keys.RENAMED.items()]
+    rows += [f"| stop `{old}` | stop `{new}` |" for old, new in classic_keys.STOP_RENAMED.items()]
+    rows += [f"| `{old}` | removed: {why} |" for old, why in classic_keys.REMOVED.items()]
     return "\n".join(rows)
 
 

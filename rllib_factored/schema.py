@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import json
 from typing import Any, Callable, Iterable, Mapping
 
 
@@ -136,4 +137,17 @@ def mapping(name: str, value):
 def text(name: str, value):
     if not isinstance(value, str) or not value:
         raise ValueError(f"{name} must be a non-empty string, got {value!r}")
+    return value
+
+
+def json_object(name: str, text: str | None) -> dict:
+    """A command-line flag's JSON object (``--config '{...}'``); not given: ``{}``."""
+    if text is None:
+        return {}
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{name} is not valid JSON ({e.msg} at character {e.pos}): {text!r}") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"{name} must be a JSON object, got {text!r}")
     return value

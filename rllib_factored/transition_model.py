@@ -14,8 +14,10 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from rllib_factored.envs.access import env_graph
 from rllib_factored.graph import TransitionGraph
 from rllib_factored.nn import FactoredMLP
+from rllib_factored.transitions import Transitions
 
 
 class TransitionModel(nn.Module):
@@ -82,9 +84,6 @@ def transition_row(obs, action, next_obs, info, terminated) -> tuple[np.ndarray,
 
 def random_transitions(env_id: str, n: int, seed: int, **env_kwargs):
     """``n`` random-action transitions of ``env_id``: (its transition graph, inputs, targets), in the layout of
-    :class:`rllib_factored.discovery.Transitions`, which collects them."""
-    from rllib_factored.discovery import Transitions
-    from rllib_factored.model_config import env_graph
-
+    :class:`rllib_factored.transitions.Transitions`, which collects them."""
     data = Transitions.collect(env_id, n, env_kwargs, seed=seed)
     return env_graph(env_id, env_kwargs, "transition"), data.inputs, data.targets

@@ -9,9 +9,10 @@ from ray import tune
 from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
 from rllib_factored.analysis import (final_returns, learning_curves, load_experiments, load_results,
-                                     plot_learning_curves, sample_efficiency, save_results, stopped_at,
+                                     sample_efficiency, save_results, stopped_at,
                                      trial_variant)
 from rllib_factored.cli import main
+from rllib_factored.plots import plot_learning_curves
 from rllib_factored.rl_modules import FactoredPPOModule
 
 pytestmark = pytest.mark.slow

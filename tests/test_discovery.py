@@ -12,9 +12,11 @@ import yaml
 
 import rllib_factored  # noqa: F401  (registers the envs)
 from rllib_factored.cli import main
-from rllib_factored.discovery import Discovery, Transitions, check_graph, discover, edges_of, recovery
+from rllib_factored.discovery import Discovery, check_graph, discover, edges_of, recovery
+from rllib_factored.envs.access import env_graph
 from rllib_factored.graph import FactoredGraph, TransitionGraph, policy_graph, transition_graph, value_graph
-from rllib_factored.model_config import env_graph
+from rllib_factored.plots import draw_graph
+from rllib_factored.transitions import Transitions
 
 OBS = {f"x{i}": [i] for i in range(6)}
 ACT = {"a0": [0], "a1": [1]}
@@ -186,7 +188,7 @@ def test_draw_marks_the_edges_that_differ(tmp_path, found):
     wrong = dict(TRUTH.parents, r1=["x3", "x5"])
     graph = TransitionGraph(TRUTH.inputs, TRUTH.outputs, wrong, observation=TRUTH.observation,
                             action=TRUTH.action, rewards=TRUTH.rewards)
-    figure = graph.draw(tmp_path / "g.png", reference=found.graph)
+    figure = draw_graph(graph, tmp_path / "g.png", reference=found.graph)
     labels = [line.get_label() for line in figure.axes[0].lines]
     assert labels.count("only here") == 1 and "only in the reference" not in labels
     assert (tmp_path / "g.png").stat().st_size > 1000

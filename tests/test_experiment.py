@@ -10,8 +10,9 @@ from ray.rllib.evaluation.postprocessing import Postprocessing, compute_advantag
 from ray.rllib.policy.sample_batch import SampleBatch
 from ray.rllib.utils.postprocessing.value_predictions import compute_value_targets
 
-from rllib_factored.experiment import from_spec, load_file, mean_std_filter
-from rllib_factored.model_config import env_graph
+from rllib_factored.classic_keys import mean_std_filter
+from rllib_factored.experiment import from_spec, load_file
+from rllib_factored.envs.access import env_graph
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "tuned_examples"
 

@@ -9,6 +9,7 @@ import yaml
 from rllib_factored import FactoredGraph, transition_graph, value_graph
 from rllib_factored.envs.multi_cartpole import MultiCartPoleEnv
 from rllib_factored.graph import TransitionGraph
+from rllib_factored.plots import draw_graph
 
 TWO_CARTS = {"inputs": {"cart0": [0, 1, 2, 3], "cart1": [4, 5, 6, 7]},
              "outputs": {"push0": [0], "push1": [1]},
@@ -73,7 +74,7 @@ def test_str_lists_every_output_with_its_parents():
 
 def test_draw_saves_a_png_with_one_edge_per_parent(tmp_path):
     g = FactoredGraph({"a": [0], "b": [1], "c": [2]}, {"x": [0], "y": [1]}, {"x": ["a", "b"], "y": ["c"]})
-    fig = g.draw(tmp_path / "graph.png")
+    fig = draw_graph(g, tmp_path / "graph.png")
     assert (tmp_path / "graph.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     edges = [line for line in fig.axes[0].lines]
     assert len(edges) == 3

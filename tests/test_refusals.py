@@ -171,8 +171,9 @@ def _own_dqn_learner():
 
 
 def _check_policy_graph_without_groups():
-    from rllib_factored.discovery import Transitions, check_graph
-    from rllib_factored.model_config import env_graph
+    from rllib_factored.discovery import check_graph
+    from rllib_factored.transitions import Transitions
+    from rllib_factored.envs.access import env_graph
 
     env, config = "rllib_factored/BitFlip-v0", {"n_bits": 2}
     check_graph(env_graph(env, config, "policy"), Transitions.collect(env, 60, config))

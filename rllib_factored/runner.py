@@ -1,0 +1,226 @@
+"""The Tune runner behind ``rllib train`` and ``rllib benchmark``: experiments run one after the other on a local
+Ray or a cluster, each fitted to the resources there, with a line per iteration and the report at the end.
+
+:func:`run` starts Ray and runs the experiments (:func:`train` each: a new Tune run, or with ``resume`` the
+interrupted one going on); :func:`fit_resources` keeps a trial that asks for more than a local Ray has from
+waiting forever; :class:`ProgressLines` is the progress output. The exit status: 0, 1 (a trial failed), 2 (a
+mistake, one line) or 130 (interrupted: go on with ``--resume``).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import sys
+import time
+from pathlib import Path
+
+import ray
+from ray import tune
+from ray.tune import Callback
+
+from rllib_factored import compare, upstream
+from rllib_factored.analysis import save_results
+from rllib_factored.experiment import Experiment
+
+
+def run(experiments: list[Experiment], address: str | None = None, resume: bool = False,
+        exact_resources: bool = False, save: Path | None = None) -> int:
+    """Runs the experiments one after the other on a local Ray or the cluster at ``address`` (default
+    ``RAY_ADDRESS``), fitting each to a local Ray's CPUs unless ``exact_resources`` (:func:`fit_resources`), each
+    one's curves saved under ``save`` if given; the exit status: 0, or 2 with a one-line error."""
+    import ray
+
+    attached = bool(address or os.environ.get("RAY_ADDRESS"))
+    ray.init(address=address, include_dashboard=False, log_to_driver=False)  # address None -> RAY_ADDRESS
+    try:
+        for experiment in experiments:
+            fit_resources(experiment, ray.cluster_resources(), attached, exact_resources)
+        for experiment in experiments:
+            results = train(experiment, resume=resume, save=save)
+            stopped = unfinished(results)
+            if stopped:
+                print(f"rllib: interrupted: {len(stopped)} trial(s) of {experiment.name!r} did not finish; go on with "
+                      f"the same command and --resume", file=sys.stderr)
+                return 130
+            if any(r.error is not None for r in results):
+                return 1
+    except ValueError as e:
+        print(f"rllib: error: {e}", file=sys.stderr)
+        return 2
+    finally:
+        ray.shutdown()
+    return 0
+
+
+def fit_resources(experiment: Experiment, cluster: dict, attached: bool, exact: bool = False) -> None:
+    """A trial that asks more than Ray has would wait forever in Tune.
+
+    On a local Ray an RLlib trial whose env runners do not fit samples on the learner's process instead, with the
+    same number of envs in total (``num_env_runners=0``, ``num_envs_per_env_runner`` = runners x envs each): the
+    parallelism changes, not the algorithm; one line says so. ``exact`` (``--exact-resources``) keeps the request
+    and makes it an error naming the setting. On an attached cluster, which an autoscaler may grow, the request
+    stands and a warning says what it needs.
+    """
+    short = _shortfall(experiment, cluster)
+    if short is None:
+        return
+    config = experiment.config
+    runners, envs = getattr(config, "num_env_runners", 0), getattr(config, "num_envs_per_env_runner", 1)
+    if not attached and not exact and isinstance(runners, int) and runners > 0 and isinstance(envs, int):
+        config.env_runners(num_env_runners=0, num_envs_per_env_runner=runners * envs)
+        print(f"rllib: {experiment.name}: {short}; sampling on the learner's process instead, with the same "
+              f"{runners * envs} envs (num_env_runners=0, num_envs_per_env_runner={runners * envs}); "
+              f"--exact-resources keeps the request", flush=True)
+        short = _shortfall(experiment, cluster)
+        if short is None:
+            return
+    message = (f"experiment {experiment.name!r}: {short}; lower it, e.g. --config '{{\"num_env_runners\": 0}}'")
+    if attached:
+        print(f"rllib: warning: {message}", file=sys.stderr)
+        return
+    raise ValueError(message)
+
+
+def _shortfall(experiment: Experiment, cluster: dict) -> str | None:
+    """What the first trial that does not fit asks for, in words; None when every trial fits."""
+    for config in experiment.trial_configs():
+        request = experiment.trainable.default_resource_request(config)
+        if request is None:  # a plain Tune trainable: one CPU
+            continue
+        for resource, amount in request.required_resources.items():
+            if amount > cluster.get(resource, 0):
+                return (f"a trial needs {amount:g} {resource} (num_env_runners={config.num_env_runners}, plus the "
+                        f"learner), but Ray has {cluster.get(resource, 0):g}")
+    return None
+
+
+def check_resumable(experiments: list[Experiment]) -> None:
+    """``--resume`` with no saved run for any of the experiments is a mistake (a wrong --storage-path, say)."""
+    if not any(tune.Tuner.can_restore(run_path(e)) for e in experiments):
+        raise ValueError("no run to resume: " + ", ".join(f"experiment {e.name!r} has none in {run_path(e)}"
+                                                          for e in experiments))
+
+
+def run_path(experiment: Experiment) -> str:
+    """Where Tune writes the experiment's run: ``<storage path>/<name>``."""
+    return os.path.join(os.path.abspath(experiment.storage_path or os.path.expanduser("~/ray_results")),
+                        experiment.name)
+
+
+def train(experiment: Experiment, resume: bool = False, save: Path | None = None):
+    """Runs one experiment with Tune, or with ``resume`` goes on with its interrupted run where there is one;
+    prints a line per iteration and, at the end, where the results are, their report, and with ``save`` the file
+    its curves were saved in."""
+    path = run_path(experiment)
+    if resume and tune.Tuner.can_restore(path):
+        tuner = tune.Tuner.restore(path, experiment.trainable, resume_errored=True)
+    else:
+        tuner = tune.Tuner(
+            experiment.trainable, param_space=experiment.config,
+            tune_config=tune.TuneConfig(num_samples=experiment.num_samples),
+            run_config=tune.RunConfig(
+                name=experiment.name, storage_path=os.path.dirname(path), stop=experiment.stop, verbose=0,
+                callbacks=[ProgressLines(experiment.stop, len(experiment.trial_configs()))],
+                checkpoint_config=tune.CheckpointConfig(checkpoint_frequency=experiment.checkpoint_freq,
+                                                        checkpoint_at_end=experiment.checkpoint_at_end,
+                                                        num_to_keep=experiment.keep_checkpoints_num)))
+    results = tuner.fit()
+    if resume:
+        for r in results:
+            upstream.rewrite_progress_csv(r.path)
+    errors = [r for r in results if r.error]
+    print(f"{experiment.name}: {len(results)} trial(s), {len(errors)} failed; results in {path}", flush=True)
+    for r in errors:
+        print(f"  failed: {r.path}: {error_cause(r.error)}", file=sys.stderr)
+    try:
+        df = compare.load(path)
+    except ValueError:  # no trial reported a return yet (interrupted in its first iteration)
+        print(f"{experiment.name}: no reported returns to compare yet", flush=True)
+        return results
+    left_out = unfinished(results)
+    if left_out:  # an interrupted run: a report over the trials that ended, not over where the others stopped
+        print(f"{experiment.name}: {len(left_out)} trial(s) did not finish; the report and saved curves leave them "
+              f"out (--resume finishes them)", flush=True)
+        df = df[~df["trial"].isin(left_out)]
+        if df.empty:
+            print(f"{experiment.name}: no finished trial to compare yet", flush=True)
+            return results
+    print(compare.report(df, experiment.name), flush=True)
+    if save is not None:
+        print(f"{experiment.name}: curves saved in {save_results(df, Path(save) / f'{experiment.name}.csv.gz')}",
+              flush=True)
+    return results
+
+
+def unfinished(results) -> set[str]:
+    """The trial ids (``analysis``'s ``trial`` column) of the trials an interruption stopped: no error, not done; a
+    trial that never started has no id and no rows."""
+    return {(r.metrics or {}).get("trial_id", "") for r in results
+            if r.error is None and not (r.metrics or {}).get("done")}
+
+
+def error_cause(error: BaseException) -> str:
+    """The one line that says why a trial failed: the original exception's, not Ray's wrapper around it."""
+    cause = getattr(error, "cause", None)  # RayTaskError keeps the exception raised in the trial
+    if isinstance(cause, BaseException) and cause is not error:
+        return error_cause(cause)
+    lines = [line.strip() for line in str(error).splitlines() if line.strip()]
+    raised = [line for line in lines if re.match(r"^[\w.]+(Error|Exception|Interrupt)\b.*:", line)]
+    return raised[-1] if raised else f"{type(error).__name__}: {lines[-1] if lines else ''}"
+
+
+#: Stop keys that measure how far a trial has come (a return threshold does not).
+PROGRESS_KEYS = ("num_env_steps_sampled_lifetime", "training_iteration", "time_total_s")
+
+
+class ProgressLines(Callback):
+    """A line per trial start (its grid point) and per training iteration: steps (of the stop's, where it stops on
+    steps), return, time per iteration, and an estimate of the time left for the whole run. In a resumed run the
+    trials that had finished count as done and the estimate comes from the progress made since the resume."""
+
+    def __init__(self, stop: dict | None = None, n_trials: int = 1):
+        self._start = time.time()
+        self._stop = {k: v for k, v in (stop or {}).items() if k in PROGRESS_KEYS and isinstance(v, (int, float))}
+        self._n_trials, self._done, self._base = max(n_trials, 1), {}, {}
+
+    def setup(self, **info):  # the run's start, also when a resumed run brings this callback back
+        self._start, self._done, self._base = time.time(), {}, {}
+
+    def on_trial_start(self, iteration, trials, trial, **info):
+        point = ", ".join(f"{k}={v}" for k, v in (trial.evaluated_params or {}).items())
+        print(f"{trial.trial_id} started{': ' + point if point else ''}", flush=True)
+        self._base[trial.trial_id] = self._fraction(trial.last_result or {})  # a restored trial starts part-way
+
+    def on_trial_result(self, iteration, trials, trial, result, **info):
+        ret = result.get("env_runners", {}).get("episode_return_mean")
+        ret = f"{ret:9.3f}" if isinstance(ret, (int, float)) else "        -"
+        steps = result.get("num_env_steps_sampled_lifetime", 0)
+        target = self._stop.get("num_env_steps_sampled_lifetime")
+        of = f" / {int(target):,}" if target else ""
+        line = (f"[{time.time() - self._start:7.1f}s] {trial.trial_id} iter {result.get('training_iteration', 0):4d}"
+                f"  steps {int(steps):>9,}{of}  return {ret}  ({result.get('time_this_iter_s', 0):.1f}s/iter)")
+        if self._stop:
+            done = self._fraction(result)
+            if done < self._base.get(trial.trial_id, 0.0):  # restored without a checkpoint: it started over
+                self._base[trial.trial_id] = 0.0
+            self._done[trial.trial_id] = done
+            line += f"  {self._eta(trials)}"
+        print(line, flush=True)
+
+    def _fraction(self, result: dict) -> float:
+        return min(max((result.get(k, 0) / v for k, v in self._stop.items()), default=0.0), 1.0)
+
+    def _eta(self, trials) -> str:
+        """The run's time left: the fraction of all trials' budgets done (a trial finished before a resume counts
+        whole), at the pace of the progress made in this process."""
+        finished = {t.trial_id for t in trials if t.status == "TERMINATED"} - set(self._done)
+        done = (len(finished) + sum(self._done.values())) / self._n_trials
+        here = sum(d - self._base.get(t, 0.0) for t, d in self._done.items()) / self._n_trials
+        if here <= 0:
+            return f"run {done:.0%}"
+        left = (time.time() - self._start) * max(1 - done, 0.0) / here
+        return f"run {done:.0%}, ~{left / 60:.0f} min left" if left >= 60 else f"run {done:.0%}, ~{left:.0f} s left"
+
+    def on_trial_error(self, iteration, trials, trial, **info):
+        print(f"{trial.trial_id} failed", flush=True)

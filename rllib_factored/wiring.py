@@ -1,0 +1,162 @@
+"""The driver's side of the factored models: an algorithm config wired to its factored model, graphs resolved.
+
+:func:`with_factored_model` is the one path from a config to a factored model, for Python users and for every
+experiment ``rllib train`` runs: it picks the model by the config's class (:func:`registry.factored_model`),
+resolves graph kinds and graph files against the config's env (:mod:`rllib_factored.graph_source`), per
+trial where the env config is searched, and sets the RLModuleSpec (new stack) or the ModelCatalog model (old
+stack). :func:`check_model_builds` builds a trial's model for its env's spaces before Ray starts, as the
+learner will.
+"""
+
+from __future__ import annotations
+
+from typing import Mapping
+
+from ray import tune
+from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+
+from rllib_factored import registry, schema, upstream
+from rllib_factored.envs.access import action_components, env_graph, with_env
+from rllib_factored.graph import FactoredGraph
+from rllib_factored.graph_source import resolve_graph
+from rllib_factored.model_config import FactoredModelConfig
+from rllib_factored.networks import FactoredQ, critic_network, policy_network
+
+#: The graph kind each graph key of model_config needs.
+KIND_OF_KEY = {"graph": "policy", "value_graph": "value"}
+
+
+def with_factored_model(config, **model_config):
+    """Gives ``config`` (an AlgorithmConfig whose ``environment(...)`` is set) the factored model; returns it.
+
+    New stack: :class:`~rllib_factored.rl_modules.FactoredPPOModule` (PPO and other policy-gradient
+    algorithms) or :class:`~rllib_factored.rl_modules.FactoredDQNModule` (DQN, FastDQN) as the RLModule, and
+    the resolved keys as ``config.rl_module(model_config=...)``, where Tune resolves searches in them. Old
+    stack: ``config.training(model={"custom_model": "factored_policy" | "factored_q", "custom_model_config":
+    ...})``. ``model_config`` takes the keys of :class:`FactoredModelConfig`, with ``graph`` / ``value_graph``
+    as graph kinds of the env, graph files or dicts, resolved here; where ``env_config`` holds a Tune search,
+    per trial (by Tune, on the driver). ``critic: none`` needs PPO's ``use_critic=False`` and vice versa.
+    """
+    if config.env is None:
+        raise ValueError("with_factored_model needs an algorithm config whose environment(...) is set")
+    model = registry.factored_model(config)
+    if hasattr(config, "use_critic"):
+        critic, _ = critic_setting(model_config.get("critic"), config.use_critic)
+        if critic is not None:
+            model_config = {**model_config, "critic": critic}
+    resolved = resolve_model_config(model_config, config.env, config.env_config, model is registry.Q)
+    if not config.enable_rl_module_and_learner:
+        return config.training(model={"custom_model": model.catalog_name, "custom_model_config": resolved})
+    if model.learner is not None:
+        use_learner(config, registry.load(model.learner))
+    return config.rl_module(rl_module_spec=RLModuleSpec(module_class=registry.load(model.module)),
+                            model_config=resolved)
+
+
+def use_learner(config, learner) -> None:
+    """Sets the config's learner to ``learner`` (FactoredDQNModule's on a MultiDiscrete action trains with
+    :class:`~rllib_factored.learners.FactoredDQNLearner`); a learner class of the user's must subclass it."""
+    current = config.learner_class
+    if isinstance(current, type) and issubclass(current, learner):
+        return
+    if current is not config.get_default_learner_class():
+        kind = registry.factored_model(config).kind
+        raise ValueError(f"learner_class {getattr(current, '__name__', current)!r}: the factored {kind} module "
+                         f"trains with {learner.__module__}.{learner.__name__}; subclass it")
+    config.training(learner_class=learner)
+
+
+def critic_setting(critic, use_critic: bool | None):
+    """PPO's ``use_critic`` and model_config's ``critic`` must say the same thing: ``(critic, use_critic)``.
+
+    One given sets the other (``critic: none`` -> ``use_critic: false`` and back); ``use_critic=None`` means
+    not given. A contradiction is an error: PPO would otherwise train against a zero baseline, or fit a critic
+    it never uses. A Tune search over critics is left to the user.
+    """
+    if schema.is_search(critic):
+        return critic, use_critic
+    if critic == "none":
+        if use_critic:
+            raise ValueError("model_config 'critic: none' but PPO's 'use_critic' is true: PPO would train against a "
+                             "zero baseline. Set use_critic: false (config.training(use_critic=False)), or choose "
+                             "a critic")
+        return critic, False
+    if use_critic is False:
+        if critic is not None:
+            raise ValueError(f"PPO's 'use_critic' is false but model_config 'critic' is {critic!r}: set "
+                             f"critic: none, or use_critic: true")
+        return "none", False
+    return critic, use_critic
+
+
+def resolve_model_config(model_config: Mapping, env, env_config: Mapping, dqn: bool) -> dict:
+    """model_config with graph kinds and files replaced by the env's graph dicts (and DQN's ``action_nvec``).
+
+    Where ``env_config`` (or ``graph``) holds a Tune search, the graphs become ``tune.sample_from`` functions
+    that Tune resolves per trial on the driver, so each trial's module gets its own env's graphs.
+    """
+    out = dict(model_config)
+    schema.check_keys(FactoredModelConfig, out, "model_config", extra=upstream.rllib_model_config_keys())
+    wanted = {"graph": out.get("graph", "policy")}
+    critic = out.get("critic")
+    if not dqn and (critic == "factored" or schema.is_search(critic) and "factored" in critic["grid_search"]):
+        wanted["value_graph"] = out.get("value_graph", "value")
+    elif "value_graph" in out:
+        wanted["value_graph"] = out["value_graph"]
+    if dqn and "action_nvec" not in out:
+        wanted["action_nvec"] = None
+    if schema.contains_search(env_config):
+        searched = [key for key, value in wanted.items() if schema.is_search(value)]
+        if searched:
+            raise ValueError(f"model_config {searched[0]!r} and env_config both hold a Tune search: a graph is "
+                             f"resolved per env, so search one of them (one experiment per env size, say)")
+        for key, value in wanted.items():
+            out[key] = tune.sample_from(_PerTrial(key, value, env))
+        return out
+    for key, value in wanted.items():
+        out[key] = _resolve(key, value, env, env_config)
+    return out
+
+
+class _PerTrial:
+    """A graph key of one trial, from that trial's env_config (a picklable ``tune.sample_from`` function)."""
+
+    def __init__(self, key: str, value, env):
+        self.key, self.value, self.env = key, value, env
+
+    def __call__(self, config):
+        return _resolve(self.key, self.value, self.env, upstream.trial_env_config(config))
+
+
+def _resolve(key: str, value, env, env_config):
+    if key == "action_nvec":
+        return list(with_env(env, env_config, action_components)) if value is None else value
+    if schema.is_search(value):
+        return {"grid_search": [_resolve(key, option, env, env_config) for option in value["grid_search"]]}
+    if isinstance(value, (str, FactoredGraph)):
+        return resolved_graph(value, KIND_OF_KEY[key], env, env_config, f"model_config {key!r}").to_dict()
+    return value  # a graph dict: the module checks it where it builds
+
+
+def resolved_graph(value, kind: str, env, env_config, where: str) -> FactoredGraph:
+    """:func:`~rllib_factored.graph_source.resolve_graph` with the env's own graphs to resolve kinds and check
+    files against."""
+    return resolve_graph(value, kind, where, lambda wanted: env_graph(env, env_config, wanted),
+                         env if isinstance(env, str) else getattr(env, "__name__", repr(env)))
+
+
+def check_model_builds(config, obs_space, action_space) -> None:
+    """Builds a trial's factored model for its env's spaces, as the learner will: its setup checks the keys."""
+    if config.enable_rl_module_and_learner:
+        spec = config.rl_module_spec
+        if spec is not None and registry.is_factored_module(spec.module_class):
+            config.get_rl_module_spec(spaces={"default_policy": (obs_space, action_space)}).build()
+        return
+    model = registry.model_named(config.model.get("custom_model"))
+    if model is None:
+        return
+    factored = FactoredModelConfig.from_model_config(config.model.get("custom_model_config"), model.kind)
+    if model is registry.Q:
+        FactoredQ(factored, obs_space, factored.component_sizes(int(action_space.n)))
+    else:
+        policy_network(factored, obs_space, action_space), critic_network(factored, obs_space)
