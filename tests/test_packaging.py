@@ -2,7 +2,9 @@
 tuned examples that ``rllib benchmark`` reads, and no top-level ``envs`` package (that name belongs to another
 project on PyPI)."""
 
+import site
 import subprocess
+import sysconfig
 import venv
 from pathlib import Path
 
@@ -20,12 +22,37 @@ CHECK = ("import importlib.util, rllib_factored.envs as e, gymnasium as gym; "
          "print(e.__file__); gym.make('rllib_factored/BitFlip-v0').reset(seed=0)")
 
 
+def venv_with_these_packages(path: Path) -> str:
+    """A new venv that sees the packages of the interpreter running the tests (``sys.executable``'s environment:
+    a user's virtualenv, or the base interpreter as CI runs it), after its own; returns its python.
+
+    ``venv.create(system_site_packages=True)`` would see the *base* interpreter's, which in a user's virtualenv
+    has none of the project's dependencies. The host's folders are listed in a ``.pth`` file, which adds them to
+    ``sys.path`` without running their own ``.pth`` files: the host's editable install of this project stays out.
+    """
+    venv.create(path, with_pip=True)
+    python = path / "bin" / "python"
+    own = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                         capture_output=True, text=True, check=True).stdout.strip()
+    host = dict.fromkeys([*site.getsitepackages(), sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]])
+    (Path(own) / "host-packages.pth").write_text("".join(f"{p}\n" for p in host if Path(p).is_dir()))
+    return str(python)
+
+
+def test_the_test_venv_sees_this_interpreters_packages(tmp_path):
+    python = venv_with_these_packages(tmp_path / "venv")
+    out = subprocess.run([python, "-c", "import torch, ray, sys; print(torch.__file__); print(sys.prefix)"],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-2000:]
+    torch_file, prefix = out.stdout.split()
+    assert Path(prefix) == tmp_path / "venv" and not Path(torch_file).is_relative_to(tmp_path)
+
+
 @pytest.mark.parametrize("editable", [False, True], ids=["install", "editable"])
 def test_install_gives_rllib_factored_envs(tmp_path, editable):
-    # the dependencies are the host's; the build backend is not: pip builds in an isolated environment with the
-    # setuptools pyproject.toml asks for, whatever setuptools the base interpreter has
-    venv.create(tmp_path / "venv", system_site_packages=True, with_pip=True)
-    python = str(tmp_path / "venv" / "bin" / "python")
+    # the dependencies are this interpreter's; the build backend is not: pip builds in an isolated environment
+    # with the setuptools pyproject.toml asks for, whatever setuptools the base interpreter has
+    python = venv_with_these_packages(tmp_path / "venv")
     source = tmp_path / "src"
     source.mkdir()
     for name in ("pyproject.toml", "README.md", "rllib_factored", "envs", "tuned_examples"):  # an sdist's contents
