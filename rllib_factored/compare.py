@@ -48,13 +48,13 @@ def report(df: pd.DataFrame, name: str) -> str:
              f"wall time per trial {last['time_s'].min():.0f}-{last['time_s'].max():.0f} s",
              "final return (mean ± std over seeds):"]
     finals = final_returns(df)
-    lines += [f"  {r['env_config']:<32} {r['variant']:<9} {r['mean']:9.3f} ± {r['std']:7.3f}  ({int(r['count'])} seeds)"
+    lines += [f"  {r['env_config']:<32} {r['variant']:<9} {_mean(r, '9.3f', '7.3f')}  ({_seeds(r)})"
               for _, r in finals.iterrows()]
     for key, group in finals.groupby(["env_config", "mode", "critic"]):
         by = {r["variant"]: r for _, r in group.iterrows()}
         if {"factored", "ordinary"} <= set(by):
             f, o = by["factored"], by["ordinary"]
-            lines.append(f"  {key[0]}: factored {f['mean']:.2f} ± {_std(f)} vs ordinary {o['mean']:.2f} ± {_std(o)}")
+            lines.append(f"  {key[0]}: factored {_mean(f, '.2f', '.2f')} vs ordinary {_mean(o, '.2f', '.2f')}")
     curves = learning_curves(df)
     efficiency = sample_efficiency(curves)
     if len(efficiency):
@@ -70,13 +70,18 @@ def report(df: pd.DataFrame, name: str) -> str:
                      f"{row['factored_final']:.3f}: {when}")
     if df["model_loss"].notna().any():
         lines += ["final held-out model loss (mean ± std over seeds):"]
-        lines += [f"  {r['env_config']:<32} {r['variant']:<9} {r['mean']:.4g} ± {r['std']:.2g}"
+        lines += [f"  {r['env_config']:<32} {r['variant']:<9} {_mean(r, '.4g', '.2g')}"
                   for _, r in final_returns(df, "model_loss").iterrows()]
     return "\n".join(lines)
 
 
-def _std(row) -> str:
-    return "-" if pd.isna(row["std"]) else f"{row['std']:.2f}"
+def _mean(row, mean: str, std: str) -> str:
+    """``mean ± std`` over seeds; one seed has no spread, and none is printed."""
+    return f"{row['mean']:{mean}}" + (f" ± {row['std']:{std}}" if row["count"] > 1 else "")
+
+
+def _seeds(row) -> str:
+    return "1 seed" if row["count"] == 1 else f"{int(row['count'])} seeds"
 
 
 def plots(df: pd.DataFrame, folder: Path, name: str) -> list[Path]:

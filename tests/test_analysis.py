@@ -1,5 +1,7 @@
 """Analysis on real Tune experiment folders whose learning curves have known answers."""
 
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -143,3 +145,13 @@ def test_stopped_at_keeps_each_trial_up_to_its_first_report_at_or_past_the_budge
         stopped_at(df, 4200)
     with pytest.raises(ValueError, match="positive"):
         stopped_at(df, 0)
+
+
+def test_the_report_of_one_seed_prints_no_spread():
+    from rllib_factored.compare import report
+
+    df = load_results([Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "ppo-bitflip-2-local.csv.gz"])
+    one = df[df["seed"] == df["seed"].min()]
+    text = report(one, "one seed")
+    assert "(1 seed)" in text and "nan" not in text and "±" not in text.split("over seeds):", 1)[1]
+    assert "± " in report(df, "all seeds") and "seeds)" in report(df, "all seeds")
