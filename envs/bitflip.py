@@ -86,3 +86,8 @@ class BitFlipEnv(FactoredEnv, gym.Env):
             done_parents=[*obs, *act],
             sharing={"next_bit": [f"next_bit{i}" for i in n], "next_target": [f"next_target{i}" for i in n],
                      "reward": [f"reward{i}" for i in n]})
+
+
+def optimal_return(n_bits: int) -> float:
+    """BitFlip's optimal return: the expected number of wrong bits of an episode's start (never all right)."""
+    return n_bits / 2 / (1 - 2.0 ** -n_bits)

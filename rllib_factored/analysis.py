@@ -22,6 +22,7 @@ import numpy as np
 import pandas as pd
 
 from rllib_factored import registry, upstream
+from rllib_factored.envs.bitflip import optimal_return
 
 STEPS, RETURN, LOSS, TIME = ("num_env_steps_sampled_lifetime", "env_runners/episode_return_mean", "model_loss_held_out",
                              "time_total_s")
@@ -176,3 +177,43 @@ def final_returns(df: pd.DataFrame, value: str = "episode_return") -> pd.DataFra
 
 def _describe(env_config: dict) -> str:
     return ", ".join(f"{k}={v}" for k, v in sorted(env_config.items()) if k not in ("joint_action",)) or "-"
+
+
+# ------------------------------------------------------------------ runs against the best return there is
+def env_setting(env_config: str, key: str) -> int | None:
+    """An int setting of a results table's ``env_config`` column (``"n_bits=16"``), or None where it is not set."""
+    return int(env_config.split(f"{key}=")[1].split(",")[0]) if f"{key}=" in env_config else None
+
+
+def best_return(env_config: str) -> float | None:
+    """The most an episode can return: BitFlip's optimum, or Multi-CartPole's episode length (each step returns
+    the fraction of cartpoles upright, at most 1); None for any other env."""
+    if env_setting(env_config, "n_bits") is not None:
+        return optimal_return(env_setting(env_config, "n_bits"))
+    if env_setting(env_config, "num_cartpoles") is not None and env_setting(env_config, "max_episode_steps") is not None:
+        return float(env_setting(env_config, "max_episode_steps"))
+    return None
+
+
+def seed_line(seed: int, runs, best: float) -> str:
+    """One seed's final return, when it first reached 90% of the optimum, its collapses (the times it fell below
+    half the optimum after that: a diverging Q flips every bit the wrong way), each with how long it stayed down,
+    and the learner's largest Q value over the run where the table has it (BitFlip's true values are at most
+    n/2, Multi-CartPole's 1 / (1 - gamma))."""
+    run = runs.sort_values("env_steps")
+    steps, returns = run["env_steps"].to_numpy(), run["episode_return"].to_numpy()
+    line = f"seed {seed}: final {returns[-1]:7.2f} ({returns[-1] / best:.2f})"
+    reached = np.flatnonzero(returns >= 0.9 * best)
+    if not len(reached):
+        line += ", never at 90%"
+    else:
+        line += f", 90% at {int(steps[reached[0]]):,}"
+        down = returns[reached[0]:] < 0.5 * best
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], down.astype(int), [0]])))  # where runs of True start, end
+        collapses = [(int(steps[reached[0] + a]), int(steps[reached[0] + b]) if reached[0] + b < len(steps) else None)
+                     for a, b in zip(edges[::2], edges[1::2])]
+        line += ", no collapse" if not collapses else ", below half at " + ", ".join(
+            f"{a:,}-{b:,}" if b is not None else f"{a:,}-end" for a, b in collapses)
+    if "q_max" in run and run["q_max"].notna().any():
+        line += f"; qf_max peak {run['q_max'].max():,.0f}"
+    return line

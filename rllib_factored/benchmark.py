@@ -3,7 +3,6 @@
     rllib benchmark SUITE|EXPERIMENT [--preset smoke|local|long|paper] [--sizes N ...] [--storage-path DIR]
                                      [--address ADDR] [--resume]
 
-(``python benchmarks/suite.py ...`` is the same command.)
 
 Every experiment is a tuned example (tuned_examples/, one source of truth for hyperparameters), narrowed to the
 figure's env sizes; a preset only changes the budget and the number of seeds:
@@ -51,7 +50,7 @@ EXPERIMENTS = {
     "ppo-halfcheetah": ("halfcheetah.yaml", "halfcheetah-ppo", None, None),                   # Fig. 6a
     "ppo-ant": ("ant.yaml", "ant-ppo", None, None),                                           # Fig. 6b
     "ppo-humanoid": ("humanoid.yaml", "humanoid-ppo-table5", None, None),                     # Fig. 6c
-    # beyond the paper: factored DQN on MultiDiscrete actions too large to enumerate (benchmarks/large_actions.py)
+    # beyond the paper: factored DQN on MultiDiscrete actions too large to enumerate (benchmarks/studies/large_actions.py)
     "dqn-bitflip-large": ("bitflip_dqn_large.yaml", "bitflip-dqn-large", [16, 32, 64], "n_bits"),
     "dqn-bitflip-large-ordinary": ("bitflip_dqn_large.yaml", "bitflip-dqn-large-ordinary", [8, 12, 16], "n_bits"),
     "dqn-multi-cartpole-16": ("bitflip_dqn_large.yaml", "multi-cartpole-16-dqn", None, None),

@@ -59,11 +59,11 @@ class Experiment:
                                else type(self.config).from_dict(resolved))
         return configs
 
-    def check(self) -> None:
+    def check(self) -> int:
         """Every trial as it will run, checked here on the driver before Tune starts one: its config's values,
         that its env can be made, that its factored model builds for the env's spaces (model_config's keys, the
-        graph's sizes) or that FactoredMCTS's graph and actions fit its env. A mistake is a ValueError naming
-        the experiment, not a trial failure."""
+        graph's sizes) or that FactoredMCTS's graph and actions fit its env; returns the number of trials checked.
+        A mistake is a ValueError naming the experiment, not a trial failure."""
         where = f"experiment {self.name!r}"
         spaces: dict[str, tuple] = {}
         try:
@@ -85,6 +85,7 @@ class Experiment:
                 check_model_builds(config, *spaces[key])
             except ValueError as e:
                 raise ValueError(f"{where}: {e}") from None
+        return len(trials)
 
 
 def load_file(path, overrides: Mapping | None = None, stop: Mapping | None = None,

@@ -29,8 +29,6 @@ def run(experiments: list[Experiment], address: str | None = None, resume: bool 
     """Runs the experiments one after the other on a local Ray or the cluster at ``address`` (default
     ``RAY_ADDRESS``), fitting each to a local Ray's CPUs unless ``exact_resources`` (:func:`fit_resources`), each
     one's curves saved under ``save`` if given; the exit status: 0, or 2 with a one-line error."""
-    import ray
-
     attached = bool(address or os.environ.get("RAY_ADDRESS"))
     ray.init(address=address, include_dashboard=False, log_to_driver=False)  # address None -> RAY_ADDRESS
     try:

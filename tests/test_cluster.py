@@ -9,13 +9,12 @@ import json
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
 pytestmark = [pytest.mark.slow, pytest.mark.cluster]
 
-SUITE = Path(__file__).resolve().parents[1] / "benchmarks" / "suite.py"
+RLLIB = [sys.executable, "-m", "rllib_factored.cli"]  # the rllib command, by the interpreter under test
 SUBNET = "10.213.47"
 
 
@@ -53,7 +52,7 @@ def two_node_cluster(ray_nodes):
 
 def test_smoke_suite_trials_run_on_both_nodes(two_node_cluster, tmp_path):
     head, address, env = two_node_cluster
-    out = subprocess.run(["ip", "netns", "exec", head, sys.executable, str(SUITE), "dqn-bitflip", "--preset", "smoke",
+    out = subprocess.run(["ip", "netns", "exec", head, *RLLIB, "benchmark", "dqn-bitflip", "--preset", "smoke",
                           "--address", address, "--storage-path", str(tmp_path)],
                          capture_output=True, text=True, timeout=900, env=env)
     assert out.returncode == 0, out.stderr[-3000:]

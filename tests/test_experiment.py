@@ -169,8 +169,13 @@ def all_experiments():
     return [e for path in sorted(glob.glob(str(EXAMPLES / "*.yaml"))) for e in load_file(path)]
 
 
-def test_every_table_has_its_experiments():
-    assert sorted(e.name for e in all_experiments()) == sorted([*PPO_TABLES, *DQN_TABLE, *MCTS_TABLES, *LARGE_DQN])
+def test_every_experiment_the_benchmarks_run_is_a_tuned_example_whose_table_is_checked_here():
+    from rllib_factored.benchmark import EXPERIMENTS
+
+    by_file = {(Path(path).name, e.name) for path in sorted(glob.glob(str(EXAMPLES / "*.yaml"))) for e in load_file(path)}
+    assert {(file, name) for file, name, _, _ in EXPERIMENTS.values()} <= by_file  # the suites' names resolve
+    unchecked = {name for _, name in by_file} - {*PPO_TABLES, *DQN_TABLE, *MCTS_TABLES, *LARGE_DQN}
+    assert not unchecked, f"tuned examples whose appendix values no test checks: {sorted(unchecked)}"
 
 
 @pytest.mark.parametrize("experiment", [e for e in all_experiments() if e.name in MCTS_TABLES], ids=lambda e: e.name)
@@ -225,7 +230,8 @@ def test_tuned_example_trials_carry_the_tables_values(experiment):
 
 @pytest.mark.parametrize("experiment", all_experiments(), ids=lambda e: e.name)
 def test_every_tuned_example_passes_the_drivers_checks(experiment):
-    experiment.check()  # each trial's env made, its model built for the env's spaces, RLlib's validation passed
+    # each trial's env made, its model built for the env's spaces, RLlib's validation passed
+    assert experiment.check() == len(experiment.trial_configs())
 
 
 CLASSIC = Path(__file__).resolve().parent / "classic"

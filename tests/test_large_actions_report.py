@@ -1,4 +1,5 @@
-"""benchmarks/large_actions.py report: the per-seed lines that RESULTS.md's large-action section quotes."""
+"""The large-action study's report: the per-seed lines that RESULTS.md's large-action section quotes
+(rllib_factored.analysis, BitFlip's optimum), and its plot (benchmarks/studies/large_actions.py)."""
 
 import importlib.util
 from pathlib import Path
@@ -6,7 +7,11 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "large_actions.py"
+from rllib_factored.analysis import best_return, seed_line
+from rllib_factored.envs.bitflip import optimal_return
+
+SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "studies" / "large_actions.py"
+RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "results"
 
 
 @pytest.fixture(scope="module")
@@ -21,30 +26,30 @@ def run(returns):
     return pd.DataFrame({"env_steps": [1000 * (i + 1) for i in range(len(returns))], "episode_return": returns})
 
 
-def test_optimum_is_the_expected_number_of_wrong_bits(large_actions):
-    assert large_actions.optimum(1) == pytest.approx(1.0)  # one bit: always wrong at the start, else it is done
-    assert large_actions.optimum(2) == pytest.approx(4 / 3)  # 1, 1 or 2 wrong bits, equally likely
-    assert large_actions.optimum(64) == pytest.approx(32.0)
+def test_optimum_is_the_expected_number_of_wrong_bits():
+    assert optimal_return(1) == pytest.approx(1.0)  # one bit: always wrong at the start, else it is done
+    assert optimal_return(2) == pytest.approx(4 / 3)  # 1, 1 or 2 wrong bits, equally likely
+    assert optimal_return(64) == pytest.approx(32.0)
 
 
-def test_a_seed_line_gives_its_first_90_percent_and_every_collapse_after_it(large_actions):
-    line = large_actions.seed_line(3, run([0.0, 3.0, 7.5, 8.0, 2.0, 1.0, 8.0, 3.0]), best=8.0)
+def test_a_seed_line_gives_its_first_90_percent_and_every_collapse_after_it():
+    line = seed_line(3, run([0.0, 3.0, 7.5, 8.0, 2.0, 1.0, 8.0, 3.0]), best=8.0)
     # 1,000 and 2,000 are below half before the seed first reached 90%: learning, not a collapse
     assert line == "seed 3: final    3.00 (0.38), 90% at 3,000, below half at 5,000-7,000, 8,000-end"
-    assert large_actions.seed_line(0, run([1.0, 7.3, 7.9]), 8.0).endswith("90% at 2,000, no collapse")
-    assert large_actions.seed_line(1, run([1.0, 7.1]), 8.0).endswith(", never at 90%")  # 7.1 < 0.9 * 8
+    assert seed_line(0, run([1.0, 7.3, 7.9]), 8.0).endswith("90% at 2,000, no collapse")
+    assert seed_line(1, run([1.0, 7.1]), 8.0).endswith(", never at 90%")  # 7.1 < 0.9 * 8
 
 
 def test_the_plot_is_drawn_from_the_committed_curves_alone(large_actions, tmp_path):
-    results = SCRIPT.parent / "results"
+    results = RESULTS
     large_actions.plot([results / "dqn-bitflip-large-seed0-20k.csv.gz"], tmp_path / "plots" / "large.png")
     assert (tmp_path / "plots" / "large.png").stat().st_size > 10_000
     with pytest.raises(ValueError, match="no BitFlip runs"):
         large_actions.plot([results / "mcts-taxi-local.csv.gz"], tmp_path / "taxi.png")
 
 
-def test_best_return_is_known_for_bitflip_and_multi_cartpole_only(large_actions):
-    assert large_actions.best_return("n_bits=16") == pytest.approx(8.0, rel=1e-4)
-    assert large_actions.best_return("max_episode_steps=200, num_cartpoles=16") == 200.0
-    assert large_actions.best_return("num_cartpoles=16") is None  # no episode length: no bound to give
-    assert large_actions.best_return("-") is None
+def test_best_return_is_known_for_bitflip_and_multi_cartpole_only():
+    assert best_return("n_bits=16") == pytest.approx(8.0, rel=1e-4)
+    assert best_return("max_episode_steps=200, num_cartpoles=16") == 200.0
+    assert best_return("num_cartpoles=16") is None  # no episode length: no bound to give
+    assert best_return("-") is None

@@ -91,8 +91,10 @@ def curves_files() -> list[str]:
     return sorted(p.name.removesuffix(".csv.gz") for p in RESULTS.glob("*.csv.gz"))
 
 
-def test_every_committed_curves_file_is_quoted_somewhere():
-    assert set(curves_files()) <= set(QUOTED), "add the new file's RESULTS.md section to QUOTED"
+def test_every_committed_curves_file_is_quoted_somewhere_and_every_quoted_one_is_committed():
+    files, quoted = set(curves_files()), set(QUOTED)
+    assert not files - quoted, "add the new file's RESULTS.md section to QUOTED"
+    assert not quoted - files, f"QUOTED names curves that are not in {RESULTS}: {sorted(quoted - files)}"
 
 
 @pytest.mark.parametrize("name", curves_files())
@@ -129,9 +131,9 @@ def test_compare_refuses_a_budget_past_the_trials_end(capsys):
 
 
 def test_the_wrong_graph_tables_results_md_shows_are_the_committed_rows():
-    out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "wrong_graph.py"), "report"],
+    out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "studies" / "wrong_graph.py"), "report"],
                          capture_output=True, text=True, timeout=120, cwd=ROOT)
     rows = [line for line in out.stdout.splitlines() if line.startswith("| ") and not line.startswith("| variant")]
     assert out.returncode == 0 and len(rows) == 18, out.stderr[-2000:]  # 9 variants x 2 experiments
     text = (ROOT / "benchmarks" / "RESULTS.md").read_text()
-    assert not [row for row in rows if row not in text], "benchmarks/wrong_graph.py report prints rows RESULTS.md lacks"
+    assert not [row for row in rows if row not in text], "benchmarks/studies/wrong_graph.py report prints rows RESULTS.md lacks"

@@ -15,7 +15,8 @@ from rllib_factored.factored_mcts import MCTSConfig
 
 pytestmark = pytest.mark.slow
 
-SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "suite.py"
+ROOT = Path(__file__).resolve().parents[1]
+RLLIB = [sys.executable, "-m", "rllib_factored.cli"]  # the rllib command, by the interpreter under test
 
 
 @pytest.mark.parametrize("preset", sorted(suite.PRESETS))
@@ -105,7 +106,7 @@ def test_smoke_dqn_suite_runs_and_reads_back(tmp_path, capsys):
     assert out.returncode == 0, out.stderr[-3000:]
     before = sorted(p.name for p in (tmp_path / "dqn-bitflip-smoke").glob("FastDQN*"))
     assert len(before) == 4 and not (tmp_path / "dqn-multi-cartpole-smoke").exists()
-    resumed = subprocess.run([sys.executable, str(SCRIPT), "dqn", "--preset", "smoke", "--storage-path", str(tmp_path),
+    resumed = subprocess.run([*RLLIB, "benchmark", "dqn", "--preset", "smoke", "--storage-path", str(tmp_path),
                               "--save", str(data), "--resume"], capture_output=True, text=True, timeout=900)
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     assert sorted(p.name for p in (tmp_path / "dqn-bitflip-smoke").glob("FastDQN*")) == before
@@ -137,8 +138,8 @@ def test_smoke_dqn_suite_runs_and_reads_back(tmp_path, capsys):
     assert "## dqn-bitflip-smoke" in both and "## dqn-multi-cartpole-smoke" in both
     assert "sample efficiency (factored reaches the ordinary NN's final mean return):" in both
     assert (tmp_path / "both.png").stat().st_size > 10_000
-    # benchmarks/report.py is rllib compare under its old name: the script, with its exit status
-    missing = subprocess.run([sys.executable, str(SCRIPT.parent / "report.py"), str(tmp_path / "nowhere")],
+    # rllib compare as a command, with its exit status
+    missing = subprocess.run([*RLLIB, "compare", str(tmp_path / "nowhere")],
                              capture_output=True, text=True, timeout=300)
     assert missing.returncode == 2 and "nowhere' does not exist" in missing.stderr
     # the results notebook, run on these smoke results (as a user points it at a suite's folders)
@@ -149,7 +150,7 @@ def test_smoke_dqn_suite_runs_and_reads_back(tmp_path, capsys):
     folders = os.pathsep.join(str(tmp_path / name) for name in ("dqn-bitflip-smoke", "dqn-multi-cartpole-smoke"))
     os.environ["RLLIB_FACTORED_RESULTS"] = folders
     try:
-        nb = run_notebook(SCRIPT.parents[1] / "analysis" / "results.ipynb", tmp_path)
+        nb = run_notebook(ROOT / "analysis" / "results.ipynb", tmp_path)
     finally:
         del os.environ["RLLIB_FACTORED_RESULTS"]
     assert len(images(nb)) == 1
@@ -162,7 +163,7 @@ def test_cluster_launcher_config_passes_rays_schema():
     import yaml
     from ray.autoscaler._private.util import fillout_defaults, validate_config
 
-    config = yaml.safe_load((SCRIPT.parent / "cluster" / "aws.yaml").read_text())
+    config = yaml.safe_load((ROOT / "benchmarks" / "cluster" / "aws.yaml").read_text())
     validate_config(fillout_defaults(config))  # Ray's launcher defaults merged in, then its schema check
     assert config["provider"]["type"] == "aws" and config["head_node_type"] in config["available_node_types"]
     assert "pip install -q -e ~/rllib-factored" in config["setup_commands"][0]

@@ -1,6 +1,6 @@
 """Forward+backward time of FactoredMLP's modes against three references, in one run.
 
-    python benchmarks/factored_mlp_speed.py [--hidden 64 64] [--threads 1]
+    python benchmarks/timings/factored_mlp_speed.py [--hidden 64 64] [--threads 1]
 
 Times are forward+backward (the issue's measure); "no_grad" is the forward alone, as an env runner acts.
 References, on the same graph and hidden sizes:

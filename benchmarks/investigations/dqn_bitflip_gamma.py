@@ -1,6 +1,6 @@
 """Factored DQN on BitFlip by discount: final return and how far the learned Q is from the optimal one.
 
-    python benchmarks/dqn_bitflip_gamma.py [--bits 2] [--gammas 0.99 0.9] [--seeds 0 1 2 3 4] [--steps 20000]
+    python benchmarks/investigations/dqn_bitflip_gamma.py [--bits 2] [--gammas 0.99 0.9] [--seeds 0 1 2 3 4] [--steps 20000]
                                            [--ordinary | --mode masked|independent|shared] [--lr LR]
 
 Table 3's values (tuned_examples/bitflip_dqn.yaml) except the discount (and ``--lr`` where given). BitFlip's
@@ -25,7 +25,7 @@ from rllib_factored.analysis import STEPS
 from rllib_factored.experiment import load_file
 from rllib_factored.nn import MODES
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "tuned_examples" / "bitflip_dqn.yaml"
+EXAMPLE = Path(__file__).resolve().parents[2] / "tuned_examples" / "bitflip_dqn.yaml"
 
 
 def states(n_bits: int) -> tuple[np.ndarray, np.ndarray]:

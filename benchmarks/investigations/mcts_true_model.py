@@ -1,6 +1,6 @@
 """UCT search on Multi-CartPole with the true dynamics as its model: episode return by search horizon.
 
-    python benchmarks/mcts_true_model.py [--cartpoles 2] [--rollouts 50] [--horizons 2 5 8] [--episodes 3]
+    python benchmarks/investigations/mcts_true_model.py [--cartpoles 2] [--rollouts 50] [--horizons 2 5 8] [--episodes 3]
 
 Shows what the search can achieve with a perfect model, and which horizon it needs to see a pole fall (the
 appendix's Table 1 uses horizon 2, gamma 0.9, UCB constant 6.4). A random policy is the reference.

@@ -1,6 +1,6 @@
 """Factored vs ordinary transition model fit on Multi-CartPole transitions: held-out loss per data budget.
 
-    python benchmarks/transition_model_fit.py [--cartpoles 4] [--sizes 250 1000 4000] [--steps 2000] [--seed 0]
+    python benchmarks/studies/transition_model_fit.py [--cartpoles 4] [--sizes 250 1000 4000] [--steps 2000] [--seed 0]
 
 The model is the one FactoredMCTS plans with (:class:`rllib_factored.transition_model.TransitionModel`: the
 next-state change, the reward components and a termination logit, relu, inputs and targets standardised on the

@@ -1,6 +1,6 @@
 """Env steps per second of RLlib DQN and PPO with the factored modules, against a pure-PyTorch floor, in one run.
 
-    python benchmarks/rllib_speed.py [--seconds 15] [--only dqn|ppo] [--dqn factored ordinary 'factored MD']
+    python benchmarks/timings/rllib_speed.py [--seconds 15] [--only dqn|ppo] [--dqn factored ordinary 'factored MD']
                                      [--repeats 1] [--compile] [--profile]
 
 DQN: BitFlip-4 as one Discrete(16) action (factored, ordinary), and as its own MultiDiscrete([2, 2, 2, 2])

@@ -1,8 +1,8 @@
 """Beyond the paper: factored DQN over joint actions too large to enumerate (BitFlip up to 64 bits).
 
-    python benchmarks/large_actions.py cost [--repeats R]
+    python benchmarks/studies/large_actions.py cost [--repeats R]
     rllib benchmark dqn-large --preset local [--resume]          # the learning runs: 5 seeds each
-    python benchmarks/large_actions.py report ~/ray_results/dqn-bitflip-large-local [...] [--save DIR] [--plot PNG]
+    python benchmarks/studies/large_actions.py report ~/ray_results/dqn-bitflip-large-local [...] [--save DIR] [--plot PNG]
 
 ``cost`` measures, in one process, what one DQN update (RLlib's learner: forward, FactoredDQNLearner's loss,
 backward, Adam, target checks; a batch of 128) and one acting step (the module's exploration forward for one
@@ -26,12 +26,10 @@ from pathlib import Path
 
 import numpy as np
 
+from rllib_factored.analysis import best_return, env_setting, seed_line
+from rllib_factored.envs.bitflip import optimal_return
+
 BATCH = 128
-
-
-def optimum(n_bits: int) -> float:
-    """BitFlip's optimal return: the expected number of wrong bits of an episode's start (never all right)."""
-    return n_bits / 2 / (1 - 2.0 ** -n_bits)
 
 
 def _algo(n_bits: int, joint: bool, dense: bool):
@@ -119,24 +117,6 @@ def cost(repeats: int) -> None:
     print(f"BitFlip step: n=8 {small * 1e6:.1f} us, n=64 {large * 1e6:.1f} us, ratio {large / small:.2f}")
 
 
-def _n_bits(env_config: str) -> int | None:
-    return _setting(env_config, "n_bits")
-
-
-def _setting(env_config: str, key: str) -> int | None:
-    return int(env_config.split(f"{key}=")[1].split(",")[0]) if f"{key}=" in env_config else None
-
-
-def best_return(env_config: str) -> float | None:
-    """The most an episode can return: BitFlip's optimum, or Multi-CartPole's episode length (each step returns
-    the fraction of cartpoles upright, at most 1); None for any other env."""
-    if _n_bits(env_config) is not None:
-        return optimum(_n_bits(env_config))
-    if _setting(env_config, "num_cartpoles") is not None and _setting(env_config, "max_episode_steps") is not None:
-        return float(_setting(env_config, "max_episode_steps"))
-    return None
-
-
 def plot(paths: list[Path], out: Path) -> None:
     """Per env size, each run's return as a fraction of the optimum: every seed thin (a collapse is one seed's,
     and a mean over seeds hides it), the mean over seeds thick, one colour per file."""
@@ -149,14 +129,14 @@ def plot(paths: list[Path], out: Path) -> None:
     from rllib_factored.compare import load, name_of
 
     frames = {name_of(path): load(path) for path in paths}
-    sizes = sorted({n for df in frames.values() for n in map(_n_bits, df["env_config"].unique()) if n is not None})
+    sizes = sorted({n for df in frames.values() for n in (env_setting(c, "n_bits") for c in df["env_config"].unique()) if n is not None})
     if not sizes:
         raise ValueError(f"{[str(p) for p in paths]}: no BitFlip runs (no n_bits in any env config) to plot")
     fig, axes = plt.subplots(1, len(sizes), figsize=(4.4 * len(sizes), 3.4), squeeze=False, sharey=True)
     for ax, n in zip(axes[0], sizes):
-        best = optimum(n)
+        best = optimal_return(n)
         for colour, (name, df) in zip(plt.rcParams["axes.prop_cycle"].by_key()["color"], frames.items()):
-            runs = df[df["env_config"].map(_n_bits) == n]
+            runs = df[df["env_config"].map(lambda c: env_setting(c, "n_bits")) == n]
             if runs.empty:
                 continue
             for (variant, seed), run in runs.sort_values("env_steps").groupby(["variant", "seed"]):
@@ -204,30 +184,6 @@ def report(paths: list[Path], save: Path | None) -> None:
                 seeds = df[(df["env_config"] == row.env_config) & (df["variant"] == row.variant)]
                 for seed, runs in seeds.groupby("seed"):
                     print("    " + seed_line(seed, runs, best))
-
-
-def seed_line(seed: int, runs, best: float) -> str:
-    """One seed's final return, when it first reached 90% of the optimum, its collapses (the times it fell below
-    half the optimum after that: a diverging Q flips every bit the wrong way), each with how long it stayed down,
-    and the learner's largest Q value over the run where the table has it (BitFlip's true values are at most
-    n/2, Multi-CartPole's 1 / (1 - gamma))."""
-    run = runs.sort_values("env_steps")
-    steps, returns = run["env_steps"].to_numpy(), run["episode_return"].to_numpy()
-    line = f"seed {seed}: final {returns[-1]:7.2f} ({returns[-1] / best:.2f})"
-    reached = np.flatnonzero(returns >= 0.9 * best)
-    if not len(reached):
-        line += ", never at 90%"
-    else:
-        line += f", 90% at {int(steps[reached[0]]):,}"
-        down = returns[reached[0]:] < 0.5 * best
-        edges = np.flatnonzero(np.diff(np.concatenate([[0], down.astype(int), [0]])))  # where runs of True start, end
-        collapses = [(int(steps[reached[0] + a]), int(steps[reached[0] + b]) if reached[0] + b < len(steps) else None)
-                     for a, b in zip(edges[::2], edges[1::2])]
-        line += ", no collapse" if not collapses else ", below half at " + ", ".join(
-            f"{a:,}-{b:,}" if b is not None else f"{a:,}-end" for a, b in collapses)
-    if "q_max" in run and run["q_max"].notna().any():
-        line += f"; qf_max peak {run['q_max'].max():,.0f}"
-    return line
 
 
 def main(argv=None) -> int:

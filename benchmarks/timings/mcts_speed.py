@@ -1,7 +1,7 @@
 """Factored MCTS search speed in the 8-cartpole setting of appendix Table 1: simulations per second and the share
 of search time spent in the network, in one run.
 
-    python benchmarks/mcts_speed.py [--steps 30] [--rollouts 200] [--depth 2]
+    python benchmarks/timings/mcts_speed.py [--steps 30] [--rollouts 200] [--depth 2]
 
 A FactoredMCTS trainer on Multi-CartPole-8 fits its model on warm-up data, then searches ``--steps`` real steps
 (256 joint actions; every expansion evaluates all 256 children in one forward). One simulation is one

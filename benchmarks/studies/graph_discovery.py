@@ -1,8 +1,8 @@
 """Beyond the paper: how well discovery recovers each env's hand-written transition graph from random-policy data.
 
-    python benchmarks/graph_discovery.py recover [--envs ...] [--sizes 1000 5000 20000] [--seeds 0 1 2 3 4]
+    python benchmarks/studies/graph_discovery.py recover [--envs ...] [--sizes 1000 5000 20000] [--seeds 0 1 2 3 4]
                                                  [--out benchmarks/results/graph-recovery.csv] [--resume]
-    python benchmarks/graph_discovery.py report [--csv benchmarks/results/graph-recovery.csv]
+    python benchmarks/studies/graph_discovery.py report [--csv benchmarks/results/graph-recovery.csv]
 
 ``recover`` collects N transitions of a random policy per (env, N, seed), runs
 :func:`rllib_factored.discovery.discover` with its defaults over the env's own groups, and appends one row to the
@@ -27,9 +27,9 @@ ENVS = {
 }
 FIELDS = ["env", "n", "seed", "precision", "recall", "precision_no_done", "recall_no_done", "edges_found",
           "edges_true", "extra", "missing", "seconds"]
-DEFAULT_CSV = Path(__file__).parent / "results" / "graph-recovery.csv"
+DEFAULT_CSV = Path(__file__).resolve().parents[1] / "results" / "graph-recovery.csv"
 #: Each (env, N, seed)'s Discovery (graph and scores), so a reader can re-check a row and other benchmarks reuse it.
-DISCOVERIES = Path(__file__).parent / "results" / "discoveries"
+DISCOVERIES = Path(__file__).resolve().parents[1] / "results" / "discoveries"
 
 
 def discovered(env_name: str, n: int, seed: int):

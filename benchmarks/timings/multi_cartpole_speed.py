@@ -1,6 +1,6 @@
 """Multi-CartPole-8 env steps per second against 8 gymnasium CartPole-v1 stepped in a Python loop, in one run.
 
-    python benchmarks/multi_cartpole_speed.py [--steps 20000] [--cartpoles 8] [--repeats 5]
+    python benchmarks/timings/multi_cartpole_speed.py [--steps 20000] [--cartpoles 8] [--repeats 5]
 
 Both sides go through ``gym.make`` (with its wrappers) and take random actions; a loop CartPole that falls
 is reset, a Multi-CartPole episode resets when all have fallen. One "step" advances all d cartpoles. The two

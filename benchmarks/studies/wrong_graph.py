@@ -1,8 +1,8 @@
 """Beyond the paper: learning with a discovered graph, and the cost of a wrong graph.
 
-    python benchmarks/wrong_graph.py dqn-bitflip   [--variants ...] [--seeds 0 1 2 3 4] [--resume]
-    python benchmarks/wrong_graph.py mcts-cartpole [--variants ...] [--seeds 0 1 2 3 4] [--resume]
-    python benchmarks/wrong_graph.py report [--csv ...] [--plot docs/plots/wrong-graph.png]
+    python benchmarks/studies/wrong_graph.py dqn-bitflip   [--variants ...] [--seeds 0 1 2 3 4] [--resume]
+    python benchmarks/studies/wrong_graph.py mcts-cartpole [--variants ...] [--seeds 0 1 2 3 4] [--resume]
+    python benchmarks/studies/wrong_graph.py report [--csv ...] [--plot docs/plots/wrong-graph.png]
 
 Each experiment is a RESULTS.md row run again with another graph, at that row's budget and the tuned example's
 values: factored DQN on BitFlip-8 (``tuned_examples/bitflip_dqn.yaml``, 20,000 steps; its graph is the Q-function's
@@ -37,8 +37,8 @@ from pathlib import Path
 import numpy as np
 from graph_discovery import discovered
 
-RESULTS = Path(__file__).parent / "results"
-EXAMPLES = Path(__file__).resolve().parents[1] / "tuned_examples"
+RESULTS = Path(__file__).resolve().parents[1] / "results"
+EXAMPLES = Path(__file__).resolve().parents[2] / "tuned_examples"
 FRACTIONS = (0.1, 0.25, 0.5)
 VARIANTS = ["hand", "discovered", "dense", *[f"{k}-{p}" for k in ("drop", "add") for p in FRACTIONS]]
 EXPERIMENTS = {

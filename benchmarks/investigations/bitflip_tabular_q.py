@@ -1,13 +1,13 @@
 """Tabular Q-learning on BitFlip: an additive Q (one table per bit, summed) vs a joint table, by discount and step size.
 
-    python benchmarks/bitflip_tabular_q.py [--bits 2] [--gammas 0.99 0.9] [--alphas 0.05 0.5 0.9] [--seeds 0 1 2 3 4]
+    python benchmarks/investigations/bitflip_tabular_q.py [--bits 2] [--gammas 0.99 0.9] [--alphas 0.05 0.5 0.9] [--seeds 0 1 2 3 4]
                                            [--steps 20000]
 
 The factored DQN's Q-function without a network: Q(s, a) = sum_k Q_k(bit_k, target_k, a_k), every table moved
 by the whole TD error of the joint transition (the gradient of a sum), against one value per (state, joint
 action), the ordinary NN's form. Epsilon-greedy as Table 3 (0.3 to 0.05 over 10,000 steps). Prints each run's
 final return (mean of the last 100 episodes) and largest |Q|; BitFlip-n's values are at most n. It separates
-what the additive form itself does from what the deep factored DQN does (benchmarks/dqn_bitflip_gamma.py).
+what the additive form itself does from what the deep factored DQN does (benchmarks/investigations/dqn_bitflip_gamma.py).
 """
 
 from __future__ import annotations
