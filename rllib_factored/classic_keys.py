@@ -113,32 +113,9 @@ def translate(run: str, env: str, raw: Mapping, where: str = "config"):
     if module is not None and not new_stack:
         raise ValueError(f"{where}: 'rl_module' is the new API stack's; on the old stack use "
                          f"model: {{custom_model: factored_policy | factored_q, custom_model_config: ...}}")
-    deprecated = upstream.deprecated_config_keys(config)
-    given_as: dict[str, str] = {}
-    for key, value in raw.items():
-        if key in REMOVED:
-            raise ValueError(f"{where}: config key {key!r} was removed from RLlib ({REMOVED[key]})")
-        new = RENAMED.get(key, key)
-        if new in deprecated:
-            instead = DEPRECATED_INSTEAD.get(new)
-            raise ValueError(f"{where}: config key {key!r} is deprecated in RLlib and does nothing"
-                             + (f"; {instead}" if instead else ""))
-        if new not in known and new != "lambda_":
-            hint = difflib.get_close_matches(key, sorted(known | set(RENAMED)), n=1)
-            raise ValueError(f"{where}: unknown config key {key!r}" + (f"; did you mean {hint[0]!r}?" if hint else ""))
-        if new in given_as:
-            raise ValueError(f"{where}: config keys {given_as[new]!r} and {key!r} are the same setting ({new!r}); "
-                             f"give one")
-        given_as[new] = key
-        settings[new] = VALUE_CHECKS[new](f"{where}: config {key!r}", value) if new in VALUE_CHECKS and not \
-            schema.is_search(value) else value
+    settings.update(_renamed_settings(raw, config, known, where))
     if buffer_size is not None:  # the old name for the replay capacity, into whichever replay config stands
-        replay = dict(settings.get("replay_buffer_config", config.replay_buffer_config))
-        if replay.get("capacity", buffer_size) != buffer_size and "replay_buffer_config" in settings:
-            raise ValueError(f"{where}: 'buffer_size' {buffer_size} and replay_buffer_config's 'capacity' "
-                             f"{replay['capacity']} disagree; give one")
-        settings["replay_buffer_config"] = {**replay, "capacity": schema.positive_int(f"{where}: 'buffer_size'",
-                                                                                     buffer_size)}
+        settings["replay_buffer_config"] = _with_capacity(settings, config, buffer_size, where)
 
     lambda_ = settings.pop("lambda_", None)
     if settings.get("use_gae") is False and new_stack:
@@ -159,6 +136,41 @@ def translate(run: str, env: str, raw: Mapping, where: str = "config"):
     if model_config is not None or module is not None:
         _set_module(config, module, model_config, where)
     return config
+
+
+def _renamed_settings(raw: Mapping, config, known: set[str], where: str) -> dict[str, Any]:
+    """The config's keys under their RLlib 2.60 names, each value checked where RLlib does not; a removed,
+    deprecated, unknown or doubly given key is an error naming it."""
+    deprecated = upstream.deprecated_config_keys(config)
+    given_as: dict[str, str] = {}
+    settings = {}
+    for key, value in raw.items():
+        if key in REMOVED:
+            raise ValueError(f"{where}: config key {key!r} was removed from RLlib ({REMOVED[key]})")
+        new = RENAMED.get(key, key)
+        if new in deprecated:
+            instead = DEPRECATED_INSTEAD.get(new)
+            raise ValueError(f"{where}: config key {key!r} is deprecated in RLlib and does nothing"
+                             + (f"; {instead}" if instead else ""))
+        if new not in known and new != "lambda_":
+            hint = difflib.get_close_matches(key, sorted(known | set(RENAMED)), n=1)
+            raise ValueError(f"{where}: unknown config key {key!r}" + (f"; did you mean {hint[0]!r}?" if hint else ""))
+        if new in given_as:
+            raise ValueError(f"{where}: config keys {given_as[new]!r} and {key!r} are the same setting ({new!r}); "
+                             f"give one")
+        given_as[new] = key
+        checked = new in VALUE_CHECKS and not schema.is_search(value)
+        settings[new] = VALUE_CHECKS[new](f"{where}: config {key!r}", value) if checked else value
+    return settings
+
+
+def _with_capacity(settings: Mapping, config, buffer_size, where: str) -> dict:
+    """The replay config that stands (the file's, else the algorithm's) with ``buffer_size`` as its capacity."""
+    replay = dict(settings.get("replay_buffer_config", config.replay_buffer_config))
+    if replay.get("capacity", buffer_size) != buffer_size and "replay_buffer_config" in settings:
+        raise ValueError(f"{where}: 'buffer_size' {buffer_size} and replay_buffer_config's 'capacity' "
+                         f"{replay['capacity']} disagree; give one")
+    return {**replay, "capacity": schema.positive_int(f"{where}: 'buffer_size'", buffer_size)}
 
 
 def _transition_graph_file(value, env, env_config, where: str):

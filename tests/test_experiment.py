@@ -12,6 +12,8 @@ from ray.rllib.utils.postprocessing.value_predictions import compute_value_targe
 
 from rllib_factored.classic_keys import mean_std_filter
 from rllib_factored.experiment import from_spec, load_file
+from rllib_factored.rl_modules import FactoredDQNModule, FactoredPPOModule
+from rllib_factored.wiring import with_factored_model
 from rllib_factored.envs.access import env_graph
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "tuned_examples"
@@ -105,6 +107,21 @@ def test_stop_keys_are_translated():
     e = build({}, stop={"timesteps_total": 10, "episode_reward_mean": 5, "training_iteration": 2})
     assert e.stop == {"num_env_steps_sampled_lifetime": 10, "env_runners/episode_return_mean": 5,
                       "training_iteration": 2}
+
+
+@pytest.mark.parametrize("run, module", [("PPO", FactoredPPOModule), ("APPO", FactoredPPOModule),
+                                         ("DQN", FactoredDQNModule), ("FastDQN", FactoredDQNModule)])
+def test_rllib_train_wires_the_factored_model_as_python_does(run, module):
+    """One path: ``rl_module: factored`` is ``with_factored_model`` on the algorithm's config, by its class."""
+    spec = {"run": run, "env": "rllib_factored/BitFlip-v0",
+            "config": {"rl_module": "factored", "model_config": {"fcnet_hiddens": [8]},
+                       **({"dueling": False} if "DQN" in run else {})}}
+    e = from_spec("wired", spec)
+    assert e.config.rl_module_spec.module_class is module
+    python = with_factored_model(type(e.config)().environment("rllib_factored/BitFlip-v0"), fcnet_hiddens=[8])
+    assert e.config.rl_module_spec.module_class is python.rl_module_spec.module_class
+    assert e.config._model_config["graph"] == python._model_config["graph"]
+    assert e.check() == 1
 
 
 @pytest.mark.parametrize("config, spec, message", [
