@@ -117,6 +117,8 @@ class FactoredMCTS(tune.Trainable):
         self.joint_actions = codec.table().astype(np.float32)  # row j: joint action j
         self.n_obs = self.env.observation_space.shape[0]
         self.model = TransitionModel(graph.dense() if self.cfg.dense else graph, self.cfg.fcnet_hiddens, self.cfg.mode)
+        self._children = torch.as_tensor(self.joint_actions)
+        self._expansion = self.model.expansion(self._children)  # which rows each block runs on, once
         self.optimizer = torch.optim.Adam(self.model.parameters(), lr=self.cfg.lr)
         width_in, width_out = graph.n_inputs, graph.n_outputs
         self.train_data = _Buffer(self.cfg.buffer_size, width_in, width_out)
@@ -152,7 +154,7 @@ class FactoredMCTS(tune.Trainable):
 
     def plan(self, obs: np.ndarray) -> int:
         """The joint action the search picks at ``obs`` with the learned model."""
-        joint, _ = search(obs, self._model_step, self.joint_actions, self.cfg.rollouts, self.cfg.search_depth,
+        joint, _ = search(obs, self.expand, len(self.joint_actions), self.cfg.rollouts, self.cfg.search_depth,
                           self.cfg.gamma, self.cfg.ucb_constant, self.rng)
         return joint
 
@@ -199,8 +201,10 @@ class FactoredMCTS(tune.Trainable):
         with torch.no_grad():
             return float(self.model.loss(torch.as_tensor(inputs), torch.as_tensor(targets), scale=self.loss_scale))
 
-    def _model_step(self, obs: np.ndarray, actions: np.ndarray):
-        next_obs, reward, done = self.model.predict(torch.as_tensor(np.concatenate([obs, actions], 1)))
+    def expand(self, obs: np.ndarray):
+        """Every child of a node at ``obs``, as the learned model predicts them (block by block)."""
+        next_obs, reward, done = self.model.children(torch.as_tensor(obs, dtype=torch.float32), self._children,
+                                                     self._expansion)
         return next_obs.numpy(), reward.numpy(), done.numpy()
 
     # ------------------------------------------------------------------ checkpoints

@@ -13,11 +13,16 @@ blocks share:
 ``shared``       :class:`SharedMLP`: the blocks of a sharing class (:meth:`FactoredGraph.sharing_classes`: the
                  graph's declared ``sharing``, else equal parent layouts) share one sub-network, run over a batch
                  of its blocks.
+
+A block reads only its parents, so where the rows of a batch agree on a block's parents (the children of one
+search node agree on everything but the actions) the block need run once per distinct parent value:
+:meth:`FactoredMLP.block_rows` finds those rows, :meth:`FactoredMLP.forward_at` evaluates each block only there.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import numpy as np
@@ -58,6 +63,21 @@ class BlockLinear(nn.Module):
     def extra_repr(self) -> str:
         g, n_out, n_in = self.weight.shape
         return f"groups={g}, n_in={n_in}, n_out={n_out}"
+
+
+@dataclass(frozen=True)
+class BlockRows:
+    """Where to evaluate each block of a Factored NN over a batch whose rows repeat the blocks' parent values:
+    ``rows[b]``, the batch rows at which block b sees each of its distinct parent values; ``gather`` ``(N,
+    n_out)``, each output's position among the blocks' results laid end to end."""
+
+    rows: tuple[torch.Tensor, ...]
+    gather: torch.Tensor
+
+    @property
+    def evaluated(self) -> int:
+        """Block rows evaluated, against ``len(blocks) * N`` for the whole batch."""
+        return sum(len(r) for r in self.rows)
 
 
 class FactoredMLP(nn.Module):
@@ -106,6 +126,32 @@ class FactoredMLP(nn.Module):
         """``(N, n_in) -> (N, n_out)``."""
         raise NotImplementedError
 
+    def block_rows(self, x: torch.Tensor) -> BlockRows:
+        """For each block, the rows of ``x`` ``(N, n_in)`` with distinct values of its parents, and which of them
+        each row's outputs come from. It holds for any batch whose rows agree on each block's parents where
+        ``x``'s do: made once from one node's children, it serves every node with the same joint actions."""
+        values = x.detach().cpu().numpy()
+        rows, gather, start = [], np.empty((len(values), self.n_outputs), np.int64), 0
+        for block in self.blocks:
+            _, first, which = np.unique(values[:, list(block.inputs)], axis=0, return_index=True, return_inverse=True)
+            k = len(block.outputs)
+            gather[:, list(block.outputs)] = start + which.reshape(-1, 1) * k + np.arange(k)
+            rows.append(torch.as_tensor(first, device=x.device))
+            start += len(first) * k
+        return BlockRows(tuple(rows), torch.as_tensor(gather, device=x.device))
+
+    def forward_at(self, x: torch.Tensor, plan: BlockRows) -> torch.Tensor:
+        """``forward(x)`` ``(N, n_in) -> (N, n_out)``, each block evaluated only at ``plan``'s rows: exact where
+        ``x``'s rows agree on each block's parents as those of the batch ``plan`` was made from did."""
+        x = x.to(next(self.parameters()).dtype)
+        parts = self._forward_blocks([x.index_select(0, r) for r in plan.rows])
+        return torch.cat([p.reshape(-1) for p in parts])[plan.gather]
+
+    def _forward_blocks(self, rows: Sequence[torch.Tensor]) -> list[torch.Tensor]:
+        """Block b at its own rows ``rows[b]`` ``(n_b, n_in)``: ``(n_b, len(block.outputs))``, columns in the
+        order of ``block.outputs``."""
+        raise NotImplementedError
+
     def _run(self, layers: nn.ModuleList, h: torch.Tensor) -> torch.Tensor:
         for k, layer in enumerate(layers):
             h = layer(h)
@@ -143,6 +189,11 @@ class MaskedMLP(FactoredMLP):
         # select, not multiply: 0 * inf would be NaN, and a non-finite input would leak into other blocks
         masked = torch.where(self.input_masks, x.unsqueeze(1), 0.0).view(-1, self.n_inputs)  # (N * G, n_in)
         return self._run(self.net, masked).view(x.shape[0], -1).index_select(1, self.read)
+
+    def _forward_blocks(self, rows):
+        masked = torch.cat([torch.where(self.input_masks[b], r, 0.0) for b, r in enumerate(rows)])
+        out = self._run(self.net, masked).split([len(r) for r in rows])
+        return [o[:, list(block.outputs)] for o, block in zip(out, self.blocks)]
 
 
 class IndependentMLP(FactoredMLP):
@@ -182,6 +233,24 @@ class IndependentMLP(FactoredMLP):
             h = h.index_select(0, self.read)
         return h.t()
 
+    def _forward_blocks(self, rows):
+        out = [None] * len(self.blocks)
+        width = self.layers[0].weight.shape[2]
+        by_count: dict[int, list[int]] = {}  # blocks with as many rows run fused, as in forward
+        for b, r in enumerate(rows):
+            by_count.setdefault(len(r), []).append(b)
+        for members in by_count.values():
+            h = torch.stack([F.pad(rows[b][:, list(self.blocks[b].inputs)], (0, width - len(self.blocks[b].inputs))).t()
+                             for b in members])  # (S, d, n)
+            which = torch.as_tensor(members, device=h.device)
+            for k, layer in enumerate(self.layers):
+                h = torch.baddbmm(layer.bias.index_select(0, which), layer.weight.index_select(0, which), h)
+                if k < len(self.layers) - 1:
+                    h = self._act(h)
+            for j, b in enumerate(members):
+                out[b] = h[j, :len(self.blocks[b].outputs)].t()
+        return out
+
 
 class SharedMLP(FactoredMLP):
     """One sub-network per sharing class, run over a batch of the class's blocks."""
@@ -208,6 +277,14 @@ class SharedMLP(FactoredMLP):
             parts.append(self._run(net, h.reshape(-1, net[0].in_features)).view(x.shape[0], -1))
         y = parts[0] if len(parts) == 1 else torch.cat(parts, dim=1)
         return y if self.read is None else y.index_select(1, self.read)
+
+    def _forward_blocks(self, rows):
+        out = [None] * len(self.blocks)
+        for members, net in zip(self.classes, self.shared):
+            h = torch.cat([rows[b][:, list(self.blocks[b].inputs)] for b in members])
+            for b, part in zip(members, self._run(net, h).split([len(rows[b]) for b in members])):
+                out[b] = part
+        return out
 
 
 _BY_MODE = {cls.mode: cls for cls in (MaskedMLP, IndependentMLP, SharedMLP)}

@@ -5,6 +5,11 @@ layout: the next observation (learned as a change from the current one), the rew
 termination logit. Inputs and targets are standardised per entry with statistics of the training data, which
 keeps every output's parents as the graph says (a per-entry affine map mixes nothing). ``graph.dense()``
 gives the ordinary-NN baseline.
+
+:meth:`TransitionModel.children` predicts every child of a search node at once, each block of the network
+evaluated only at the distinct values of its own action parents among the joint actions (:meth:`expansion`,
+made once): a block that reads one cartpole's push runs on 2 rows, not on all 256 joint actions. The dense
+model is one block that reads every action, so it keeps its cost.
 """
 
 from __future__ import annotations
@@ -16,7 +21,7 @@ from torch import nn
 
 from rllib_factored.envs.access import env_graph
 from rllib_factored.graph import TransitionGraph
-from rllib_factored.nn import FactoredMLP
+from rllib_factored.nn import BlockRows, FactoredMLP
 from rllib_factored.transitions import Transitions
 
 
@@ -66,7 +71,23 @@ class TransitionModel(nn.Module):
     @torch.no_grad()
     def predict(self, inputs: torch.Tensor):
         """(next obs, total reward, terminated) in env units."""
-        out = self(inputs)
+        return self._decode(inputs, self(inputs))
+
+    def expansion(self, joint_actions: torch.Tensor) -> BlockRows:
+        """Where each block must run to predict every child of a node: the joint actions ``(A, n_components)``
+        with distinct values of the block's action parents (the observation is the same for all children)."""
+        return self.net.block_rows(torch.cat([joint_actions.new_zeros(len(joint_actions), self.n_obs),
+                                              joint_actions], 1))
+
+    @torch.no_grad()
+    def children(self, obs: torch.Tensor, joint_actions: torch.Tensor, plan: BlockRows):
+        """:meth:`predict` for every joint action from ``obs`` ``(n_obs,)``, at the cost of the rows ``plan``
+        (:meth:`expansion` of these joint actions) names: (next obs ``(A, n_obs)``, reward ``(A,)``,
+        terminated ``(A,)``)."""
+        inputs = torch.cat([obs.expand(len(joint_actions), -1), joint_actions], 1)
+        return self._decode(inputs, self.net.forward_at((inputs - self.in_mean) / self.in_std, plan))
+
+    def _decode(self, inputs: torch.Tensor, out: torch.Tensor):
         values = out[:, :-1] * self.out_std + self.out_mean
         next_obs = inputs[:, :self.n_obs] + values[:, :self.n_obs]
         return next_obs, values[:, self.n_obs:].sum(1), out[:, -1] > 0

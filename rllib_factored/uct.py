@@ -1,8 +1,9 @@
 """UCT tree search (Kocsis & Szepesvári 2006) over a joint discrete action, with a model of the environment.
 
 A node keeps its statistics as arrays over all joint actions; expanding a node asks the model for every child
-at once (one batched call), so a search of R rollouts to depth D makes at most R * D model calls whatever the
-number of joint actions. Selection is UCB1: Q(a) + c * sqrt(ln N / N(a)), untried actions first. A rollout's
+at once (one call of ``expand``: a learned model predicts them block by block, :meth:`TransitionModel.children`;
+:func:`expand_with` makes one of a batched simulator), so a search of R rollouts to depth D makes at most R * D
+model calls whatever the number of joint actions. Selection is UCB1: Q(a) + c * sqrt(ln N / N(a)), untried actions first. A rollout's
 return is the discounted sum of the model's rewards to the search depth or a predicted termination.
 """
 
@@ -14,6 +15,13 @@ import numpy as np
 
 #: model(obs (B, n_obs), actions (B, n_components)) -> next obs (B, n_obs), reward (B,), terminated (B,)
 Model = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
+#: expand(obs (n_obs,)) -> every joint action's next obs (A, n_obs), reward (A,), terminated (A,)
+Expand = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
+def expand_with(model: Model, joint_actions: np.ndarray) -> Expand:
+    """A batched model (a simulator's ``simulate``, say) asked for every joint action of a node in one call."""
+    return lambda obs: model(np.repeat(obs[None], len(joint_actions), 0), joint_actions)
 
 
 class Node:
@@ -26,16 +34,16 @@ class Node:
         self.children: dict[int, Node] = {}
 
 
-def search(obs: np.ndarray, model: Model, joint_actions: np.ndarray, rollouts: int, depth: int, gamma: float,
+def search(obs: np.ndarray, expand: Expand, n_actions: int, rollouts: int, depth: int, gamma: float,
            ucb_constant: float, rng: np.random.Generator) -> tuple[int, Node]:
-    """The joint action to take from ``obs`` (the root's most visited, then best valued), and the root."""
-    n_actions = len(joint_actions)
+    """The joint action (an index among the ``n_actions``) to take from ``obs``: the root's most visited, then
+    best valued; and the root."""
     root = Node(obs, n_actions)
     for _ in range(rollouts):
         node, path = root, []
         for level in range(depth):
             if node.next_obs is None:
-                node.next_obs, node.rewards, node.dones = model(np.repeat(node.obs[None], n_actions, 0), joint_actions)
+                node.next_obs, node.rewards, node.dones = expand(node.obs)
             action = _ucb(node, ucb_constant, rng)
             path.append((node, action))
             if node.dones[action] or level == depth - 1:

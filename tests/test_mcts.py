@@ -8,12 +8,17 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import rllib_factored  # noqa: F401
 from rllib_factored.envs.joint_action import JointActionCodec
+from rllib_factored.envs.multi_cartpole import MultiCartPoleEnv
 from rllib_factored.factored_mcts import FactoredMCTS, MCTSConfig
+from rllib_factored.graph import transition_graph
+from rllib_factored.nn import MODES
 from rllib_factored.transition_model import TransitionModel, random_transitions
-from rllib_factored.uct import search
+from rllib_factored.uct import expand_with, search
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "tuned_examples"
 
@@ -31,8 +36,8 @@ def test_search_with_the_true_simulator_balances_multicartpole_2():
     env = gym.make("rllib_factored/MultiCartPole-v0", num_cartpoles=2)
     joint = np.array([[0, 0], [0, 1], [1, 0], [1, 1]], np.float32)
     rng = np.random.default_rng(0)
-    model = env.unwrapped.simulate
-    planned = episode_return(env, lambda o: joint[search(o, model, joint, 40, 8, 0.9, 6.4, rng)[0]].astype(int), 0)
+    expand = expand_with(env.unwrapped.simulate, joint)
+    planned = episode_return(env, lambda o: joint[search(o, expand, len(joint), 40, 8, 0.9, 6.4, rng)[0]].astype(int), 0)
     env.action_space.seed(0)
     random = np.mean([episode_return(env, lambda o: env.action_space.sample(), s) for s in range(20)])
     assert planned > 4 * random and planned > 150, (planned, random)
@@ -46,8 +51,8 @@ def test_search_batches_all_children_in_one_model_call():
         return obs + actions.sum(1, keepdims=True), actions.sum(1), np.zeros(len(obs), bool)
 
     joint = JointActionCodec([2, 2, 2]).table().astype(np.float32)
-    action, root = search(np.zeros(2, np.float32), model, joint, rollouts=30, depth=3, gamma=0.9,
-                          ucb_constant=1.0, rng=np.random.default_rng(0))
+    action, root = search(np.zeros(2, np.float32), expand_with(model, joint), len(joint), rollouts=30, depth=3,
+                          gamma=0.9, ucb_constant=1.0, rng=np.random.default_rng(0))
     def expanded(node):
         return (node.next_obs is not None) + sum(expanded(child) for child in node.children.values())
 
@@ -181,3 +186,44 @@ def test_tune_runs_the_trainer_by_its_registered_name(ray_session, tmp_path):
     results = tune.Tuner("FactoredMCTS", param_space=config, run_config=tune.RunConfig(
         storage_path=str(tmp_path), stop={"training_iteration": 1}, verbose=0)).fit()
     assert not results.errors and [r.metrics["num_env_steps_sampled_lifetime"] for r in results] == [40, 40]
+
+
+@st.composite
+def transition_graphs(draw):
+    """A random transition graph, with a block of no action parent and a block of every action forced in."""
+    n_obs, n_act = draw(st.integers(1, 4)), draw(st.integers(1, 4))
+    obs = {f"s{k}": [k] for k in range(n_obs)}
+    act = {f"a{k}": [k] for k in range(n_act)}
+    some = lambda: draw(st.lists(st.sampled_from([*obs, *act]), min_size=1, unique=True))
+    next_parents = {name: some() for name in obs}
+    next_parents["s0"] = ["s0"]  # no action parent
+    rewards = {f"r{k}": some() for k in range(draw(st.integers(1, 3)))}
+    return transition_graph(obs, act, next_parents, rewards, [*obs, *act])  # done reads every action
+
+
+@pytest.mark.parametrize("mode", MODES)
+@settings(max_examples=30, deadline=None)
+@given(graph=transition_graphs(), nvec=st.lists(st.integers(2, 3), min_size=4, max_size=4), seed=st.integers(0, 99))
+def test_a_nodes_children_block_by_block_are_its_children_row_by_row(mode, graph, nvec, seed):
+    torch.manual_seed(seed)
+    model = TransitionModel(graph, (6,), mode)
+    n_act = graph.n_inputs - graph.n_obs
+    rng = np.random.default_rng(seed)
+    model.set_normalisation(rng.normal(size=(50, graph.n_inputs)).astype(np.float32),
+                            rng.normal(size=(50, graph.n_outputs)).astype(np.float32))
+    joint = torch.as_tensor(JointActionCodec(nvec[:n_act]).table(), dtype=torch.float32)
+    obs = torch.as_tensor(rng.normal(size=graph.n_obs), dtype=torch.float32)
+    plan = model.expansion(joint)
+    by_block = model.children(obs, joint, plan)
+    by_row = model.predict(torch.cat([obs.expand(len(joint), -1), joint], 1))
+    for fast, slow in zip(by_block, by_row):
+        torch.testing.assert_close(fast, slow, rtol=1e-5, atol=1e-5)
+    rows = [len(r) for r in plan.rows]
+    assert min(rows) == 1 and max(rows) == len(joint)  # the block of no action parent, the one of every action
+
+
+def test_expanding_eight_cartpoles_evaluates_280_block_rows_and_the_dense_model_256():
+    graph = MultiCartPoleEnv(8).factored_graph("transition")
+    joint = torch.as_tensor(JointActionCodec([2] * 8).table(), dtype=torch.float32)
+    assert TransitionModel(graph).expansion(joint).evaluated == 8 * 2 + 8 * 1 + 1 * 256
+    assert TransitionModel(graph.dense()).expansion(joint).evaluated == 256

@@ -214,3 +214,17 @@ def test_bad_arguments_are_named():
         FactoredMLP(mask, hidden_sizes=[0])
     with pytest.raises(ValueError, match=r"inputs of size 3 in the last dim, got \(4, 5\)"):
         FactoredMLP(mask)(torch.zeros(4, 5))
+
+
+@pytest.mark.parametrize("mode", MODES)
+@settings(max_examples=40, deadline=None)
+@given(graph=graphs(), hidden=st.sampled_from([(), (7,), (5, 6)]), seed=st.integers(0, 2**16))
+def test_each_block_at_its_distinct_parent_values_is_the_whole_forward(mode, graph, hidden, seed):
+    """forward_at evaluates a block once per distinct value of its parents and copies it to the rows sharing it."""
+    torch.manual_seed(seed)
+    net = FactoredMLP(graph, hidden, mode=mode).double()
+    x = torch.randint(0, 2, (24, graph.n_inputs)).double()  # few values per entry: rows repeat each block's parents
+    plan = net.block_rows(x)
+    torch.testing.assert_close(net.forward_at(x, plan), net(x), rtol=1e-12, atol=1e-12)
+    distinct = [len(np.unique(x[:, list(b.inputs)].numpy(), axis=0)) for b in net.blocks]
+    assert [len(r) for r in plan.rows] == distinct and plan.evaluated <= len(net.blocks) * len(x)

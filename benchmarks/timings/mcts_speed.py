@@ -1,18 +1,24 @@
 """Factored MCTS search speed in the 8-cartpole setting of appendix Table 1: simulations per second and the share
 of search time spent in the network, in one run.
 
-    python benchmarks/timings/mcts_speed.py [--steps 30] [--rollouts 200] [--depth 2]
+    python benchmarks/timings/mcts_speed.py [--steps 30] [--rollouts 200] [--depth 2] [--cartpoles 8]
 
-A FactoredMCTS trainer on Multi-CartPole-8 fits its model on warm-up data, then searches ``--steps`` real steps
-(256 joint actions; every expansion evaluates all 256 children in one forward). One simulation is one
-root-to-depth descent. Torch uses one thread.
+A FactoredMCTS trainer on Multi-CartPole fits its model on warm-up data, then searches ``--steps`` real steps
+from the same states. One simulation is one root-to-depth descent. Each factored mode is timed twice: expanding
+a node block by block (each block at the distinct values of its action parents, what the trainer does) and,
+for reference, every child through the whole network (the expansion before block-wise evaluation). For the
+block-wise path the line also gives the rows the network evaluates per expansion and the share of the
+network's time taken by the blocks that read every action (Multi-CartPole's ``done``): the network timed
+again with those blocks cut to one row. Torch uses one thread.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
+import numpy as np
 import torch
 
 import rllib_factored  # noqa: F401
@@ -20,37 +26,86 @@ from rllib_factored.factored_mcts import FactoredMCTS
 from rllib_factored.uct import search
 
 
+def timed_search(trainer, expand, args, states) -> tuple[float, float, int]:
+    """(seconds in all, seconds in expand, expand calls) over a search from each state."""
+    in_model, calls = 0.0, 0
+
+    def counted(obs):
+        nonlocal in_model, calls
+        start = time.perf_counter()
+        out = expand(obs)
+        in_model, calls = in_model + time.perf_counter() - start, calls + 1
+        return out
+
+    rng = np.random.default_rng(0)
+    start = time.perf_counter()
+    for obs in states:
+        search(obs, counted, len(trainer.joint_actions), args.rollouts, args.depth, 0.9, 6.4, rng)
+    return time.perf_counter() - start, in_model, calls
+
+
+def whole_network(trainer):
+    """Every child through the whole network: the expansion as it was before block-wise evaluation."""
+    def expand(obs):
+        rows = np.concatenate([np.repeat(obs[None], len(trainer.joint_actions), 0), trainer.joint_actions], 1)
+        next_obs, reward, done = trainer.model.predict(torch.as_tensor(rows, dtype=torch.float32))
+        return next_obs.numpy(), reward.numpy(), done.numpy()
+    return expand
+
+
+def reading_every_action_share(trainer, states, repeats: int = 20) -> float:
+    """The share of the block-wise network time taken by the blocks that read every action."""
+    plan, n = trainer._expansion, len(trainer.joint_actions)
+    full = [b for b, rows in enumerate(plan.rows) if len(rows) == n]
+    cut = dataclasses.replace(plan, rows=tuple(r[:1] if b in full else r for b, r in enumerate(plan.rows)))
+    x = torch.cat([torch.as_tensor(states[0], dtype=torch.float32).expand(n, -1), trainer._children], 1)
+
+    def seconds(p):
+        with torch.no_grad():
+            trainer.model.net.forward_at(x, p)  # warm
+            start = time.perf_counter()
+            for _ in range(repeats):
+                torch.cat([part.reshape(-1) for part in trainer.model.net._forward_blocks(
+                    [x.index_select(0, r) for r in p.rows])])
+            return time.perf_counter() - start
+
+    return 1 - seconds(cut) / seconds(plan) if full else 0.0
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=30)
     parser.add_argument("--rollouts", type=int, default=200)
     parser.add_argument("--depth", type=int, default=2)
+    parser.add_argument("--cartpoles", type=int, default=8)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    for dense in (False, True):
-        for mode in (("masked", "shared") if not dense else ("masked",)):
-            trainer = FactoredMCTS(config={"env_config": {"num_cartpoles": 8}, "rollouts": args.rollouts,
-                                           "search_depth": args.depth, "dense": dense, "mode": mode,
-                                           "warmup_steps": 400, "env_steps_per_iteration": 400})
-            trainer.train()  # warm-up data and a model fit
-            in_model, calls = 0.0, 0
-
-            def model(obs, actions):
-                nonlocal in_model, calls
-                start = time.perf_counter()
-                out = trainer._model_step(obs, actions)
-                in_model, calls = in_model + time.perf_counter() - start, calls + 1
-                return out
-
-            start = time.perf_counter()
-            for _ in range(args.steps):
-                search(trainer.obs, model, trainer.joint_actions, args.rollouts, args.depth, 0.9, 6.4, trainer.rng)
-            total = time.perf_counter() - start
-            name = "ordinary" if dense else f"factored/{mode}"
-            print(f"{name:>16}: {args.steps * args.rollouts / total:8.0f} simulations/s, "
-                  f"{total / args.steps * 1e3:6.1f} ms per real step, {calls / args.steps:5.1f} model calls "
-                  f"(of 256 children) per step, {100 * in_model / total:4.1f}% of the time in the network")
-            trainer.stop()
+    results = {}
+    for dense, mode in [(False, "masked"), (False, "shared"), (False, "independent"), (True, "masked")]:
+        trainer = FactoredMCTS(config={"env_config": {"num_cartpoles": args.cartpoles}, "rollouts": args.rollouts,
+                                       "search_depth": args.depth, "dense": dense, "mode": mode,
+                                       "warmup_steps": 400, "env_steps_per_iteration": 400})
+        trainer.train()  # warm-up data and a model fit
+        states = trainer.train_data.arrays()[0][:args.steps, :trainer.n_obs]  # the same states for every model
+        name = "ordinary" if dense else f"factored/{mode}"
+        paths = [("block-wise", trainer.expand)] + ([("whole network", whole_network(trainer))] if not dense else [])
+        for path, expand in paths:
+            total, in_model, calls = timed_search(trainer, expand, args, states)
+            results[(name, path)] = len(states) * args.rollouts / total
+            line = (f"{name:>20} {path:>13}: {results[(name, path)]:8.0f} simulations/s, {total / len(states) * 1e3:6.1f}"
+                    f" ms per real step, {calls / len(states):5.1f} expansions per step, "
+                    f"{100 * in_model / total:4.1f}% of the time in the model")
+            if path == "block-wise":
+                line += (f"; {trainer._expansion.evaluated} block rows per expansion (of "
+                         f"{len(trainer.model.net.blocks)} x {len(trainer.joint_actions)}), "
+                         f"{100 * reading_every_action_share(trainer, states):.0f}% of the network's time in the "
+                         f"blocks that read every action")
+            print(line, flush=True)
+        trainer.stop()
+    ordinary = results[("ordinary", "block-wise")]
+    for name, path in results:
+        if name != "ordinary":
+            print(f"{name} {path}: {results[(name, path)] / ordinary:.2f}x the ordinary model's simulations/s")
 
 
 if __name__ == "__main__":
