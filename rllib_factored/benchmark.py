@@ -74,7 +74,9 @@ PRESETS = {
                "dqn-bitflip-large": None, "dqn-bitflip-large-ordinary": None, "dqn-multi-cartpole-16": None}, 5),
     "paper": (None, 5),
 }
-PRESETS["long"] = ({**PRESETS["local"][0], "PPO": 1_000_000}, 5)  # local, but PPO long enough to decide Fig. 5a-c
+# local, but PPO long enough to decide Fig. 5a-c, and Factored MCTS at ten times the local budget (block-wise
+# expansion made the search ~6x faster: benchmarks/RESULTS-mcts-search.md)
+PRESETS["long"] = ({**PRESETS["local"][0], "PPO": 1_000_000, "FactoredMCTS": 50_000, "mcts-cartpole-8": 8_000}, 5)
 # preset -> checkpoint every this many iterations (the latest two kept), so that --resume goes on with a cut-off
 # trial from its last checkpoint instead of from its first iteration: a long PPO trial is up to an hour here
 CHECKPOINT_EVERY = {"long": 5}

@@ -68,11 +68,11 @@ class BlockLinear(nn.Module):
 @dataclass(frozen=True)
 class BlockRows:
     """Where to evaluate each block of a Factored NN over a batch whose rows repeat the blocks' parent values:
-    ``rows[b]``, the batch rows at which block b sees each of its distinct parent values; ``gather`` ``(N,
-    n_out)``, each output's position among the blocks' results laid end to end."""
+    ``rows[b]``, the batch rows at which block b sees each of its distinct parent values; ``index``, the mode's
+    flat indices that gather those rows' inputs and scatter the results to every row of the batch."""
 
     rows: tuple[torch.Tensor, ...]
-    gather: torch.Tensor
+    index: dict
 
     @property
     def evaluated(self) -> int:
@@ -131,25 +131,24 @@ class FactoredMLP(nn.Module):
         each row's outputs come from. It holds for any batch whose rows agree on each block's parents where
         ``x``'s do: made once from one node's children, it serves every node with the same joint actions."""
         values = x.detach().cpu().numpy()
-        rows, gather, start = [], np.empty((len(values), self.n_outputs), np.int64), 0
+        firsts, whiches = [], []
         for block in self.blocks:
             _, first, which = np.unique(values[:, list(block.inputs)], axis=0, return_index=True, return_inverse=True)
-            k = len(block.outputs)
-            gather[:, list(block.outputs)] = start + which.reshape(-1, 1) * k + np.arange(k)
-            rows.append(torch.as_tensor(first, device=x.device))
-            start += len(first) * k
-        return BlockRows(tuple(rows), torch.as_tensor(gather, device=x.device))
+            firsts.append(first)
+            whiches.append(which.reshape(-1))
+        as_tensor = lambda a: torch.as_tensor(a, device=x.device)
+        index = {key: [as_tensor(a) for a in value] if isinstance(value, list) else as_tensor(value)
+                 for key, value in self._block_index(firsts, whiches, len(values)).items()}
+        return BlockRows(tuple(as_tensor(f) for f in firsts), index)
 
     def forward_at(self, x: torch.Tensor, plan: BlockRows) -> torch.Tensor:
         """``forward(x)`` ``(N, n_in) -> (N, n_out)``, each block evaluated only at ``plan``'s rows: exact where
         ``x``'s rows agree on each block's parents as those of the batch ``plan`` was made from did."""
-        x = x.to(next(self.parameters()).dtype)
-        parts = self._forward_blocks([x.index_select(0, r) for r in plan.rows])
-        return torch.cat([p.reshape(-1) for p in parts])[plan.gather]
+        raise NotImplementedError
 
-    def _forward_blocks(self, rows: Sequence[torch.Tensor]) -> list[torch.Tensor]:
-        """Block b at its own rows ``rows[b]`` ``(n_b, n_in)``: ``(n_b, len(block.outputs))``, columns in the
-        order of ``block.outputs``."""
+    def _block_index(self, firsts, whiches, n: int) -> dict:
+        """The mode's flat indices for :meth:`forward_at`: block b runs at batch rows ``firsts[b]``, and row a of
+        the batch reads its outputs from block row ``whiches[b][a]``."""
         raise NotImplementedError
 
     def _run(self, layers: nn.ModuleList, h: torch.Tensor) -> torch.Tensor:
@@ -190,10 +189,24 @@ class MaskedMLP(FactoredMLP):
         masked = torch.where(self.input_masks, x.unsqueeze(1), 0.0).view(-1, self.n_inputs)  # (N * G, n_in)
         return self._run(self.net, masked).view(x.shape[0], -1).index_select(1, self.read)
 
-    def _forward_blocks(self, rows):
-        masked = torch.cat([torch.where(self.input_masks[b], r, 0.0) for b, r in enumerate(rows)])
-        out = self._run(self.net, masked).split([len(r) for r in rows])
-        return [o[:, list(block.outputs)] for o, block in zip(out, self.blocks)]
+    def _block_index(self, firsts, whiches, n):
+        # every block row's masked input is one gather from the batch with a zero appended (select, not
+        # multiply), and every output one gather from the network's (block rows, n_out) result
+        n_in, n_out, offset = self.n_inputs, self.n_outputs, 0
+        inputs, outputs = [], np.empty((n, n_out), np.int64)
+        for block, first, which in zip(self.blocks, firsts, whiches):
+            index = np.full((len(first), n_in), n * n_in)
+            index[:, list(block.inputs)] = first[:, None] * n_in + np.asarray(block.inputs)
+            inputs.append(index)
+            outputs[:, list(block.outputs)] = (offset + which[:, None]) * n_out + np.asarray(block.outputs)
+            offset += len(first)
+        return {"inputs": np.concatenate(inputs).reshape(-1), "outputs": outputs.reshape(-1)}
+
+    def forward_at(self, x, plan):
+        x = x.to(next(self.parameters()).dtype)
+        h = torch.cat([x.reshape(-1), x.new_zeros(1)]).index_select(0, plan.index["inputs"]).view(-1, self.n_inputs)
+        out = self._run(self.net, h).reshape(-1).index_select(0, plan.index["outputs"])
+        return out.view(len(x), self.n_outputs)
 
 
 class IndependentMLP(FactoredMLP):
@@ -233,10 +246,26 @@ class IndependentMLP(FactoredMLP):
             h = h.index_select(0, self.read)
         return h.t()
 
+    def _block_index(self, firsts, whiches, n):
+        # the blocks' results laid end to end, block by block: each output's position there
+        gather, start = np.empty((n, self.n_outputs), np.int64), 0
+        for block, first, which in zip(self.blocks, firsts, whiches):
+            k = len(block.outputs)
+            gather[:, list(block.outputs)] = start + which[:, None] * k + np.arange(k)
+            start += len(first) * k
+        return {"gather": gather.reshape(-1)}
+
+    def forward_at(self, x, plan):
+        x = x.to(next(self.parameters()).dtype)
+        parts = self._forward_blocks([x.index_select(0, r) for r in plan.rows])
+        return torch.cat([p.reshape(-1) for p in parts]).index_select(0, plan.index["gather"]).view(len(x), -1)
+
     def _forward_blocks(self, rows):
+        """Block b at its rows ``rows[b]`` ``(n_b, n_in)``: ``(n_b, len(block.outputs))``; the blocks with as
+        many rows run fused, as in forward."""
         out = [None] * len(self.blocks)
         width = self.layers[0].weight.shape[2]
-        by_count: dict[int, list[int]] = {}  # blocks with as many rows run fused, as in forward
+        by_count: dict[int, list[int]] = {}
         for b, r in enumerate(rows):
             by_count.setdefault(len(r), []).append(b)
         for members in by_count.values():
@@ -278,13 +307,26 @@ class SharedMLP(FactoredMLP):
         y = parts[0] if len(parts) == 1 else torch.cat(parts, dim=1)
         return y if self.read is None else y.index_select(1, self.read)
 
-    def _forward_blocks(self, rows):
-        out = [None] * len(self.blocks)
-        for members, net in zip(self.classes, self.shared):
-            h = torch.cat([rows[b][:, list(self.blocks[b].inputs)] for b in members])
-            for b, part in zip(members, self._run(net, h).split([len(rows[b]) for b in members])):
-                out[b] = part
-        return out
+    def _block_index(self, firsts, whiches, n):
+        # per sharing class, its blocks' rows of parents are one gather from the batch; the outputs one gather
+        # from the classes' results laid end to end
+        n_in, offset = self.n_inputs, 0
+        inputs, outputs = [], np.empty((n, self.n_outputs), np.int64)
+        for members in self.classes:
+            inputs.append(np.concatenate([firsts[b][:, None] * n_in + np.asarray(self.blocks[b].inputs)
+                                          for b in members]))
+            for b in members:
+                k = len(self.blocks[b].outputs)
+                outputs[:, list(self.blocks[b].outputs)] = offset + whiches[b][:, None] * k + np.arange(k)
+                offset += len(firsts[b]) * k
+        return {"inputs": [index.reshape(-1) for index in inputs], "outputs": outputs.reshape(-1)}
+
+    def forward_at(self, x, plan):
+        flat = x.to(next(self.parameters()).dtype).reshape(-1)
+        parts = [self._run(net, flat.index_select(0, index).view(-1, net[0].in_features)).reshape(-1)
+                 for net, index in zip(self.shared, plan.index["inputs"])]
+        out = (parts[0] if len(parts) == 1 else torch.cat(parts)).index_select(0, plan.index["outputs"])
+        return out.view(len(x), self.n_outputs)
 
 
 _BY_MODE = {cls.mode: cls for cls in (MaskedMLP, IndependentMLP, SharedMLP)}

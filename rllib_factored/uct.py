@@ -60,12 +60,15 @@ def search(obs: np.ndarray, expand: Expand, n_actions: int, rollouts: int, depth
 
 
 def _ucb(node: Node, c: float, rng: np.random.Generator) -> int:
-    untried = np.flatnonzero(node.n == 0)
-    if len(untried):
-        return int(rng.choice(untried))
+    if node.visits < len(node.n):  # an untried action is left (each visit tried one)
+        return _random_pick(np.flatnonzero(node.n == 0), rng)
     return _random_argmax(node.w / node.n + c * np.sqrt(np.log(node.visits) / node.n), rng)
 
 
 def _random_argmax(values: np.ndarray, rng: np.random.Generator) -> int:
     """argmax with ties broken at random (the actions of a node often tie under a short horizon)."""
-    return int(rng.choice(np.flatnonzero(values == values.max())))
+    return _random_pick(np.flatnonzero(values == values.max()), rng)
+
+
+def _random_pick(indices: np.ndarray, rng: np.random.Generator) -> int:
+    return int(indices[rng.integers(len(indices))])  # uniform, as rng.choice, at a fraction of its cost

@@ -9,7 +9,7 @@ a node block by block (each block at the distinct values of its action parents, 
 for reference, every child through the whole network (the expansion before block-wise evaluation). For the
 block-wise path the line also gives the rows the network evaluates per expansion and the share of the
 network's time taken by the blocks that read every action (Multi-CartPole's ``done``): the network timed
-again with those blocks cut to one row. Torch uses one thread.
+again with those blocks' action parents dropped, so that each runs on one row. Torch uses one thread.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ import torch
 
 import rllib_factored  # noqa: F401
 from rllib_factored.factored_mcts import FactoredMCTS
+from rllib_factored.transition_model import TransitionModel
 from rllib_factored.uct import search
 
 
@@ -53,23 +54,30 @@ def whole_network(trainer):
     return expand
 
 
-def reading_every_action_share(trainer, states, repeats: int = 20) -> float:
-    """The share of the block-wise network time taken by the blocks that read every action."""
-    plan, n = trainer._expansion, len(trainer.joint_actions)
-    full = [b for b, rows in enumerate(plan.rows) if len(rows) == n]
-    cut = dataclasses.replace(plan, rows=tuple(r[:1] if b in full else r for b, r in enumerate(plan.rows)))
-    x = torch.cat([torch.as_tensor(states[0], dtype=torch.float32).expand(n, -1), trainer._children], 1)
+def reading_every_action_share(trainer, states, repeats: int = 50) -> float:
+    """The share of the block-wise network time taken by the blocks that read every action: the same network
+    timed again with those blocks' action parents dropped (each then runs on one row)."""
+    graph, n_obs = trainer.model.net.graph, trainer.n_obs
+    actions = {name for name, idx in graph.inputs.items() if min(idx) >= n_obs}
+    full = [out for out, parents in graph.parents.items() if actions <= set(parents)]
+    if not full:
+        return 0.0
+    cut = dataclasses.replace(graph, parents={o: [p for p in ps if o not in full or p not in actions]
+                                              for o, ps in graph.parents.items()})
+    x = torch.cat([torch.as_tensor(states[0], dtype=torch.float32).expand(len(trainer.joint_actions), -1),
+                   trainer._children], 1)
 
-    def seconds(p):
+    def seconds(net):
+        plan = net.block_rows(x)
         with torch.no_grad():
-            trainer.model.net.forward_at(x, p)  # warm
+            net.forward_at(x, plan)  # warm
             start = time.perf_counter()
             for _ in range(repeats):
-                torch.cat([part.reshape(-1) for part in trainer.model.net._forward_blocks(
-                    [x.index_select(0, r) for r in p.rows])])
-            return time.perf_counter() - start
+                net.forward_at(x, plan)
+        return time.perf_counter() - start
 
-    return 1 - seconds(cut) / seconds(plan) if full else 0.0
+    same = TransitionModel(cut, trainer.cfg.fcnet_hiddens, trainer.cfg.mode).net
+    return 1 - seconds(same) / seconds(trainer.model.net)
 
 
 def main():
