@@ -2,6 +2,7 @@
 
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 from ray.rllib.algorithms.ppo import PPOConfig
@@ -33,14 +34,31 @@ def ppo(env, env_config, iterations, **kwargs):
     return [r["env_runners"]["episode_return_mean"] for r in ppo_results(env, env_config, iterations, **kwargs)]
 
 
-def test_factored_ppo_multicartpole_2_return_rises():
+def random_return(env_id, env_config, episodes=300) -> float:
+    """A seeded random policy's mean return: what a learner that learns nothing scores."""
+    env = gym.make(env_id, **env_config)
+    env.action_space.seed(0)
+    total = 0.0
+    for seed in range(episodes):
+        env.reset(seed=seed)
+        done = False
+        while not done:
+            _, reward, terminated, truncated, _ = env.step(env.action_space.sample())
+            total, done = total + reward, terminated or truncated
+    return total / episodes
+
+
+def test_factored_ppo_multicartpole_2_return_rises_far_past_a_random_policys():
     returns = ppo("rllib_factored/MultiCartPole-v0", {"num_cartpoles": 2}, 6, lr=3e-3)
     assert np.mean(returns[-2:]) > returns[0] + 15, returns
+    assert np.mean(returns[-2:]) > 1.5 * random_return("rllib_factored/MultiCartPole-v0", {"num_cartpoles": 2}), returns
 
 
-def test_factored_ppo_bitflip_4_return_rises():
-    returns = ppo("rllib_factored/BitFlip-v0", {"n_bits": 4}, 6)
-    assert np.mean(returns[-3:]) > returns[0] + 0.2, returns
+def test_factored_ppo_bitflip_4_return_rises_far_past_a_random_policys():
+    # a random policy scores 1.25 here (its episode's start is often one flip from the goal), the optimum ~2.13
+    returns = ppo("rllib_factored/BitFlip-v0", {"n_bits": 4}, 8, lr=3e-3)
+    assert np.mean(returns[-3:]) > random_return("rllib_factored/BitFlip-v0", {"n_bits": 4}) + 0.5, returns
+    assert np.mean(returns[-3:]) > returns[0] + 0.5, returns
 
 
 @pytest.mark.parametrize("critic", ["factored", "none"])
@@ -48,6 +66,7 @@ def test_ppo_critic_variants_train(critic):
     results = ppo_results("rllib_factored/MultiCartPole-v0", {"num_cartpoles": 2}, 6, lr=3e-3, critic=critic)
     returns = [r["env_runners"]["episode_return_mean"] for r in results]
     assert np.mean(returns[-2:]) > returns[0] + 10, returns
+    assert np.mean(returns[-2:]) > 1.3 * random_return("rllib_factored/MultiCartPole-v0", {"num_cartpoles": 2}), returns
     explained = [r["learners"]["default_policy"]["vf_explained_var"] for r in results]
     if critic == "factored":  # the sum of per-cartpole values learns to predict the return
         assert explained[-1] > 0.2 and explained[-1] > explained[0] + 0.1, explained
