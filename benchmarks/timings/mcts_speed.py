@@ -103,7 +103,7 @@ def main():
             line = (f"{name:>20} {path:>13}: {results[(name, path)]:8.0f} simulations/s, {total / len(states) * 1e3:6.1f}"
                     f" ms per real step, {calls / len(states):5.1f} expansions per step, "
                     f"{100 * in_model / total:4.1f}% of the time in the model")
-            if path == "block-wise":
+            if path == "block-wise" and not dense:  # the ordinary model is one block that reads every action
                 line += (f"; {trainer._expansion.evaluated} block rows per expansion (of "
                          f"{len(trainer.model.net.blocks)} x {len(trainer.joint_actions)}), "
                          f"{100 * reading_every_action_share(trainer, states):.0f}% of the network's time in the "
