@@ -8,7 +8,8 @@
 
 Results are read with Tune's own ``ExperimentAnalysis``. A trial's variant is what it ran: this library's
 models (the factored RLModules, the ``factored_policy`` / ``factored_q`` ModelCatalog models, FactoredMCTS)
-are ``factored`` or, with ``dense``, ``ordinary``; any other RLlib model is ``rllib`` (RLlib's own network).
+are ``factored`` or, with ``dense``, ``ordinary`` (``branching`` for a Q over a MultiDiscrete action); any other
+RLlib model is ``rllib`` (RLlib's own network).
 ``mode``, ``critic`` and the env's config (``num_cartpoles``, ``n_bits``, ...) are columns too, so one folder
 with a grid over them splits by them.
 """
@@ -115,13 +116,23 @@ def trial_variant(config: dict) -> tuple[str, dict]:
     model_config = upstream.result_model_config(config)
     if model_config is None:  # not an RLlib algorithm: FactoredMCTS's plain dict, whose keys are its own
         return ("ordinary" if config.get("dense") else "factored"), config
-    if registry.is_factored_module(upstream.result_module_class(config)):
-        return ("ordinary" if model_config.get("dense") else "factored"), model_config
-    old_stack = config.get("model") or {}
-    if registry.model_named(old_stack.get("custom_model")) is not None:
-        custom = old_stack.get("custom_model_config") or {}
-        return ("ordinary" if custom.get("dense") else "factored"), custom
-    return "rllib", {}
+    model = registry.module_model(upstream.result_module_class(config))
+    if model is None:
+        old_stack = config.get("model") or {}
+        model = registry.model_named(old_stack.get("custom_model"))
+        if model is None:
+            return "rllib", {}
+        model_config = old_stack.get("custom_model_config") or {}
+    return variant_name(model, model_config, config.get("env_config") or {}), model_config
+
+
+def variant_name(model: registry.FactoredModel, model_config: dict, env_config: dict) -> str:
+    """``factored``; with ``dense``, ``ordinary``, or ``branching`` for a Q over a MultiDiscrete action (a head
+    per component, each over the whole state), where ordinary is a Q value per joint action."""
+    if not model_config.get("dense"):
+        return "factored"
+    joint = bool(model_config.get("action_nvec")) or bool(env_config.get("joint_action"))
+    return "branching" if model is registry.Q and not joint else "ordinary"
 
 
 def learning_curves(df: pd.DataFrame, points: int = 50, value: str = "episode_return") -> pd.DataFrame:

@@ -54,6 +54,12 @@ EXPERIMENTS = {
     "dqn-bitflip-large": ("bitflip_dqn_large.yaml", "bitflip-dqn-large", [16, 32, 64], "n_bits"),
     "dqn-bitflip-large-ordinary": ("bitflip_dqn_large.yaml", "bitflip-dqn-large-ordinary", [8, 12, 16], "n_bits"),
     "dqn-multi-cartpole-16": ("bitflip_dqn_large.yaml", "multi-cartpole-16-dqn", None, None),
+    # the action-branching baseline beside the DQN suites (a Q head per component over the whole state)
+    "dqn-bitflip-branching": ("bitflip_dqn.yaml", "bitflip-dqn-branching", [2, 4, 8], "n_bits"),
+    "dqn-multi-cartpole-branching": ("multi_cartpole_dqn.yaml", "multi-cartpole-dqn-branching", [2, 4, 8],
+                                     "num_cartpoles"),
+    "dqn-bitflip-large-branching": ("bitflip_dqn_large.yaml", "bitflip-dqn-large-branching", [16, 32, 64], "n_bits"),
+    "dqn-multi-cartpole-16-branching": ("bitflip_dqn_large.yaml", "multi-cartpole-16-dqn-branching", None, None),
 }
 SUITES = {
     "mcts": ["mcts-cartpole", "mcts-cartpole-8", "mcts-taxi"],
@@ -62,6 +68,8 @@ SUITES = {
                      "ppo-multi-cartpole-8", "ppo-multi-cartpole-8-no-critic"],
     "ppo-robots": ["ppo-halfcheetah", "ppo-ant", "ppo-humanoid"],
     "dqn-large": ["dqn-bitflip-large", "dqn-bitflip-large-ordinary", "dqn-multi-cartpole-16"],
+    "dqn-branching": ["dqn-bitflip-branching", "dqn-multi-cartpole-branching", "dqn-bitflip-large-branching",
+                      "dqn-multi-cartpole-16-branching"],
 }
 SUITES["discrete"] = SUITES["mcts"] + SUITES["dqn"] + SUITES["ppo-discrete"]
 SUITES["all"] = SUITES["discrete"] + SUITES["ppo-robots"]
@@ -71,7 +79,8 @@ SUITES["all"] = SUITES["discrete"] + SUITES["ppo-robots"]
 PRESETS = {
     "smoke": ({"FactoredMCTS": 200, "FastDQN": 400, "PPO": 400}, 2),
     "local": ({"FactoredMCTS": 5000, "FastDQN": 20000, "PPO": 200000, "mcts-taxi": 15000, "mcts-cartpole-8": 800,
-               "dqn-bitflip-large": None, "dqn-bitflip-large-ordinary": None, "dqn-multi-cartpole-16": None}, 5),
+               "dqn-bitflip-large": None, "dqn-bitflip-large-ordinary": None, "dqn-multi-cartpole-16": None,
+               "dqn-bitflip-large-branching": None, "dqn-multi-cartpole-16-branching": None}, 5),
     "paper": (None, 5),
 }
 # local, but PPO long enough to decide Fig. 5a-c, and Factored MCTS at ten times the local budget (block-wise

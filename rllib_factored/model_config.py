@@ -41,7 +41,8 @@ class FactoredModelConfig:
                                   "component (a graph dict; kind `\"value\"` by default where the critic is "
                                   "factored)")
     dense: bool = schema.key(False, schema.boolean, "every output sees every input: the ordinary-NN baseline, "
-                             "the same module")
+                             "the same module (a DQN Q over a MultiDiscrete action: action branching, a Q head "
+                             "per component over the whole state)")
     mode: str = schema.key("masked", schema.one_of(*MODES), "`masked` (the paper's), `independent`, `shared` "
                            "(the graph's declared sharing classes)")
     fcnet_hiddens: tuple[int, ...] = schema.key((256, 256), schema.sizes, "hidden sizes, as in RLlib's "

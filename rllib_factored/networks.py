@@ -7,8 +7,10 @@
   summed) or none;
 - the Q-function: Q(s, a) = sum_k Q_k(s^k, a^k). Over a ``MultiDiscrete`` action it outputs each component's
   values side by side (``sum n_k`` of them; :class:`ComponentValues` takes greedy actions, maxima and the Q of
-  a joint action from them in O(sum n_k)). Over the joint ``Discrete(prod n_k)`` action of a small space it
-  outputs every joint action's value, and so does the ordinary-NN baseline (``dense``), as in the paper.
+  a joint action from them in O(sum n_k)); with ``dense`` every Q_k sees the whole state, Q = sum_k Q_k(s, a^k):
+  action branching (Tavakoli et al. 2018; DecQN), the factored Q without the graph's masking. Over the joint
+  ``Discrete(prod n_k)`` action of a small space it outputs every joint action's value, and so does the
+  ordinary-NN baseline (``dense``), as in the paper.
 """
 
 from __future__ import annotations
@@ -105,19 +107,16 @@ class FactoredQ(nn.Module):
         n_joint = 1
         for n in nvec:
             n_joint *= int(n)
-        if config.dense and not joint:
-            raise ValueError(f"The ordinary NN (dense: true) has one Q value per joint action, and a MultiDiscrete "
-                             f"action {list(nvec)} is not one: run it on the joint action (env_config joint_action: "
-                             f"true), or drop dense for the factored Q, which takes the MultiDiscrete action")
         if joint and n_joint > MAX_JOINT_Q_VALUES:
             sizes = f"{nvec[0]}^{len(nvec)}" if len(set(nvec)) == 1 else " x ".join(map(str, nvec))
             raise ValueError(f"A Q value per joint action: {sizes} = {n_joint:,} joint actions, "
                              f"over the {MAX_JOINT_Q_VALUES:,} this builds"
-                             + (". The ordinary NN cannot go this far; the factored Q (dense: false) on the env's "
-                                "MultiDiscrete action can (no joint_action wrapper)" if config.dense else
+                             + (". The ordinary NN cannot go this far; on the env's MultiDiscrete action (no "
+                                "joint_action wrapper) the factored Q (dense: false) and the branching Q (dense: true) "
+                                "can" if config.dense else
                                 ": give the factored Q the env's MultiDiscrete action (no joint_action wrapper), "
                                 "whose cost grows with the sum of the components' sizes"))
-        if not joint:
+        if not joint:  # dense: action branching (one trunk over the whole state, a Q head per component)
             graph = graph.expand_outputs(value_layout(nvec))
             self.register_buffer("combine", None)
         elif config.dense:  # the paper's ordinary DQN: one Q value per joint action, from every input

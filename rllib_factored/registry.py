@@ -96,9 +96,15 @@ def model_named(catalog_name: str | None) -> FactoredModel | None:
     return next((m for m in MODELS if m.catalog_name == catalog_name), None)
 
 
-def is_factored_module(module_class) -> bool:
-    """Whether an RLModule class is one of this library's (or a subclass), or, given a name as a Tune result
-    stores it, is named as one."""
+def module_model(module_class) -> FactoredModel | None:
+    """The factored model whose RLModule this class is (or a subclass of), or, given a name as a Tune result
+    stores it, is named as; None for any other module."""
     if module_class is None or isinstance(module_class, str):
-        return module_class in {m.module.rpartition(":")[2] for m in MODELS}
-    return isinstance(module_class, type) and any(issubclass(module_class, load(m.module)) for m in MODELS)
+        return next((m for m in MODELS if m.module.rpartition(":")[2] == module_class), None)
+    if not isinstance(module_class, type):
+        return None
+    return next((m for m in MODELS if issubclass(module_class, load(m.module))), None)
+
+
+def is_factored_module(module_class) -> bool:
+    return module_model(module_class) is not None

@@ -15,7 +15,7 @@ from rllib_factored.analysis import (final_returns, learning_curves, load_experi
                                      trial_variant)
 from rllib_factored.cli import main
 from rllib_factored.plots import plot_learning_curves
-from rllib_factored.rl_modules import FactoredPPOModule
+from rllib_factored.rl_modules import FactoredDQNModule, FactoredPPOModule
 
 pytestmark = pytest.mark.slow
 
@@ -83,6 +83,10 @@ def test_a_trial_is_labelled_by_the_network_it_trained():
     old = {"_model_config": {}, "model": {"custom_model": "factored_q", "custom_model_config": {"dense": False}}}
     assert trial_variant(old)[0] == "factored"
     assert trial_variant({"dense": True, "rollouts": 50})[0] == "ordinary"  # FactoredMCTS's own dict
+    q = {"_model_config": {"dense": True}, "_rl_module_spec": RLModuleSpec(module_class=FactoredDQNModule)}
+    assert trial_variant(q)[0] == "branching"  # a Q head per component of the MultiDiscrete action
+    assert trial_variant({**q, "env_config": {"joint_action": True}})[0] == "ordinary"  # a Q per joint action
+    assert trial_variant({**q, "_model_config": {"dense": True, "action_nvec": [2, 2]}})[0] == "ordinary"
 
 
 def test_curves_efficiency_and_final_returns(experiments, tmp_path):

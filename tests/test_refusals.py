@@ -56,10 +56,6 @@ CLI_CASES = [
     ("critic: none while PPO's use_critic is true", BITS + config({"rl_module": "factored", "use_critic": True,
                                                                    "model_config": {"critic": "none"}}),
      "'critic: none' but PPO's 'use_critic' is true"),
-    ("the ordinary DQN (dense) on a MultiDiscrete action",
-     DQN + config({"rl_module": "factored", "dueling": False, "model_config": {"dense": True}}),
-     "The ordinary NN (dense: true) has one Q value per joint action, and a MultiDiscrete action [2, 2, 2, 2] is "
-     "not one"),
     ("the ordinary DQN over more than 2^16 joint actions",
      DQN + config({"rl_module": "factored", "dueling": False, "env_config": {"n_bits": 17, "joint_action": True},
                    "model_config": {"dense": True}}),

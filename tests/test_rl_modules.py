@@ -105,6 +105,20 @@ def test_dqn_q_is_a_sum_over_components(dense):
     torch.testing.assert_close(module.forward_target({Columns.OBS: obs})["qf_preds"], q)
 
 
+@pytest.mark.parametrize("mode", ["masked", "independent"])
+def test_dqn_branching_heads_see_the_whole_state_the_factored_heads_their_parents(mode):
+    """On the MultiDiscrete action, dense is action branching: Q = sum_k Q_k(s, a_k), each head over every input,
+    where the factored Q_k reads only its component's parents."""
+    values = {}
+    for dense in (False, True):
+        module, env = build(FactoredDQNModule, "rllib_factored/BitFlip-v0", {"n_bits": 3}, dense=dense, mode=mode)
+        support = jacobian_support(lambda x: module.compute_q_values({Columns.OBS: x})["qf_preds"], 6)
+        assert support.shape == (6, 6)  # two values for each of the three bits, side by side
+        values[dense] = support
+    parents = np.repeat(env.unwrapped.factored_graph("policy").mask(), 2, axis=0).astype(bool)
+    assert np.array_equal(values[False], parents) and values[True].all()
+
+
 def test_errors_name_the_key():
     with pytest.raises(ValueError, match=r"model_config: unknown key\(s\) \['hidden'\]; did you mean 'fcnet_hiddens'"):
         build(FactoredPPOModule, **CARTS, hidden=[8])
@@ -132,8 +146,6 @@ def test_errors_name_the_key():
                                                  "parents": {"x": ["a"]}})
     with pytest.raises(ValueError, match="set config.training\\(dueling=False\\)"):
         build(FactoredDQNModule, "rllib_factored/BitFlip-v0", {"joint_action": True}, dueling=True)
-    with pytest.raises(ValueError, match="a MultiDiscrete action \\[2, 2, 2, 2\\] is not one"):
-        build(FactoredDQNModule, "rllib_factored/BitFlip-v0", {}, dense=True)
     with pytest.raises(ValueError, match="'action_nvec' \\[2, 2\\] has 4 joint actions, but the action space is"):
         build(FactoredDQNModule, "rllib_factored/BitFlip-v0", {"n_bits": 3, "joint_action": True},
               action_nvec=[2, 2])

@@ -85,3 +85,56 @@ multi-cartpole-16-dqn:
       fcnet_hiddens: [64, 64, 64] # "Hidden layers"
       mode: shared                # not in the table: one block for every cartpole, as the graph declares
     seed: {grid_search: [0, 1, 2, 3, 4]}
+
+# The action-branching baseline beside bitflip-dqn-large and multi-cartpole-16-dqn: the same values, `dense: true`
+# on the MultiDiscrete action (a Q head per component, each over the whole state).
+bitflip-dqn-large-branching:
+  run: FastDQN
+  env: rllib_factored/BitFlip-v0
+  stop:
+    timesteps_total: 50000        # not in the table, as bitflip-dqn-large
+  config:
+    env_config:
+      n_bits: {grid_search: [16, 32, 64]}
+    gamma: 0.99
+    train_batch_size: 128
+    lr: 0.001
+    exploration_config:
+      initial_epsilon: 0.3
+      final_epsilon: 0.05
+      epsilon_timesteps: 10000
+    target_network_update_freq: 10
+    rollout_fragment_length: 8
+    training_intensity: 128
+    dueling: false
+    rl_module: factored
+    model_config:
+      fcnet_hiddens: [64, 64, 64]
+      dense: true
+    seed: {grid_search: [0, 1, 2, 3, 4]}
+
+multi-cartpole-16-dqn-branching:
+  run: FastDQN
+  env: rllib_factored/MultiCartPole-v0
+  stop:
+    timesteps_total: 100000       # not in the table, as multi-cartpole-16-dqn
+  config:
+    env_config:
+      num_cartpoles: 16
+    gamma: 0.99
+    horizon: 200
+    train_batch_size: 128
+    lr: 0.001
+    exploration_config:
+      initial_epsilon: 0.3
+      final_epsilon: 0.2
+      epsilon_timesteps: 10000
+    target_network_update_freq: 10
+    rollout_fragment_length: 8
+    training_intensity: 128
+    dueling: false
+    rl_module: factored
+    model_config:
+      fcnet_hiddens: [64, 64, 64]
+      dense: true
+    seed: {grid_search: [0, 1, 2, 3, 4]}
