@@ -1,7 +1,8 @@
 """The paper's environments, each with its factored graphs, registered with gymnasium and RLlib.
 
 Where each env's graphs are defined: ``bitflip.py``, ``multi_cartpole.py``, ``simple_taxi.py``,
-``robots.py`` (HalfCheetah, Ant, Humanoid), each in its ``_policy_graph`` / ``_transition_graph``.
+``robots.py`` (HalfCheetah, Ant, Humanoid), each in its ``_policy_graph`` / ``_transition_graph``; the IPPC
+planning domains' (``rddl.py``) are read from their RDDL files by ``rddl_graph.py``.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ ENV_SPECS = {
     "rllib_factored/HalfCheetahBullet-v0": ("rllib_factored.envs.robots:HalfCheetahEnv", 1000),
     "rllib_factored/AntBullet-v0": ("rllib_factored.envs.robots:AntEnv", 1000),
     "rllib_factored/HumanoidBullet-v0": ("rllib_factored.envs.robots:HumanoidEnv", 1000),
+    "rllib_factored/RDDL-v0": ("rllib_factored.envs.rddl:RDDLEnv", None),  # the RDDL instance's horizon
 }
 
 
