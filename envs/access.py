@@ -70,6 +70,12 @@ def action_components(made) -> tuple[int, ...]:
     raise ValueError(f"The env's action space {space} has no discrete components")
 
 
+def action_constraint(made) -> dict | None:
+    """A made env's :class:`~rllib_factored.envs.joint_action.ActionConstraint` as a dict, or None."""
+    constraint = getattr(made.unwrapped, "action_constraint", None)
+    return None if constraint is None else constraint.to_dict()
+
+
 def env_label(env) -> str:
     """How an error names an env: a class by its name, an id quoted."""
     return env.__name__ if isinstance(env, type) else repr(env)

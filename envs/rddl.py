@@ -22,6 +22,7 @@ action that breaks it (a uniformly random one) is repaired before it reaches the
 
 from __future__ import annotations
 
+import functools
 import os
 from pathlib import Path
 
@@ -74,15 +75,12 @@ class RDDLEnv(FactoredEnv, gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, domain: str = "SysAdmin_MDP_ippc2011", instance=1):
-        from pyRDDLGym.core.grounder import RDDLGrounder
-
         self._env = env = _load(domain, instance)
         self.domain, self.instance = str(domain), str(instance)
         if env.sampler.is_pomdp:
             raise ValueError(f"RDDL domain {domain!r} is a POMDP (observation fluents "
                              f"{list(env.model.observ_fluents)[:3]}...): the factored modules read the state")
-        self._grounded = RDDLGrounder(env.model.ast).ground()
-        ranges = {**self._grounded.state_ranges, **self._grounded.action_ranges}
+        ranges = {**env.model.state_ranges, **env.model.action_ranges}
         odd = [n for n, r in ranges.items() if r not in ("bool", "int", "real")]
         if odd:
             raise ValueError(f"RDDL domain {domain!r}: fluent {odd[0]!r} has the enumerated type "
@@ -101,9 +99,6 @@ class RDDLEnv(FactoredEnv, gym.Env):
         if self._starts is None and limit < len(self.action_names):
             raise ValueError(f"RDDL domain {domain!r}: max-nondef-actions {limit} over {len(self.action_names)} "
                              f"real action fluents; this wrapper limits only discrete actions")
-        self._non_fluents = dict(self._grounded.non_fluents)
-        self._parents_of = rddl_graph.fluent_parents(self._grounded, self._non_fluents)
-        self._components = self._reward_split()
         self._state = None
 
     # ------------------------------------------------------------------ gymnasium
@@ -135,7 +130,7 @@ class RDDLEnv(FactoredEnv, gym.Env):
         if self._starts is None:
             clipped = np.clip(np.asarray(action, np.float64), self.action_space.low, self.action_space.high)
             return {n: float(v) for n, v in zip(self.action_names, clipped)}
-        kinds = self._grounded.action_ranges
+        kinds = self._env.sampler.grounded_action_ranges
         return {n: (bool(v) if kinds[n] == "bool" else int(v + s))
                 for n, v, s in zip(self.action_names, np.asarray(action, np.int64), self._starts)}
 
@@ -150,16 +145,61 @@ class RDDLEnv(FactoredEnv, gym.Env):
         return repaired
 
     def _reward_components(self, state, action) -> np.ndarray:
-        """Each reward term's value at the step: the state before it, the action, the step's intermediate fluents
-        and next state (pyRDDLGym's substitutions, grounded)."""
-        values = dict(self._env.model.ground_vars_with_values(self._env.sampler.subs))
+        """Each reward term's value at the step: the state before it, the action, the next state, and (where the
+        reward reads them) the step's intermediate fluents from pyRDDLGym's substitutions."""
+        values = dict(self._non_fluents)
+        if self._reward_reads_interm:
+            values.update(self._env.model.ground_vars_with_values(self._env.sampler.subs))
         values.update({n: _plain(state[n]) for n in self.state_names})
         values.update({n: _plain(v) for n, v in action.items()})
         values.update({f"{n}'": _plain(self._state[n]) for n in self.state_names})
-        return np.array([sum(rddl_graph.term_value(t, values) for t in terms) for terms in self._components],
-                        np.float32)
+        out = np.zeros(len(self._components), np.float32)
+        for k, (terms, reads, cache) in enumerate(zip(self._components, self._component_reads, self._term_cache)):
+            if cache is None:  # it reads a real fluent: evaluated every step
+                out[k] = sum(rddl_graph.term_value(t, values) for t in terms)
+                continue
+            key = tuple(values[n] for n in reads)
+            if key not in cache:  # a few discrete fluents: each combination evaluated once (Traffic's terms are large)
+                cache[key] = sum(rddl_graph.term_value(t, values) for t in terms)
+            out[k] = cache[key]
+        return out
 
-    def _reward_split(self) -> list[list]:
+    @functools.cached_property
+    def _component_reads(self) -> list[tuple[str, ...]]:
+        """The fluents (state, action, next state) each reward component's terms read, after the non-fluents."""
+        return [tuple(sorted(set().union(*(rddl_graph.term_parents(t, self._non_fluents, {}) for t in terms))))
+                for terms in self._components]
+
+    @functools.cached_property
+    def _term_cache(self) -> list[dict | None]:
+        ranges = {**self._env.sampler.grounded_action_ranges,
+                  **{n: r for n, r in self._grounded.state_ranges.items()},
+                  **{f"{n}'": r for n, r in self._grounded.state_ranges.items()}}
+        return [{} if all(ranges.get(n) in ("bool", "int") for n in reads) and not self._reward_reads_interm
+                else None for reads in self._component_reads]
+
+    @functools.cached_property
+    def _reward_reads_interm(self) -> bool:
+        inner = set(self._grounded.interm_fluents) | set(self._grounded.derived_fluents)
+        return bool(rddl_graph.term_parents(self._grounded.reward, {}, {}) & inner)
+
+    # grounding takes up to a second (Traffic): done when a graph or the reward's terms are first asked for
+    @functools.cached_property
+    def _grounded(self):
+        from pyRDDLGym.core.grounder import RDDLGrounder
+
+        return RDDLGrounder(self._env.model.ast).ground()
+
+    @functools.cached_property
+    def _non_fluents(self) -> dict:
+        return dict(self._grounded.non_fluents)
+
+    @functools.cached_property
+    def _parents_of(self) -> dict:
+        return rddl_graph.fluent_parents(self._grounded, self._non_fluents)
+
+    @functools.cached_property
+    def _components(self) -> list[list]:
         """The reward's components: one per term of its top-level sum that reads a fluent; the terms that read
         none (constants, once the non-fluents are evaluated) join the first component, so the components still
         sum to the reward."""

@@ -127,12 +127,12 @@ def trial_variant(config: dict) -> tuple[str, dict]:
 
 
 def variant_name(model: registry.FactoredModel, model_config: dict, env_config: dict) -> str:
-    """``factored``; with ``dense``, ``ordinary``, or ``branching`` for a Q over a MultiDiscrete action (a head
-    per component, each over the whole state), where ordinary is a Q value per joint action."""
+    """``factored``; with ``dense``, ``ordinary``, or ``branching`` for a Q over the env's own action (a head
+    per component, each over the whole state), where ordinary is a Q value per joint action (``joint_action``).
+    On a plain ``Discrete`` action the two are one network."""
     if not model_config.get("dense"):
         return "factored"
-    joint = bool(model_config.get("action_nvec")) or bool(env_config.get("joint_action"))
-    return "branching" if model is registry.Q and not joint else "ordinary"
+    return "branching" if model is registry.Q and not env_config.get("joint_action") else "ordinary"
 
 
 def learning_curves(df: pd.DataFrame, points: int = 50, value: str = "episode_return") -> pd.DataFrame:

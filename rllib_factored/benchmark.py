@@ -60,6 +60,10 @@ EXPERIMENTS = {
                                      "num_cartpoles"),
     "dqn-bitflip-large-branching": ("bitflip_dqn_large.yaml", "bitflip-dqn-large-branching", [16, 32, 64], "n_bits"),
     "dqn-multi-cartpole-16-branching": ("bitflip_dqn_large.yaml", "multi-cartpole-16-dqn-branching", None, None),
+    # beyond the paper: IPPC planning domains (RDDL), graphs read from the files
+    "rddl-dqn": ("rddl_dqn.yaml", "rddl-dqn", None, None),
+    "rddl-dqn-ordinary": ("rddl_dqn.yaml", "rddl-dqn-ordinary", None, None),
+    "rddl-traffic-dqn": ("rddl_dqn.yaml", "rddl-traffic-dqn", None, None),
 }
 SUITES = {
     "mcts": ["mcts-cartpole", "mcts-cartpole-8", "mcts-taxi"],
@@ -68,6 +72,7 @@ SUITES = {
                      "ppo-multi-cartpole-8", "ppo-multi-cartpole-8-no-critic"],
     "ppo-robots": ["ppo-halfcheetah", "ppo-ant", "ppo-humanoid"],
     "dqn-large": ["dqn-bitflip-large", "dqn-bitflip-large-ordinary", "dqn-multi-cartpole-16"],
+    "rddl": ["rddl-dqn", "rddl-dqn-ordinary", "rddl-traffic-dqn"],
     "dqn-branching": ["dqn-bitflip-branching", "dqn-multi-cartpole-branching", "dqn-bitflip-large-branching",
                       "dqn-multi-cartpole-16-branching"],
 }
@@ -80,7 +85,8 @@ PRESETS = {
     "smoke": ({"FactoredMCTS": 200, "FastDQN": 400, "PPO": 400}, 2),
     "local": ({"FactoredMCTS": 5000, "FastDQN": 20000, "PPO": 200000, "mcts-taxi": 15000, "mcts-cartpole-8": 800,
                "dqn-bitflip-large": None, "dqn-bitflip-large-ordinary": None, "dqn-multi-cartpole-16": None,
-               "dqn-bitflip-large-branching": None, "dqn-multi-cartpole-16-branching": None}, 5),
+               "dqn-bitflip-large-branching": None, "dqn-multi-cartpole-16-branching": None,
+               "rddl-dqn": None, "rddl-dqn-ordinary": None, "rddl-traffic-dqn": None}, 5),
     "paper": (None, 5),
 }
 # local, but PPO long enough to decide Fig. 5a-c, and Factored MCTS at ten times the local budget (block-wise

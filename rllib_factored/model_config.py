@@ -7,7 +7,8 @@ driver, by :func:`rllib_factored.wiring.with_factored_model` (from Python, and f
 train``).
 
 The keys (see :class:`FactoredModelConfig`; ``docs/reference.md`` lists them): ``graph``, ``value_graph``,
-``dense``, ``mode``, ``fcnet_hiddens``, ``fcnet_activation``, ``critic``, ``critic_hiddens``, ``action_nvec``.
+``dense``, ``mode``, ``fcnet_hiddens``, ``fcnet_activation``, ``critic``, ``critic_hiddens``, ``action_nvec``,
+``action_constraint``.
 Keys RLlib adds by itself (PPO's ``vf_share_layers``; DQN's ``double_q``, ``dueling``, ...) pass through;
 anything else is an error that names the key.
 """
@@ -18,13 +19,21 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 from rllib_factored import schema, upstream
+from rllib_factored.envs.joint_action import ActionConstraint, JointActionCodec
 from rllib_factored.graph import FactoredGraph
 from rllib_factored.graph_source import as_graph
 from rllib_factored.nn import ACTIVATIONS, MODES
 
 CRITICS = ("ordinary", "factored", "none")
 #: The keys only PPO's module reads, and the one only DQN's does.
-PPO_KEYS, DQN_KEYS = ("critic", "value_graph", "critic_hiddens"), ("action_nvec",)
+PPO_KEYS, DQN_KEYS = ("critic", "value_graph", "critic_hiddens"), ("action_nvec", "action_constraint")
+
+
+def _constraint(name: str, value) -> ActionConstraint | None:
+    try:
+        return ActionConstraint.of(value)
+    except (ValueError, TypeError) as e:
+        raise ValueError(f"model_config {name!r}: {e}") from None
 
 
 def _graph(name: str, value) -> FactoredGraph:
@@ -56,6 +65,10 @@ class FactoredModelConfig:
                                                         "(default `fcnet_hiddens`)")
     action_nvec: tuple[int, ...] | None = schema.key(None, schema.sizes, "DQN over a joint `Discrete` action: "
                                                      "the sizes of its components (resolved from the env)")
+    action_constraint: ActionConstraint | None = schema.key(None, _constraint, "DQN: at most `max_nondefault` "
+                                                            "components off their `default` values (RDDL's "
+                                                            "max-nondef-actions; resolved from the env's "
+                                                            "`action_constraint`)")
 
     @classmethod
     def from_model_config(cls, model_config: Mapping | None, algorithm: str = "") -> "FactoredModelConfig":
@@ -81,11 +94,10 @@ class FactoredModelConfig:
         return self.value_graph.dense() if self.dense else self.value_graph
 
     def component_sizes(self, n_joint: int) -> tuple[int, ...]:
-        """The sizes n_k of the joint action's components, checked against the joint ``Discrete(n_joint)``."""
+        """The sizes n_k of the joint action's components, checked against the joint ``Discrete(n_joint)`` (the
+        valid joint actions only, under an ``action_constraint``)."""
         nvec = self.action_nvec if self.action_nvec is not None else (n_joint,)
-        size = 1
-        for n in nvec:
-            size *= n
+        size = JointActionCodec(nvec, self.action_constraint).size
         if size != n_joint:
             raise ValueError(f"model_config 'action_nvec' {list(nvec)} has {size} joint actions, but the action "
                              f"space is Discrete({n_joint})")

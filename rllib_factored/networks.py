@@ -20,7 +20,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from rllib_factored.envs.joint_action import JointActionCodec, value_layout, value_offsets
+from rllib_factored.envs.joint_action import ActionConstraint, JointActionCodec, value_layout, value_offsets
 from rllib_factored.graph import FactoredGraph
 from rllib_factored.model_config import FactoredModelConfig
 from rllib_factored.nn import FactoredMLP
@@ -104,9 +104,8 @@ class FactoredQ(nn.Module):
         super().__init__()
         n_obs = observation_size(obs_space)
         graph = config.policy_graph().check_sizes(n_obs, len(nvec), "for the env's spaces")
-        n_joint = 1
-        for n in nvec:
-            n_joint *= int(n)
+        codec = JointActionCodec(nvec, config.action_constraint if joint else None)
+        n_joint = codec.size  # the valid joint actions only, under a constraint
         if joint and n_joint > MAX_JOINT_Q_VALUES:
             sizes = f"{nvec[0]}^{len(nvec)}" if len(set(nvec)) == 1 else " x ".join(map(str, nvec))
             raise ValueError(f"A Q value per joint action: {sizes} = {n_joint:,} joint actions, "
@@ -126,7 +125,7 @@ class FactoredQ(nn.Module):
             offsets = value_offsets(nvec)
             graph = graph.expand_outputs(value_layout(nvec))
             combine = torch.zeros(n_joint, int(offsets[-1]))
-            combine.scatter_(1, torch.as_tensor(JointActionCodec(nvec).table() + offsets[:-1]), 1.0)
+            combine.scatter_(1, torch.as_tensor(codec.table() + offsets[:-1]), 1.0)
             self.register_buffer("combine", combine, persistent=False)
         self.net = FactoredMLP(graph, config.fcnet_hiddens, config.mode, config.fcnet_activation)
 
@@ -138,9 +137,14 @@ class FactoredQ(nn.Module):
 class ComponentValues(nn.Module):
     """Reads a factored Q's per-component values ``(B, sum n_k)`` without enumerating joint actions: with
     Q(s, a) = sum_k Q_k(s, a_k), the greedy joint action is each component's argmax, max_a Q(s, a) is the sum of
-    the components' maxima, and the Q of a joint action is the sum of its components' values."""
+    the components' maxima, and the Q of a joint action is the sum of its components' values.
 
-    def __init__(self, nvec):
+    Under an :class:`~rllib_factored.envs.joint_action.ActionConstraint` (at most m components off their
+    defaults) the additive Q keeps the greedy exact: each component's gain is its best non-default value less its
+    default's, and the greedy joint action moves the (at most m) components of the largest positive gains. The
+    learner's max and double Q take the same greedy."""
+
+    def __init__(self, nvec, constraint: ActionConstraint | None = None):
         super().__init__()
         nvec = [int(n) for n in nvec]
         width, offsets = max(nvec), value_offsets(nvec)
@@ -151,6 +155,9 @@ class ComponentValues(nn.Module):
         self.register_buffer("index", torch.as_tensor(index), persistent=False)
         self.register_buffer("nvec", torch.as_tensor(nvec), persistent=False)
         self.sizes = tuple(nvec)
+        self.constraint = ActionConstraint.of(constraint)
+        default = self.constraint.default if self.constraint is not None else [0] * len(nvec)
+        self.register_buffer("default", torch.as_tensor(default, dtype=torch.long), persistent=False)
 
     def by_component(self, q: torch.Tensor) -> torch.Tensor:
         """``(B, K, max n_k)``, -inf where a component has fewer values."""
@@ -158,7 +165,29 @@ class ComponentValues(nn.Module):
         return padded[..., self.index]
 
     def greedy(self, q: torch.Tensor) -> torch.Tensor:
-        return self.by_component(q).argmax(-1)
+        values = self.by_component(q)
+        if self.constraint is None:
+            return values.argmax(-1)
+        default = self.default.expand(values.shape[:-1])
+        at_default = values.gather(-1, default.unsqueeze(-1)).squeeze(-1)
+        others = values.scatter(-1, default.unsqueeze(-1), float("-inf"))
+        best, choice = others.max(-1)
+        gain = best - at_default
+        top = gain.topk(self.constraint.max_nondefault, -1).indices
+        move = torch.zeros_like(gain, dtype=torch.bool).scatter(-1, top, True) & (gain > 0)
+        return torch.where(move, choice, default)
+
+    def explore(self, greedy: torch.Tensor, rate: float) -> torch.Tensor:
+        """Per-component epsilon-greedy at ``rate``; under a constraint, where more than m components end off
+        their defaults, a uniformly random m of them keep their values and the others return to the default."""
+        random = (torch.rand(greedy.shape, device=greedy.device) * self.nvec).long()
+        action = torch.where(torch.rand(greedy.shape, device=greedy.device) < rate, random, greedy)
+        if self.constraint is None:
+            return action
+        off = action != self.default
+        priority = torch.where(off, torch.rand(off.shape, device=off.device), torch.full_like(off, -1.0, dtype=torch.float))
+        keep = torch.zeros_like(off).scatter(-1, priority.topk(self.constraint.max_nondefault, -1).indices, True)
+        return torch.where(off & keep, action, self.default.expand_as(action))
 
     def of(self, q: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """Q(s, a) for joint actions given by their components ``(B, K)``."""

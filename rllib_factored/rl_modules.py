@@ -118,7 +118,7 @@ class FactoredDQNModule(_MatchingState, _NoIdleModeSwitches, DefaultDQNTorchRLMo
             if self.factored.action_nvec is not None and tuple(self.factored.action_nvec) != nvec:
                 raise ValueError(f"model_config 'action_nvec' {list(self.factored.action_nvec)} is not the action "
                                  f"space's {list(nvec)}")
-            self.action_values = ComponentValues(nvec)
+            self.action_values = ComponentValues(nvec, self.factored.action_constraint)
             self.q = FactoredQ(self.factored, self.observation_space, nvec, joint=False)
         elif isinstance(space, gym.spaces.Discrete):
             self.action_values = None
@@ -155,10 +155,7 @@ class FactoredDQNModule(_MatchingState, _NoIdleModeSwitches, DefaultDQNTorchRLMo
         epsilon = float(self.epsilon_schedule.get_current_value())
         if self._component_epsilon[0] != epsilon:
             self._component_epsilon = (epsilon, component_epsilon(epsilon, self.action_values.sizes))
-        nvec = self.action_values.nvec
-        random = (torch.rand(greedy.shape, device=greedy.device) * nvec).long()
-        explore = torch.rand(greedy.shape, device=greedy.device) < self._component_epsilon[1]
-        return {Columns.ACTIONS: torch.where(explore, random, greedy)}
+        return {Columns.ACTIONS: self.action_values.explore(greedy, self._component_epsilon[1])}
 
     def get_initial_state(self) -> dict:
         return {}

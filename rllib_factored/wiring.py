@@ -16,7 +16,7 @@ from ray import tune
 from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
 from rllib_factored import registry, schema, upstream
-from rllib_factored.envs.access import action_components, env_graph, with_env
+from rllib_factored.envs.access import action_components, action_constraint, env_graph, env_label, with_env
 from rllib_factored.graph import FactoredGraph
 from rllib_factored.graph_source import resolve_graph
 from rllib_factored.model_config import FactoredModelConfig
@@ -103,34 +103,52 @@ def resolve_model_config(model_config: Mapping, env, env_config: Mapping, dqn: b
         wanted["value_graph"] = out.get("value_graph", "value")
     elif "value_graph" in out:
         wanted["value_graph"] = out["value_graph"]
-    if dqn and "action_nvec" not in out:
-        wanted["action_nvec"] = None
+    if dqn:
+        wanted.update({key: None for key in ("action_nvec", "action_constraint") if key not in out})
     if schema.contains_search(env_config):
         searched = [key for key, value in wanted.items() if schema.is_search(value)]
         if searched:
             raise ValueError(f"model_config {searched[0]!r} and env_config both hold a Tune search: a graph is "
                              f"resolved per env, so search one of them (one experiment per env size, say)")
         for key, value in wanted.items():
-            out[key] = tune.sample_from(_PerTrial(key, value, env))
+            out[key] = tune.sample_from(_PerTrial(key, value, env, dqn))
         return out
+    if not dqn:
+        refuse_constrained_policy(env, env_config)
     for key, value in wanted.items():
         out[key] = _resolve(key, value, env, env_config)
     return out
 
 
+def refuse_constrained_policy(env, env_config) -> None:
+    """A factored policy samples every component freely; under an action constraint the env would repair its
+    actions, and PPO would train on actions it did not execute (its log-probabilities are of the sampled one)."""
+    constraint = with_env(env, env_config, action_constraint)
+    if constraint is not None:
+        raise ValueError(f"env {env_label(env)} allows at most {constraint['max_nondefault']} action components "
+                         f"off their defaults a step (RDDL max-nondef-actions), and a policy-gradient module samples "
+                         f"every component: use (Fast)DQN, whose greedy and exploration keep to the limit, or an "
+                         f"instance without the limit")
+
+
 class _PerTrial:
     """A graph key of one trial, from that trial's env_config (a picklable ``tune.sample_from`` function)."""
 
-    def __init__(self, key: str, value, env):
-        self.key, self.value, self.env = key, value, env
+    def __init__(self, key: str, value, env, dqn: bool = True):
+        self.key, self.value, self.env, self.dqn = key, value, env, dqn
 
     def __call__(self, config):
-        return _resolve(self.key, self.value, self.env, upstream.trial_env_config(config))
+        env_config = upstream.trial_env_config(config)
+        if self.key == "graph" and not self.dqn:
+            refuse_constrained_policy(self.env, env_config)
+        return _resolve(self.key, self.value, self.env, env_config)
 
 
 def _resolve(key: str, value, env, env_config):
     if key == "action_nvec":
         return list(with_env(env, env_config, action_components)) if value is None else value
+    if key == "action_constraint":
+        return with_env(env, env_config, action_constraint) if value is None else value
     if schema.is_search(value):
         return {"grid_search": [_resolve(key, option, env, env_config) for option in value["grid_search"]]}
     if isinstance(value, (str, FactoredGraph)):

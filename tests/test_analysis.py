@@ -86,7 +86,6 @@ def test_a_trial_is_labelled_by_the_network_it_trained():
     q = {"_model_config": {"dense": True}, "_rl_module_spec": RLModuleSpec(module_class=FactoredDQNModule)}
     assert trial_variant(q)[0] == "branching"  # a Q head per component of the MultiDiscrete action
     assert trial_variant({**q, "env_config": {"joint_action": True}})[0] == "ordinary"  # a Q per joint action
-    assert trial_variant({**q, "_model_config": {"dense": True, "action_nvec": [2, 2]}})[0] == "ordinary"
 
 
 def test_curves_efficiency_and_final_returns(experiments, tmp_path):

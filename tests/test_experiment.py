@@ -175,6 +175,12 @@ DQN_TABLE = {"bitflip-dqn": 0.05, "multi-cartpole-dqn": 0.2}  # Table 3: final e
 LARGE_DQN = {"bitflip-dqn-large": (False, ("n_bits", {16, 32, 64})),
              "bitflip-dqn-large-ordinary": (True, ("n_bits", {8, 12, 16})),
              "multi-cartpole-16-dqn": (False, ("num_cartpoles", {16}))}
+#: Beyond the paper, Table 3's values on the IPPC domains: experiment -> the env_configs' (domain, instance, joint)
+RDDL = {"rddl-dqn": {(d, i, False) for d in ("SysAdmin_MDP_ippc2011", "AcademicAdvising_MDP_ippc2014")
+                     for i in ("1", "1-half")},
+        "rddl-dqn-ordinary": {(d, i, True) for d in ("SysAdmin_MDP_ippc2011", "AcademicAdvising_MDP_ippc2014")
+                              for i in ("1", "1-half")},
+        "rddl-traffic-dqn": {("Traffic_MDP_ippc2014", "1", j) for j in (False, True)}}
 #: Beyond the paper, at Table 3's values: action branching (dense on the MultiDiscrete action), by size
 BRANCHING = {"bitflip-dqn-branching": ("n_bits", {2, 4, 8}), "multi-cartpole-dqn-branching": ("num_cartpoles", {2, 4, 8}),
              "bitflip-dqn-large-branching": ("n_bits", {16, 32, 64}),
@@ -195,7 +201,7 @@ def test_every_experiment_the_benchmarks_run_is_a_tuned_example_whose_table_is_c
 
     by_file = {(Path(path).name, e.name) for path in sorted(glob.glob(str(EXAMPLES / "*.yaml"))) for e in load_file(path)}
     assert {(file, name) for file, name, _, _ in EXPERIMENTS.values()} <= by_file  # the suites' names resolve
-    unchecked = {name for _, name in by_file} - {*PPO_TABLES, *DQN_TABLE, *MCTS_TABLES, *LARGE_DQN, *BRANCHING}
+    unchecked = {name for _, name in by_file} - {*PPO_TABLES, *DQN_TABLE, *MCTS_TABLES, *LARGE_DQN, *BRANCHING, *RDDL}
     assert not unchecked, f"tuned examples whose appendix values no test checks: {sorted(unchecked)}"
 
 
@@ -232,15 +238,21 @@ def test_tuned_example_trials_carry_the_tables_values(experiment):
         else:
             assert (t.gamma, t.train_batch_size, t.lr, t.target_network_update_freq) == (0.99, 128, 1e-3, 10)
             final = 0.2 if "cartpole" in experiment.name else 0.05
-            assert t.epsilon == [[0, 0.3], [10000, final]]
+            assert t.epsilon == [[0, 0.3], [5000 if experiment.name in RDDL else 10000, final]]
             assert t._model_config["fcnet_hiddens"] == [64, 64, 64]
             # the ordinary NN needs the joint action; the large factored runs and branching take the env's
             # MultiDiscrete one
             multi_discrete = experiment.name in BRANCHING or (experiment.name in LARGE_DQN and not dense)
-            assert t.env_config.get("joint_action", False) is not multi_discrete
+            if experiment.name not in RDDL:
+                assert t.env_config.get("joint_action", False) is not multi_discrete
         assert t._model_config["graph"] == env_graph(t.env, t.env_config, "policy").to_dict()
     assert all(seeds == {0, 1, 2, 3, 4} for seeds in seeds_per_variant.values())  # 5 seeds per grid point
-    if experiment.name in BRANCHING:
+    if experiment.name in RDDL:
+        envs = {(dict(env)["domain"], dict(env)["instance"], t.env_config.get("joint_action", False))
+                for t in trials for env in [tuple(sorted(t.env_config.items()))]}
+        assert envs == RDDL[experiment.name]
+        assert {d for d, _ in seeds_per_variant} == ({True} if experiment.name == "rddl-dqn-ordinary" else {False, True})
+    elif experiment.name in BRANCHING:
         size_key, sizes = BRANCHING[experiment.name]
         assert {d for d, _ in seeds_per_variant} == {True}
         assert {dict(env)[size_key] for _, env in seeds_per_variant} == sizes

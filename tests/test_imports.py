@@ -17,7 +17,7 @@ LAYERS = [
     ("graphs", {"graph", "graph_source"}),
     ("networks", {"nn"}),
     ("envs", {"envs", "envs.access", "envs.base", "envs.bitflip", "envs.joint_action", "envs.multi_cartpole",
-              "envs.robots", "envs.simple_taxi"}),
+              "envs.rddl", "envs.rddl_graph", "envs.robots", "envs.simple_taxi"}),
     ("models", {"model_config", "networks", "transitions", "transition_model", "uct"}),
     ("algorithms", {"rl_modules", "catalog_models", "learners", "fast_dqn", "factored_mcts", "discovery"}),
     ("driver", {"wiring", "classic_keys", "experiment", "benchmark"}),

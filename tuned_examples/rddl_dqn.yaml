@@ -1,0 +1,88 @@
+# Beyond the paper: IPPC planning domains (RDDL, through pyRDDLGym), factored DQN against action branching and the
+# ordinary NN, with each graph read from the domain's file (rllib_factored/envs/rddl.py). Table 3's DQN values, which
+# the paper tuned for BitFlip and Multi-CartPole; nothing here is tuned for these domains.
+#
+# Instances: SysAdmin and AcademicAdvising at instance 1 (10 computers / 10 courses, one non-default action a step:
+# 11 valid joint actions), the same with the limit raised to 5 (this project's own instance files, "1-half": 638
+# valid joint actions), and Traffic instance 1 (4 intersections switched at once, no limit: 16 joint actions).
+# Factored and branching take the env's MultiDiscrete action, their greedy and exploration kept to the limit; the
+# ordinary NN takes the valid joint actions only.
+rddl-dqn:
+  run: FastDQN
+  env: rllib_factored/RDDL-v0
+  stop:
+    timesteps_total: 10000        # a pilot's choice (benchmarks/RESULTS.md, "Planning domains (RDDL)")
+  config:
+    env_config:
+      domain: {grid_search: [SysAdmin_MDP_ippc2011, AcademicAdvising_MDP_ippc2014]}
+      instance: {grid_search: ["1", "1-half"]}
+    gamma: 0.99
+    train_batch_size: 128
+    lr: 0.001
+    exploration_config:           # joint-action rates; each component explores at the rate that matches them
+      initial_epsilon: 0.3
+      final_epsilon: 0.05
+      epsilon_timesteps: 5000     # half the budget
+    target_network_update_freq: 10
+    rollout_fragment_length: 8    # one update per env step, 8 steps a round
+    training_intensity: 128
+    dueling: false
+    rl_module: factored
+    model_config:
+      fcnet_hiddens: [64, 64, 64]
+      dense: {grid_search: [false, true]}   # factored, branching
+    seed: {grid_search: [0, 1, 2, 3, 4]}
+
+rddl-dqn-ordinary:
+  run: FastDQN
+  env: rllib_factored/RDDL-v0
+  stop:
+    timesteps_total: 10000
+  config:
+    env_config:
+      domain: {grid_search: [SysAdmin_MDP_ippc2011, AcademicAdvising_MDP_ippc2014]}
+      instance: {grid_search: ["1", "1-half"]}
+      joint_action: true          # the valid joint actions only (11 and 638)
+    gamma: 0.99
+    train_batch_size: 128
+    lr: 0.001
+    exploration_config:
+      initial_epsilon: 0.3
+      final_epsilon: 0.05
+      epsilon_timesteps: 5000
+    target_network_update_freq: 10
+    rollout_fragment_length: 8
+    training_intensity: 128
+    dueling: false
+    rl_module: factored
+    model_config:
+      fcnet_hiddens: [64, 64, 64]
+      dense: true
+    seed: {grid_search: [0, 1, 2, 3, 4]}
+
+rddl-traffic-dqn:
+  run: FastDQN
+  env: rllib_factored/RDDL-v0
+  stop:
+    timesteps_total: 10000
+  config:
+    env_config:
+      domain: Traffic_MDP_ippc2014
+      instance: "1"
+      joint_action: {grid_search: [false, true]}
+    gamma: 0.99
+    train_batch_size: 128
+    lr: 0.001
+    exploration_config:
+      initial_epsilon: 0.3
+      final_epsilon: 0.05
+      epsilon_timesteps: 5000
+    target_network_update_freq: 10
+    rollout_fragment_length: 8
+    training_intensity: 128
+    dueling: false
+    rl_module: factored
+    model_config:
+      fcnet_hiddens: [64, 64, 64]
+      dense: {grid_search: [false, true]}   # MultiDiscrete: factored, branching; joint: factored-joint, ordinary
+    seed: {grid_search: [0, 1, 2, 3, 4]}
