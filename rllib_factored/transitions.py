@@ -67,7 +67,8 @@ class Transitions:
                 progress: Progress | None = None) -> "Transitions":
         """``n`` transitions of a random policy in ``env`` (an env id, registered or gymnasium's, or a class), made
         as RLlib would make it. Reward components are ``info["reward_components"]`` where the env reports them,
-        else the reward; a joint ``Discrete`` action is logged as its components."""
+        else the reward; a joint ``Discrete`` action is logged as its components, and an action the env repaired
+        (``info["executed_action"]``, as the RDDL env reports under max-nondef-actions) as what ran."""
         if int(n) < 1:
             raise ValueError(f"Transitions.collect needs n >= 1 transitions, got {n!r}")
         env = make_env_as_rllib(env, env_config)
@@ -80,6 +81,8 @@ class Transitions:
             while len(rows["obs"]) < n:
                 action = env.action_space.sample()
                 next_obs, reward, terminated, truncated, info = env.step(action)
+                if isinstance(info, Mapping) and "executed_action" in info:  # the env repaired it (a constraint)
+                    action = codec.encode(info["executed_action"]) if codec else info["executed_action"]
                 for name, value in (("obs", obs), ("next_obs", next_obs), ("done", float(terminated)),
                                     ("action", codec.decode(action) if codec else np.ravel(action)),
                                     ("rewards", cls.reward_components(reward, info))):

@@ -24,6 +24,12 @@ ENVS = {
     "bitflip-8": ("rllib_factored/BitFlip-v0", {"n_bits": 8}),
     "simple-taxi": ("rllib_factored/SimpleTaxi-v0", {}),
     "multi-cartpole-8": ("rllib_factored/MultiCartPole-v0", {"num_cartpoles": 8}),
+    # IPPC domains: the truth is the graph read from the RDDL file (rllib_factored/envs/rddl.py)
+    "rddl-sysadmin-1": ("rllib_factored/RDDL-v0", {"domain": "SysAdmin_MDP_ippc2011", "instance": "1"}),
+    "rddl-academic-advising-1": ("rllib_factored/RDDL-v0", {"domain": "AcademicAdvising_MDP_ippc2014",
+                                                             "instance": "1"}),
+    "rddl-traffic-1": ("rllib_factored/RDDL-v0", {"domain": "Traffic_MDP_ippc2014", "instance": "1"}),
+    "rddl-game-of-life-1": ("rllib_factored/RDDL-v0", {"domain": "GameOfLife_MDP_ippc2011", "instance": "1"}),
 }
 FIELDS = ["env", "n", "seed", "precision", "recall", "precision_no_done", "recall_no_done", "edges_found",
           "edges_true", "extra", "missing", "seconds"]
