@@ -176,11 +176,9 @@ LARGE_DQN = {"bitflip-dqn-large": (False, ("n_bits", {16, 32, 64})),
              "bitflip-dqn-large-ordinary": (True, ("n_bits", {8, 12, 16})),
              "multi-cartpole-16-dqn": (False, ("num_cartpoles", {16}))}
 #: Beyond the paper, Table 3's values on the IPPC domains: experiment -> the env_configs' (domain, instance, joint)
-RDDL = {"rddl-dqn": {(d, i, False) for d in ("SysAdmin_MDP_ippc2011", "AcademicAdvising_MDP_ippc2014")
-                     for i in ("1", "1-half")},
-        "rddl-dqn-ordinary": {(d, i, True) for d in ("SysAdmin_MDP_ippc2011", "AcademicAdvising_MDP_ippc2014")
-                              for i in ("1", "1-half")},
-        "rddl-traffic-dqn": {("Traffic_MDP_ippc2014", "1", j) for j in (False, True)}}
+INSTANCES = [("SysAdmin_MDP_ippc2011", "1"), ("SysAdmin_MDP_ippc2011", "1-half"), ("AcademicAdvising_MDP_ippc2014", "1"),
+             ("AcademicAdvising_MDP_ippc2014", "1-half"), ("Traffic_MDP_ippc2014", "1")]
+RDDL = {"rddl-dqn": {(d, i, False) for d, i in INSTANCES}, "rddl-dqn-ordinary": {(d, i, True) for d, i in INSTANCES}}
 #: Beyond the paper, at Table 3's values: action branching (dense on the MultiDiscrete action), by size
 BRANCHING = {"bitflip-dqn-branching": ("n_bits", {2, 4, 8}), "multi-cartpole-dqn-branching": ("num_cartpoles", {2, 4, 8}),
              "bitflip-dqn-large-branching": ("n_bits", {16, 32, 64}),

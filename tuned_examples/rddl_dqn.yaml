@@ -5,8 +5,8 @@
 # Instances: SysAdmin and AcademicAdvising at instance 1 (10 computers / 10 courses, one non-default action a step:
 # 11 valid joint actions), the same with the limit raised to 5 (this project's own instance files, "1-half": 638
 # valid joint actions), and Traffic instance 1 (4 intersections switched at once, no limit: 16 joint actions).
-# Factored and branching take the env's MultiDiscrete action, their greedy and exploration kept to the limit; the
-# ordinary NN takes the valid joint actions only.
+# Factored and branching (dense) take the env's MultiDiscrete action, their greedy and exploration kept to the limit;
+# the ordinary NN takes the valid joint actions only.
 rddl-dqn:
   run: FastDQN
   env: rllib_factored/RDDL-v0
@@ -14,8 +14,12 @@ rddl-dqn:
     timesteps_total: 10000        # a pilot's choice (benchmarks/RESULTS.md, "Planning domains (RDDL)")
   config:
     env_config:
-      domain: {grid_search: [SysAdmin_MDP_ippc2011, AcademicAdvising_MDP_ippc2014]}
-      instance: {grid_search: ["1", "1-half"]}
+      grid_search:
+        - {domain: SysAdmin_MDP_ippc2011, instance: "1"}
+        - {domain: SysAdmin_MDP_ippc2011, instance: "1-half"}
+        - {domain: AcademicAdvising_MDP_ippc2014, instance: "1"}
+        - {domain: AcademicAdvising_MDP_ippc2014, instance: "1-half"}
+        - {domain: Traffic_MDP_ippc2014, instance: "1"}
     gamma: 0.99
     train_batch_size: 128
     lr: 0.001
@@ -40,9 +44,13 @@ rddl-dqn-ordinary:
     timesteps_total: 10000
   config:
     env_config:
-      domain: {grid_search: [SysAdmin_MDP_ippc2011, AcademicAdvising_MDP_ippc2014]}
-      instance: {grid_search: ["1", "1-half"]}
-      joint_action: true          # the valid joint actions only (11 and 638)
+      grid_search:
+        - {domain: SysAdmin_MDP_ippc2011, instance: "1", joint_action: true}
+        - {domain: SysAdmin_MDP_ippc2011, instance: "1-half", joint_action: true}
+        - {domain: AcademicAdvising_MDP_ippc2014, instance: "1", joint_action: true}
+        - {domain: AcademicAdvising_MDP_ippc2014, instance: "1-half", joint_action: true}
+        - {domain: Traffic_MDP_ippc2014, instance: "1", joint_action: true}
+      # joint_action: the valid joint actions only (11, 638, 11, 638, 16)
     gamma: 0.99
     train_batch_size: 128
     lr: 0.001
@@ -60,29 +68,3 @@ rddl-dqn-ordinary:
       dense: true
     seed: {grid_search: [0, 1, 2, 3, 4]}
 
-rddl-traffic-dqn:
-  run: FastDQN
-  env: rllib_factored/RDDL-v0
-  stop:
-    timesteps_total: 10000
-  config:
-    env_config:
-      domain: Traffic_MDP_ippc2014
-      instance: "1"
-      joint_action: {grid_search: [false, true]}
-    gamma: 0.99
-    train_batch_size: 128
-    lr: 0.001
-    exploration_config:
-      initial_epsilon: 0.3
-      final_epsilon: 0.05
-      epsilon_timesteps: 5000
-    target_network_update_freq: 10
-    rollout_fragment_length: 8
-    training_intensity: 128
-    dueling: false
-    rl_module: factored
-    model_config:
-      fcnet_hiddens: [64, 64, 64]
-      dense: {grid_search: [false, true]}   # MultiDiscrete: factored, branching; joint: factored-joint, ordinary
-    seed: {grid_search: [0, 1, 2, 3, 4]}
