@@ -45,6 +45,8 @@ QUOTED = {
     "dqn-bitflip-large-ordinary-12-local": ("## Beyond the paper: large joint actions", 2),
     "dqn-bitflip-large-64-local": ("## Beyond the paper: large joint actions", 2),
     "dqn-multi-cartpole-16-local": ("## Beyond the paper: large joint actions", 1),
+    "dqn-bitflip-branching-8-local": ("## Beyond the paper: action branching", 2),
+    "dqn-multi-cartpole-branching-4-8-local": ("## Beyond the paper: action branching", 1),
 }
 
 # curves file -> the (env steps, decimals) at which its QUOTED section quotes every trial's return as if

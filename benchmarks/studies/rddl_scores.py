@@ -1,0 +1,117 @@
+"""Beyond the paper: the IPPC domains' scores as the competition normalises them, from the rddl suite's curves.
+
+    python benchmarks/studies/rddl_scores.py baselines [--episodes 50] [--seeds 0 1 2 3 4]
+                                             [--out benchmarks/results/rddl-baselines.csv]
+    python benchmarks/studies/rddl_scores.py report [--results benchmarks/results/rddl-dqn-local.csv.gz
+                                                     benchmarks/results/rddl-dqn-ordinary-local.csv.gz]
+
+``baselines`` plays the random policy (uniform over each action component, repaired by the env to its
+max-nondef-actions as any invalid action is) and the noop policy (every component at its default) on each instance
+of the suite (tuned_examples/rddl_dqn.yaml), ``--episodes`` episodes per seed, and writes one row per (instance,
+policy, seed). ``report`` prints, per instance and variant, the final training return (mean ± std over seeds) and
+the IPPC score (R - max(R_random, R_noop)) / (R_best - max(R_random, R_noop)), where R_best is the best variant's
+mean in the run: 1 for the best, 0 for the better of the two trivial policies.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from pathlib import Path
+
+import numpy as np
+
+RESULTS = Path(__file__).resolve().parents[1] / "results"
+DEFAULT_CSV = RESULTS / "rddl-baselines.csv"
+SUITE = [RESULTS / "rddl-dqn-local.csv.gz", RESULTS / "rddl-dqn-ordinary-local.csv.gz"]
+
+
+def instances() -> list[dict]:
+    """The suite's env_configs, read from its tuned example (one source of truth)."""
+    from rllib_factored.benchmark import EXAMPLES
+    from rllib_factored.experiment import load_file
+
+    (experiment,) = [e for e in load_file(EXAMPLES / "rddl_dqn.yaml") if e.name == "rddl-dqn"]
+    return list(experiment.config["env_config"]["grid_search"])
+
+
+def play(env_config: dict, policy: str, seed: int, episodes: int) -> float:
+    """The mean return of ``episodes`` episodes of the random or the noop policy."""
+    import gymnasium as gym
+
+    import rllib_factored  # noqa: F401  (registers the envs)
+
+    env = gym.make("rllib_factored/RDDL-v0", **env_config)
+    env.action_space.seed(seed)
+    noop = np.zeros(env.action_space.shape, np.int64)
+    constraint = env.unwrapped.action_constraint
+    if constraint is not None:
+        noop = np.array(constraint.default)
+    returns = []
+    env.reset(seed=seed)
+    for _ in range(episodes):
+        total, done = 0.0, False
+        while not done:
+            action = env.action_space.sample() if policy == "random" else noop
+            _, reward, terminated, truncated, _ = env.step(action)
+            total += reward
+            done = terminated or truncated
+        returns.append(total)
+        env.reset()
+    return float(np.mean(returns))
+
+
+def label(env_config: dict) -> str:
+    """As rllib_factored.analysis describes a trial's env_config."""
+    return ", ".join(f"{k}={v}" for k, v in sorted(env_config.items()) if k != "joint_action")
+
+
+def main_baselines(args) -> None:
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    with args.out.open("w", newline="") as f:
+        writer = csv.DictWriter(f, ["env_config", "policy", "seed", "episodes", "mean_return"])
+        writer.writeheader()
+        for env_config in instances():
+            for policy in ("random", "noop"):
+                for seed in args.seeds:
+                    value = play(env_config, policy, seed, args.episodes)
+                    writer.writerow({"env_config": label(env_config), "policy": policy, "seed": seed,
+                                     "episodes": args.episodes, "mean_return": round(value, 3)})
+                    print(f"{label(env_config):50s} {policy:6s} seed {seed}: {value:9.2f}", flush=True)
+
+
+def main_report(args) -> None:
+    import pandas as pd
+
+    from rllib_factored.analysis import final_returns, load_results
+
+    finals = final_returns(load_results(args.results))
+    baselines = pd.read_csv(args.baselines).groupby(["env_config", "policy"]).mean_return.mean().unstack()
+    print("| instance | variant | final return (mean ± std, seeds) | IPPC score |")
+    print("|---|---|---|---|")
+    for env_config, rows in finals.groupby("env_config", sort=False):
+        floor = float(baselines.loc[env_config].max())
+        best = float(rows["mean"].max())
+        for _, r in rows.sort_values("variant").iterrows():
+            score = (r["mean"] - floor) / (best - floor) if best > floor else float("nan")
+            print(f"| {env_config} | {r.variant} | {r['mean']:.1f} ± {r['std']:.1f} ({int(r['count'])}) | {score:.2f} |")
+        print(f"| {env_config} | random / noop | {baselines.loc[env_config, 'random']:.1f} / "
+              f"{baselines.loc[env_config, 'noop']:.1f} | 0 (the better) |")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+    base = commands.add_parser("baselines")
+    base.add_argument("--episodes", type=int, default=50)
+    base.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
+    base.add_argument("--out", type=Path, default=DEFAULT_CSV)
+    rep = commands.add_parser("report")
+    rep.add_argument("--results", nargs="+", type=Path, default=SUITE)
+    rep.add_argument("--baselines", type=Path, default=DEFAULT_CSV)
+    args = parser.parse_args()
+    main_baselines(args) if args.command == "baselines" else main_report(args)
+
+
+if __name__ == "__main__":
+    main()
