@@ -39,43 +39,51 @@ from rllib_factored.graph import FactoredGraph, TransitionGraph, policy_graph, t
 INSTANCES = Path(__file__).resolve().parent / "rddl_instances"
 
 
-def _load(domain: str, instance):
-    """pyRDDLGym's env for a repository name or a domain path, and a number or an instance path."""
+def _files(domain: str, instance) -> tuple[str, str]:
+    """The domain and instance files of a repository name or a domain path, and a number or an instance path."""
     try:
-        import pyRDDLGym
         from rddlrepository.core.manager import RDDLRepoManager
     except ImportError:
         raise ValueError("rllib_factored/RDDL-v0 needs pyRDDLGym and rddlrepository: "
                          "pip install 'rllib-factored[rddl]'") from None
-    instance = str(instance)
+    domain, instance = str(domain), str(instance)
     own = INSTANCES / f"{domain}_{instance}.rddl"
     if not instance.endswith(".rddl") and own.is_file():
         instance = str(own)
-    if os.path.isfile(str(domain)) or str(domain).endswith(".rddl"):
-        if not os.path.isfile(str(domain)) or not os.path.isfile(instance):
-            missing = domain if not os.path.isfile(str(domain)) else instance
+    if os.path.isfile(domain) or domain.endswith(".rddl"):
+        if not os.path.isfile(domain) or not os.path.isfile(instance):
+            missing = domain if not os.path.isfile(domain) else instance
             raise ValueError(f"RDDL env_config: no file {missing!r} (a domain path needs an instance path)")
-        return pyRDDLGym.make(str(domain), instance)
+        return domain, instance
     problems = RDDLRepoManager(rebuild=False).list_problems()
     if domain not in problems:
-        close = [p for p in problems if str(domain).lower().split("_")[0] in p.lower()]
+        close = [p for p in problems if domain.lower().split("_")[0] in p.lower()]
         raise ValueError(f"RDDL env_config 'domain' {domain!r} is neither a file nor a rddlrepository problem"
                          + (f"; did you mean one of {close[:6]}" if close else ""))
+    problem = RDDLRepoManager(rebuild=False).get_problem(domain)
     if instance.endswith(".rddl"):
         if not os.path.isfile(instance):
             raise ValueError(f"RDDL env_config 'instance': no file {instance!r}")
-        return pyRDDLGym.make(RDDLRepoManager(rebuild=False).get_problem(domain).get_domain(), instance)
-    offered = RDDLRepoManager(rebuild=False).get_problem(domain).list_instances()
-    if instance not in offered:
-        raise ValueError(f"RDDL env_config 'instance' {instance!r}: {domain} has instances {offered}")
-    return pyRDDLGym.make(domain, instance)
+        return problem.get_domain(), instance
+    if instance not in problem.list_instances():
+        raise ValueError(f"RDDL env_config 'instance' {instance!r}: {domain} has instances "
+                         f"{problem.list_instances()}")
+    return problem.get_domain(), problem.get_instance(instance)
+
+
+#: A memo of each instance's transition graph, a pure function of its two files (keyed by their paths and
+#: modification times): grounding and folding take a second or two, and a Tune grid asks for every trial's graph.
+_GRAPHS: dict[tuple, TransitionGraph] = {}
 
 
 class RDDLEnv(FactoredEnv, gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, domain: str = "SysAdmin_MDP_ippc2011", instance=1):
-        self._env = env = _load(domain, instance)
+        import pyRDDLGym
+
+        self._files = _files(domain, instance)
+        self._env = env = pyRDDLGym.make(*self._files)
         self.domain, self.instance = str(domain), str(instance)
         if env.sampler.is_pomdp:
             raise ValueError(f"RDDL domain {domain!r} is a POMDP (observation fluents "
@@ -211,6 +219,12 @@ class RDDLEnv(FactoredEnv, gym.Env):
 
     # ------------------------------------------------------------------ factored graphs
     def _transition_graph(self) -> TransitionGraph:
+        key = (*self._files, *(os.stat(f).st_mtime_ns for f in self._files))
+        if key not in _GRAPHS:
+            _GRAPHS[key] = self._graph_from_file()
+        return _GRAPHS[key]
+
+    def _graph_from_file(self) -> TransitionGraph:
         """Each next-state fluent's parents from its CPF, each reward component's from its terms, done's from
         the terminal conditions (where these read the next state, through its parents). An instance without one (most IPPC MDPs end only at the horizon) never
         terminates; as a graph output needs a parent, its done reads the state and learns the constant."""

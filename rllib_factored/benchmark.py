@@ -63,6 +63,7 @@ EXPERIMENTS = {
     # beyond the paper: IPPC planning domains (RDDL), graphs read from the files
     "rddl-dqn": ("rddl_dqn.yaml", "rddl-dqn", None, None),
     "rddl-dqn-ordinary": ("rddl_dqn.yaml", "rddl-dqn-ordinary", None, None),
+    "rddl-ppo": ("rddl_ppo.yaml", "rddl-ppo", None, None),
 }
 SUITES = {
     "mcts": ["mcts-cartpole", "mcts-cartpole-8", "mcts-taxi"],
@@ -71,7 +72,7 @@ SUITES = {
                      "ppo-multi-cartpole-8", "ppo-multi-cartpole-8-no-critic"],
     "ppo-robots": ["ppo-halfcheetah", "ppo-ant", "ppo-humanoid"],
     "dqn-large": ["dqn-bitflip-large", "dqn-bitflip-large-ordinary", "dqn-multi-cartpole-16"],
-    "rddl": ["rddl-dqn", "rddl-dqn-ordinary"],
+    "rddl": ["rddl-dqn", "rddl-dqn-ordinary", "rddl-ppo"],
     "dqn-branching": ["dqn-bitflip-branching", "dqn-multi-cartpole-branching", "dqn-bitflip-large-branching",
                       "dqn-multi-cartpole-16-branching"],
 }
@@ -85,7 +86,7 @@ PRESETS = {
     "local": ({"FactoredMCTS": 5000, "FastDQN": 20000, "PPO": 200000, "mcts-taxi": 15000, "mcts-cartpole-8": 800,
                "dqn-bitflip-large": None, "dqn-bitflip-large-ordinary": None, "dqn-multi-cartpole-16": None,
                "dqn-bitflip-large-branching": None, "dqn-multi-cartpole-16-branching": None,
-               "rddl-dqn": None, "rddl-dqn-ordinary": None}, 5),
+               "rddl-dqn": None, "rddl-dqn-ordinary": None, "rddl-ppo": None}, 5),
     "paper": (None, 5),
 }
 # local, but PPO long enough to decide Fig. 5a-c, and Factored MCTS at ten times the local budget (block-wise

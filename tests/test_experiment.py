@@ -179,6 +179,8 @@ LARGE_DQN = {"bitflip-dqn-large": (False, ("n_bits", {16, 32, 64})),
 INSTANCES = [("SysAdmin_MDP_ippc2011", "1"), ("SysAdmin_MDP_ippc2011", "1-half"), ("AcademicAdvising_MDP_ippc2014", "1"),
              ("AcademicAdvising_MDP_ippc2014", "1-half"), ("Traffic_MDP_ippc2014", "1")]
 RDDL = {"rddl-dqn": {(d, i, False) for d, i in INSTANCES}, "rddl-dqn-ordinary": {(d, i, True) for d, i in INSTANCES}}
+#: Beyond the paper, Table 9's PPO values but the batch sizes (5,000 and 500), on PowerGen and Traffic
+RDDL_PPO = {"rddl-ppo": {("PowerGen_ippc2023", "1"), ("Traffic_MDP_ippc2014", "1")}}
 #: Beyond the paper, at Table 3's values: action branching (dense on the MultiDiscrete action), by size
 BRANCHING = {"bitflip-dqn-branching": ("n_bits", {2, 4, 8}), "multi-cartpole-dqn-branching": ("num_cartpoles", {2, 4, 8}),
              "bitflip-dqn-large-branching": ("n_bits", {16, 32, 64}),
@@ -199,7 +201,7 @@ def test_every_experiment_the_benchmarks_run_is_a_tuned_example_whose_table_is_c
 
     by_file = {(Path(path).name, e.name) for path in sorted(glob.glob(str(EXAMPLES / "*.yaml"))) for e in load_file(path)}
     assert {(file, name) for file, name, _, _ in EXPERIMENTS.values()} <= by_file  # the suites' names resolve
-    unchecked = {name for _, name in by_file} - {*PPO_TABLES, *DQN_TABLE, *MCTS_TABLES, *LARGE_DQN, *BRANCHING, *RDDL}
+    unchecked = {name for _, name in by_file} - {*PPO_TABLES, *DQN_TABLE, *MCTS_TABLES, *LARGE_DQN, *BRANCHING, *RDDL, *RDDL_PPO}
     assert not unchecked, f"tuned examples whose appendix values no test checks: {sorted(unchecked)}"
 
 
@@ -225,7 +227,10 @@ def test_tuned_example_trials_carry_the_tables_values(experiment):
         assert dense in (False, True)
         key = (dense, tuple(sorted((k, v) for k, v in t.env_config.items() if k != "joint_action")))
         seeds_per_variant.setdefault(key, set()).add(t.seed)
-        if experiment.name in PPO_TABLES:
+        if experiment.name in RDDL_PPO:
+            assert (t.gamma, t.num_epochs, t.minibatch_size, t.train_batch_size, t.lr) == (0.995, 20, 500, 5000, 5e-4)
+            assert t._model_config["fcnet_hiddens"] == [256, 256] and t.kl_coeff == 1.0
+        elif experiment.name in PPO_TABLES:
             gamma, epochs, minibatch, batch, lr, extra = PPO_TABLES[experiment.name]
             assert (t.gamma, t.num_epochs, t.minibatch_size, t.train_batch_size, t.lr) == (gamma, epochs, minibatch, batch, lr)
             assert t._model_config["fcnet_hiddens"] == [256, 256]
@@ -245,7 +250,10 @@ def test_tuned_example_trials_carry_the_tables_values(experiment):
                 assert t.env_config.get("joint_action", False) is not multi_discrete
         assert t._model_config["graph"] == env_graph(t.env, t.env_config, "policy").to_dict()
     assert all(seeds == {0, 1, 2, 3, 4} for seeds in seeds_per_variant.values())  # 5 seeds per grid point
-    if experiment.name in RDDL:
+    if experiment.name in RDDL_PPO:
+        assert {(t.env_config["domain"], t.env_config["instance"]) for t in trials} == RDDL_PPO[experiment.name]
+        assert {d for d, _ in seeds_per_variant} == {False, True}
+    elif experiment.name in RDDL:
         envs = {(dict(env)["domain"], dict(env)["instance"], t.env_config.get("joint_action", False))
                 for t in trials for env in [tuple(sorted(t.env_config.items()))]}
         assert envs == RDDL[experiment.name]
