@@ -92,7 +92,7 @@ class FactoredMCTS(tune.Trainable):
         if nvec is None:
             env.close()
             raise ValueError(f"FactoredMCTS searches discrete actions; {cfg.env} has {space}")
-        codec = JointActionCodec(nvec)
+        codec = JointActionCodec(nvec, getattr(env.unwrapped, "action_constraint", None))  # valid children only
         if codec.size > MAX_CHILDREN:
             env.close()
             raise ValueError(f"FactoredMCTS expands every joint action of a node: {cfg.env} has {codec.size:,} "

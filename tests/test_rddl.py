@@ -132,3 +132,39 @@ def test_a_policy_gradient_module_is_refused_where_the_env_limits_concurrent_act
     config = PPOConfig().environment("rllib_factored/RDDL-v0", env_config=SYSADMIN)
     with pytest.raises(ValueError, match="allows at most 1 action components off their defaults"):
         with_factored_model(config)
+
+
+@pytest.mark.parametrize("instance, dense", [("1", False), ("1-half", False), ("1-half", True)])
+def test_the_dqn_modules_acting_keeps_to_the_constraint(instance, dense):
+    """The module with_factored_model builds for SysAdmin: 10,000 exploring and greedy actions, every one valid, and
+    exploration does move components off their defaults."""
+    from ray.rllib.core.columns import Columns
+
+    from rllib_factored import with_factored_model
+    from rllib_factored.fast_dqn import FastDQNConfig
+
+    env_config = {"domain": "SysAdmin_MDP_ippc2011", "instance": instance}
+    env = make_env("rllib_factored/RDDL-v0", env_config)
+    config = with_factored_model(FastDQNConfig().environment("rllib_factored/RDDL-v0", env_config=env_config)
+                                 .training(dueling=False, epsilon=[[0, 1.0]]), fcnet_hiddens=[16], dense=dense)
+    spec = config.rl_module_spec
+    spec.observation_space, spec.action_space, spec.model_config = env.observation_space, env.action_space, config.model_config
+    module = spec.build()
+    constraint = env.unwrapped.action_constraint
+    assert module.action_values.constraint == constraint
+    obs = torch.as_tensor(np.stack([env.observation_space.sample() for _ in range(5_000)]))
+    explored = module.forward_exploration({Columns.OBS: obs}, t=0)[Columns.ACTIONS].numpy()
+    greedy = module.forward_inference({Columns.OBS: obs})[Columns.ACTIONS].numpy()
+    assert all(constraint.allows(a) for a in np.concatenate([explored, greedy]))
+    moved = (explored != np.array(constraint.default)).sum(1)
+    assert moved.max() == constraint.max_nondefault and moved.min() == 0
+
+
+def test_factored_mcts_expands_only_the_valid_joint_actions():
+    from rllib_factored.factored_mcts import FactoredMCTS, MCTSConfig
+
+    cfg = MCTSConfig.from_dict({"env": "rllib_factored/RDDL-v0",
+                                "env_config": {"domain": "SysAdmin_MDP_ippc2011", "instance": "1-half"}})
+    env, codec, graph = FactoredMCTS.env_and_graph(cfg)
+    assert codec.size == 638 and all(env.unwrapped.action_constraint.allows(a) for a in codec.table())
+    assert graph == env.unwrapped.factored_graph("transition")
