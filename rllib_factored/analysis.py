@@ -29,7 +29,9 @@ STEPS, RETURN, LOSS, TIME = ("num_env_steps_sampled_lifetime", "env_runners/epis
                              "time_total_s")
 #: DQN's learner metric, the largest Q value of a train batch: where a diverging Q shows
 Q_MAX = "learners/default_policy/qf_max"
-VARIANT_KEYS = ("experiment", "env_config", "variant", "mode", "critic")
+VARIANT_KEYS = ("experiment", "env_config", "setting", "variant", "mode", "critic")
+#: Config keys that are never a trial's setting: the seed (what a group's trials differ by) and the variant's own.
+NOT_SETTINGS = {"seed", "dense", "mode", "critic", "env_config"}
 
 
 def load_experiments(paths: Iterable) -> pd.DataFrame:
@@ -44,6 +46,7 @@ def load_experiments(paths: Iterable) -> pd.DataFrame:
             raise ValueError(f"Experiment folder {str(path)!r} does not exist")
         analysis = ExperimentAnalysis(str(path))
         configs = analysis.get_all_configs()
+        settings = trial_settings(configs)
         for trial, progress in analysis.trial_dataframes.items():
             if progress.empty or STEPS not in progress or RETURN not in progress:
                 continue
@@ -52,7 +55,8 @@ def load_experiments(paths: Iterable) -> pd.DataFrame:
             frames.append(pd.DataFrame({
                 "experiment": path.name, "trial": Path(trial).name, "variant": variant,
                 "mode": model_config.get("mode", "masked"), "critic": model_config.get("critic", "-"),
-                "env_config": _describe(config.get("env_config") or {}), "seed": config.get("seed"),
+                "env_config": _describe(config.get("env_config") or {}), "setting": settings[trial],
+                "seed": config.get("seed"),
                 "env_steps": progress[STEPS].to_numpy(float), "episode_return": progress[RETURN].to_numpy(float),
                 "model_loss": progress[LOSS].to_numpy(float) if LOSS in progress else np.nan,
                 "time_s": progress[TIME].to_numpy(float) if TIME in progress else np.nan,
@@ -65,8 +69,8 @@ def load_experiments(paths: Iterable) -> pd.DataFrame:
 #: The columns of a saved results table (``save_results``): one row per trial per reported iteration.
 RESULT_COLUMNS = ("experiment", "trial", "variant", "mode", "critic", "env_config", "seed", "env_steps",
                   "episode_return", "model_loss", "time_s")
-#: Columns a table saved before they existed lacks; read back as NaN.
-OPTIONAL_COLUMNS = ("q_max",)
+#: Columns a table saved before they existed lacks; read back as NaN (``setting``: as "-").
+OPTIONAL_COLUMNS = ("q_max", "setting")
 
 
 def save_results(df: pd.DataFrame, path) -> Path:
@@ -74,7 +78,8 @@ def save_results(df: pd.DataFrame, path) -> Path:
     small enough to commit, read back by :func:`load_results` with no Tune folder present."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    columns = [*RESULT_COLUMNS, *(c for c in OPTIONAL_COLUMNS if c in df and df[c].notna().any())]
+    columns = [*RESULT_COLUMNS, *(c for c in OPTIONAL_COLUMNS if c in df and df[c].notna().any()
+                                  and not (c == "setting" and (df[c] == "-").all()))]
     df.loc[:, columns].to_csv(path, index=False, float_format="%.6g", compression={"method": "gzip", "mtime": 0})
     return path
 
@@ -90,7 +95,8 @@ def load_results(paths: Iterable) -> pd.DataFrame:
         missing = sorted(set(RESULT_COLUMNS) - set(frame.columns))
         if missing:
             raise ValueError(f"{path}: not a results table (no columns {missing})")
-        frames.append(frame.fillna({"env_config": ""}).reindex(columns=[*RESULT_COLUMNS, *OPTIONAL_COLUMNS]))
+        frame = frame.reindex(columns=[*RESULT_COLUMNS, *OPTIONAL_COLUMNS])
+        frames.append(frame.fillna({"env_config": "", "setting": "-"}).astype({"setting": str}))
     return pd.concat(frames, ignore_index=True)
 
 
@@ -143,7 +149,7 @@ def learning_curves(df: pd.DataFrame, points: int = 50, value: str = "episode_re
     :func:`final_returns`, so a band and a final "mean ± std" say the same thing; NaN for a single seed.
     """
     rows = []
-    for key, group in df.dropna(subset=[value]).groupby(list(VARIANT_KEYS)):
+    for key, group in _with_setting(df).dropna(subset=[value]).groupby(list(VARIANT_KEYS)):
         runs = [g.sort_values("env_steps") for _, g in group.groupby("trial")]
         grid = np.linspace(max(r["env_steps"].iloc[0] for r in runs), min(r["env_steps"].iloc[-1] for r in runs), points)
         values = np.array([np.interp(grid, r["env_steps"], r[value]) for r in runs])
@@ -162,7 +168,7 @@ def sample_efficiency(curves: pd.DataFrame) -> pd.DataFrame:
     the end of the budget, NaN where it ends below."""
     rows = []
     keys = [k for k in VARIANT_KEYS if k != "variant"]
-    for key, group in curves.groupby(keys):
+    for key, group in _with_setting(curves).groupby(keys):
         by = dict(tuple(group.groupby("variant")))
         if not {"factored", "ordinary"} <= set(by):
             continue
@@ -182,8 +188,34 @@ def sample_efficiency(curves: pd.DataFrame) -> pd.DataFrame:
 def final_returns(df: pd.DataFrame, value: str = "episode_return") -> pd.DataFrame:
     """Each trial's last reported ``value`` (the return unless told), then mean, std and count over seeds, per
     experiment and variant."""
-    last = df.dropna(subset=[value]).sort_values("env_steps").groupby("trial").tail(1)
+    last = _with_setting(df).dropna(subset=[value]).sort_values("env_steps").groupby("trial").tail(1)
     return last.groupby(list(VARIANT_KEYS))[value].agg(["mean", "std", "count"]).reset_index()
+
+
+def _with_setting(df: pd.DataFrame) -> pd.DataFrame:
+    """A table built by hand (no ``setting`` column) reads as one setting."""
+    return df if "setting" in df else df.assign(setting="-")
+
+
+def trial_settings(configs: dict[str, dict]) -> dict[str, str]:
+    """Per trial, the config values that differ between an experiment's trials besides the seed, the variant and
+    the env_config (``lr=0.001``; ``-`` where none does): a grid over ``lr`` is two groups of seeds, not one."""
+    flat = {trial: _scalars(config) for trial, config in configs.items()}
+    keys = sorted(set().union(*flat.values())) if flat else []
+    varying = [k for k in keys if len({repr(f.get(k)) for f in flat.values()}) > 1]
+    return {trial: ", ".join(f"{k}={f.get(k)!r}" for k in varying) or "-" for trial, f in flat.items()}
+
+
+def _scalars(config: dict) -> dict:
+    """A trial config's plain values (numbers, strings, lists of them), top level and model_config's."""
+    out = {}
+    for prefix, part in (("", config), ("model_config.", upstream.result_model_config(config) or {})):
+        for key, value in part.items():
+            plain = isinstance(value, (int, float, str, bool)) or (
+                isinstance(value, (list, tuple)) and all(isinstance(v, (int, float, str, bool)) for v in value))
+            if plain and key not in NOT_SETTINGS and not key.startswith("_"):
+                out[prefix + key] = value
+    return out
 
 
 def _describe(env_config: dict) -> str:

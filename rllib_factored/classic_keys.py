@@ -63,6 +63,15 @@ VALUE_CHECKS = {
 }
 
 
+def check_values(config) -> None:
+    """:data:`VALUE_CHECKS` on an AlgorithmConfig's own values: a trial's, its grid branch resolved, so that a value
+    refused outside a grid is refused inside one too."""
+    for name, check in VALUE_CHECKS.items():
+        value = getattr(config, name, None)
+        if value is not None:
+            check(f"config {name!r}", value)
+
+
 def translate(run: str, env: str, raw: Mapping, where: str = "config"):
     """The AlgorithmConfig for ``run`` on ``env`` from a config dict in old or new key names."""
     if registry.dict_config_class(run) is not None:

@@ -48,13 +48,13 @@ def report(df: pd.DataFrame, name: str) -> str:
              f"wall time per trial {last['time_s'].min():.0f}-{last['time_s'].max():.0f} s",
              "final return (mean ± std over seeds):"]
     finals = final_returns(df)
-    lines += [f"  {r['env_config']:<32} {r['variant']:<9} {_mean(r, '9.3f', '7.3f')}  ({_seeds(r)})"
+    lines += [f"  {_group(r):<32} {r['variant']:<9} {_mean(r, '9.3f', '7.3f')}  ({_seeds(r)})"
               for _, r in finals.iterrows()]
-    for key, group in finals.groupby(["env_config", "mode", "critic"]):
+    for key, group in finals.groupby(["env_config", "setting", "mode", "critic"]):
         by = {r["variant"]: r for _, r in group.iterrows()}
         if {"factored", "ordinary"} <= set(by):
             f, o = by["factored"], by["ordinary"]
-            lines.append(f"  {key[0]}: factored {_mean(f, '.2f', '.2f')} vs ordinary {_mean(o, '.2f', '.2f')}")
+            lines.append(f"  {_group(f)}: factored {_mean(f, '.2f', '.2f')} vs ordinary {_mean(o, '.2f', '.2f')}")
     curves = learning_curves(df)
     efficiency = sample_efficiency(curves)
     if len(efficiency):
@@ -66,13 +66,18 @@ def report(df: pd.DataFrame, name: str) -> str:
             when = f"first at {row['steps_to_match']:,.0f} steps = {row['fraction']:.0%} of the budget"
             when += (f", for good from {row['steps_to_stay']:,.0f} = {row['fraction_to_stay']:.0%}"
                      if pd.notna(row["steps_to_stay"]) else ", but ends below it")
-        lines.append(f"  {row['env_config']:<32} ordinary final {row['ordinary_final']:.3f}, factored final "
+        lines.append(f"  {_group(row):<32} ordinary final {row['ordinary_final']:.3f}, factored final "
                      f"{row['factored_final']:.3f}: {when}")
     if df["model_loss"].notna().any():
         lines += ["final held-out model loss (mean ± std over seeds):"]
-        lines += [f"  {r['env_config']:<32} {r['variant']:<9} {_mean(r, '.4g', '.2g')}"
+        lines += [f"  {_group(r):<32} {r['variant']:<9} {_mean(r, '.4g', '.2g')}"
                   for _, r in final_returns(df, "model_loss").iterrows()]
     return "\n".join(lines)
+
+
+def _group(row) -> str:
+    """What a row's trials share besides the variant: the env's config, and the settings that vary in the run."""
+    return row["env_config"] + (f", {row['setting']}" if row.get("setting", "-") != "-" else "")
 
 
 def _mean(row, mean: str, std: str) -> str:

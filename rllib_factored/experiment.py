@@ -15,6 +15,7 @@ Tune will expand it, on the driver, before Ray starts.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
@@ -22,7 +23,7 @@ from typing import Any, Mapping
 import yaml
 
 from rllib_factored import registry, schema
-from rllib_factored.classic_keys import translate, translate_stop, without_aliases
+from rllib_factored.classic_keys import check_values, translate, translate_stop, without_aliases
 from rllib_factored.envs.access import env_spaces
 from rllib_factored.graph_source import graph_path, is_graph_file
 from rllib_factored.wiring import check_model_builds
@@ -49,32 +50,50 @@ class Experiment:
 
     def trial_configs(self) -> list:
         """Every trial's AlgorithmConfig (the grid expanded, times num_samples), built without training."""
+        return [config for _, config in self.trials()]
+
+    def trials(self) -> list[tuple[str, Any]]:
+        """``(branch, config)`` for every trial: ``branch`` names the grid values that made it (``lr=-1.0,
+        seed=2``), the config is built as Tune's expansion will build it. A value that cannot be resolved (an
+        env_config a graph cannot be read for) is a ValueError naming its branch and the cause."""
         from ray.tune.search.variant_generator import generate_variants
 
         plain = isinstance(self.config, dict)
-        configs = []
-        for _, resolved in generate_variants(self.config if plain else self.config.to_dict()):  # as Tune's
-            for _ in range(self.num_samples):
-                configs.append(registry.dict_config_class(self.run).from_dict(resolved) if plain
-                               else type(self.config).from_dict(resolved))
-        return configs
+        spec = self.config if plain else self.config.to_dict()
+        grids = _grid_paths(spec)
+        out = []
+        for values in itertools.product(*(options for _, options in grids)):
+            branch = ", ".join(f"{'.'.join(map(str, path)).lstrip('_')}={value!r}"
+                               for (path, _), value in zip(grids, values)) or "the only trial"
+            one = _set_paths(spec, {path: value for (path, _), value in zip(grids, values)})
+            try:
+                ((_, resolved),) = generate_variants(one)  # resolves the tune.sample_from graphs, as Tune does
+                config = registry.dict_config_class(self.run).from_dict(resolved) if plain else \
+                    type(self.config).from_dict(resolved)
+            except Exception as e:  # Tune wraps a graph's error in "Failed to evaluate expression"
+                cause = e.__cause__ or e.__context__ or e
+                raise ValueError(f"grid branch {branch}: {str(cause).strip().splitlines()[0]}") from None
+            out += [(branch, config)] * self.num_samples
+        return out
 
     def check(self) -> int:
-        """Every trial as it will run, checked here on the driver before Tune starts one: its config's values,
-        that its env can be made, that its factored model builds for the env's spaces (model_config's keys, the
-        graph's sizes) or that FactoredMCTS's graph and actions fit its env; returns the number of trials checked.
-        A mistake is a ValueError naming the experiment, not a trial failure."""
+        """Every trial as it will run, checked here on the driver before Tune starts one: its config's values
+        (in every grid branch, as outside a grid), that its env can be made, that its factored model builds for
+        the env's spaces (model_config's keys, the graph's sizes) or that FactoredMCTS's graph and actions fit its
+        env; returns the number of trials checked. A mistake is a ValueError naming the experiment and the grid
+        branch, not a trial failure."""
         where = f"experiment {self.name!r}"
         spaces: dict[str, tuple] = {}
         try:
-            trials = self.trial_configs()
+            trials = self.trials()
         except ValueError as e:
             raise ValueError(f"{where}: {e}") from None
-        for config in trials:
+        for branch, config in trials:
             try:
                 if not hasattr(config, "enable_rl_module_and_learner"):  # a dict config: its trainer checks it
                     self.trainable.check_config(config)
                     continue
+                check_values(config)
                 try:
                     config.validate()  # RLlib's own checks (minibatch_size <= train_batch_size, ...), here
                 except (ValueError, TypeError, KeyError) as e:
@@ -84,8 +103,28 @@ class Experiment:
                     spaces[key] = env_spaces(config.env, config.env_config)
                 check_model_builds(config, *spaces[key])
             except ValueError as e:
-                raise ValueError(f"{where}: {e}") from None
+                raise ValueError(f"{where}, grid branch {branch}: {e}" if len(trials) > 1 else f"{where}: {e}") \
+                    from None
         return len(trials)
+
+
+def _grid_paths(spec, path=()) -> list[tuple[tuple, list]]:
+    """Where a config holds ``{"grid_search": [...]}``: ``(path of keys, options)``, in Tune's order."""
+    if isinstance(spec, Mapping):
+        if set(spec) == {"grid_search"}:
+            return [(path, list(spec["grid_search"]))]
+        return [found for key, value in spec.items() for found in _grid_paths(value, (*path, key))]
+    return []
+
+
+def _set_paths(spec, values: Mapping[tuple, Any]):
+    """A copy of ``spec`` with the value at each path replaced."""
+    if () in values:
+        return values[()]
+    if not isinstance(spec, Mapping):
+        return spec
+    return {key: _set_paths(value, {p[1:]: v for p, v in values.items() if p[0] == key})
+            if any(p[0] == key for p in values) else value for key, value in spec.items()}
 
 
 def load_file(path, overrides: Mapping | None = None, stop: Mapping | None = None,

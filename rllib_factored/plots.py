@@ -17,14 +17,17 @@ def plot_learning_curves(curves: pd.DataFrame, path=None, ylabel: str = "episode
     """One panel per experiment (and env config), a mean line and a ±1 std band per variant, like the paper."""
     import matplotlib.pyplot as plt
 
-    panels = list(curves.groupby(["experiment", "env_config", "mode", "critic"]))
+    if "setting" not in curves:  # a table built by hand: one setting
+        curves = curves.assign(setting="-")
+    panels = list(curves.groupby(["experiment", "env_config", "setting", "mode", "critic"]))
     fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.2), squeeze=False)
     for ax, (key, panel) in zip(axes[0], panels):
         for variant, curve in panel.groupby("variant"):
             ax.plot(curve["env_steps"], curve["mean"], label=f"{variant} ({curve['seeds'].iloc[0]} seeds)")
             ax.fill_between(curve["env_steps"], curve["mean"] - curve["std"], curve["mean"] + curve["std"], alpha=0.25)
-        experiment, env_config, mode, critic = key
+        experiment, env_config, setting, mode, critic = key
         rest = [env_config] if env_config else []
+        rest += [setting] if setting != "-" else []
         rest += [f"mode: {mode}"] if mode != "masked" else []
         rest += [f"critic: {critic}"] if critic != "-" else []
         ax.set_title("\n".join([experiment, *rest]), fontsize=9)

@@ -88,6 +88,21 @@ def test_a_trial_is_labelled_by_the_network_it_trained():
     assert trial_variant({**q, "env_config": {"joint_action": True}})[0] == "ordinary"  # a Q per joint action
 
 
+def test_a_grid_over_a_setting_is_reported_per_setting_and_seeds_count_only_the_seed():
+    from rllib_factored.analysis import trial_settings
+
+    model = {"_model_config": {"dense": False, "fcnet_hiddens": [64]}}
+    configs = {"a": {"lr": 0.001, "seed": 0, **model}, "b": {"lr": 0.01, "seed": 0, **model},
+               "c": {"lr": 0.001, "seed": 1, **model}, "d": {"lr": 0.01, "seed": 1, **model}}
+    assert trial_settings(configs) == {"a": "lr=0.001", "b": "lr=0.01", "c": "lr=0.001", "d": "lr=0.01"}
+    assert set(trial_settings({"a": configs["a"], "c": configs["c"]}).values()) == {"-"}  # only the seed varies
+    df = pd.DataFrame({"experiment": "grid", "trial": list("abcd"), "variant": "factored", "mode": "masked",
+                       "critic": "-", "env_config": "n_bits=4", "setting": trial_settings(configs).values(),
+                       "seed": [0, 0, 1, 1], "env_steps": 100, "episode_return": [1.0, 5.0, 2.0, 6.0]})
+    finals = final_returns(df)
+    assert finals[["setting", "mean", "count"]].values.tolist() == [["lr=0.001", 1.5, 2], ["lr=0.01", 5.5, 2]]
+
+
 def test_curves_efficiency_and_final_returns(experiments, tmp_path):
     curves = learning_curves(load_experiments(experiments))
     ordinary = curves[(curves.experiment == "slower") & (curves.variant == "ordinary")]
