@@ -9,8 +9,9 @@
 max-nondef-actions as any invalid action is) and the noop policy (every component at its default) on each instance
 of the suite (tuned_examples/rddl_dqn.yaml), ``--episodes`` episodes per seed, and writes one row per (instance,
 policy, seed). ``report`` prints, per instance and variant, the final training return (mean ± std over seeds) and
-the IPPC score (R - max(R_random, R_noop)) / (R_best - max(R_random, R_noop)), where R_best is the best variant's
-mean in the run: 1 for the best, 0 for the better of the two trivial policies.
+the IPPC score max(0, (R - max(R_random, R_noop)) / (R_best - max(R_random, R_noop))), where R_best is the best
+variant's mean in the run: 1 for the best, 0 for the better of the two trivial policies or worse (as the
+competitions clip it); 0 for every variant where none beats that policy.
 """
 
 from __future__ import annotations
@@ -93,8 +94,9 @@ def main_report(args) -> None:
         floor = float(baselines.loc[env_config].max())
         best = float(rows["mean"].max())
         for _, r in rows.sort_values("variant").iterrows():
-            score = (r["mean"] - floor) / (best - floor) if best > floor else float("nan")
-            print(f"| {env_config} | {r.variant} | {r['mean']:.1f} ± {r['std']:.1f} ({int(r['count'])}) | {score:.2f} |")
+            score = max(0.0, (r["mean"] - floor) / (best - floor)) if best > floor else 0.0
+            print(f"| {env_config} | {r.variant} | {r['mean']:.1f} ± {r['std']:.1f} ({int(r['count'])}) | {score:.2f}"
+                  f"{'' if best > floor else ' (no variant beats the better trivial policy)'} |")
         print(f"| {env_config} | random / noop | {baselines.loc[env_config, 'random']:.1f} / "
               f"{baselines.loc[env_config, 'noop']:.1f} | 0 (the better) |")
 
