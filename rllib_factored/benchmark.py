@@ -55,8 +55,8 @@ EXPERIMENTS = {
     "dqn-bitflip-large-ordinary": ("bitflip_dqn_large.yaml", "bitflip-dqn-large-ordinary", [8, 12, 16], "n_bits"),
     "dqn-multi-cartpole-16": ("bitflip_dqn_large.yaml", "multi-cartpole-16-dqn", None, None),
     # the action-branching baseline beside the DQN suites (a Q head per component over the whole state)
-    "dqn-bitflip-branching": ("bitflip_dqn.yaml", "bitflip-dqn-branching", [2, 4, 8], "n_bits"),
-    "dqn-multi-cartpole-branching": ("multi_cartpole_dqn.yaml", "multi-cartpole-dqn-branching", [2, 4, 8],
+    "dqn-bitflip-branching": ("dqn_branching.yaml", "bitflip-dqn-branching", [2, 4, 8], "n_bits"),
+    "dqn-multi-cartpole-branching": ("dqn_branching.yaml", "multi-cartpole-dqn-branching", [2, 4, 8],
                                      "num_cartpoles"),
     "dqn-bitflip-large-branching": ("bitflip_dqn_large.yaml", "bitflip-dqn-large-branching", [16, 32, 64], "n_bits"),
     "dqn-multi-cartpole-16-branching": ("bitflip_dqn_large.yaml", "multi-cartpole-16-dqn-branching", None, None),

@@ -30,32 +30,3 @@ multi-cartpole-dqn:
       fcnet_hiddens: [64, 64, 64] # "Hidden layers"
       dense: {grid_search: [false, true]}
     seed: {grid_search: [0, 1, 2, 3, 4]}
-
-# Beyond the paper: the action-branching baseline (Tavakoli et al. 2018; DecQN) at Table 3's values. The env's own
-# MultiDiscrete action and `dense: true`: one trunk over the whole state, a Q head per cartpole,
-# Q = sum_k Q_k(s, a_k), trained with the factored Q's per-component greedy, max and epsilon.
-multi-cartpole-dqn-branching:
-  run: FastDQN
-  env: rllib_factored/MultiCartPole-v0
-  stop:
-    timesteps_total: 1000000      # as multi-cartpole-dqn; the local preset runs Table 3's 20,000
-  config:
-    env_config:
-      num_cartpoles: {grid_search: [2, 4, 8]}
-    gamma: 0.99
-    horizon: 200
-    train_batch_size: 128
-    lr: 0.001
-    exploration_config:
-      initial_epsilon: 0.3
-      final_epsilon: 0.2
-      epsilon_timesteps: 10000    # not in the table: RLlib's default schedule length
-    target_network_update_freq: 10
-    rollout_fragment_length: 8
-    training_intensity: 128
-    dueling: false
-    rl_module: factored
-    model_config:
-      fcnet_hiddens: [64, 64, 64] # "Hidden layers"
-      dense: true                 # on the MultiDiscrete action: branching
-    seed: {grid_search: [0, 1, 2, 3, 4]}
