@@ -22,6 +22,7 @@ action that breaks it (a uniformly random one) is repaired before it reaches the
 
 from __future__ import annotations
 
+import collections
 import functools
 import os
 from pathlib import Path
@@ -155,12 +156,13 @@ class RDDLEnv(FactoredEnv, gym.Env):
     def _reward_components(self, state, action) -> np.ndarray:
         """Each reward term's value at the step: the state before it, the action, the next state, and (where the
         reward reads them) the step's intermediate fluents from pyRDDLGym's substitutions."""
-        values = dict(self._non_fluents)
+        fluents = {}
         if self._reward_reads_interm:
-            values.update(self._env.model.ground_vars_with_values(self._env.sampler.subs))
-        values.update({n: _plain(state[n]) for n in self.state_names})
-        values.update({n: _plain(v) for n, v in action.items()})
-        values.update({f"{n}'": _plain(self._state[n]) for n in self.state_names})
+            fluents.update(self._env.model.ground_vars_with_values(self._env.sampler.subs))
+        fluents.update({n: _plain(state[n]) for n in self.state_names})
+        fluents.update({n: _plain(v) for n, v in action.items()})
+        fluents.update({f"{n}'": _plain(self._state[n]) for n in self.state_names})
+        values = collections.ChainMap(fluents, self._non_fluents)  # no copy of the non-fluents a step
         out = np.zeros(len(self._components), np.float32)
         for k, (terms, reads, cache) in enumerate(zip(self._components, self._component_reads, self._term_cache)):
             if cache is None:  # it reads a real fluent: evaluated every step

@@ -55,7 +55,7 @@ def load_experiments(paths: Iterable) -> pd.DataFrame:
             frames.append(pd.DataFrame({
                 "experiment": path.name, "trial": Path(trial).name, "variant": variant,
                 "mode": model_config.get("mode", "masked"), "critic": model_config.get("critic", "-"),
-                "env_config": _describe(config.get("env_config") or {}), "setting": settings[trial],
+                "env_config": describe_env_config(config.get("env_config") or {}), "setting": settings[trial],
                 "seed": config.get("seed"),
                 "env_steps": progress[STEPS].to_numpy(float), "episode_return": progress[RETURN].to_numpy(float),
                 "model_loss": progress[LOSS].to_numpy(float) if LOSS in progress else np.nan,
@@ -218,7 +218,8 @@ def _scalars(config: dict) -> dict:
     return out
 
 
-def _describe(env_config: dict) -> str:
+def describe_env_config(env_config: dict) -> str:
+    """How a table names a trial's env_config: ``n_bits=4, ...`` (``joint_action`` left out), ``-`` for none."""
     return ", ".join(f"{k}={v}" for k, v in sorted(env_config.items()) if k not in ("joint_action",)) or "-"
 
 

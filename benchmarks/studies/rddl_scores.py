@@ -62,12 +62,9 @@ def play(env_config: dict, policy: str, seed: int, episodes: int) -> float:
     return float(np.mean(returns))
 
 
-def label(env_config: dict) -> str:
-    """As rllib_factored.analysis describes a trial's env_config."""
-    return ", ".join(f"{k}={v}" for k, v in sorted(env_config.items()) if k != "joint_action")
-
-
 def main_baselines(args) -> None:
+    from rllib_factored.analysis import describe_env_config as label
+
     args.out.parent.mkdir(parents=True, exist_ok=True)
     with args.out.open("w", newline="") as f:
         writer = csv.DictWriter(f, ["env_config", "policy", "seed", "episodes", "mean_return"])
