@@ -96,7 +96,8 @@ def load_results(paths: Iterable) -> pd.DataFrame:
         if missing:
             raise ValueError(f"{path}: not a results table (no columns {missing})")
         frame = frame.reindex(columns=[*RESULT_COLUMNS, *OPTIONAL_COLUMNS])
-        frames.append(frame.fillna({"env_config": "", "setting": "-"}).astype({"setting": str}))
+        frame["setting"] = frame["setting"].astype(object).where(frame["setting"].notna(), "-").astype(str)
+        frames.append(frame.fillna({"env_config": ""}))
     return pd.concat(frames, ignore_index=True)
 
 
