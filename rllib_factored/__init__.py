@@ -2,14 +2,15 @@
 
 Importing the package registers the paper's environments with gymnasium and RLlib (``rllib_factored.envs``),
 the old stack's models with RLlib's ModelCatalog and this library's trainers with Tune by name (``FastDQN``,
-``FactoredMCTS``: ``tune.Tuner("FactoredMCTS", ...)``), as :mod:`rllib_factored.registry` lists them, in this
+``FactoredMCTS``: ``tune.Tuner("FactoredMCTS", ...)``, going on from a trial's newest whole checkpoint:
+:mod:`rllib_factored.resumable`), as :mod:`rllib_factored.registry` lists them, in this
 process and again after every ``ray.init()``.
 """
 
 from ray.rllib.models import ModelCatalog
 from ray.tune import register_trainable
 
-from rllib_factored import envs, registry, upstream
+from rllib_factored import envs, registry, resumable, upstream
 from rllib_factored.graph import FactoredGraph, TransitionGraph, transition_graph, value_graph
 from rllib_factored.nn import FactoredMLP
 from rllib_factored.wiring import with_factored_model
@@ -21,7 +22,7 @@ def register_with_ray() -> None:
     for model in registry.MODELS:
         ModelCatalog.register_custom_model(model.catalog_name, registry.load(model.catalog_model))
     for name, trainer in registry.TRAINERS.items():
-        register_trainable(name, registry.load(trainer.trainable))
+        register_trainable(name, resumable.trainable(registry.load(trainer.trainable)))
 
 
 register_with_ray()

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rllib_factored import upstream
+from rllib_factored import resumable, upstream
 from rllib_factored.envs.access import make_env_as_rllib, with_env
 from rllib_factored.factored_mcts import FactoredMCTS
 from rllib_factored.schema import positive_int
@@ -68,14 +68,24 @@ class Episodes:
 
 
 def find_checkpoint(path) -> Path:
-    """The checkpoint folder ``path`` names: itself, or a trial folder's latest ``checkpoint_*``."""
-    path = Path(path).expanduser()
+    """The checkpoint folder ``path`` names: itself, or a trial folder's newest whole ``checkpoint_*``
+    (:mod:`rllib_factored.resumable`'s manifest; the last by name where none has one, as RLlib's own
+    ``algo.save()`` writes them). A checkpoint cut short is a ValueError naming the file that is missing or short."""
+    path = Path(path).expanduser().absolute()
     if not path.exists():
         raise ValueError(f"checkpoint {str(path)!r} does not exist")
     if _kind(path) is None and path.is_dir():
-        found = sorted(p for p in path.glob("checkpoint_*") if _kind(p) is not None)
+        folders = sorted(p for p in path.glob("checkpoint_*") if p.is_dir())
+        whole = resumable.whole_checkpoints(path)
+        if whole:
+            return Path(whole[-1][1])
+        if any((p / resumable.MANIFEST).is_file() for p in folders):
+            resumable.check_whole(folders[-1])  # none is whole: the newest one's missing file, named
+        found = [p for p in folders if _kind(p) is not None]
         if found:
             return found[-1]
+    if (path / resumable.MANIFEST).is_file():
+        resumable.check_whole(path)
     if _kind(path) is None:
         raise ValueError(f"{str(path)!r} is not a checkpoint rllib train wrote (no rllib_checkpoint.json, "
                          f"algorithm_state.pkl or factored_mcts.pt, nor a checkpoint_* folder in it)")

@@ -4,14 +4,19 @@ Ray or a cluster, each fitted to the resources there, with a line per iteration 
 :func:`run` starts Ray and runs the experiments (:func:`train` each: a new Tune run, or with ``resume`` the
 interrupted one going on); :func:`fit_resources` keeps a trial that asks for more than a local Ray has from
 waiting forever; :class:`ProgressLines` is the progress output. The exit status: 0, 1 (a trial failed), 2 (a
-mistake, one line) or 130 (interrupted: go on with ``--resume``).
+mistake, one line, before training), 130 (interrupted by SIGINT, Ctrl-C) or 143 (by SIGTERM, what ``timeout``,
+SLURM, Docker and Kubernetes send): go on with ``--resume``. :class:`Interruption` makes SIGTERM the graceful stop
+Tune gives SIGINT.
 """
 
 from __future__ import annotations
 
+import logging
 import os
 import re
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -22,33 +27,102 @@ from ray.tune import Callback
 from rllib_factored import compare, upstream
 from rllib_factored.analysis import save_results
 from rllib_factored.experiment import Experiment
+from rllib_factored.resumable import NewestCheckpointFirst
 
 
 def run(experiments: list[Experiment], address: str | None = None, resume: bool = False,
         exact_resources: bool = False, save: Path | None = None) -> int:
     """Runs the experiments one after the other on a local Ray or the cluster at ``address`` (default
     ``RAY_ADDRESS``), fitting each to a local Ray's CPUs unless ``exact_resources`` (:func:`fit_resources`), each
-    one's curves saved under ``save`` if given; the exit status: 0, or 2 with a one-line error."""
+    one's curves saved under ``save`` if given; the exit status (this module's docstring)."""
     attached = bool(address or os.environ.get("RAY_ADDRESS"))
-    ray.init(address=address, include_dashboard=False, log_to_driver=False)  # address None -> RAY_ADDRESS
+    interruption = Interruption()
     try:
-        for experiment in experiments:
-            fit_resources(experiment, ray.cluster_resources(), attached, exact_resources)
-        for experiment in experiments:
-            results = train(experiment, resume=resume, save=save)
-            stopped = unfinished(results)
-            if stopped:
-                print(f"rllib: interrupted: {len(stopped)} trial(s) of {experiment.name!r} did not finish; go on with "
-                      f"the same command and --resume", file=sys.stderr)
-                return 130
-            if any(r.error is not None for r in results):
-                return 1
+        ray.init(address=address, include_dashboard=False, log_to_driver=False)  # address None -> RAY_ADDRESS
+        with interruption:  # after ray.init, whose own SIGTERM handler exits at once
+            for experiment in experiments:
+                fit_resources(experiment, ray.cluster_resources(), attached, exact_resources)
+            for experiment in experiments:
+                results = train(experiment, resume=resume, save=save, interruption=interruption)
+                stopped = unfinished(results, interruption)
+                if stopped or interruption.signal:
+                    print(f"rllib: interrupted{interruption.by()}: {len(stopped)} trial(s) of {experiment.name!r} did "
+                          f"not finish; go on with the same command and --resume", file=sys.stderr)
+                    return interruption.exit_status()
+                if any(r.error is not None for r in results):
+                    return 1
     except ValueError as e:
         print(f"rllib: error: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # a second signal, or one outside Tune's run (starting Ray, between experiments)
+        interruption.signal = interruption.signal or signal.SIGINT
+        print(f"rllib: interrupted{interruption.by()}; go on with the same command and --resume", file=sys.stderr)
+        return interruption.exit_status()
     finally:
         ray.shutdown()
     return 0
+
+
+#: What Tune logs about an interruption, which the command says once in its own words (the ``--resume`` hint, the
+#: trials that did not finish): its "Stop signal received", "Resume experiment with: Tuner.restore(...)", and a
+#: "Failed to fetch metrics" for each trial that had not started yet, once per reading of the results.
+TUNE_CHATTER = {"ray.tune.tune": ("Stop signal received", "Experiment has been interrupted"),
+                "ray.tune.analysis.experiment_analysis": ("Failed to fetch metrics",)}
+
+
+def _drop_tune_chatter(record: logging.LogRecord) -> bool:
+    return not str(record.msg).startswith(TUNE_CHATTER.get(record.name, ()))
+
+
+class Interruption:
+    """While entered, SIGTERM does what SIGINT does: inside Tune's run, its graceful stop (the experiment state
+    saved, the trials stopped); elsewhere, or a second time, a KeyboardInterrupt. It remembers the signal, for
+    the exit status (128 + its number) and for telling trials it stopped from trials that failed.
+
+    A SIGTERM sent to the whole process group (``timeout``, SLURM) ends Ray's own processes with the driver's, and
+    Tune's graceful stop then waits on them forever: where the stop has not ended ``grace_s`` seconds after the
+    signal (Docker's own grace is 10 s), the command says so and exits 143 itself. Tune saves its state first
+    thing, and ``--resume`` goes on from each trial's newest whole checkpoint either way."""
+
+    def __init__(self, grace_s: float = 5.0):
+        self.signal: int | None = None
+        self.grace_s = grace_s
+        self._previous = None
+
+    def __enter__(self):
+        self._previous = signal.signal(signal.SIGTERM, self._on_sigterm)
+        for name in TUNE_CHATTER:
+            logging.getLogger(name).addFilter(_drop_tune_chatter)
+        return self
+
+    def __exit__(self, *exc):
+        signal.signal(signal.SIGTERM, self._previous)
+        for name in TUNE_CHATTER:
+            logging.getLogger(name).removeFilter(_drop_tune_chatter)
+
+    def _on_sigterm(self, signum, frame):
+        if self.signal is None:
+            watchdog = threading.Timer(self.grace_s, self._give_up)
+            watchdog.daemon = True
+            watchdog.start()
+        self.signal = signal.SIGTERM
+        handler = signal.getsignal(signal.SIGINT)  # Tune's during its run, restored by it after the first signal
+        if callable(handler) and handler is not signal.default_int_handler:
+            handler(signal.SIGINT, frame)
+        else:
+            raise KeyboardInterrupt
+
+    def _give_up(self) -> None:
+        print(f"rllib: interrupted by SIGTERM: Ray's processes did not answer within {self.grace_s:g} s (the signal "
+              f"reached them too); go on with the same command and --resume", file=sys.stderr, flush=True)
+        upstream.kill_local_ray_processes()
+        os._exit(self.exit_status())
+
+    def by(self) -> str:
+        return f" by {signal.Signals(self.signal).name}" if self.signal else ""
+
+    def exit_status(self) -> int:
+        return 128 + int(self.signal or signal.SIGINT)
 
 
 def fit_resources(experiment: Experiment, cluster: dict, attached: bool, exact: bool = False) -> None:
@@ -106,7 +180,8 @@ def run_path(experiment: Experiment) -> str:
                         experiment.name)
 
 
-def train(experiment: Experiment, resume: bool = False, save: Path | None = None):
+def train(experiment: Experiment, resume: bool = False, save: Path | None = None,
+          interruption: Interruption | None = None):
     """Runs one experiment with Tune, or with ``resume`` goes on with its interrupted run where there is one;
     prints a line per iteration and, at the end, where the results are, their report, and with ``save`` the file
     its curves were saved in."""
@@ -119,16 +194,20 @@ def train(experiment: Experiment, resume: bool = False, save: Path | None = None
             tune_config=tune.TuneConfig(num_samples=experiment.num_samples),
             run_config=tune.RunConfig(
                 name=experiment.name, storage_path=os.path.dirname(path), stop=experiment.stop, verbose=0,
-                callbacks=[ProgressLines(experiment.stop, len(experiment.trial_configs()))],
+                callbacks=[ProgressLines(experiment.stop, len(experiment.trial_configs())), NewestCheckpointFirst()],
                 checkpoint_config=tune.CheckpointConfig(checkpoint_frequency=experiment.checkpoint_freq,
                                                         checkpoint_at_end=experiment.checkpoint_at_end,
                                                         num_to_keep=experiment.keep_checkpoints_num)))
     results = tuner.fit()
-    if resume:
-        for r in results:
-            upstream.rewrite_progress_csv(r.path)
-    errors = [r for r in results if r.error]
-    print(f"{experiment.name}: {len(results)} trial(s), {len(errors)} failed; results in {path}", flush=True)
+    for r in results:  # Tune continues a restored trial's progress.csv with other fields, and repeats iterations
+        upstream.rewrite_progress_csv(r.path)
+    left_out = unfinished(results, interruption)
+    errors = [r for r in results if r.error and (r.metrics or {}).get("trial_id", "") not in left_out]
+    if left_out:
+        print(f"{experiment.name}: {len(results)} trial(s): {len(results) - len(left_out) - len(errors)} finished, "
+              f"{len(errors)} failed, {len(left_out)} interrupted; results in {path}", flush=True)
+    else:
+        print(f"{experiment.name}: {len(results)} trial(s), {len(errors)} failed; results in {path}", flush=True)
     for r in errors:
         print(f"  failed: {r.path}: {error_cause(r.error)}", file=sys.stderr)
     try:
@@ -136,7 +215,6 @@ def train(experiment: Experiment, resume: bool = False, save: Path | None = None
     except ValueError:  # no trial reported a return yet (interrupted in its first iteration)
         print(f"{experiment.name}: no reported returns to compare yet", flush=True)
         return results
-    left_out = unfinished(results)
     if left_out:  # an interrupted run: a report over the trials that ended, not over where the others stopped
         print(f"{experiment.name}: {len(left_out)} trial(s) did not finish; the report and saved curves leave them "
               f"out (--resume finishes them)", flush=True)
@@ -151,11 +229,13 @@ def train(experiment: Experiment, resume: bool = False, save: Path | None = None
     return results
 
 
-def unfinished(results) -> set[str]:
-    """The trial ids (``analysis``'s ``trial`` column) of the trials an interruption stopped: no error, not done; a
-    trial that never started has no id and no rows."""
+def unfinished(results, interruption: Interruption | None = None) -> set[str]:
+    """The trial ids (``analysis``'s ``trial`` column) of the trials an interruption stopped: not done, and no
+    error, or any error after a signal (a SIGTERM to the process group ends Ray's workers too: ``--resume`` goes on
+    with them). A trial that never started has no id and no rows."""
+    signalled = interruption is not None and interruption.signal is not None
     return {(r.metrics or {}).get("trial_id", "") for r in results
-            if r.error is None and not (r.metrics or {}).get("done")}
+            if (r.error is None or signalled) and not (r.metrics or {}).get("done")}
 
 
 def error_cause(error: BaseException) -> str:

@@ -86,11 +86,13 @@ def result_module_class(config: Mapping) -> str | None:
 
 
 def rewrite_progress_csv(trial_dir) -> None:
-    """Rewrites a resumed trial's ``progress.csv`` from its ``result.json``, which Tune keeps whole.
+    """Rewrites a trial's ``progress.csv`` from its ``result.json``, which Tune keeps whole, as one history.
 
     Tune's ``CSVLoggerCallback`` continues a resumed trial's file with the fields of the first result after
     the restore, not the header's, so the file's rows stop matching its header (pandas: "Expected 106 fields,
-    saw 107"). The rows are Tune's own ``flatten_dict(result, delimiter="/")``, without the config.
+    saw 107"). And a trial restored from a checkpoint older than its last result (after a SIGKILL, or a
+    restart after a failure) logs those iterations again: the rows from the restore on replace the ones they
+    repeat. The rows are Tune's own ``flatten_dict(result, delimiter="/")``, without the config.
     """
     import json
     from pathlib import Path
@@ -98,6 +100,8 @@ def rewrite_progress_csv(trial_dir) -> None:
     import pandas as pd
     from ray.tune.utils import flatten_dict
 
+    if trial_dir is None:  # a trial that never started
+        return
     trial_dir = Path(trial_dir)
     source = trial_dir / "result.json"
     if not source.is_file():
@@ -107,9 +111,28 @@ def rewrite_progress_csv(trial_dir) -> None:
         if line.strip():
             result = json.loads(line)
             result.pop("config", None)
+            iteration = result.get("training_iteration")
+            if iteration is not None:  # a restore went back: what came after it in the old run is replaced
+                rows = [r for r in rows if r.get("training_iteration", -1) < iteration]
             rows.append(flatten_dict(result, delimiter="/"))
     if rows:
         pd.DataFrame(rows).to_csv(trial_dir / "progress.csv", index=False)
+
+
+def kill_local_ray_processes() -> None:
+    """Ends the Ray processes this driver's ``ray.init()`` started (none where it attached to a cluster), at once.
+
+    Ray has no public call for a driver that cannot wait for ``ray.shutdown()``: the node it started is
+    ``ray._private.worker._global_node``, and ``kill_all_processes`` is what ``ray.shutdown`` calls on it.
+    """
+    import ray._private.worker
+
+    node = getattr(ray._private.worker, "_global_node", None)
+    if node is not None and getattr(node, "head", False):
+        try:
+            node.kill_all_processes(check_alive=False, allow_graceful=False, wait=False)
+        except Exception:  # the driver is going down; what could not be killed ends with the session
+            pass
 
 
 def old_stack_replay_buffer(config):

@@ -2,13 +2,14 @@
 
 import json
 import re
+import shutil
 import subprocess
 
 import numpy as np
 import pytest
 from ray.rllib.algorithms.ppo import PPOConfig
 
-from rllib_factored import with_factored_model
+from rllib_factored import resumable, with_factored_model
 from rllib_factored.cli import main
 from rllib_factored.evaluate import evaluate, find_checkpoint, transitions
 from rllib_factored.factored_mcts import FactoredMCTS
@@ -125,3 +126,17 @@ def test_the_command_prints_returns_and_refuses_what_is_not_a_checkpoint(ray_ses
         # in this process, whose Ray is up: a refusal comes before the command starts its own
         assert main(["evaluate", *args]) == 2, args
         assert message in capsys.readouterr().err, args
+
+    # a trial folder: its newest whole checkpoint; one cut short is never evaluated, and is named with its file
+    trial = tmp_path / "trial"
+    for i in (0, 1):
+        shutil.copytree(checkpoint, trial / f"checkpoint_{i:06d}")
+        resumable.write_manifest(trial / f"checkpoint_{i:06d}", {"training_iteration": i + 1})
+    (trial / "checkpoint_000001" / "algorithm_state.pkl").write_bytes(b"cut")
+    assert find_checkpoint(trial) == trial / "checkpoint_000000"
+    with pytest.raises(ValueError, match=r"checkpoint_000001' is not whole: algorithm_state.pkl has 3 bytes of"):
+        find_checkpoint(trial / "checkpoint_000001")
+    # a relative path, from where the user stands (RLlib itself wants a URI)
+    here = subprocess.run(["rllib", "evaluate", ".", "--episodes", "1"], capture_output=True, text=True, timeout=600,
+                          cwd=trial)
+    assert here.returncode == 0 and f"{trial / 'checkpoint_000000'} (greedy, seed 0):" in here.stdout, here.stderr[-2000:]

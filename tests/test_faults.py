@@ -1,0 +1,141 @@
+"""What real runs meet, run as a user meets it: SIGTERM (to the command, or to its whole process group as
+``timeout`` and SLURM send it), SIGKILL, a checkpoint cut off half-way, then ``--resume``.
+
+The rule every case checks: the command says it was interrupted, in its own words, with a documented exit status,
+and ``--resume`` goes on from the iteration after the newest whole checkpoint the trial has on disk.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from conftest import _process_table
+
+from rllib_factored import resumable, upstream
+
+pytestmark = pytest.mark.slow
+
+CONFIG = {"env_config": {"n_bits": 3}, "rl_module": "factored", "train_batch_size": 200, "minibatch_size": 100,
+          "num_epochs": 1, "num_env_runners": 0, "seed": 0}
+
+
+def args(storage: Path, iterations: int = 40) -> list[str]:
+    return ["rllib", "train", "--run", "PPO", "--env", "rllib_factored/BitFlip-v0", "--storage-path", str(storage),
+            "--experiment-name", "x", "--checkpoint-freq", "1", "--config", json.dumps(CONFIG),
+            "--stop", json.dumps({"training_iteration": iterations})]
+
+
+def start_and_signal(storage: Path, at_iteration: int, sig: int, group: bool = False, env=None):
+    """Starts a run, sends ``sig`` (to its process group with ``group``) once it reports ``at_iteration``;
+    returns (exit status, stdout, stderr, seconds from the signal to the exit)."""
+    proc = subprocess.Popen(args(storage), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True, env={**os.environ, **(env or {})})
+    out = []
+    for line in proc.stdout:
+        out.append(line)
+        if f"iter {at_iteration:4d}" in line:
+            break
+    sent = time.monotonic()
+    os.killpg(proc.pid, sig) if group else proc.send_signal(sig)
+    rest, err = proc.communicate(timeout=120)
+    return proc.returncode, "".join(out) + rest, err, time.monotonic() - sent, proc.pid
+
+
+def trial_dir(storage: Path) -> Path:
+    (trial,) = [p for p in (storage / "x").iterdir() if p.is_dir() and p.name.startswith("PPO")]
+    return trial
+
+
+def newest_whole(trial: Path) -> int:
+    return resumable.whole_checkpoints(trial)[-1][0]
+
+
+def resume(storage: Path):
+    out = subprocess.run([*args(storage), "--resume"], capture_output=True, text=True, timeout=300)
+    iterations = [int(line.split(" iter ")[1].split()[0]) for line in out.stdout.splitlines() if " iter " in line]
+    return out, iterations
+
+
+def test_sigterm_stops_gracefully_and_resume_goes_on_after_the_newest_checkpoint(tmp_path):
+    status, out, err, _, _ = start_and_signal(tmp_path, 4, signal.SIGTERM)
+    assert status == 143, err[-3000:]
+    assert err.count("rllib: interrupted by SIGTERM: 1 trial(s) of 'x' did not finish; go on with the same "
+                     "command and --resume") == 1, err[-3000:]
+    # one summary, in the command's words: not Tune's own hints beside it
+    assert "Tuner.restore" not in err and "Stop signal received" not in err and "Traceback" not in err
+    assert "x: 1 trial(s): 0 finished, 0 failed, 1 interrupted" in out, out[-2000:]
+    newest = newest_whole(trial_dir(tmp_path))
+    assert newest >= 3
+    resumed, iterations = resume(tmp_path)
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert iterations[0] == newest + 1 and iterations[-1] == 40
+    progress = pd.read_csv(trial_dir(tmp_path) / "progress.csv")
+    assert progress["training_iteration"].tolist() == list(range(1, 41))  # one history, no iteration twice
+
+
+def test_sigterm_to_the_process_group_ends_the_command_and_ray_with_it(tmp_path):
+    """``timeout`` and SLURM signal the whole group: Ray's own processes die with the driver's, Tune's graceful stop
+    would wait on them forever, and the command gives up after its grace instead."""
+    status, out, err, seconds, pid = start_and_signal(tmp_path, 4, signal.SIGTERM, group=True)
+    assert status == 143 and "rllib: interrupted by SIGTERM" in err, err[-3000:]
+    assert seconds < 30
+    time.sleep(2)
+    left = [p for p, (_, group) in _process_table().items() if group == pid]
+    assert not left, f"processes of the run's group still there: {left}"
+    newest = newest_whole(trial_dir(tmp_path))
+    resumed, iterations = resume(tmp_path)
+    assert resumed.returncode == 0 and iterations[0] == newest + 1, resumed.stdout[-3000:]
+
+
+def test_after_sigkill_resume_goes_on_from_the_newest_whole_checkpoint_not_tunes_snapshot(tmp_path):
+    """Tune's experiment state is a snapshot taken every 10 s or more (here: only at the start): after a SIGKILL it
+    names an older checkpoint than the trial wrote, or none. The newest checkpoint is also cut short here, as a copy
+    to storage cut off half-way leaves it: the newest whole one before it wins."""
+    status, _, _, _, _ = start_and_signal(tmp_path, 8, signal.SIGKILL, env={"TUNE_GLOBAL_CHECKPOINT_S": "100000"})
+    assert status == -signal.SIGKILL
+    trial = trial_dir(tmp_path)
+    *_, (before, _, _), (newest, folder, _) = resumable.whole_checkpoints(trial)
+    assert newest >= 6  # the checkpoint of the iteration it had just reported may not be on disk yet
+    biggest = max((p for p in Path(folder).rglob("*") if p.is_file()), key=lambda p: p.stat().st_size)
+    biggest.write_bytes(biggest.read_bytes()[:100])  # cut off half-way
+    resumed, iterations = resume(tmp_path)
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert iterations[0] == before + 1 == newest, resumed.stdout[-3000:]
+    assert f"goes on from checkpoint_{before - 1:06d} (iteration {before}), the newest whole checkpoint on disk; " \
+           f"the run's saved state named none" in resumed.stdout
+    # the checkpoints written after the resume come after every folder there was, not over one of them
+    assert (trial / f"checkpoint_{newest - 1:06d}" / biggest.relative_to(folder)).stat().st_size == 100
+
+
+def test_a_manifest_names_what_is_missing_or_cut_short(tmp_path):
+    checkpoint = tmp_path / "checkpoint_000000"
+    (checkpoint / "sub").mkdir(parents=True)
+    (checkpoint / "a.pkl").write_bytes(b"x" * 10)
+    (checkpoint / "sub" / "b.pt").write_bytes(b"y" * 5)
+    with pytest.raises(ValueError, match="has no rllib_factored_checkpoint.json"):
+        resumable.check_whole(checkpoint)
+    resumable.write_manifest(checkpoint, {"training_iteration": 3, "config": {"lr": 1}})
+    assert resumable.check_whole(checkpoint) == {"counters": {"training_iteration": 3},
+                                                 "files": {"a.pkl": 10, "sub/b.pt": 5}}
+    (checkpoint / "sub" / "b.pt").write_bytes(b"y" * 2)
+    with pytest.raises(ValueError, match=r"is not whole: sub/b.pt has 2 bytes of 5"):
+        resumable.check_whole(checkpoint)
+    (checkpoint / "sub" / "b.pt").unlink()
+    with pytest.raises(ValueError, match=r"is not whole: sub/b.pt is missing"):
+        resumable.check_whole(checkpoint)
+    assert resumable.whole_checkpoints(tmp_path) == []
+
+
+def test_progress_csv_keeps_one_history_when_a_restore_goes_back(tmp_path):
+    """A trial restored from iteration 2 after it had logged 4 logs 3 and 4 again: the later rows win."""
+    rows = [{"training_iteration": i, "r": i} for i in (1, 2, 3, 4)] + \
+           [{"training_iteration": i, "r": 10 * i} for i in (3, 4, 5)]
+    (tmp_path / "result.json").write_text("\n".join(json.dumps(r) for r in rows))
+    upstream.rewrite_progress_csv(tmp_path)
+    progress = pd.read_csv(tmp_path / "progress.csv")
+    assert progress.to_dict("list") == {"training_iteration": [1, 2, 3, 4, 5], "r": [1, 2, 30, 40, 50]}
