@@ -22,6 +22,7 @@ from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
 from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
 from rllib_factored import registry, schema, upstream
+from rllib_factored.finite import with_finite_checks
 from rllib_factored.graph_source import resolve_graph
 from rllib_factored.wiring import critic_setting, resolved_graph, with_factored_model
 
@@ -138,8 +139,9 @@ def translate(run: str, env: str, raw: Mapping, where: str = "config"):
     if lambda_ is not None:
         config.lambda_ = lambda_
     config.environment(env, env_config=env_config)
-    if new_stack:  # --resume: new episodes after the restore, not iteration 1's again
+    if new_stack:  # --resume: new episodes after the restore, not iteration 1's again; a NaN stops the trial
         upstream.reseeding_after_restore(config)
+        with_finite_checks(config)
     if observation_filter == "MeanStdFilter" and new_stack:
         config.env_runners(env_to_module_connector=mean_std_filter)
     if model_config is not None or module is not None:

@@ -3,8 +3,8 @@ Ray or a cluster, each fitted to the resources there, with a line per iteration 
 
 :func:`run` starts Ray and runs the experiments (:func:`train` each: a new Tune run, or with ``resume`` the
 interrupted one going on); :func:`fit_resources` keeps a trial that asks for more than a local Ray has from
-waiting forever; :class:`ProgressLines` is the progress output. The exit status: 0, 1 (a trial failed), 2 (a
-mistake, one line, before training), 130 (interrupted by SIGINT, Ctrl-C) or 143 (by SIGTERM, what ``timeout``,
+waiting forever; :class:`ProgressLines` is the progress output. The exit status: 0, 1 (a trial failed, or the run
+after training began), 2 (a mistake, one line, before training), 130 (interrupted by SIGINT, Ctrl-C) or 143 (by SIGTERM, what ``timeout``,
 SLURM, Docker and Kubernetes send): go on with ``--resume``. :class:`Interruption` makes SIGTERM the graceful stop
 Tune gives SIGINT.
 """
@@ -43,7 +43,11 @@ def run(experiments: list[Experiment], address: str | None = None, resume: bool 
             for experiment in experiments:
                 fit_resources(experiment, ray.cluster_resources(), attached, exact_resources)
             for experiment in experiments:
-                results = train(experiment, resume=resume, save=save, interruption=interruption)
+                try:
+                    results = train(experiment, resume=resume, save=save, interruption=interruption)
+                except ValueError as e:  # after training began: a failed run (1), not a refusal (2)
+                    print(f"rllib: error: experiment {experiment.name!r}: {e}", file=sys.stderr)
+                    return 1
                 stopped = unfinished(results, interruption)
                 if stopped or interruption.signal:
                     print(f"rllib: interrupted{interruption.by()}: {len(stopped)} trial(s) of {experiment.name!r} did "

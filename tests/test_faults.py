@@ -7,6 +7,7 @@ and ``--resume`` goes on from the iteration after the newest whole checkpoint th
 
 import json
 import os
+import re
 import signal
 import subprocess
 import time
@@ -15,8 +16,10 @@ from pathlib import Path
 import pandas as pd
 import pytest
 from conftest import _process_table
+from nan_env import NaNAt
+from ray import tune
 
-from rllib_factored import resumable, upstream
+from rllib_factored import finite, registry, resumable, upstream
 
 pytestmark = pytest.mark.slow
 
@@ -139,3 +142,56 @@ def test_progress_csv_keeps_one_history_when_a_restore_goes_back(tmp_path):
     upstream.rewrite_progress_csv(tmp_path)
     progress = pd.read_csv(tmp_path / "progress.csv")
     assert progress.to_dict("list") == {"training_iteration": [1, 2, 3, 4, 5], "r": [1, 2, 30, 40, 50]}
+
+
+tune.register_env("nan-at", NaNAt)
+
+
+def build(run: str, env_config: dict):
+    config = (registry.algorithm_class(run).get_default_config().environment("nan-at", env_config=env_config)
+              .env_runners(num_env_runners=0).debugging(seed=0))
+    if run == "PPO":
+        config.training(train_batch_size=100, minibatch_size=50, num_epochs=1)
+    else:
+        config.training(num_steps_sampled_before_learning_starts=20, train_batch_size=16).reporting(
+            min_sample_timesteps_per_iteration=50)
+    return finite.with_finite_checks(config).build_algo()
+
+
+@pytest.mark.parametrize("run, where, message", [
+    ("PPO", "reward", "env 'nan-at' (env_config {'at': 7, 'where': 'reward'}): the reward at step 7 of an episode "
+                      "is nan"),
+    ("PPO", "obs", "the observation at step 7 of an episode has nan at observation[1]"),
+    ("FastDQN", "obs", "the observation at step 7 of an episode has nan at observation[1]"),
+    ("FastDQN", "reward", "the reward at step 7 of an episode is nan"),
+])
+def test_the_first_nan_from_the_env_stops_the_trial_naming_the_env_step_and_key(ray_session, run, where, message):
+    algo = build(run, {"at": 7, "where": where})
+    with pytest.raises(finite.NonFiniteError, match=re.escape(message)):
+        algo.train()
+    algo.stop()
+
+
+def test_a_loss_gone_to_inf_stops_the_trial_naming_the_loss_term(ray_session):
+    """A finite reward too large for float32 (1e200): the env check passes it, the Q loss it trains becomes inf."""
+    algo = build("FastDQN", {"at": 3, "where": "reward", "value": 1e200})
+    with pytest.raises(finite.NonFiniteError, match=r"iteration 1: the learner's loss term 'qf_loss' is (inf|nan), .*"
+                                                    r"'total_loss' is (inf|nan) \(module 'default_policy'\): training"):
+        algo.train()
+    algo.stop()
+
+
+def test_a_nan_trial_fails_the_command_with_exit_1_and_its_cause_in_one_line(tmp_path):
+    """Through ``rllib train``'s own path: the checks are in every new-stack trial's config."""
+    script = ("import sys; from ray import tune; from nan_env import NaNAt; tune.register_env('nan-at', NaNAt); "
+              "from rllib_factored.cli import main; sys.exit(main(sys.argv[1:]))")
+    out = subprocess.run(
+        ["python", "-c", script, "train", "--run", "PPO", "--env", "nan-at", "--storage-path", str(tmp_path),
+         "--config", json.dumps({"env_config": {"at": 5, "where": "reward"}, "train_batch_size": 100,
+                                 "minibatch_size": 50, "num_epochs": 1, "num_env_runners": 0}),
+         "--stop", '{"training_iteration": 3}'],
+        capture_output=True, text=True, timeout=300,
+        env={**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).parent), os.environ.get("PYTHONPATH", "")])})
+    assert out.returncode == 1, out.stderr[-3000:]
+    assert "NonFiniteError: env 'nan-at' (env_config {'at': 5, 'where': 'reward'}): the reward at step 5 of an " \
+           "episode is nan" in out.stderr, out.stderr[-3000:]
