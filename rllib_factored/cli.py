@@ -31,7 +31,7 @@ from pathlib import Path
 from rllib_factored import compare, evaluate, graph_cli
 from rllib_factored.benchmark import EXPERIMENTS, PRESETS, SUITES, experiments as benchmark_experiments
 from rllib_factored.experiment import Experiment, from_spec, load_file
-from rllib_factored.runner import check_resumable, run
+from rllib_factored.runner import check_outputs, check_resumable, run
 from rllib_factored.schema import json_object, positive_int
 
 
@@ -55,6 +55,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     try:
         experiments = _experiments(args) if args.command == "train" else _benchmark(args)
+        check_outputs(experiments, args.save)
         for experiment in experiments:
             experiment.check()
         if args.resume:
@@ -71,7 +72,7 @@ def _evaluate(args) -> int:
 
     try:
         env_config = json_object("--env-config", args.env_config) if args.env_config else None
-        checkpoint = evaluate.find_checkpoint(args.checkpoint)
+        checkpoint = evaluate.check_readable(args.checkpoint)
         positive_int("--episodes", args.episodes)  # before Ray starts, as the other refusals
         ray.init(address=args.address, include_dashboard=False, log_to_driver=False)
         try:

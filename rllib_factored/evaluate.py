@@ -194,9 +194,50 @@ def _decoder(env_id, env_config: dict):
     return lambda action: decode()(action)
 
 
+def checkpoint_env(checkpoint) -> str | None:
+    """The env id a checkpoint's algorithm trained in (None where the checkpoint does not say)."""
+    path = find_checkpoint(checkpoint)
+    if _kind(path) == "new-stack":
+        (config_dict, *_), _ = _read_pickle(path / "class_and_ctor_args.pkl")["ctor_args_and_kwargs"]
+        return config_dict.get("env")
+    params = path.parent / "params.json"
+    return json.loads(params.read_text()).get("env") if params.is_file() else None
+
+
+def _read_pickle(file: Path):
+    """A checkpoint's pickle file, or a ValueError naming it: missing, cut short, or not what RLlib wrote."""
+    try:
+        with open(file, "rb") as f:
+            return pickle.load(f)
+    except FileNotFoundError:
+        raise ValueError(f"checkpoint {str(file.parent)!r} has no {file.name}") from None
+    except (pickle.UnpicklingError, EOFError, OSError, AttributeError, ImportError, IndexError, TypeError) as e:
+        raise ValueError(f"checkpoint file {str(file)!r} cannot be read, it is cut short or broken "
+                         f"({type(e).__name__}: {e})") from None
+
+
+def _check_module_weights(path: Path) -> None:
+    """A new-stack checkpoint must hold its module's weights: RLlib restores the parts it finds, and a checkpoint
+    without ``learner_group/`` would play freshly initialised weights."""
+    if not list((path / "learner_group" / "learner" / "rl_module").glob("*/module_state.pkl")):
+        raise ValueError(f"checkpoint {str(path)!r} holds no module weights "
+                         f"(learner_group/learner/rl_module/<module>/module_state.pkl): evaluating it would play "
+                         f"freshly initialised weights")
+
+
+def check_readable(checkpoint) -> Path:
+    """The checkpoint folder, its files read far enough to know it can be played (before Ray starts): a
+    new-stack one's algorithm and its module's weights; a ValueError naming what is missing or broken."""
+    path = find_checkpoint(checkpoint)
+    if _kind(path) == "new-stack":
+        _read_pickle(path / "class_and_ctor_args.pkl")
+        _check_module_weights(path)
+    return path
+
+
 def _played_new_stack(path, explore, env_config, seed, recorder):
-    with open(path / "class_and_ctor_args.pkl", "rb") as f:
-        saved = pickle.load(f)
+    _check_module_weights(path)
+    saved = _read_pickle(path / "class_and_ctor_args.pkl")
     algorithm_class = saved["class"]
     (config_dict, *_), _ = saved["ctor_args_and_kwargs"]
     config = algorithm_class.get_default_config().update_from_dict(config_dict)
@@ -207,7 +248,12 @@ def _played_new_stack(path, explore, env_config, seed, recorder):
     except ValueError as e:  # the checkpoint's module does not fit the env as overridden
         raise ValueError(f"--env-config {json.dumps(env_config)}: {e}" if env_config else str(e)) from None
     try:
-        algo.restore_from_path(path)
+        try:
+            algo.restore_from_path(path)
+        except (pickle.UnpicklingError, EOFError, OSError, KeyError, RuntimeError) as e:
+            raise ValueError(f"checkpoint {str(path)!r} cannot be restored, a file in it is cut short or broken "
+                             f"({type(e).__name__}: {str(e).strip().splitlines()[0] if str(e).strip() else ''})") \
+                from None
         for k in itertools.count():  # episode k from a reset seeded seed + k, as on the other paths
             upstream.seed_next_reset(algo.env_runner, seed + k)
             (episode,) = algo.env_runner.sample(num_episodes=1, explore=explore)

@@ -21,6 +21,7 @@ against the one the discovered transition graph gives).
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 
 import ray
@@ -29,7 +30,8 @@ from rllib_factored import discovery, evaluate
 from rllib_factored.envs.access import env_graph
 from rllib_factored.graph import FactoredGraph, TransitionGraph
 from rllib_factored.plots import draw_graph
-from rllib_factored.schema import json_object
+from rllib_factored.outputs import check_file
+from rllib_factored.schema import json_object, positive_int
 from rllib_factored.transitions import Transitions
 
 
@@ -65,6 +67,12 @@ def main(args) -> int:
     env_config = json_object("--env-config", args.env_config)
     if args.steps < 50:
         raise ValueError(f"--steps must be at least 50, got {args.steps}")
+    positive_int("--fit-steps", args.fit_steps)
+    if not 0 < args.alpha < 1:
+        raise ValueError(f"--alpha is an error rate, between 0 and 1 (exclusive), got {args.alpha}")
+    for flag in ("out", "draw", "scores"):  # every file it will write, before the collection and the fit
+        if args.graph_command == "discover" and getattr(args, flag) is not None:
+            check_file(getattr(args, flag), f"--{flag}")
     graph = None
     if args.graph_command == "check":
         graph = FactoredGraph.load(args.graph)
@@ -81,11 +89,13 @@ def main(args) -> int:
         raise ValueError(f"graph file {str(args.graph)!r} holds a policy or value graph, checked against the "
                          f"transition graph discovered over {args.env}'s groups, and {args.env} has no transition "
                          f"graph of its own to name them: give a transition graph file")
+    probe = Transitions.collect(args.env, 1, env_config, seed=args.seed)  # the layout, before the real work
+    if isinstance(graph, TransitionGraph):
+        graph.check_sizes(probe.inputs.shape[1], probe.targets.shape[1], f"{args.env}'s transitions")
+    check_memory(args.steps, probe)
     say = lambda line: print(f"  {line}", flush=True)
     data = _collect(args, env_config, say)
     if graph is not None:
-        if isinstance(graph, TransitionGraph):
-            graph.check_sizes(data.inputs.shape[1], data.targets.shape[1], f"{args.env}'s transitions")
         print("fitting the models", flush=True)
         print(discovery.check_graph(graph, data, groups=own, alpha=args.alpha, seed=args.seed,
                                     max_steps=args.fit_steps, progress=say), flush=True)
@@ -110,15 +120,30 @@ def main(args) -> int:
     return 0
 
 
+def check_memory(steps: int, probe: Transitions, copies: int = 4) -> None:
+    """``--steps`` transitions, held about ``copies`` times over (the rows, their inputs and targets, the fit's
+    tensors), must fit in the memory this machine has free: a ValueError naming --steps otherwise."""
+    row = sum(getattr(probe, name).nbytes for name in ("obs", "action", "next_obs", "rewards", "done"))
+    need = steps * row * copies
+    free = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE") if hasattr(os, "sysconf") else None
+    if free and need > free:
+        raise ValueError(f"--steps {steps:,}: {steps:,} transitions of {row} bytes need about {need / 2**30:.1f} GiB "
+                         f"to collect and fit, and this machine has {free / 2**30:.1f} GiB free; ask for at most "
+                         f"{free // (row * copies):,}")
+
+
 def _collect(args, env_config, say):
     """``--steps`` transitions of ``--policy`` in ``--env``: random, or a checkpoint's policy (on a local Ray)."""
     if args.policy == "random":
         print(f"collecting {args.steps:,} transitions of a random policy in {args.env}", flush=True)
         return Transitions.collect(args.env, args.steps, env_config, seed=args.seed, progress=say)
     try:
-        checkpoint = evaluate.find_checkpoint(args.policy)
+        checkpoint = evaluate.check_readable(args.policy)
     except ValueError as e:
         raise ValueError(f"--policy is 'random' or a checkpoint, and {e}") from None
+    trained_in = evaluate.checkpoint_env(checkpoint)
+    if trained_in is not None and trained_in != args.env:
+        raise ValueError(f"--policy {str(checkpoint)!r} is a policy of {trained_in!r}, not of --env {args.env!r}")
     print(f"collecting {args.steps:,} transitions of {checkpoint}'s policy in {args.env}", flush=True)
     ray.init(include_dashboard=False, log_to_driver=False)  # RLlib restores the checkpoint's algorithm on it
     try:

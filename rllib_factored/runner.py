@@ -11,6 +11,7 @@ Tune gives SIGINT.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import re
@@ -27,6 +28,7 @@ from ray.tune import Callback
 from rllib_factored import compare, upstream
 from rllib_factored.analysis import save_results
 from rllib_factored.experiment import Experiment
+from rllib_factored.outputs import RunLock, check_folder, check_name
 from rllib_factored.resumable import NewestCheckpointFirst
 
 
@@ -37,7 +39,10 @@ def run(experiments: list[Experiment], address: str | None = None, resume: bool 
     one's curves saved under ``save`` if given; the exit status (this module's docstring)."""
     attached = bool(address or os.environ.get("RAY_ADDRESS"))
     interruption = Interruption()
+    locks = contextlib.ExitStack()
     try:
+        for experiment in experiments:  # before Ray starts: another command's run folder is refused
+            locks.enter_context(RunLock(run_path(experiment), f"experiment {experiment.name!r}"))
         ray.init(address=address, include_dashboard=False, log_to_driver=False)  # address None -> RAY_ADDRESS
         with interruption:  # after ray.init, whose own SIGTERM handler exits at once
             for experiment in experiments:
@@ -64,7 +69,18 @@ def run(experiments: list[Experiment], address: str | None = None, resume: bool 
         return interruption.exit_status()
     finally:
         ray.shutdown()
+        locks.close()
     return 0
+
+
+def check_outputs(experiments: list[Experiment], save: Path | None = None) -> None:
+    """Every place the run will write, before anything starts: each experiment's name one folder, its storage
+    path a folder that is or can be made and written to, and ``--save``'s too; a ValueError naming it."""
+    for experiment in experiments:
+        check_name(experiment.name, "experiment name")
+        check_folder(os.path.dirname(run_path(experiment)), f"experiment {experiment.name!r}: --storage-path")
+    if save is not None:
+        check_folder(save, "--save")
 
 
 #: What Tune logs about an interruption, which the command says once in its own words (the ``--resume`` hint, the

@@ -33,7 +33,7 @@ def ppo_checkpoint(path, old_stack=False, iterations=4):
     return path
 
 
-def test_a_ppo_checkpoint_plays_greedy_and_exploring_episodes(ray_session, tmp_path):
+def test_a_ppo_checkpoint_plays_greedy_and_exploring_episodes(ray_session, tmp_path, capsys):
     checkpoint = ppo_checkpoint(tmp_path / "trial" / "checkpoint_000003")
     assert find_checkpoint(tmp_path / "trial") == checkpoint  # a trial folder: its latest checkpoint
     greedy = evaluate(checkpoint, episodes=4, seed=3)
@@ -63,6 +63,10 @@ def test_a_ppo_checkpoint_plays_greedy_and_exploring_episodes(ray_session, tmp_p
     assert out.returncode == 0, out.stderr[-3000:]
     assert f"transitions of {checkpoint}'s policy" in out.stdout and "collected 300 / 300" in out.stdout
     assert "next_cart0 <- cart0" in out.stdout, out.stdout
+    # a policy of one env collecting in another is refused, before any collection
+    assert main(["graph", "discover", "--env", "rllib_factored/BitFlip-v0", "--policy", str(tmp_path / "trial"),
+                 "--steps", "100"]) == 2
+    assert f"is a policy of '{CARTS[0]}', not of --env 'rllib_factored/BitFlip-v0'" in capsys.readouterr().err
 
 
 def test_old_stack_fast_dqn_and_mcts_checkpoints_evaluate(ray_session, tmp_path):
@@ -136,6 +140,17 @@ def test_the_command_prints_returns_and_refuses_what_is_not_a_checkpoint(ray_ses
     assert find_checkpoint(trial) == trial / "checkpoint_000000"
     with pytest.raises(ValueError, match=r"checkpoint_000001' is not whole: algorithm_state.pkl has 3 bytes of"):
         find_checkpoint(trial / "checkpoint_000001")
+    # a file cut short, without a manifest to say so (RLlib's own algo.save()), and a checkpoint without its weights
+    broken = tmp_path / "broken"
+    shutil.copytree(checkpoint, broken)
+    (broken / "class_and_ctor_args.pkl").write_bytes(b"\x80\x04cut")
+    assert main(["evaluate", str(broken)]) == 2
+    assert f"checkpoint file {str(broken / 'class_and_ctor_args.pkl')!r} cannot be read, it is cut short or " \
+           f"broken" in capsys.readouterr().err
+    shutil.copy(checkpoint / "class_and_ctor_args.pkl", broken)
+    shutil.rmtree(broken / "learner_group")
+    with pytest.raises(ValueError, match="holds no module weights .*: evaluating it would play freshly initialised"):
+        evaluate(broken, episodes=1)
     # a relative path, from where the user stands (RLlib itself wants a URI)
     here = subprocess.run(["rllib", "evaluate", ".", "--episodes", "1"], capture_output=True, text=True, timeout=600,
                           cwd=trial)

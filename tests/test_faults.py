@@ -195,3 +195,20 @@ def test_a_nan_trial_fails_the_command_with_exit_1_and_its_cause_in_one_line(tmp
     assert out.returncode == 1, out.stderr[-3000:]
     assert "NonFiniteError: env 'nan-at' (env_config {'at': 5, 'where': 'reward'}): the reward at step 5 of an " \
            "episode is nan" in out.stderr, out.stderr[-3000:]
+
+
+def test_a_second_run_into_the_same_folder_is_refused_while_the_first_holds_it(tmp_path, capsys):
+    from rllib_factored.cli import main
+
+    first = subprocess.Popen(args(tmp_path), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    for line in first.stdout:
+        if " iter " in line:
+            break
+    code = main(args(tmp_path)[1:])
+    err = capsys.readouterr().err
+    first.send_signal(signal.SIGINT)
+    first.communicate(timeout=120)
+    assert code == 2 and f"experiment 'x': {str(tmp_path / 'x')!r} is in use by another run (pid {first.pid} on" in err, err
+    assert first.returncode == 130
+    # once it has ended (here: interrupted, the lock released), the folder is free again: --resume goes on
+    assert not (tmp_path / "x" / ".rllib_factored.lock").exists()

@@ -132,6 +132,27 @@ CLI_CASES = [
      "'run' must be an algorithm's name (PPO, DQN, FastDQN, ...), got ['PPO']"),
     ("env_config as a list", "exp:\n  run: PPO\n  env: rllib_factored/BitFlip-v0\n  config:\n    env_config: [1]\n",
      "'env_config' must be a mapping, got [1]"),
+    ("an experiment name that would write outside the storage path", BITS + ["--experiment-name", "../../x"],
+     "experiment name '../../x' must be one folder's name (no '/', not '.' or '..')"),
+    ("a storage path below a regular file", BITS + ["--storage-path", "/etc/hostname/results"],
+     "--storage-path '/etc/hostname/results' cannot be made: '/etc/hostname' is a file"),
+    ("a storage path on a file system that cannot be written", BITS + ["--storage-path", "/proc/results"],
+     "--storage-path '/proc/results' cannot be made: '/proc' is not writable"),
+    ("--save onto a file", BITS + ["--save", "/etc/hostname"], "--save '/etc/hostname' is a file, not a folder"),
+]
+
+GRAPH = ["graph", "discover", "--env", "rllib_factored/BitFlip-v0", "--steps", "100"]
+
+#: (what is wrong, rllib arguments, the message it must give): ``rllib graph``, refused before it collects
+GRAPH_CASES = [
+    ("discover --out into a folder that does not exist", GRAPH + ["--out", "/no/such/folder/graph.yaml"],
+     "--out '/no/such/folder/graph.yaml': the folder '/no/such/folder' does not exist"),
+    ("discover --scores onto a folder", GRAPH + ["--scores", "/tmp"], "--scores '/tmp' is a folder, not a file"),
+    ("an --alpha that is not an error rate", GRAPH + ["--alpha", "2"],
+     "--alpha is an error rate, between 0 and 1 (exclusive), got 2.0"),
+    ("--fit-steps 0", GRAPH + ["--fit-steps", "0"], "--fit-steps must be a positive int, got 0"),
+    ("more --steps than memory holds", GRAPH[:-1] + ["1000000000000"],
+     "--steps 1,000,000,000,000: 1,000,000,000,000 transitions of"),
 ]
 
 
@@ -207,11 +228,22 @@ def test_rllib_train_refuses_before_training(what, given, message, tmp_path, cap
     if isinstance(given, str):
         (tmp_path / "bad.yaml").write_text(given)
         given = ["-f", str(tmp_path / "bad.yaml")]
-    code = main(["train", *given, "--storage-path", str(tmp_path)])
+    storage = [] if "--storage-path" in given else ["--storage-path", str(tmp_path)]
+    code = main(["train", *given, *storage])
     err = capsys.readouterr().err
     assert code == 2 and message in err and "Traceback" not in err, err
     assert len(err.strip().splitlines()) == 1, err
     assert not list(tmp_path.glob("*/*")), "a refused run wrote results"
+
+
+@pytest.mark.parametrize("what, given, message", GRAPH_CASES, ids=[c[0] for c in GRAPH_CASES])
+def test_rllib_graph_refuses_before_collecting(what, given, message, capsys):
+    from rllib_factored.cli import main
+
+    code = main(given)
+    out, err = capsys.readouterr()
+    assert code == 2 and message in err and "Traceback" not in err, err
+    assert len(err.strip().splitlines()) == 1 and "collecting" not in out, (out, err)
 
 
 @pytest.mark.parametrize("what, call, message", PYTHON_CASES, ids=[c[0] for c in PYTHON_CASES])
@@ -232,7 +264,7 @@ def render() -> str:
             "list is `tests/test_refusals.py`'s table, rendered by `python tests/test_refusals.py >",
             "docs/refusals.md`, and every row is a test.", "",
             "| input | the error says |", "|---|---|"]
-    rows += [f"| {what} | `{message}` |" for what, _, message in CLI_CASES + PYTHON_CASES]
+    rows += [f"| {what} | `{message}` |" for what, _, message in CLI_CASES + GRAPH_CASES + PYTHON_CASES]
     return "\n".join(rows) + "\n"
 
 

@@ -1,0 +1,124 @@
+"""Where a command writes, checked before it does any work, and a run folder held by one command at a time.
+
+A read-only ``--storage-path`` used to fail after Ray started, an experiment name ``../../x`` wrote outside the
+storage path, ``rllib graph discover --out`` into a missing folder lost a whole fit, and two ``rllib train`` runs
+into one folder both exited 0 with one ``tuner.pkl`` left. :func:`check_folder` and :func:`check_file` say what
+is wrong with a place before any collection, fit or training; :func:`check_name` keeps a name to one folder;
+:class:`RunLock` refuses a second command while another one's process holds the run folder.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import tempfile
+from pathlib import Path
+
+LOCK = ".rllib_factored.lock"
+
+
+def check_folder(path, what: str) -> Path:
+    """``path`` as a folder this process can write into: there and writable, or creatable (its nearest existing
+    ancestor a writable folder); a ValueError naming ``what`` and the reason otherwise. Nothing is created."""
+    path = Path(path).expanduser().absolute()
+    if path.exists():
+        if not path.is_dir():
+            raise ValueError(f"{what} {str(path)!r} is a file, not a folder")
+        if not _writable(path):
+            raise ValueError(f"{what} {str(path)!r} is not writable")
+        return path
+    ancestor = path.parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise ValueError(f"{what} {str(path)!r} cannot be made: {str(ancestor)!r} is a file")
+    if not _writable(ancestor):
+        raise ValueError(f"{what} {str(path)!r} cannot be made: {str(ancestor)!r} is not writable")
+    return path
+
+
+def check_file(path, what: str) -> Path:
+    """``path`` as a file this process can write: its folder there and writable, and not itself a folder."""
+    path = Path(path).expanduser().absolute()
+    if path.is_dir():
+        raise ValueError(f"{what} {str(path)!r} is a folder, not a file")
+    if not path.parent.is_dir():
+        raise ValueError(f"{what} {str(path)!r}: the folder {str(path.parent)!r} does not exist")
+    if not _writable(path.parent) or (path.exists() and not os.access(path, os.W_OK)):
+        raise ValueError(f"{what} {str(path)!r} is not writable")
+    return path
+
+
+def check_name(name: str, what: str) -> str:
+    """``name`` as one folder's name inside the storage path: not empty, no path separator, not ``.`` or ``..``."""
+    if not isinstance(name, str) or not name.strip() or name in (".", "..") or "/" in name or \
+            (os.sep != "/" and os.sep in name) or "\0" in name:
+        raise ValueError(f"{what} {name!r} must be one folder's name (no '/', not '.' or '..'): it names the folder "
+                         f"the run writes inside --storage-path")
+    return name
+
+
+class RunLock:
+    """Holds ``<run folder>/.rllib_factored.lock`` (the holder's host and pid) while entered. Another live
+    process's lock is a ValueError naming it; a lock whose process is gone (a killed run) is taken over."""
+
+    def __init__(self, folder, what: str):
+        self.folder, self.what = Path(folder), what
+        self.path = self.folder / LOCK
+        self._held = False
+
+    def __enter__(self):
+        self.folder.mkdir(parents=True, exist_ok=True)
+        me = {"host": socket.gethostname(), "pid": os.getpid()}
+        for _ in range(2):
+            try:
+                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+            except FileExistsError:
+                holder = _holder(self.path)
+                if holder is not None and _alive(holder):
+                    raise ValueError(f"{self.what}: {str(self.folder)!r} is in use by another run (pid "
+                                     f"{holder['pid']} on {holder['host']}); wait for it, or give another "
+                                     f"--storage-path or experiment name") from None
+                self.path.unlink(missing_ok=True)  # its holder is gone
+                continue
+            with os.fdopen(fd, "w") as f:
+                json.dump(me, f)
+            self._held = True
+            return self
+        raise ValueError(f"{self.what}: could not take the lock {str(self.path)!r}")
+
+    def __exit__(self, *exc):
+        if self._held:
+            self.path.unlink(missing_ok=True)
+            self._held = False
+
+
+def _holder(path: Path) -> dict | None:
+    try:
+        holder = json.loads(path.read_text())
+        return holder if isinstance(holder.get("pid"), int) else None
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
+def _alive(holder: dict) -> bool:
+    """Whether the holder's process runs; a holder on another host (a shared file system) counts as alive."""
+    if holder.get("host") != socket.gethostname():
+        return True
+    try:
+        os.kill(holder["pid"], 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's live process
+        return True
+    return True
+
+
+def _writable(folder: Path) -> bool:
+    """Whether a file can be made in ``folder`` (tried: ``os.access`` says yes to root on a read-only mode)."""
+    try:
+        with tempfile.TemporaryFile(dir=folder):
+            return True
+    except OSError:
+        return False
