@@ -286,7 +286,7 @@ def _played_mcts(path, env_config, seed, recorder):
     config["env_config"] = {**config.get("env_config", {}), **(env_config or {})}
     trainer = FactoredMCTS(config={**config, "seed": seed})
     try:
-        trainer.restore(str(path))
+        trainer.load_checkpoint(str(path), episode=False)  # the weights, not the running episode (a pickle)
         env = _make(trainer.cfg.env, trainer.cfg.env_config, recorder)
         yield from _play(env, lambda obs: trainer.env_action(trainer.plan(obs)), seed,
                          _decoder(trainer.cfg.env, trainer.cfg.env_config))

@@ -210,7 +210,11 @@ class FactoredMCTS(tune.Trainable):
     # ------------------------------------------------------------------ checkpoints
     def save_checkpoint(self, checkpoint_dir: str):
         """Everything the next step depends on, the running episode included, so that a restored trainer goes on
-        exactly as the uninterrupted one would (an env that cannot be pickled starts a fresh episode instead)."""
+        exactly as the uninterrupted one would (an env that cannot be pickled starts a fresh episode instead).
+
+        ``factored_mcts.pt`` holds tensors and plain values only and loads with ``torch.load(weights_only=True)``:
+        reading it runs no code. The running episode is the env itself, a pickle (``episode.pkl``), read only to
+        go on training: a checkpoint is code there, as RLlib's own are."""
         try:
             episode = pickle.dumps((self.env, self.obs, self._episode_return))
         except Exception as e:  # an env of the user's that holds a handle (a simulator connection, say)
@@ -219,13 +223,23 @@ class FactoredMCTS(tune.Trainable):
             episode = None
         torch.save({"model": self.model.state_dict(), "optimizer": self.optimizer.state_dict(),
                     "train": self.train_data.state(), "held_out": self.held_out.state(),
-                    "steps": self.steps, "returns": self.returns, "rng": self.rng.bit_generator.state,
-                    "torch_rng": torch.get_rng_state(), "loss_scale": self.loss_scale,
-                    "warmup_rows": self._warmup_rows, "episode": episode},
+                    "steps": int(self.steps), "returns": [float(r) for r in self.returns],
+                    "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
+                    "loss_scale": self.loss_scale, "warmup_rows": self._warmup_rows},
                    Path(checkpoint_dir) / "factored_mcts.pt")
+        if episode is not None:
+            (Path(checkpoint_dir) / "episode.pkl").write_bytes(episode)
 
-    def load_checkpoint(self, checkpoint_dir: str):
-        state = torch.load(Path(checkpoint_dir) / "factored_mcts.pt", weights_only=False)
+    def load_checkpoint(self, checkpoint_dir: str, episode: bool = True):
+        """Restores a checkpoint; ``episode=False`` leaves out the running episode (a pickle: code) and starts a
+        fresh one, as playing a policy needs."""
+        file = Path(checkpoint_dir) / "factored_mcts.pt"
+        try:
+            state = torch.load(file, weights_only=True)
+        except pickle.UnpicklingError as e:
+            raise ValueError(f"checkpoint file {str(file)!r} holds more than tensors and plain values (written by "
+                             f"an older rllib-factored, or altered); it is not loaded ({str(e).splitlines()[0]})") \
+                from None
         self.model.load_state_dict(state["model"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.train_data.load(state["train"])
@@ -234,12 +248,13 @@ class FactoredMCTS(tune.Trainable):
         self._warmup_rows = state["warmup_rows"]
         self.rng.bit_generator.state = state["rng"]
         torch.set_rng_state(state["torch_rng"])
-        if state["episode"] is None:
+        saved_episode = Path(checkpoint_dir) / "episode.pkl"
+        if not (episode and saved_episode.is_file()):
             self.obs, _ = self.env.reset()
             self._episode_return = 0.0
         else:
             self.env.close()
-            self.env, self.obs, self._episode_return = pickle.loads(state["episode"])
+            self.env, self.obs, self._episode_return = pickle.loads(saved_episode.read_bytes())
 
 
 class _Buffer:
@@ -262,10 +277,10 @@ class _Buffer:
         return self.inputs[:self.size], self.targets[:self.size]
 
     def state(self):
-        return {"inputs": self.inputs[:self.size].copy(), "targets": self.targets[:self.size].copy(),
-                "next": self.next}
+        return {"inputs": torch.from_numpy(self.inputs[:self.size].copy()),
+                "targets": torch.from_numpy(self.targets[:self.size].copy()), "next": int(self.next)}
 
     def load(self, state):
         n = len(state["inputs"])
-        self.inputs[:n], self.targets[:n] = state["inputs"], state["targets"]
+        self.inputs[:n], self.targets[:n] = np.asarray(state["inputs"]), np.asarray(state["targets"])
         self.size, self.next = n, state["next"]

@@ -212,3 +212,32 @@ def test_a_second_run_into_the_same_folder_is_refused_while_the_first_holds_it(t
     assert first.returncode == 130
     # once it has ended (here: interrupted, the lock released), the folder is free again: --resume goes on
     assert not (tmp_path / "x" / ".rllib_factored.lock").exists()
+
+
+class _RunsCode:
+    """What a crafted checkpoint holds: unpickling it calls ``os.makedirs(path)``."""
+
+    def __init__(self, path):
+        self.path = path
+
+    def __reduce__(self):
+        return os.makedirs, (self.path,)
+
+
+def test_the_mcts_weights_file_loads_without_running_what_it_holds(tmp_path):
+    import torch
+
+    from rllib_factored.factored_mcts import FactoredMCTS
+
+    trainer = FactoredMCTS(config={"env": "rllib_factored/MultiCartPole-v0", "env_config": {"num_cartpoles": 2},
+                                   "warmup_steps": 0})
+    saved = tmp_path / "ckpt"
+    saved.mkdir()
+    trainer.save_checkpoint(str(saved))
+    trainer.load_checkpoint(str(saved))  # its own file loads with weights_only=True
+    marker = tmp_path / "code-ran"
+    torch.save({"model": _RunsCode(str(marker))}, saved / "factored_mcts.pt")
+    with pytest.raises(ValueError, match="holds more than tensors and plain values .*it is not loaded"):
+        trainer.load_checkpoint(str(saved))
+    assert not marker.exists()
+    trainer.stop()
