@@ -21,7 +21,6 @@ against the one the discovered transition graph gives).
 from __future__ import annotations
 
 import argparse
-import os
 from pathlib import Path
 
 import ray
@@ -31,7 +30,7 @@ from rllib_factored.envs.access import env_graph
 from rllib_factored.graph import FactoredGraph, TransitionGraph
 from rllib_factored.plots import draw_graph
 from rllib_factored.outputs import check_file
-from rllib_factored.schema import json_object, positive_int
+from rllib_factored.schema import available_memory, json_object, positive_int
 from rllib_factored.transitions import Transitions
 
 
@@ -122,13 +121,13 @@ def main(args) -> int:
 
 def check_memory(steps: int, probe: Transitions, copies: int = 4) -> None:
     """``--steps`` transitions, held about ``copies`` times over (the rows, their inputs and targets, the fit's
-    tensors), must fit in the memory this machine has free: a ValueError naming --steps otherwise."""
+    tensors), must fit in the memory this machine has available: a ValueError naming --steps otherwise."""
     row = sum(getattr(probe, name).nbytes for name in ("obs", "action", "next_obs", "rewards", "done"))
     need = steps * row * copies
-    free = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE") if hasattr(os, "sysconf") else None
-    if free and need > free:
+    free = available_memory()
+    if need > free:
         raise ValueError(f"--steps {steps:,}: {steps:,} transitions of {row} bytes need about {need / 2**30:.1f} GiB "
-                         f"to collect and fit, and this machine has {free / 2**30:.1f} GiB free; ask for at most "
+                         f"to collect and fit, and this machine has {free / 2**30:.1f} GiB available; ask for at most "
                          f"{free // (row * copies):,}")
 
 

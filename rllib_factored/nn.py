@@ -126,6 +126,16 @@ class FactoredMLP(nn.Module):
         """``(N, n_in) -> (N, n_out)``."""
         raise NotImplementedError
 
+    def training_bytes(self, batch: int) -> int:
+        """About the memory a training step at ``batch`` rows takes: the weights with their gradients and Adam's
+        two moments, and every layer's activations for the backward pass, twice (their gradients)."""
+        weights = sum(p.numel() * p.element_size() for p in self.parameters())
+        return 4 * weights + 2 * batch * self._activation_floats() * 4
+
+    def _activation_floats(self) -> int:
+        """Floats one row of a batch holds across the layers, in this mode's layout."""
+        raise NotImplementedError
+
     def block_rows(self, x: torch.Tensor) -> BlockRows:
         """For each block, the rows of ``x`` ``(N, n_in)`` with distinct values of its parents, and which of them
         each row's outputs come from. It holds for any batch whose rows agree on each block's parents where
@@ -184,6 +194,9 @@ class MaskedMLP(FactoredMLP):
         self.register_buffer("input_masks", masks, persistent=False)
         self.register_buffer("read", read, persistent=False)
 
+    def _activation_floats(self):
+        return len(self.blocks) * (self.n_inputs + sum(self.hidden_sizes) + self.n_outputs)
+
     def _forward(self, x):
         # select, not multiply: 0 * inf would be NaN, and a non-finite input would leak into other blocks
         masked = torch.where(self.input_masks, x.unsqueeze(1), 0.0).view(-1, self.n_inputs)  # (N * G, n_in)
@@ -233,6 +246,10 @@ class IndependentMLP(FactoredMLP):
             BlockLinear(g, n_in, n_out, fan_in=[len(b.inputs) for b in self.blocks] if layer == 0 else None,
                         rows=[len(b.outputs) for b in self.blocks] if layer == last else None)
             for layer, (n_in, n_out) in enumerate(zip(sizes[:-1], sizes[1:])))
+
+    def _activation_floats(self):
+        g, k, d = len(self.blocks), self.layers[-1].weight.shape[1], self.layers[0].weight.shape[2]
+        return g * (d + sum(self.hidden_sizes) + k)
 
     def _forward(self, x):
         n = x.shape[0]
@@ -297,6 +314,10 @@ class SharedMLP(FactoredMLP):
             self.shared.append(_mlp([len(blocks[0].inputs), *self.hidden_sizes, len(blocks[0].outputs)]))
             order.extend(i for b in blocks for i in b.outputs)
         self._index("read", np.argsort(order).tolist(), self.n_outputs)
+
+    def _activation_floats(self):
+        return sum(len(members) * (len(self.blocks[members[0]].inputs) + sum(self.hidden_sizes)
+                                   + len(self.blocks[members[0]].outputs)) for members in self.classes)
 
     def _forward(self, x):
         parts = []

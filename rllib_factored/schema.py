@@ -151,3 +151,10 @@ def json_object(name: str, text: str | None) -> dict:
     if not isinstance(value, dict):
         raise ValueError(f"{name} must be a JSON object, got {text!r}")
     return value
+
+
+def available_memory() -> int:
+    """Bytes of memory this machine has available now (``psutil``'s, which Ray depends on)."""
+    import psutil
+
+    return int(psutil.virtual_memory().available)

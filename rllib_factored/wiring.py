@@ -21,6 +21,7 @@ from rllib_factored.graph import FactoredGraph
 from rllib_factored.graph_source import resolve_graph
 from rllib_factored.model_config import FactoredModelConfig
 from rllib_factored.networks import FactoredQ, critic_network, policy_network
+from rllib_factored.nn import MODES, FactoredMLP
 
 #: The graph kind each graph key of model_config needs.
 KIND_OF_KEY = {"graph": "policy", "value_graph": "value"}
@@ -164,11 +165,23 @@ def resolved_graph(value, kind: str, env, env_config, where: str) -> FactoredGra
 
 
 def check_model_builds(config, obs_space, action_space) -> None:
-    """Builds a trial's factored model for its env's spaces, as the learner will: its setup checks the keys."""
+    """Builds a trial's model for its env's spaces, as the learner will: the factored one's setup checks its keys;
+    RLlib's own module is built too (``fcnet_hiddens: [0]`` fails there, not in the trial). A factored model whose
+    training step would not fit in this machine's memory (:meth:`FactoredMLP.training_bytes` at the learner's
+    batch) is refused, with what each mode would need."""
     if config.enable_rl_module_and_learner:
         spec = config.rl_module_spec
-        if spec is not None and registry.is_factored_module(spec.module_class):
-            config.get_rl_module_spec(spaces={"default_policy": (obs_space, action_space)}).build()
+        factored = spec is not None and registry.is_factored_module(spec.module_class)
+        try:
+            module = config.get_rl_module_spec(spaces={"default_policy": (obs_space, action_space)}).build()
+        except (IndexError, TypeError, KeyError, AssertionError, RuntimeError, NotImplementedError) as e:
+            if factored:
+                raise
+            raise ValueError(f"model_config {dict(config.model_config)}: RLlib's module cannot be built for the env's "
+                             f"spaces ({type(e).__name__}: {str(e).strip().splitlines()[0] if str(e).strip() else ''})"
+                             ) from None
+        if factored and not (getattr(config, "num_gpus_per_learner", 0) or 0):
+            check_fits_memory(module, learner_batch(config), config.model_config.get("mode", "masked"))
         return
     model = registry.model_named(config.model.get("custom_model"))
     if model is None:
@@ -178,3 +191,26 @@ def check_model_builds(config, obs_space, action_space) -> None:
         FactoredQ(factored, obs_space, factored.component_sizes(int(action_space.n)))
     else:
         policy_network(factored, obs_space, action_space), critic_network(factored, obs_space)
+
+
+def learner_batch(config) -> int:
+    """The rows of one gradient step: PPO's minibatch, else the learner's train batch."""
+    return int(getattr(config, "minibatch_size", None) or config.train_batch_size_per_learner)
+
+
+def check_fits_memory(module, batch: int, mode: str) -> None:
+    """The module's Factored NNs, trained at ``batch`` rows, must fit in the memory this machine has available."""
+    nets = [m for m in module.modules() if isinstance(m, FactoredMLP)]
+    need = sum(net.training_bytes(batch) for net in nets)
+    available = schema.available_memory()
+    if not nets or need <= available:
+        return
+
+    def in_mode(other: str) -> float:
+        return sum(FactoredMLP(n.graph, n.hidden_sizes, other, n.activation).training_bytes(batch) for n in nets)
+
+    others = ", ".join(f"{other!r} {in_mode(other) / 2**30:.1f} GiB" for other in MODES if other != mode)
+    raise ValueError(f"model_config mode {mode!r}: the factored model needs about {need / 2**30:.1f} GiB to train at "
+                     f"batch {batch} ({max(len(n.blocks) for n in nets):,} blocks over "
+                     f"{max(n.n_inputs for n in nets):,} inputs), and this machine has {available / 2**30:.1f} GiB "
+                     f"available; the other modes need {others}: set model_config mode, or a smaller batch")

@@ -13,7 +13,7 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 LAYERS = [
-    ("foundation", {"schema", "upstream", "registry", "resumable", "finite"}),
+    ("foundation", {"schema", "upstream", "registry", "resumable", "finite", "outputs"}),
     ("graphs", {"graph", "graph_source"}),
     ("networks", {"nn"}),
     ("envs", {"envs", "envs.access", "envs.base", "envs.bitflip", "envs.joint_action", "envs.multi_cartpole",

@@ -228,3 +228,16 @@ def test_each_block_at_its_distinct_parent_values_is_the_whole_forward(mode, gra
     torch.testing.assert_close(net.forward_at(x, plan), net(x), rtol=1e-12, atol=1e-12)
     distinct = [len(np.unique(x[:, list(b.inputs)].numpy(), axis=0)) for b in net.blocks]
     assert [len(r) for r in plan.rows] == distinct and plan.evaluated <= len(net.blocks) * len(x)
+
+
+def test_training_bytes_counts_what_each_mode_holds():
+    """The masked mode holds G masked copies of the input per row; the other two only each block's parents."""
+    n, batch = 200, 64
+    mask = np.zeros((n, n), bool)
+    mask[np.arange(n), np.arange(n)] = mask[np.arange(n), (np.arange(n) + 1) % n] = True
+    masked, independent = FactoredMLP(mask, (16,), "masked"), FactoredMLP(mask, (16,), "independent")
+    x = torch.randn(batch, n)
+    copies = torch.where(masked.input_masks, x.unsqueeze(1), 0.0)  # what its forward makes first
+    assert masked.training_bytes(batch) >= copies.numel() * copies.element_size()
+    assert independent.training_bytes(batch) < masked.training_bytes(batch) / 10
+    assert masked.training_bytes(2 * batch) > 1.9 * masked.training_bytes(batch)  # activations grow with the batch

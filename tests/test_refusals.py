@@ -139,6 +139,12 @@ CLI_CASES = [
     ("a storage path on a file system that cannot be written", BITS + ["--storage-path", "/proc/results"],
      "--storage-path '/proc/results' cannot be made: '/proc' is not writable"),
     ("--save onto a file", BITS + ["--save", "/etc/hostname"], "--save '/etc/hostname' is a file, not a folder"),
+    ("a factored model whose mode would not fit in memory (6,000 blocks, masked)",
+     BITS + config({"rl_module": "factored", "env_config": {"n_bits": 6000}}),
+     "model_config mode 'masked': the factored model needs about 140.4 GiB to train at batch 128 (6,000 blocks over "
+     "12,000 inputs), and this machine has"),
+    ("RLlib's own module with fcnet_hiddens [0]", BITS + config({"model_config": {"fcnet_hiddens": [0]}}),
+     "RLlib's module cannot be built for the env's spaces (IndexError: list index out of range)"),
 ]
 
 GRAPH = ["graph", "discover", "--env", "rllib_factored/BitFlip-v0", "--steps", "100"]
