@@ -2,7 +2,7 @@
 ``rllib benchmark`` runs the paper's experiments (:mod:`rllib_factored.benchmark`) the same way.
 
     rllib train -f tuned_examples/ant.yaml [--stop JSON] [--config JSON] [--storage-path DIR]
-                [--num-samples N] [--address ADDR] [--resume] [--save DIR]
+                [--num-samples N] [--address ADDR] [--resume] [--save DIR] [--max-failures N]
     rllib train --run PPO --env rllib_factored/BitFlip-v0 --config '{"rl_module": "factored"}' --stop '{...}'
     rllib benchmark SUITE|EXPERIMENT --preset smoke|local|long|paper [--sizes N ...] [--storage-path DIR]
                 [--address ADDR] [--resume] [--save DIR]
@@ -17,8 +17,9 @@ leave out the trials that had not finished. On a local Ray, a trial whose
 env runners do not fit samples on the learner's process (``--exact-resources`` refuses it instead).
 Without ``--address`` it attaches to the cluster in ``RAY_ADDRESS`` if set, else starts Ray on this machine.
 ``--resume`` continues an interrupted run of the same experiments where Tune saved it (Tune's ``Tuner.restore``):
-finished trials stay, unfinished and errored ones go on from their last checkpoint, or from the start without one;
-an experiment of the file that had not started yet starts.
+finished trials stay, unfinished and errored ones go on from their newest whole checkpoint on disk
+(:mod:`rllib_factored.resumable`), or from the start without one; an experiment of the file that had not started yet
+starts. ``--max-failures N`` restarts a trial that fails (its node lost) from its last checkpoint, up to N times.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from rllib_factored import compare, evaluate, graph_cli
 from rllib_factored.benchmark import EXPERIMENTS, PRESETS, SUITES, experiments as benchmark_experiments
 from rllib_factored.experiment import Experiment, from_spec, load_file
 from rllib_factored.runner import check_outputs, check_resumable, run
-from rllib_factored.schema import json_object, positive_int
+from rllib_factored.schema import json_object, non_negative_int, positive_int
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -55,6 +56,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     try:
         experiments = _experiments(args) if args.command == "train" else _benchmark(args)
+        non_negative_int("--max-failures", args.max_failures)
         check_outputs(experiments, args.save)
         for experiment in experiments:
             experiment.check()
@@ -64,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"rllib: error: {e}", file=sys.stderr)
         return 2
     return run(experiments, address=args.address, resume=args.resume, exact_resources=args.exact_resources,
-               save=args.save)
+               save=args.save, max_failures=args.max_failures)
 
 
 def _evaluate(args) -> int:
@@ -117,6 +119,10 @@ CHECKPOINT_HELP = ("checkpoint each trial every N iterations (0: only at the end
                    "so that --resume goes on with a cut-off trial from there; a resumed run keeps the one it began with")
 
 
+FAILURES_HELP = ("restart a trial that fails (its node lost, its process killed) up to N times, from its last "
+                 "checkpoint, on whichever node has room (Tune's FailureConfig); default 0")
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="rllib", description="RLlib's tuned-example runner, for RLlib 2.60.")
     commands = parser.add_subparsers(dest="command", required=True)
@@ -137,6 +143,7 @@ def _parser() -> argparse.ArgumentParser:
                                 "on the learner's process")
     train_cmd.add_argument("--save", type=Path, help=SAVE_HELP)
     train_cmd.add_argument("--checkpoint-freq", type=int, metavar="N", help=CHECKPOINT_HELP)
+    train_cmd.add_argument("--max-failures", type=int, default=0, metavar="N", help=FAILURES_HELP)
     bench = commands.add_parser("benchmark", help="run the paper's experiments at a budget preset",
                                 description="The paper's experiments as Tune sweeps, built from the tuned examples "
                                             "(rllib_factored/benchmark.py lists them and the presets).")
@@ -151,6 +158,7 @@ def _parser() -> argparse.ArgumentParser:
                        help="on a local Ray, refuse a trial whose env runners do not fit")
     bench.add_argument("--save", type=Path, help=SAVE_HELP)
     bench.add_argument("--checkpoint-freq", type=int, metavar="N", help=CHECKPOINT_HELP + "; default: the preset's")
+    bench.add_argument("--max-failures", type=int, default=0, metavar="N", help=FAILURES_HELP)
     ev = commands.add_parser("evaluate", help="run a checkpoint's policy for some episodes and print its returns",
                              description="Runs episodes of a checkpoint rllib train wrote (rllib_factored/evaluate.py)")
     ev.add_argument("checkpoint", help="a checkpoint_* folder, or a trial folder (its latest checkpoint)")

@@ -33,10 +33,11 @@ from rllib_factored.resumable import NewestCheckpointFirst
 
 
 def run(experiments: list[Experiment], address: str | None = None, resume: bool = False,
-        exact_resources: bool = False, save: Path | None = None) -> int:
+        exact_resources: bool = False, save: Path | None = None, max_failures: int = 0) -> int:
     """Runs the experiments one after the other on a local Ray or the cluster at ``address`` (default
     ``RAY_ADDRESS``), fitting each to a local Ray's CPUs unless ``exact_resources`` (:func:`fit_resources`), each
-    one's curves saved under ``save`` if given; the exit status (this module's docstring)."""
+    one's curves saved under ``save`` if given, a failed trial restarted up to ``max_failures`` times from its
+    last checkpoint; the exit status (this module's docstring)."""
     attached = bool(address or os.environ.get("RAY_ADDRESS"))
     interruption = Interruption()
     locks = contextlib.ExitStack()
@@ -49,7 +50,8 @@ def run(experiments: list[Experiment], address: str | None = None, resume: bool 
                 fit_resources(experiment, ray.cluster_resources(), attached, exact_resources)
             for experiment in experiments:
                 try:
-                    results = train(experiment, resume=resume, save=save, interruption=interruption)
+                    results = train(experiment, resume=resume, save=save, interruption=interruption,
+                                    max_failures=max_failures)
                 except ValueError as e:  # after training began: a failed run (1), not a refusal (2)
                     print(f"rllib: error: experiment {experiment.name!r}: {e}", file=sys.stderr)
                     return 1
@@ -201,7 +203,7 @@ def run_path(experiment: Experiment) -> str:
 
 
 def train(experiment: Experiment, resume: bool = False, save: Path | None = None,
-          interruption: Interruption | None = None):
+          interruption: Interruption | None = None, max_failures: int = 0):
     """Runs one experiment with Tune, or with ``resume`` goes on with its interrupted run where there is one;
     prints a line per iteration and, at the end, where the results are, their report, and with ``save`` the file
     its curves were saved in."""
@@ -214,6 +216,7 @@ def train(experiment: Experiment, resume: bool = False, save: Path | None = None
             tune_config=tune.TuneConfig(num_samples=experiment.num_samples),
             run_config=tune.RunConfig(
                 name=experiment.name, storage_path=os.path.dirname(path), stop=experiment.stop, verbose=0,
+                failure_config=tune.FailureConfig(max_failures=max_failures),
                 callbacks=[ProgressLines(experiment.stop, len(experiment.trial_configs())), NewestCheckpointFirst()],
                 checkpoint_config=tune.CheckpointConfig(checkpoint_frequency=experiment.checkpoint_freq,
                                                         checkpoint_at_end=experiment.checkpoint_at_end,
@@ -230,6 +233,13 @@ def train(experiment: Experiment, resume: bool = False, save: Path | None = None
         print(f"{experiment.name}: {len(results)} trial(s), {len(errors)} failed; results in {path}", flush=True)
     for r in errors:
         print(f"  failed: {r.path}: {error_cause(r.error)}", file=sys.stderr)
+    restarted = restarted_trials(results)
+    if restarted:
+        print(f"{experiment.name}: {len(restarted)} trial(s) failed and were restarted from their last checkpoint: "
+              + ", ".join(f"{trial} ({cause})" for trial, cause in restarted.items()), flush=True)
+    if max_failures or restarted:
+        lost = len(errors)
+        print(f"{experiment.name}: trials lost {lost} of {len(results)}", flush=True)
     try:
         df = compare.load(path)
     except ValueError:  # no trial reported a return yet (interrupted in its first iteration)
@@ -247,6 +257,19 @@ def train(experiment: Experiment, resume: bool = False, save: Path | None = None
         print(f"{experiment.name}: curves saved in {save_results(df, Path(save) / f'{experiment.name}.csv.gz')}",
               flush=True)
     return results
+
+
+def restarted_trials(results) -> dict[str, str]:
+    """Trial id -> the first line of why it failed, for each trial that failed and went on (Tune keeps the
+    ``error.txt`` of a failure in the trial folder, also once a restart has finished it)."""
+    out = {}
+    for r in results:
+        error = Path(r.path) / "error.txt" if r.path else None
+        if r.error is None and error is not None and error.is_file():
+            lines = [line.strip() for line in error.read_text(errors="replace").splitlines() if line.strip()]
+            raised = [line for line in lines if re.match(r"^[\w.]+(Error|Exception)\b", line)]
+            out[(r.metrics or {}).get("trial_id", Path(r.path).name)] = (raised or lines or ["?"])[-1][:160]
+    return out
 
 
 def unfinished(results, interruption: Interruption | None = None) -> set[str]:

@@ -81,6 +81,21 @@ class RayNodes:
                 return mine
             mine |= children
 
+    def kill(self, index: int) -> None:
+        """SIGKILLs the node of the ``index``-th ``start`` (its daemons and the raylet's workers): a lost machine."""
+        table = _process_table()
+        node = {pid for pid, (_, group) in table.items() if group == self.groups[index]}
+        while True:
+            children = {pid for pid, (parent, _) in table.items() if parent in node} - node
+            if not children:
+                break
+            node |= children
+        for pid in node:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
     def stop(self, timeout: float = 5) -> None:
         """SIGTERM, then SIGKILL what is left after ``timeout`` s: Ray 2.60's GCS server (and one Python daemon)
         outlive a SIGTERM by more than 40 s, and a test's own nodes have nothing to save."""

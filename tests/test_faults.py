@@ -144,10 +144,8 @@ def test_progress_csv_keeps_one_history_when_a_restore_goes_back(tmp_path):
     assert progress.to_dict("list") == {"training_iteration": [1, 2, 3, 4, 5], "r": [1, 2, 30, 40, 50]}
 
 
-tune.register_env("nan-at", NaNAt)
-
-
 def build(run: str, env_config: dict):
+    tune.register_env("nan-at", NaNAt)  # in this Ray session (Tune's registry lives in the session it was flushed to)
     config = (registry.algorithm_class(run).get_default_config().environment("nan-at", env_config=env_config)
               .env_runners(num_env_runners=0).debugging(seed=0))
     if run == "PPO":
