@@ -16,6 +16,7 @@ import logging
 import os
 import re
 import signal
+import socket
 import sys
 import threading
 import time
@@ -53,13 +54,24 @@ def run(experiments: list[Experiment], address: str | None = None, resume: bool 
                     results = train(experiment, resume=resume, save=save, interruption=interruption,
                                     max_failures=max_failures)
                 except ValueError as e:  # after training began: a failed run (1), not a refusal (2)
+                    if interruption.signal is not None:
+                        raise KeyboardInterrupt from e
                     print(f"rllib: error: experiment {experiment.name!r}: {e}", file=sys.stderr)
                     return 1
+                except Exception:  # Ray's own processes ended by the same signal: what fails then is the stop
+                    if interruption.signal is None:
+                        raise
+                    raise KeyboardInterrupt from None
                 stopped = unfinished(results, interruption)
-                if stopped or interruption.signal:
+                if interruption.poll():
                     print(f"rllib: interrupted{interruption.by()}: {len(stopped)} trial(s) of {experiment.name!r} did "
                           f"not finish; go on with the same command and --resume", file=sys.stderr)
                     return interruption.exit_status()
+                if stopped:  # Tune stopped them itself (its own error, above): a failed run, not an interruption
+                    print(f"rllib: error: experiment {experiment.name!r}: Tune stopped with {len(stopped)} trial(s) "
+                          f"unfinished and no signal came (its error is above); --resume goes on with them",
+                          file=sys.stderr)
+                    return 1
                 if any(r.error is not None for r in results):
                     return 1
     except ValueError as e:
@@ -113,11 +125,18 @@ class Interruption:
 
     def __enter__(self):
         self._previous = signal.signal(signal.SIGTERM, self._on_sigterm)
+        # every signal this process receives, whoever handles it (Tune handles SIGINT itself), is written here
+        self._read, self._write = socket.socketpair()
+        self._read.setblocking(False), self._write.setblocking(False)
+        self._wakeup = signal.set_wakeup_fd(self._write.fileno(), warn_on_full_buffer=False)
         for name in TUNE_CHATTER:
             logging.getLogger(name).addFilter(_drop_tune_chatter)
         return self
 
     def __exit__(self, *exc):
+        self.poll()
+        signal.set_wakeup_fd(self._wakeup)
+        self._read.close(), self._write.close()
         signal.signal(signal.SIGTERM, self._previous)
         for name in TUNE_CHATTER:
             logging.getLogger(name).removeFilter(_drop_tune_chatter)
@@ -133,6 +152,16 @@ class Interruption:
             handler(signal.SIGINT, frame)
         else:
             raise KeyboardInterrupt
+
+    def poll(self) -> int | None:
+        """The signal that stopped the run, if one came: SIGTERM (handled here) or SIGINT (handled by Tune)."""
+        try:
+            received = self._read.recv(4096)
+        except (BlockingIOError, OSError):
+            received = b""
+        if self.signal is None and signal.SIGINT in received:
+            self.signal = signal.SIGINT
+        return self.signal
 
     def _give_up(self) -> None:
         print(f"rllib: interrupted by SIGTERM: Ray's processes did not answer within {self.grace_s:g} s (the signal "
@@ -276,7 +305,7 @@ def unfinished(results, interruption: Interruption | None = None) -> set[str]:
     """The trial ids (``analysis``'s ``trial`` column) of the trials an interruption stopped: not done, and no
     error, or any error after a signal (a SIGTERM to the process group ends Ray's workers too: ``--resume`` goes on
     with them). A trial that never started has no id and no rows."""
-    signalled = interruption is not None and interruption.signal is not None
+    signalled = interruption is not None and interruption.poll() is not None
     return {(r.metrics or {}).get("trial_id", "") for r in results
             if (r.error is None or signalled) and not (r.metrics or {}).get("done")}
 

@@ -79,7 +79,7 @@ def test_resume_goes_on_with_an_interrupted_run(tmp_path, capsys):
             break
     rest, first_err = first.communicate(timeout=300)
     first_out = "".join(first_out) + rest
-    assert first.returncode == 130 and "rllib: interrupted:" in first_err and "--resume" in first_err, first_err[-2000:]
+    assert first.returncode == 130 and "rllib: interrupted by SIGINT:" in first_err and "--resume" in first_err, first_err[-2000:]
     # the report and the saved curves are the finished trials', not an average with where the others stopped
     left_out = int(re.search(r"bitflip-dqn: (\d) trial\(s\) did not finish; the report and saved curves leave them "
                              r"out", first_out).group(1))

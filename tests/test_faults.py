@@ -239,3 +239,20 @@ def test_the_mcts_weights_file_loads_without_running_what_it_holds(tmp_path):
         trainer.load_checkpoint(str(saved))
     assert not marker.exists()
     trainer.stop()
+
+
+def test_the_command_tells_a_sigint_tune_handled_from_a_stop_without_one():
+    """Tune handles SIGINT itself; the command still hears it (set_wakeup_fd), so that trials Tune stopped on its
+    own (storage gone read-only, say) are a failed run (exit 1), not an interruption (130)."""
+    from rllib_factored.runner import Interruption
+
+    with Interruption() as quiet:
+        assert quiet.poll() is None
+    with Interruption() as heard:
+        previous = signal.signal(signal.SIGINT, lambda *a: None)  # as Tune's handler takes it
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.1)
+        finally:
+            signal.signal(signal.SIGINT, previous)
+        assert heard.poll() == signal.SIGINT and heard.exit_status() == 130
