@@ -21,6 +21,8 @@ from pathlib import Path
 
 from ray.tune import Callback
 
+from rllib_factored import upstream
+
 MANIFEST = "rllib_factored_checkpoint.json"
 #: The counters ``Trainable.restore`` reads from a checkpoint's metrics, and RLlib's step count (progress lines).
 COUNTERS = ("training_iteration", "time_total_s", "timesteps_total", "episodes_total", "num_env_steps_sampled_lifetime")
@@ -130,22 +132,17 @@ class NewestCheckpointFirst(Callback):
 
 
 def _go_on_from_newest(trial) -> None:
-    from ray.train._internal.session import _TrainingResult
-    from ray.tune import Checkpoint
-
     storage = trial.storage
     found = whole_checkpoints(storage.trial_fs_path, storage.storage_filesystem)
-    known = trial.run_metadata.checkpoint_manager.latest_checkpoint_result
-    known_iteration = int((known.metrics if known else {}).get("training_iteration", 0))
+    known = upstream.trial_checkpoint_counters(trial)
+    known_iteration = int((known or {}).get("training_iteration", 0))
     if not found or found[-1][0] <= known_iteration:
         return
     iteration, folder, counters = found[-1]
-    trial.on_checkpoint(_TrainingResult(checkpoint=Checkpoint(folder, storage.storage_filesystem),
-                                        metrics=dict(counters)))
     indices = [int(f.rsplit("_", 1)[-1]) for f in _checkpoint_folders(storage.storage_filesystem,
                                                                        storage.trial_fs_path)
                if f.rsplit("_", 1)[-1].isdigit()]
-    storage.current_checkpoint_index = max(indices)  # the next one is written after every folder there
+    upstream.set_trial_checkpoint(trial, folder, counters, last_index=max(indices))
     logged = _last_logged_iteration(storage)
     gap = (f"; its log was saved up to iteration {logged}, so its curve has no points for iterations "
            f"{logged + 1}-{iteration}" if logged < iteration else "")

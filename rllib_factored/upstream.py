@@ -119,6 +119,25 @@ def rewrite_progress_csv(trial_dir) -> None:
         pd.DataFrame(rows).to_csv(trial_dir / "progress.csv", index=False)
 
 
+def trial_checkpoint_counters(trial) -> dict | None:
+    """The metrics of the checkpoint a Tune trial would be restored from (its checkpoint manager's latest), or
+    None. Tune has no public view of a trial's checkpoint before it runs."""
+    latest = trial.run_metadata.checkpoint_manager.latest_checkpoint_result
+    return dict(latest.metrics) if latest is not None else None
+
+
+def set_trial_checkpoint(trial, folder: str, counters: dict, last_index: int) -> None:
+    """Makes a Tune trial restore from the checkpoint at ``folder`` (registered as Tune registers one a trainable
+    reports: ``Trial.on_checkpoint``, metrics and all) and write its next checkpoint after folder number
+    ``last_index`` (``StorageContext.current_checkpoint_index``, which Tune increments before each save)."""
+    from ray.train._internal.session import _TrainingResult
+    from ray.tune import Checkpoint
+
+    trial.on_checkpoint(_TrainingResult(checkpoint=Checkpoint(folder, trial.storage.storage_filesystem),
+                                        metrics=dict(counters)))
+    trial.storage.current_checkpoint_index = last_index
+
+
 def kill_local_ray_processes() -> None:
     """Ends the Ray processes this driver's ``ray.init()`` started (none where it attached to a cluster), at once.
 

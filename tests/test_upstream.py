@@ -101,6 +101,23 @@ def test_tunes_csv_logger_continues_a_resumed_file_with_other_fields(tmp_path):
     assert pd.read_csv(tmp_path / "progress.csv").fillna(-1).to_dict("list") == {"a": [1, 2], "b/c": [-1, 3]}
 
 
+def test_a_trial_goes_on_from_a_checkpoint_set_on_it_and_numbers_the_next_after_it(tmp_path):
+    """Why upstream.set_trial_checkpoint works: Tune restores a trial from its checkpoint manager's latest, and
+    names the next checkpoint folder by the storage's index, incremented before each save."""
+    from ray.train._internal.storage import StorageContext
+    from ray.tune.experiment import Trial
+
+    storage = StorageContext(str(tmp_path), "exp", trial_dir_name="trial")
+    trial = Trial("PPO", stub=True, storage=storage)
+    assert trial.checkpoint is None and upstream.trial_checkpoint_counters(trial) is None
+    folder = str(tmp_path / "exp" / "trial" / "checkpoint_000004")
+    upstream.set_trial_checkpoint(trial, folder, {"training_iteration": 5}, last_index=6)
+    assert trial.checkpoint.path == folder
+    assert upstream.trial_checkpoint_counters(trial) == {"training_iteration": 5}
+    trial.storage._update_checkpoint_index({})  # what a save does first
+    assert trial.storage.checkpoint_dir_name == "checkpoint_000007"
+
+
 def _fast_dqn(n_bits=4):
     from rllib_factored import with_factored_model
     from rllib_factored.fast_dqn import FastDQNConfig
