@@ -102,6 +102,9 @@ class RDDLEnv(FactoredEnv, gym.Env):
         noop = env.sampler.grounded_noop_actions
         self._default = (None if self._starts is None else
                          np.array([int(noop[n]) - s for n, s in zip(self.action_names, self._starts)], np.int64))
+        #: every action fluent at its RDDL default (the IPPC's "noop" policy), in this env's action space
+        self.noop_action = (self._default.copy() if self._default is not None else
+                            np.array([float(noop[n]) for n in self.action_names], np.float32))
         limit = int(env.max_allowed_actions)
         self.action_constraint = (ActionConstraint(self._default, limit)
                                   if self._default is not None and limit < len(self.action_names) else None)

@@ -168,3 +168,15 @@ def test_factored_mcts_expands_only_the_valid_joint_actions():
     env, codec, graph = FactoredMCTS.env_and_graph(cfg)
     assert codec.size == 638 and all(env.unwrapped.action_constraint.allows(a) for a in codec.table())
     assert graph == env.unwrapped.factored_graph("transition")
+
+
+def test_the_noop_action_is_every_fluent_at_its_rddl_default():
+    """What the IPPC's noop baseline plays (benchmarks/studies/rddl_scores.py): discrete or real."""
+    sysadmin = rddl(**SYSADMIN)
+    np.testing.assert_array_equal(sysadmin.noop_action, sysadmin.action_constraint.default)
+    assert sysadmin.action_space.contains(sysadmin.noop_action) and not sysadmin.noop_action.any()
+    powergen = rddl(domain="PowerGen_ippc2023", instance="1")
+    assert powergen.noop_action.dtype == np.float32 and powergen.action_space.contains(powergen.noop_action)
+    powergen.reset(seed=0)
+    _, _, _, _, info = powergen.step(powergen.noop_action)
+    np.testing.assert_array_equal(info["executed_action"], powergen.noop_action)

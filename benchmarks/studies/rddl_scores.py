@@ -7,8 +7,8 @@
 
 ``baselines`` plays the random policy (uniform over each action component, repaired by the env to its
 max-nondef-actions as any invalid action is) and the noop policy (every component at its default) on each instance
-of the suite (tuned_examples/rddl_dqn.yaml), ``--episodes`` episodes per seed, and writes one row per (instance,
-policy, seed). ``report`` prints, per instance and variant, the final training return (mean ± std over seeds) and
+of the suites (tuned_examples/rddl_dqn.yaml and rddl_ppo.yaml), ``--episodes`` episodes per seed, and adds one row
+per (instance, policy, seed) for each instance the file does not have yet. ``report`` prints, per instance and variant, the final training return (mean ± std over seeds) and
 the IPPC score max(0, (R - max(R_random, R_noop)) / (R_best - max(R_random, R_noop))), where R_best is the best
 variant's mean in the run: 1 for the best, 0 for the better of the two trivial policies or worse (as the
 competitions clip it); 0 for every variant where none beats that policy.
@@ -28,12 +28,16 @@ SUITE = [RESULTS / "rddl-dqn-local.csv.gz", RESULTS / "rddl-dqn-ordinary-local.c
 
 
 def instances() -> list[dict]:
-    """The suite's env_configs, read from its tuned example (one source of truth)."""
+    """The suite's env_configs, DQN's and PPO's, read from their tuned examples (one source of truth)."""
     from rllib_factored.benchmark import EXAMPLES
     from rllib_factored.experiment import load_file
 
-    (experiment,) = [e for e in load_file(EXAMPLES / "rddl_dqn.yaml") if e.name == "rddl-dqn"]
-    return list(experiment.config["env_config"]["grid_search"])
+    found = []
+    for file, name in (("rddl_dqn.yaml", "rddl-dqn"), ("rddl_ppo.yaml", "rddl-ppo")):
+        (experiment,) = [e for e in load_file(EXAMPLES / file) if e.name == name]
+        config = experiment.config if isinstance(experiment.config, dict) else experiment.config.to_dict()
+        found += [c for c in config["env_config"]["grid_search"] if c not in found]
+    return found
 
 
 def play(env_config: dict, policy: str, seed: int, episodes: int) -> float:
@@ -44,10 +48,7 @@ def play(env_config: dict, policy: str, seed: int, episodes: int) -> float:
 
     env = gym.make("rllib_factored/RDDL-v0", **env_config)
     env.action_space.seed(seed)
-    noop = np.zeros(env.action_space.shape, np.int64)
-    constraint = env.unwrapped.action_constraint
-    if constraint is not None:
-        noop = np.array(constraint.default)
+    noop = env.unwrapped.noop_action
     returns = []
     env.reset(seed=seed)
     for _ in range(episodes):
@@ -66,10 +67,12 @@ def main_baselines(args) -> None:
     from rllib_factored.analysis import describe_env_config as label
 
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    with args.out.open("w", newline="") as f:
+    done = {row["env_config"] for row in csv.DictReader(args.out.open())} if args.out.is_file() else set()
+    with args.out.open("a", newline="") as f:  # resumable: the instances already there are kept, not replayed
         writer = csv.DictWriter(f, ["env_config", "policy", "seed", "episodes", "mean_return"])
-        writer.writeheader()
-        for env_config in instances():
+        if not done:
+            writer.writeheader()
+        for env_config in [c for c in instances() if label(c) not in done]:
             for policy in ("random", "noop"):
                 for seed in args.seeds:
                     value = play(env_config, policy, seed, args.episodes)
