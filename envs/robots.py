@@ -20,6 +20,7 @@ share one; every other joint (HalfCheetah's, Humanoid's abdomen) has its own.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 from pybullet_envs_gymnasium.gym_locomotion_envs import AntBulletEnv, HalfCheetahBulletEnv, HumanoidBulletEnv
@@ -98,6 +99,14 @@ HUMANOID = RobotLayout(
 class _FactoredRobot(FactoredEnv):
     layout: RobotLayout
     graph_kinds = ("policy", "policy_limb")
+    # "human" opens PyBullet's GUI, which waits forever without a display: only what works headless is declared
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 60}
+
+    def __init__(self, render_mode: str | None = None, **kwargs):
+        if render_mode == "human" and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            raise ValueError(f"{type(self).__name__}: render_mode 'human' opens PyBullet's GUI and needs a display "
+                             f"(no DISPLAY here); use render_mode 'rgb_array' (rllib evaluate --video)")
+        super().__init__(render_mode=render_mode, **kwargs)
 
     def _policy_graph(self) -> FactoredGraph:
         return self.layout.policy_graph()

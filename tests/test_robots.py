@@ -78,3 +78,20 @@ def test_check_env(env_id):
     assert env.spec.max_episode_steps == 1000
     check_env(env.unwrapped, skip_render_check=True)
     env.close()
+    # with its render check too: it makes the env in every declared render mode, and PyBullet's "human" GUI
+    # waited forever without a display; only rgb_array is declared, and it draws a frame headless
+    drawn = gym.make(env_id, render_mode="rgb_array")
+    check_env(drawn.unwrapped)
+    drawn.reset(seed=0)
+    frame = drawn.render()
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.std() > 0
+    drawn.close()
+
+
+def test_human_rendering_without_a_display_is_a_named_error(monkeypatch):
+    from rllib_factored.envs.robots import AntEnv
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    with pytest.raises(ValueError, match="render_mode 'human' opens PyBullet's GUI and needs a display"):
+        AntEnv(render_mode="human")
