@@ -49,6 +49,7 @@ QUOTED = {
     "dqn-multi-cartpole-branching-4-8-local": ("## Beyond the paper: action branching", 1),
     "rddl-dqn-local": ("## Beyond the paper: planning domains (RDDL)", 1),
     "rddl-dqn-ordinary-local": ("## Beyond the paper: planning domains (RDDL)", 1),
+    "rddl-ppo-local": ("## Beyond the paper: planning domains (RDDL)", 1),
 }
 
 # curves file -> the (env steps, decimals) at which its QUOTED section quotes every trial's return as if
