@@ -58,6 +58,18 @@ def newest_whole(trial: Path) -> int:
     return resumable.whole_checkpoints(trial)[-1][0]
 
 
+def settled(trial: Path, quiet_s: float = 3.0, limit_s: float = 60.0) -> None:
+    """Waits until no checkpoint has appeared in the trial folder for ``quiet_s`` seconds."""
+    start, last, seen = time.monotonic(), time.monotonic(), None
+    while time.monotonic() - start < limit_s:
+        now = sorted(p.name for p in trial.glob("checkpoint_*/" + resumable.MANIFEST))
+        if now != seen:
+            seen, last = now, time.monotonic()
+        elif time.monotonic() - last >= quiet_s:
+            return
+        time.sleep(0.2)
+
+
 def resume(storage: Path):
     out = subprocess.run([*args(storage), "--resume"], capture_output=True, text=True, timeout=300)
     iterations = [int(line.split(" iter ")[1].split()[0]) for line in out.stdout.splitlines() if " iter " in line]
@@ -72,6 +84,7 @@ def test_sigterm_stops_gracefully_and_resume_goes_on_after_the_newest_checkpoint
     # one summary, in the command's words: not Tune's own hints beside it
     assert "Tuner.restore" not in err and "Stop signal received" not in err and "Traceback" not in err
     assert "x: 1 trial(s): 0 finished, 0 failed, 1 interrupted" in out, out[-2000:]
+    settled(trial_dir(tmp_path))
     newest = newest_whole(trial_dir(tmp_path))
     assert newest >= 3
     resumed, iterations = resume(tmp_path)
@@ -90,6 +103,7 @@ def test_sigterm_to_the_process_group_ends_the_command_and_ray_with_it(tmp_path)
     time.sleep(2)
     left = [p for p, (_, group) in _process_table().items() if group == pid]
     assert not left, f"processes of the run's group still there: {left}"
+    settled(trial_dir(tmp_path))  # Ray's workers keep groups of their own, and may outlive the node a moment
     newest = newest_whole(trial_dir(tmp_path))
     resumed, iterations = resume(tmp_path)
     assert resumed.returncode == 0 and iterations[0] == newest + 1, resumed.stdout[-3000:]
@@ -102,6 +116,7 @@ def test_after_sigkill_resume_goes_on_from_the_newest_whole_checkpoint_not_tunes
     status, _, _, _, _ = start_and_signal(tmp_path, 8, signal.SIGKILL, env={"TUNE_GLOBAL_CHECKPOINT_S": "100000"})
     assert status == -signal.SIGKILL
     trial = trial_dir(tmp_path)
+    settled(trial)  # the trial's actor outlives its driver a moment, and may still write a checkpoint
     *_, (before, _, _), (newest, folder, _) = resumable.whole_checkpoints(trial)
     assert newest >= 6  # the checkpoint of the iteration it had just reported may not be on disk yet
     biggest = max((p for p in Path(folder).rglob("*") if p.is_file()), key=lambda p: p.stat().st_size)
