@@ -10,6 +10,7 @@ observation's key and index); every loss term the learners report is checked aft
 from __future__ import annotations
 
 import numpy as np
+import tree  # dm-tree, an RLlib dependency
 
 
 class NonFiniteError(ValueError):
@@ -58,15 +59,11 @@ def with_finite_checks(config):
 def _all_finite(obs) -> bool:
     if isinstance(obs, np.ndarray) and obs.dtype.kind == "f":
         return bool(np.isfinite(obs).all())
-    import tree
-
     return all(np.isfinite(np.asarray(leaf, dtype=float)).all() for leaf in tree.flatten(obs)
                if np.asarray(leaf).dtype.kind in "fc")
 
 
 def _first_bad(obs) -> str:
-    import tree
-
     for path, leaf in tree.flatten_with_path(obs):
         values = np.asarray(leaf, dtype=float).ravel()
         bad = np.flatnonzero(~np.isfinite(values))

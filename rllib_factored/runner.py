@@ -4,9 +4,9 @@ Ray or a cluster, each fitted to the resources there, with a line per iteration 
 :func:`run` starts Ray and runs the experiments (:func:`train` each: a new Tune run, or with ``resume`` the
 interrupted one going on); :func:`fit_resources` keeps a trial that asks for more than a local Ray has from
 waiting forever; :class:`ProgressLines` is the progress output. The exit status: 0, 1 (a trial failed, or the run
-after training began), 2 (a mistake, one line, before training), 130 (interrupted by SIGINT, Ctrl-C) or 143 (by SIGTERM, what ``timeout``,
-SLURM, Docker and Kubernetes send): go on with ``--resume``. :class:`Interruption` makes SIGTERM the graceful stop
-Tune gives SIGINT.
+after training began), 2 (a mistake, one line, before training), 130 (interrupted by SIGINT, Ctrl-C) or 143 (by
+SIGTERM, what ``timeout``, SLURM, Docker and Kubernetes send): go on with ``--resume``. :class:`Interruption` makes
+SIGTERM the graceful stop Tune gives SIGINT.
 """
 
 from __future__ import annotations
@@ -53,15 +53,13 @@ def run(experiments: list[Experiment], address: str | None = None, resume: bool 
                 try:
                     results = train(experiment, resume=resume, save=save, interruption=interruption,
                                     max_failures=max_failures)
-                except ValueError as e:  # after training began: a failed run (1), not a refusal (2)
-                    if interruption.signal is not None:
-                        raise KeyboardInterrupt from e
-                    print(f"rllib: error: experiment {experiment.name!r}: {e}", file=sys.stderr)
-                    return 1
-                except Exception:  # Ray's own processes ended by the same signal: what fails then is the stop
-                    if interruption.signal is None:
+                except Exception as e:
+                    if interruption.signal is not None:  # Ray's processes ended by the same signal: the stop failed
+                        raise KeyboardInterrupt from None
+                    if not isinstance(e, ValueError):
                         raise
-                    raise KeyboardInterrupt from None
+                    print(f"rllib: error: experiment {experiment.name!r}: {e}", file=sys.stderr)
+                    return 1  # after training began: a failed run, not a refusal (2)
                 stopped = unfinished(results, interruption)
                 if interruption.poll():
                     print(f"rllib: interrupted{interruption.by()}: {len(stopped)} trial(s) of {experiment.name!r} did "
@@ -267,8 +265,7 @@ def train(experiment: Experiment, resume: bool = False, save: Path | None = None
         print(f"{experiment.name}: {len(restarted)} trial(s) failed and were restarted from their last checkpoint: "
               + ", ".join(f"{trial} ({cause})" for trial, cause in restarted.items()), flush=True)
     if max_failures or restarted:
-        lost = len(errors)
-        print(f"{experiment.name}: trials lost {lost} of {len(results)}", flush=True)
+        print(f"{experiment.name}: trials lost {len(errors)} of {len(results)}", flush=True)
     try:
         df = compare.load(path)
     except ValueError:  # no trial reported a return yet (interrupted in its first iteration)
@@ -295,9 +292,7 @@ def restarted_trials(results) -> dict[str, str]:
     for r in results:
         error = Path(r.path) / "error.txt" if r.path else None
         if r.error is None and error is not None and error.is_file():
-            lines = [line.strip() for line in error.read_text(errors="replace").splitlines() if line.strip()]
-            raised = [line for line in lines if re.match(r"^[\w.]+(Error|Exception)\b", line)]
-            out[(r.metrics or {}).get("trial_id", Path(r.path).name)] = (raised or lines or ["?"])[-1][:160]
+            out[(r.metrics or {}).get("trial_id", Path(r.path).name)] = raised_line(error.read_text(errors="replace"))
     return out
 
 
@@ -315,9 +310,14 @@ def error_cause(error: BaseException) -> str:
     cause = getattr(error, "cause", None)  # RayTaskError keeps the exception raised in the trial
     if isinstance(cause, BaseException) and cause is not error:
         return error_cause(cause)
-    lines = [line.strip() for line in str(error).splitlines() if line.strip()]
+    return raised_line(str(error), default=f"{type(error).__name__}: ")
+
+
+def raised_line(text: str, default: str = "") -> str:
+    """The last ``SomeError: ...`` line of a traceback's text, else ``default`` and its last line."""
+    lines = [line.strip() for line in text.splitlines() if line.strip()]
     raised = [line for line in lines if re.match(r"^[\w.]+(Error|Exception|Interrupt)\b.*:", line)]
-    return raised[-1] if raised else f"{type(error).__name__}: {lines[-1] if lines else ''}"
+    return raised[-1] if raised else f"{default}{lines[-1] if lines else ''}"
 
 
 #: Stop keys that measure how far a trial has come (a return threshold does not).
