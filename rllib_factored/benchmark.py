@@ -63,6 +63,9 @@ EXPERIMENTS = {
     # beyond the paper: IPPC planning domains (RDDL), graphs read from the files
     "rddl-dqn": ("rddl_dqn.yaml", "rddl-dqn", None, None),
     "rddl-dqn-ordinary": ("rddl_dqn.yaml", "rddl-dqn-ordinary", None, None),
+    "rddl-dqn-game-of-life": ("rddl_dqn.yaml", "rddl-dqn-game-of-life", None, None),
+    "rddl-dqn-game-of-life-ordinary": ("rddl_dqn.yaml", "rddl-dqn-game-of-life-ordinary", None, None),
+    "rddl-dqn-large": ("rddl_dqn.yaml", "rddl-dqn-large", None, None),
     "rddl-ppo": ("rddl_ppo.yaml", "rddl-ppo", None, None),
 }
 SUITES = {
@@ -72,7 +75,8 @@ SUITES = {
                      "ppo-multi-cartpole-8", "ppo-multi-cartpole-8-no-critic"],
     "ppo-robots": ["ppo-halfcheetah", "ppo-ant", "ppo-humanoid"],
     "dqn-large": ["dqn-bitflip-large", "dqn-bitflip-large-ordinary", "dqn-multi-cartpole-16"],
-    "rddl": ["rddl-dqn", "rddl-dqn-ordinary", "rddl-ppo"],
+    "rddl": ["rddl-dqn", "rddl-dqn-ordinary", "rddl-dqn-game-of-life", "rddl-dqn-game-of-life-ordinary",
+             "rddl-dqn-large", "rddl-ppo"],
     "dqn-branching": ["dqn-bitflip-branching", "dqn-multi-cartpole-branching", "dqn-bitflip-large-branching",
                       "dqn-multi-cartpole-16-branching"],
 }
@@ -86,7 +90,8 @@ PRESETS = {
     "local": ({"FactoredMCTS": 5000, "FastDQN": 20000, "PPO": 200000, "mcts-taxi": 15000, "mcts-cartpole-8": 800,
                "dqn-bitflip-large": None, "dqn-bitflip-large-ordinary": None, "dqn-multi-cartpole-16": None,
                "dqn-bitflip-large-branching": None, "dqn-multi-cartpole-16-branching": None,
-               "rddl-dqn": None, "rddl-dqn-ordinary": None, "rddl-ppo": None}, 5),
+               **dict.fromkeys(["rddl-dqn", "rddl-dqn-ordinary", "rddl-dqn-game-of-life", "rddl-dqn-game-of-life-ordinary",
+                                "rddl-dqn-large", "rddl-ppo"])}, 5),
     "paper": (None, 5),
 }
 # local, but PPO long enough to decide Fig. 5a-c, and Factored MCTS at ten times the local budget (block-wise

@@ -178,7 +178,12 @@ LARGE_DQN = {"bitflip-dqn-large": (False, ("n_bits", {16, 32, 64})),
 #: Beyond the paper, Table 3's values on the IPPC domains: experiment -> the env_configs' (domain, instance, joint)
 INSTANCES = [("SysAdmin_MDP_ippc2011", "1"), ("SysAdmin_MDP_ippc2011", "1-half"), ("AcademicAdvising_MDP_ippc2014", "1"),
              ("AcademicAdvising_MDP_ippc2014", "1-half"), ("Traffic_MDP_ippc2014", "1")]
-RDDL = {"rddl-dqn": {(d, i, False) for d, i in INSTANCES}, "rddl-dqn-ordinary": {(d, i, True) for d, i in INSTANCES}}
+LARGEST = [(d, "10") for d in ("SysAdmin_MDP_ippc2011", "AcademicAdvising_MDP_ippc2014", "Traffic_MDP_ippc2014",
+                                "GameOfLife_MDP_ippc2011")]
+RDDL = {"rddl-dqn": {(d, i, False) for d, i in INSTANCES}, "rddl-dqn-ordinary": {(d, i, True) for d, i in INSTANCES},
+        "rddl-dqn-game-of-life": {("GameOfLife_MDP_ippc2011", "1", False)},
+        "rddl-dqn-game-of-life-ordinary": {("GameOfLife_MDP_ippc2011", "1", True)},
+        "rddl-dqn-large": {(d, i, False) for d, i in LARGEST}}
 #: Beyond the paper, Table 9's PPO values but the batch sizes (5,000 and 500), on PowerGen and Traffic
 RDDL_PPO = {"rddl-ppo": {("PowerGen_ippc2023", "1"), ("Traffic_MDP_ippc2014", "1")}}
 #: Beyond the paper, at Table 3's values: action branching (dense on the MultiDiscrete action), by size
@@ -257,7 +262,7 @@ def test_tuned_example_trials_carry_the_tables_values(experiment):
         envs = {(dict(env)["domain"], dict(env)["instance"], t.env_config.get("joint_action", False))
                 for t in trials for env in [tuple(sorted(t.env_config.items()))]}
         assert envs == RDDL[experiment.name]
-        assert {d for d, _ in seeds_per_variant} == ({True} if experiment.name == "rddl-dqn-ordinary" else {False, True})
+        assert {d for d, _ in seeds_per_variant} == ({True} if experiment.name.endswith("-ordinary") else {False, True})
     elif experiment.name in BRANCHING:
         size_key, sizes = BRANCHING[experiment.name]
         assert {d for d, _ in seeds_per_variant} == {True}

@@ -68,3 +68,86 @@ rddl-dqn-ordinary:
       dense: true
     seed: {grid_search: [0, 1, 2, 3, 4]}
 
+
+# A fourth domain: GameOfLife (IPPC 2011) at instance 1 (a 3 x 3 grid, one cell set alive a step: 10 valid joint
+# actions). Its policy graph read from the file is dense (every cell reaches every reward through its neighbours),
+# so factored is branching here; the run shows it.
+rddl-dqn-game-of-life:
+  run: FastDQN
+  env: rllib_factored/RDDL-v0
+  stop:
+    timesteps_total: 10000        # as rddl-dqn
+  config:
+    env_config: {domain: GameOfLife_MDP_ippc2011, instance: "1"}
+    gamma: 0.99
+    train_batch_size: 128
+    lr: 0.001
+    exploration_config:
+      initial_epsilon: 0.3
+      final_epsilon: 0.05
+      epsilon_timesteps: 5000
+    target_network_update_freq: 10
+    rollout_fragment_length: 8
+    training_intensity: 128
+    dueling: false
+    rl_module: factored
+    model_config:
+      fcnet_hiddens: [64, 64, 64]
+      dense: {grid_search: [false, true]}   # factored, branching
+    seed: {grid_search: [0, 1, 2, 3, 4]}
+
+rddl-dqn-game-of-life-ordinary:
+  run: FastDQN
+  env: rllib_factored/RDDL-v0
+  stop:
+    timesteps_total: 10000
+  config:
+    env_config: {domain: GameOfLife_MDP_ippc2011, instance: "1", joint_action: true}   # the 10 valid joint actions
+    gamma: 0.99
+    train_batch_size: 128
+    lr: 0.001
+    exploration_config:
+      initial_epsilon: 0.3
+      final_epsilon: 0.05
+      epsilon_timesteps: 5000
+    target_network_update_freq: 10
+    rollout_fragment_length: 8
+    training_intensity: 128
+    dueling: false
+    rl_module: factored
+    model_config:
+      fcnet_hiddens: [64, 64, 64]
+      dense: true
+    seed: {grid_search: [0, 1, 2, 3, 4]}
+
+# The largest official instance of each domain (instance 10), factored and branching only: SysAdmin 50 computers,
+# AcademicAdvising 30 courses (two at once: 466 valid joint actions), Traffic 80 observations (4 intersections),
+# GameOfLife a 30-cell grid. The same budget and values as rddl-dqn.
+rddl-dqn-large:
+  run: FastDQN
+  env: rllib_factored/RDDL-v0
+  stop:
+    timesteps_total: 10000        # as rddl-dqn (benchmarks/RESULTS.md states each trial's wall time)
+  config:
+    env_config:
+      grid_search:
+        - {domain: SysAdmin_MDP_ippc2011, instance: "10"}
+        - {domain: AcademicAdvising_MDP_ippc2014, instance: "10"}
+        - {domain: Traffic_MDP_ippc2014, instance: "10"}
+        - {domain: GameOfLife_MDP_ippc2011, instance: "10"}
+    gamma: 0.99
+    train_batch_size: 128
+    lr: 0.001
+    exploration_config:
+      initial_epsilon: 0.3
+      final_epsilon: 0.05
+      epsilon_timesteps: 5000
+    target_network_update_freq: 10
+    rollout_fragment_length: 8
+    training_intensity: 128
+    dueling: false
+    rl_module: factored
+    model_config:
+      fcnet_hiddens: [64, 64, 64]
+      dense: {grid_search: [false, true]}   # factored, branching
+    seed: {grid_search: [0, 1, 2, 3, 4]}
