@@ -2,8 +2,8 @@
 
     rllib graph discover --env ID [--env-config JSON] --steps N [--policy random|CHECKPOINT] [--seed S]
                          [--out graph.yaml] [--draw graph.png]
-    rllib graph check --env ID --graph graph.yaml [--env-config JSON] --steps N [--seed S]
-    rllib graph check --scores found.json.gz --graph graph.yaml
+    rllib graph check --env ID [--graph graph.yaml] [--env-config JSON] --steps N [--seed S]
+    rllib graph check --scores found.json.gz (--graph graph.yaml | --env ID [--env-config JSON])
 
 Both collect ``--steps`` transitions of a random policy (:meth:`rllib_factored.transitions.Transitions.collect`), or
 of a trained one (``--policy CHECKPOINT``: :func:`rllib_factored.evaluate.transitions`, exploring as in training:
@@ -15,7 +15,8 @@ those edges marked, ``--scores`` saves the whole discovery (:meth:`~rllib_factor
 ``check`` prints, for a graph file, the edges the data does not support and the ones it shows that the graph
 lacks: from a new fit, or from a discovery saved with ``--scores`` (no collection, no fit). The file may hold a
 transition graph (checked edge by edge, with scores) or a policy or value graph, as PPO and DQN take (checked
-against the one the discovered transition graph gives).
+against the one the discovered transition graph gives). Without ``--graph`` it checks the env's own transition
+graph: the one its code (or, for an RDDL domain, its file) states.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from pathlib import Path
 import ray
 
 from rllib_factored import discovery, evaluate
-from rllib_factored.envs.access import env_graph
+from rllib_factored.envs.access import env_graph, with_env
 from rllib_factored.graph import FactoredGraph, TransitionGraph
 from rllib_factored.plots import draw_graph
 from rllib_factored.outputs import check_file
@@ -54,8 +55,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
             sub.add_argument("--scores", type=Path,
                              help="save the discovery (the graph, every candidate edge's score) here (.json[.gz])")
         else:
-            sub.add_argument("--graph", type=Path, required=True,
-                             help="the graph file to check (YAML): a transition, policy or value graph")
+            sub.add_argument("--graph", type=Path,
+                             help="the graph file to check (YAML): a transition, policy or value graph; default: "
+                                  "--env's own transition graph")
             sub.add_argument("--scores", type=Path,
                              help="check against this saved discovery (rllib graph discover --scores) instead of "
                                   "collecting and fitting; --env and the collection flags are then not used")
@@ -74,7 +76,9 @@ def main(args) -> int:
             check_file(getattr(args, flag), f"--{flag}")
     graph = None
     if args.graph_command == "check":
-        graph = FactoredGraph.load(args.graph)
+        if args.graph is None and args.env is None:
+            raise ValueError("rllib graph check needs --graph (a graph file) or --env (its own transition graph)")
+        graph = FactoredGraph.load(args.graph) if args.graph is not None else _own_graph(args.env, env_config)
         if args.scores is not None:
             print(discovery.Discovery.load(args.scores).check(graph), flush=True)
             return 0
@@ -117,6 +121,18 @@ def main(args) -> int:
         draw_graph(found.graph, args.draw, title=f"{args.env}: discovered from {args.steps:,} transitions", reference=own)
         print(f"drew {args.draw}")
     return 0
+
+
+def _own_graph(env: str, env_config: dict) -> TransitionGraph:
+    """The env's own transition graph, the one ``rllib graph check`` checks where no --graph is given."""
+    def own(made):
+        source = made if hasattr(made, "factored_graph") else made.unwrapped
+        if not hasattr(source, "factored_graph"):
+            raise ValueError(f"--env {env} states no transition graph of its own (no factored_graph method): give "
+                             f"--graph FILE")
+        return source.factored_graph("transition")
+
+    return with_env(env, env_config, own)
 
 
 def check_memory(steps: int, probe: Transitions, copies: int = 4) -> None:

@@ -229,8 +229,16 @@ def test_rllib_graph_discover_writes_a_graph_that_check_then_reads(tmp_path, cap
     checked = capsys.readouterr().out
     assert "missing from the graph (the data shows them):\n  push1 <- cart1 (via reward1)" in checked
     assert "in the graph, not shown by the data:\n  push1 <- cart0" in checked, checked
+    # no --graph: the env's own transition graph, which the data contradicts nowhere
+    assert main(["graph", "check", "--scores", str(tmp_path / "found.json.gz"), *env]) == 0
+    own_check = capsys.readouterr().out
+    assert ", 0 edges the data shows that the graph lacks" in own_check and "missing from" not in own_check, own_check
     assert main(["graph", "check", "--graph", str(tmp_path / "wrong.yaml")]) == 2
     assert "needs --env (to collect and fit) or --scores" in capsys.readouterr().err
+    assert main(["graph", "check", "--scores", str(tmp_path / "found.json.gz")]) == 2
+    assert "needs --graph (a graph file) or --env (its own transition graph)" in capsys.readouterr().err
+    assert main(["graph", "check", "--env", "CartPole-v1"]) == 2
+    assert "--env CartPole-v1 states no transition graph of its own" in capsys.readouterr().err
     assert main(["graph", "check", *env, "--graph", str(tmp_path / "none.yaml")]) == 2
     assert "none.yaml' does not exist" in capsys.readouterr().err
 
