@@ -47,7 +47,8 @@ def env_graph(env, env_config: Mapping | None, kind: str) -> FactoredGraph:
         source = made if hasattr(made, "factored_graph") else made.unwrapped
         if not hasattr(source, "factored_graph"):
             raise ValueError(f"env {env_label(env)} has no factored graphs (no factored_graph method): give "
-                             f"model_config 'graph' as a graph dict instead")
+                             f"model_config 'graph' as a graph dict or file instead, or graph: discover (the trial "
+                             f"finds it from its own first transitions)")
         return source.factored_graph(kind)
 
     return with_env(env, env_config, graph)

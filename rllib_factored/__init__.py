@@ -10,7 +10,7 @@ process and again after every ``ray.init()``.
 from ray.rllib.models import ModelCatalog
 from ray.tune import register_trainable
 
-from rllib_factored import envs, registry, resumable, upstream
+from rllib_factored import envs, registry, trial, upstream
 from rllib_factored.graph import FactoredGraph, TransitionGraph, transition_graph, value_graph
 from rllib_factored.nn import FactoredMLP
 from rllib_factored.wiring import with_factored_model
@@ -22,7 +22,7 @@ def register_with_ray() -> None:
     for model in registry.MODELS:
         ModelCatalog.register_custom_model(model.catalog_name, registry.load(model.catalog_model))
     for name, trainer in registry.TRAINERS.items():
-        register_trainable(name, resumable.trainable(registry.load(trainer.trainable)))
+        register_trainable(name, trial.trainable(registry.load(trainer.trainable)))
 
 
 register_with_ray()

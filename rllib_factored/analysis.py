@@ -30,8 +30,9 @@ STEPS, RETURN, LOSS, TIME = ("num_env_steps_sampled_lifetime", "env_runners/epis
 #: DQN's learner metric, the largest Q value of a train batch: where a diverging Q shows
 Q_MAX = "learners/default_policy/qf_max"
 VARIANT_KEYS = ("experiment", "env_config", "setting", "variant", "mode", "critic")
-#: Config keys that are never a trial's setting: the seed (what a group's trials differ by) and the variant's own.
-NOT_SETTINGS = {"seed", "dense", "mode", "critic", "env_config"}
+#: Config keys that are never a trial's setting: the seed (what a group's trials differ by), the variant's own, and
+#: what the library derives from the env_config (a DQN's action components and their constraint).
+NOT_SETTINGS = {"seed", "dense", "mode", "critic", "env_config", "action_nvec", "action_constraint"}
 
 
 def load_experiments(paths: Iterable) -> pd.DataFrame:
@@ -207,11 +208,19 @@ def trial_settings(configs: dict[str, dict]) -> dict[str, str]:
     return {trial: ", ".join(f"{k}={f.get(k)!r}" for k in varying) or "-" for trial, f in flat.items()}
 
 
+def shown(key: str, value):
+    """A config value as a report names it: a graph dict (a kind or file resolved on the driver) by its edges."""
+    if key.rsplit("/", 1)[-1] in ("graph", "value_graph") and isinstance(value, dict) and "parents" in value:
+        return f"<{sum(map(len, value['parents'].values()))} edges>"
+    return value
+
+
 def _scalars(config: dict) -> dict:
     """A trial config's plain values (numbers, strings, lists of them), top level and model_config's."""
     out = {}
     for prefix, part in (("", config), ("model_config.", upstream.result_model_config(config) or {})):
         for key, value in part.items():
+            value = shown(key, value)
             plain = isinstance(value, (int, float, str, bool)) or (
                 isinstance(value, (list, tuple)) and all(isinstance(v, (int, float, str, bool)) for v in value))
             if plain and key not in NOT_SETTINGS and not key.startswith("_"):

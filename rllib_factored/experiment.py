@@ -22,7 +22,7 @@ from typing import Any, Mapping
 
 import yaml
 
-from rllib_factored import registry, resumable, schema
+from rllib_factored import registry, schema, trial
 from rllib_factored.classic_keys import check_values, translate, translate_stop, without_aliases
 from rllib_factored.envs.access import env_spaces
 from rllib_factored.graph_source import graph_path, is_graph_file
@@ -48,7 +48,7 @@ class Experiment:
     def trainable(self):
         """The trainable Tune runs: ``run``'s class, going on from its trials' newest whole checkpoints
         (:mod:`rllib_factored.resumable`)."""
-        return resumable.trainable(registry.algorithm_class(self.run))
+        return trial.trainable(registry.algorithm_class(self.run))
 
     def trial_configs(self) -> list:
         """Every trial's AlgorithmConfig (the grid expanded, times num_samples), built without training."""

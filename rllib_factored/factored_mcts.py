@@ -27,7 +27,7 @@ from ray import tune
 from rllib_factored import schema
 from rllib_factored.envs import make_env
 from rllib_factored.envs.joint_action import JointActionCodec
-from rllib_factored.graph_source import resolve_graph
+from rllib_factored.graph_source import is_discover, resolve_graph
 from rllib_factored.nn import MODES
 from rllib_factored.transition_model import TransitionModel, transition_row
 from rllib_factored.uct import search
@@ -37,8 +37,16 @@ from rllib_factored.uct import search
 MAX_CHILDREN = 2 ** 12
 
 
+def refuse_discover(name: str, value) -> None:
+    """``graph: discover`` is for the RLlib algorithms (rllib_factored.discover_in_run), not FactoredMCTS yet."""
+    if is_discover(value):
+        raise ValueError(f"FactoredMCTS {name} 'discover' is not available yet (PPO, DQN and FastDQN take it): run "
+                         f"rllib graph discover --env ... --out graph.yaml and give {name}: graph.yaml")
+
+
 def _optional_graph(name: str, value):
     """A transition graph (a dict, or a file ``rllib graph discover`` wrote), or None for the env's own."""
+    refuse_discover(name, value)
     return None if value is None else resolve_graph(value, "transition", name)
 
 

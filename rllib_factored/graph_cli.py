@@ -27,7 +27,7 @@ from pathlib import Path
 import ray
 
 from rllib_factored import discovery, evaluate
-from rllib_factored.envs.access import env_graph, with_env
+from rllib_factored.discover_in_run import groups_of
 from rllib_factored.graph import FactoredGraph, TransitionGraph
 from rllib_factored.plots import draw_graph
 from rllib_factored.outputs import check_file
@@ -84,10 +84,7 @@ def main(args) -> int:
             return 0
         if args.env is None:
             raise ValueError("rllib graph check needs --env (to collect and fit) or --scores (a saved discovery)")
-    try:
-        own = env_graph(args.env, env_config, "transition")
-    except ValueError:
-        own = None
+    own = groups_of(args.env, env_config)
     if graph is not None and not isinstance(graph, TransitionGraph) and own is None:
         raise ValueError(f"graph file {str(args.graph)!r} holds a policy or value graph, checked against the "
                          f"transition graph discovered over {args.env}'s groups, and {args.env} has no transition "
@@ -125,14 +122,10 @@ def main(args) -> int:
 
 def _own_graph(env: str, env_config: dict) -> TransitionGraph:
     """The env's own transition graph, the one ``rllib graph check`` checks where no --graph is given."""
-    def own(made):
-        source = made if hasattr(made, "factored_graph") else made.unwrapped
-        if not hasattr(source, "factored_graph"):
-            raise ValueError(f"--env {env} states no transition graph of its own (no factored_graph method): give "
-                             f"--graph FILE")
-        return source.factored_graph("transition")
-
-    return with_env(env, env_config, own)
+    own = groups_of(env, env_config)
+    if own is None:
+        raise ValueError(f"--env {env} states no transition graph of its own: give --graph FILE")
+    return own
 
 
 def check_memory(steps: int, probe: Transitions, copies: int = 4) -> None:

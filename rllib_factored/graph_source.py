@@ -9,7 +9,9 @@ A graph arrives as one of:
   ``yaml.safe_load``; a transition graph in it gives every kind (:func:`graph_of_kind`);
 - a graph *kind* of the env (``"policy"``, ``"value"``, ``"transition"``): what the env's
   ``factored_graph(kind)`` returns. Only the driver resolves kinds, where it can make the env; a module is
-  given the graph itself, so that it builds and restores where no env is registered.
+  given the graph itself, so that it builds and restores where no env is registered;
+- ``"discover"`` (:data:`DISCOVER`): the trial finds it from its own first transitions before it builds its
+  module (:mod:`rllib_factored.discover_in_run`).
 
 :func:`graph_path` makes a file name absolute (a tuned example's are relative to the YAML) before the run, so
 that a trial on another node reads the graph the driver checked; :func:`resolve_graph` turns any of the four
@@ -26,10 +28,16 @@ import numpy as np
 
 from rllib_factored.graph import FactoredGraph, TransitionGraph, policy_graph, value_graph
 
+#: The graph value a trial resolves itself, by discovery.
+DISCOVER = "discover"
 #: A string ending so is a graph file (``model_config: {graph: graph.yaml}``); any other string is a graph kind.
 GRAPH_FILE_SUFFIXES = (".yaml", ".yml", ".json")
 #: The env's graph of a kind, or a ValueError where the env has none (the driver's way to an env's graphs).
 EnvGraphs = Callable[[str], FactoredGraph]
+
+
+def is_discover(value) -> bool:
+    return isinstance(value, str) and value == DISCOVER
 
 
 def is_graph_file(value) -> bool:
@@ -58,6 +66,10 @@ def as_graph(value, where: str = "graph", masks: bool = False) -> FactoredGraph:
     if is_graph_file(value):
         raise ValueError(f"{where} is the graph file {value!r}: a module takes the graph itself, as a dict. "
                          f"rllib train and with_factored_model read graph files (FactoredGraph.load reads one)")
+    if is_discover(value):
+        raise ValueError(f"{where} is 'discover', which a trial resolves before it builds its module: run the config "
+                         f"with rllib train or Tune (trainable: rllib_factored.trial.trainable(its algorithm class)), "
+                         f"or discover first (rllib graph discover --out graph.yaml) and give the graph")
     if isinstance(value, str):
         raise ValueError(f"{where} is the graph kind {value!r}: a module takes the graph itself, as a dict. Build "
                          f"model_config with rllib_factored.with_factored_model(config, ...), which resolves kinds of "

@@ -8,7 +8,7 @@ train``).
 
 The keys (see :class:`FactoredModelConfig`; ``docs/reference.md`` lists them): ``graph``, ``value_graph``,
 ``dense``, ``mode``, ``fcnet_hiddens``, ``fcnet_activation``, ``critic``, ``critic_hiddens``, ``action_nvec``,
-``action_constraint``.
+``action_constraint``, ``discover``.
 Keys RLlib adds by itself (PPO's ``vf_share_layers``; DQN's ``double_q``, ``dueling``, ...) pass through;
 anything else is an error that names the key.
 """
@@ -25,6 +25,8 @@ from rllib_factored.graph_source import as_graph
 from rllib_factored.nn import ACTIVATIONS, MODES
 
 CRITICS = ("ordinary", "factored", "none")
+#: The graph kind each graph key of model_config needs.
+KIND_OF_KEY = {"graph": "policy", "value_graph": "value"}
 #: The keys only PPO's module reads, and the one only DQN's does.
 PPO_KEYS, DQN_KEYS = ("critic", "value_graph", "critic_hiddens"), ("action_nvec", "action_constraint")
 
@@ -40,12 +42,48 @@ def _graph(name: str, value) -> FactoredGraph:
     return as_graph(value, name)
 
 
+def _steps(name: str, value) -> int:
+    value = schema.positive_int(name, value)
+    if value < 50:
+        raise ValueError(f"{name} must be at least 50 (discovery holds out a fifth to score on), got {value}")
+    return value
+
+
+def _rate(name: str, value) -> float:
+    value = schema.positive_number(name, value)
+    if not value < 1:
+        raise ValueError(f"{name} is an error rate, below 1, got {value!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class DiscoverSettings:
+    """model_config ``discover``: how a ``graph: discover`` trial finds its graph
+    (:mod:`rllib_factored.discover_in_run`)."""
+
+    steps: int = schema.key(5000, _steps, "random-policy transitions collected before training (they count in "
+                            "the trial's env steps); 5,000 recovers every non-termination edge of Multi-CartPole-4/8 "
+                            "and BitFlip-8 (benchmarks/RESULTS.md, \"Graphs from data\")")
+    alpha: float = schema.key(0.01, _rate, "the family-wise error rate of the edge tests")
+    fit_steps: int = schema.key(3000, schema.positive_int, "the most gradient steps of the discovery's fit")
+    policy: str = schema.key("random", schema.one_of("random"), "the policy that collects them")
+
+    @classmethod
+    def read(cls, value) -> "DiscoverSettings":
+        return schema.read(cls, value, "model_config 'discover'")
+
+
+def _discover(name: str, value) -> DiscoverSettings:
+    return value if isinstance(value, DiscoverSettings) else DiscoverSettings.read(schema.mapping(name, value))
+
+
 @dataclass(frozen=True)
 class FactoredModelConfig:
     graph: Any = schema.key(None, _graph, "the policy graph (PPO) or the Q-function's graph over action "
                             "components (DQN), as a `FactoredGraph` dict; `with_factored_model` and `rllib train` "
                             "accept a graph kind of the env (`\"policy\"`) or a graph file (`graph.yaml`: its "
-                            "policy graph) and resolve it on the driver")
+                            "policy graph) and resolve it on the driver; `discover`: the trial finds it from its "
+                            "own first transitions (`discover` key)")
     value_graph: Any = schema.key(None, _graph, "PPO's factored critic: observation -> one value per reward "
                                   "component (a graph dict; kind `\"value\"` by default where the critic is "
                                   "factored)")
@@ -69,6 +107,9 @@ class FactoredModelConfig:
                                                             "components off their `default` values (RDDL's "
                                                             "max-nondef-actions; resolved from the env's "
                                                             "`action_constraint`)")
+    discover: DiscoverSettings | None = schema.key(None, _discover, "with `graph: discover`: `{steps: 5000, alpha: "
+                                                   "0.01, fit_steps: 3000, policy: random}`, how the trial finds its "
+                                                   "graph before it trains")
 
     @classmethod
     def from_model_config(cls, model_config: Mapping | None, algorithm: str = "") -> "FactoredModelConfig":

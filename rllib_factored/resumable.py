@@ -5,16 +5,15 @@ every ten seconds or more. A run stopped by SIGKILL, or by a SIGTERM that took R
 from an older checkpoint than the trial had written, or from iteration 1. A checkpoint cut off while it was being
 copied to storage looks like any other.
 
-:func:`trainable` makes every checkpoint a trainable class writes end with a manifest (:data:`MANIFEST`: each file
-and its size, and the Tune counters at that iteration); its classes are reachable by name from this module
-(``rllib_factored.resumable.Resumable_PPO``), so an RLlib checkpoint that pickles its algorithm's class loads back.
+:class:`WholeCheckpoints` makes every checkpoint a trainable class writes end with a manifest (:data:`MANIFEST`:
+each file and its size, and the Tune counters at that iteration); :func:`rllib_factored.trial.trainable` gives it
+to every class a trial runs.
 The :class:`NewestCheckpointFirst` callback makes a resumed trial go on from the newest whole checkpoint in its own
 folder, whatever the snapshot says.
 """
 
 from __future__ import annotations
 
-import functools
 import json
 import os
 from pathlib import Path
@@ -26,7 +25,6 @@ from rllib_factored import upstream
 MANIFEST = "rllib_factored_checkpoint.json"
 #: The counters ``Trainable.restore`` reads from a checkpoint's metrics, and RLlib's step count (progress lines).
 COUNTERS = ("training_iteration", "time_total_s", "timesteps_total", "episodes_total", "num_env_steps_sampled_lifetime")
-PREFIX = "Resumable_"
 
 
 def write_manifest(checkpoint_dir, result: dict | None) -> None:
@@ -159,26 +157,3 @@ def _last_logged_iteration(storage) -> int:
         return int(json.loads(next(line for line in reversed(lines) if line.strip())).get("training_iteration", 0))
     except (FileNotFoundError, OSError, StopIteration, ValueError):
         return 0
-
-
-@functools.cache
-def trainable(cls: type) -> type:
-    """``cls`` with :class:`WholeCheckpoints`, named as Tune names it (``PPO``: the trial folders do not
-    change) and found by pickle as ``rllib_factored.resumable.Resumable_<name>``."""
-    if issubclass(cls, WholeCheckpoints):
-        return cls
-    made = type(cls.__name__, (WholeCheckpoints, cls), {"__module__": __name__})
-    made.__qualname__ = PREFIX + cls.__name__
-    return made
-
-
-def __getattr__(name: str):
-    """``Resumable_<run>`` for pickle: the class :func:`trainable` made for ``run:``."""
-    if name.startswith(PREFIX):
-        from rllib_factored import registry
-
-        try:
-            return trainable(registry.algorithm_class(name[len(PREFIX):]))
-        except ValueError:
-            pass
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

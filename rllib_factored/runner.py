@@ -27,7 +27,8 @@ from ray import tune
 from ray.tune import Callback
 
 from rllib_factored import compare, upstream
-from rllib_factored.analysis import save_results
+from rllib_factored.analysis import save_results, shown
+from rllib_factored.discover_in_run import GRAPH_FILE as DISCOVERED_GRAPH
 from rllib_factored.experiment import Experiment
 from rllib_factored.outputs import RunLock, check_folder, check_name
 from rllib_factored.resumable import NewestCheckpointFirst
@@ -338,11 +339,16 @@ class ProgressLines(Callback):
         self._start, self._done, self._base = time.time(), {}, {}
 
     def on_trial_start(self, iteration, trials, trial, **info):
-        point = ", ".join(f"{k}={v}" for k, v in (trial.evaluated_params or {}).items())
+        point = ", ".join(f"{k}={shown(k, v)}" for k, v in (trial.evaluated_params or {}).items())
         print(f"{trial.trial_id} started{': ' + point if point else ''}", flush=True)
         self._base[trial.trial_id] = self._fraction(trial.last_result or {})  # a restored trial starts part-way
 
     def on_trial_result(self, iteration, trials, trial, result, **info):
+        if "discovery/edges" in result:  # the first result of a trial that found its graph (graph: discover)
+            found = (f"found in {result['discovery/seconds']:.0f} s from {int(result['discovery/env_steps']):,} random "
+                     f"transitions" if result["discovery/seconds"] else "read back from its first start")
+            print(f"{trial.trial_id} graph: discover: {int(result['discovery/edges'])} edges, {found}: "
+                  f"{os.path.join(trial.path or '', DISCOVERED_GRAPH)}", flush=True)
         ret = result.get("env_runners", {}).get("episode_return_mean")
         ret = f"{ret:9.3f}" if isinstance(ret, (int, float)) else "        -"
         steps = result.get("num_env_steps_sampled_lifetime", 0)

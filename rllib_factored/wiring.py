@@ -18,14 +18,11 @@ from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 from rllib_factored import registry, schema, upstream
 from rllib_factored.envs.access import action_components, action_constraint, env_graph, env_label, with_env
 from rllib_factored.graph import FactoredGraph
-from rllib_factored.graph_source import resolve_graph
-from rllib_factored.model_config import FactoredModelConfig
+from rllib_factored.discover_in_run import placeholder, wanted_keys
+from rllib_factored.graph_source import DISCOVER, is_discover, resolve_graph
+from rllib_factored.model_config import KIND_OF_KEY, FactoredModelConfig
 from rllib_factored.networks import FactoredQ, critic_network, policy_network
 from rllib_factored.nn import MODES, FactoredMLP
-
-#: The graph kind each graph key of model_config needs.
-KIND_OF_KEY = {"graph": "policy", "value_graph": "value"}
-
 
 def with_factored_model(config, **model_config):
     """Gives ``config`` (an AlgorithmConfig whose ``environment(...)`` is set) the factored model; returns it.
@@ -101,7 +98,7 @@ def resolve_model_config(model_config: Mapping, env, env_config: Mapping, dqn: b
     wanted = {"graph": out.get("graph", "policy")}
     critic = out.get("critic")
     if not dqn and (critic == "factored" or schema.is_search(critic) and "factored" in critic["grid_search"]):
-        wanted["value_graph"] = out.get("value_graph", "value")
+        wanted["value_graph"] = out.get("value_graph", DISCOVER if is_discover(wanted["graph"]) else "value")
     elif "value_graph" in out:
         wanted["value_graph"] = out["value_graph"]
     if dqn:
@@ -152,6 +149,8 @@ def _resolve(key: str, value, env, env_config):
         return with_env(env, env_config, action_constraint) if value is None else value
     if schema.is_search(value):
         return {"grid_search": [_resolve(key, option, env, env_config) for option in value["grid_search"]]}
+    if is_discover(value):  # the trial finds it (rllib_factored.discover_in_run)
+        return value
     if isinstance(value, (str, FactoredGraph)):
         return resolved_graph(value, KIND_OF_KEY[key], env, env_config, f"model_config {key!r}").to_dict()
     return value  # a graph dict: the module checks it where it builds
@@ -172,6 +171,9 @@ def check_model_builds(config, obs_space, action_space) -> None:
     if config.enable_rl_module_and_learner:
         spec = config.rl_module_spec
         factored = spec is not None and registry.is_factored_module(spec.module_class)
+        if factored and wanted_keys(config.model_config):  # checked at the most the trial's discovery can find
+            config = config.copy(copy_frozen=False).rl_module(
+                model_config=placeholder(config.model_config, config.env, config.env_config))
         try:
             module = config.get_rl_module_spec(spaces={"default_policy": (obs_space, action_space)}).build()
         except (IndexError, TypeError, KeyError, AssertionError, RuntimeError, NotImplementedError) as e:
@@ -186,6 +188,9 @@ def check_model_builds(config, obs_space, action_space) -> None:
     model = registry.model_named(config.model.get("custom_model"))
     if model is None:
         return
+    if wanted_keys(config.model.get("custom_model_config") or {}):
+        raise ValueError("model_config graph 'discover' is for the new API stack (RLModules: PPO, DQN, FastDQN); "
+                         "on the old stack, run rllib graph discover --out graph.yaml and give graph: graph.yaml")
     factored = FactoredModelConfig.from_model_config(config.model.get("custom_model_config"), model.kind)
     if model is registry.Q:
         FactoredQ(factored, obs_space, factored.component_sizes(int(action_space.n)))

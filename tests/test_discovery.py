@@ -238,7 +238,7 @@ def test_rllib_graph_discover_writes_a_graph_that_check_then_reads(tmp_path, cap
     assert main(["graph", "check", "--scores", str(tmp_path / "found.json.gz")]) == 2
     assert "needs --graph (a graph file) or --env (its own transition graph)" in capsys.readouterr().err
     assert main(["graph", "check", "--env", "CartPole-v1"]) == 2
-    assert "--env CartPole-v1 states no transition graph of its own" in capsys.readouterr().err
+    assert "--env CartPole-v1 states no transition graph of its own: give --graph FILE" in capsys.readouterr().err
     assert main(["graph", "check", *env, "--graph", str(tmp_path / "none.yaml")]) == 2
     assert "none.yaml' does not exist" in capsys.readouterr().err
 

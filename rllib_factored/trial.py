@@ -1,0 +1,42 @@
+"""The class a trial runs: the algorithm ``run:`` names, with whole checkpoints (:mod:`rllib_factored.resumable`)
+and, for an RLlib algorithm, a graph it may discover before it builds its model
+(:mod:`rllib_factored.discover_in_run`).
+
+:func:`trainable` makes it once per algorithm, named as Tune names the algorithm (``PPO``: the trial folders do
+not change) and found by pickle as ``rllib_factored.trial.Trial_<name>``, so an RLlib checkpoint, which pickles
+its algorithm's class, loads back.
+"""
+
+from __future__ import annotations
+
+import functools
+
+from rllib_factored.discover_in_run import DiscoversGraph
+from rllib_factored.resumable import WholeCheckpoints
+
+PREFIX = "Trial_"
+
+
+@functools.cache
+def trainable(cls: type) -> type:
+    """``cls`` with :class:`WholeCheckpoints` and, for an RLlib Algorithm, :class:`DiscoversGraph`."""
+    from ray.rllib.algorithms.algorithm import Algorithm
+
+    if issubclass(cls, WholeCheckpoints):
+        return cls
+    mixins = (WholeCheckpoints, DiscoversGraph) if issubclass(cls, Algorithm) else (WholeCheckpoints,)
+    made = type(cls.__name__, (*mixins, cls), {"__module__": __name__})
+    made.__qualname__ = PREFIX + cls.__name__
+    return made
+
+
+def __getattr__(name: str):
+    """``Trial_<run>`` for pickle: the class :func:`trainable` made for ``run:``."""
+    if name.startswith(PREFIX):
+        from rllib_factored import registry
+
+        try:
+            return trainable(registry.algorithm_class(name[len(PREFIX):]))
+        except ValueError:
+            pass
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
