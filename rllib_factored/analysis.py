@@ -25,8 +25,10 @@ import pandas as pd
 from rllib_factored import registry, upstream
 from rllib_factored.envs.bitflip import optimal_return
 
-STEPS, RETURN, LOSS, TIME = ("num_env_steps_sampled_lifetime", "env_runners/episode_return_mean", "model_loss_held_out",
+STEPS, RETURN, LOSS, TIME = ("num_env_steps_sampled_lifetime", upstream.EPISODE_RETURN, "model_loss_held_out",
                              "time_total_s")
+#: The greedy evaluation's mean return (``--eval-interval``: RLlib's evaluation env runners, explore off)
+EVAL_RETURN = upstream.EVAL_EPISODE_RETURN
 #: DQN's learner metric, the largest Q value of a train batch: where a diverging Q shows
 Q_MAX = "learners/default_policy/qf_max"
 VARIANT_KEYS = ("experiment", "env_config", "setting", "variant", "mode", "critic")
@@ -37,7 +39,8 @@ NOT_SETTINGS = {"seed", "dense", "mode", "critic", "env_config", "action_nvec", 
 
 def load_experiments(paths: Iterable) -> pd.DataFrame:
     """Columns: experiment, trial, variant, mode, critic, env_config, seed, env_steps, episode_return, model_loss,
-    time_s (the trial's wall time so far), q_max (DQN's largest Q value in a train batch; NaN for the others)."""
+    time_s (the trial's wall time so far), q_max (DQN's largest Q value in a train batch; NaN for the others),
+    eval_return (the greedy evaluation's mean return, where the run evaluated: ``--eval-interval``; else NaN)."""
     from ray.tune import ExperimentAnalysis
 
     frames = []
@@ -61,7 +64,8 @@ def load_experiments(paths: Iterable) -> pd.DataFrame:
                 "env_steps": progress[STEPS].to_numpy(float), "episode_return": progress[RETURN].to_numpy(float),
                 "model_loss": progress[LOSS].to_numpy(float) if LOSS in progress else np.nan,
                 "time_s": progress[TIME].to_numpy(float) if TIME in progress else np.nan,
-                "q_max": progress[Q_MAX].to_numpy(float) if Q_MAX in progress else np.nan}))
+                "q_max": progress[Q_MAX].to_numpy(float) if Q_MAX in progress else np.nan,
+                "eval_return": progress[EVAL_RETURN].to_numpy(float) if EVAL_RETURN in progress else np.nan}))
     if not frames:
         raise ValueError(f"No trial results with {STEPS!r} and {RETURN!r} under {list(map(str, paths))}")
     return pd.concat(frames, ignore_index=True)
@@ -71,7 +75,7 @@ def load_experiments(paths: Iterable) -> pd.DataFrame:
 RESULT_COLUMNS = ("experiment", "trial", "variant", "mode", "critic", "env_config", "seed", "env_steps",
                   "episode_return", "model_loss", "time_s")
 #: Columns a table saved before they existed lacks; read back as NaN (``setting``: as "-").
-OPTIONAL_COLUMNS = ("q_max", "setting")
+OPTIONAL_COLUMNS = ("q_max", "setting", "eval_return")
 
 
 def save_results(df: pd.DataFrame, path) -> Path:

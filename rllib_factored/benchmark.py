@@ -112,10 +112,11 @@ SMOKE_CONFIG = {
 
 
 def experiments(suite: str, preset: str, storage_path: str | None = None, sizes: list[int] | None = None,
-                checkpoint_freq: int | None = None):
+                checkpoint_freq: int | None = None, overrides: dict | None = None):
     """The suite's (or one experiment's) runs at the preset's budget, as rllib_factored.experiment.Experiment
     objects; ``sizes`` keeps only those env sizes of the figures that have several; ``checkpoint_freq`` (given:
-    not None) stands over the preset's and the tuned example's."""
+    not None) stands over the preset's and the tuned example's; ``overrides``: config keys over every
+    experiment's (``--eval-interval``'s)."""
     if suite not in SUITES and suite not in EXPERIMENTS:
         raise ValueError(f"Unknown suite {suite!r}; the suites are {sorted(SUITES)}, the experiments "
                          f"{sorted(EXPERIMENTS)}")
@@ -132,17 +133,17 @@ def experiments(suite: str, preset: str, storage_path: str | None = None, sizes:
     for name in names:
         filename, experiment, figure_sizes, size_key = EXPERIMENTS[name]
         (spec,) = [e for e in load_file(EXAMPLES / filename) if e.name == experiment]
-        overrides: dict = {"seed": {"grid_search": list(range(seeds))}}
+        narrowing: dict = {**(overrides or {}), "seed": {"grid_search": list(range(seeds))}}
         folder = name  # narrowed runs get a folder per choice of sizes, so that they never overwrite each other
         if figure_sizes:
             chosen = sorted(sizes) if sizes else figure_sizes[:1] if preset == "smoke" else figure_sizes
-            overrides["env_config"] = {size_key: {"grid_search": chosen}}
+            narrowing["env_config"] = {size_key: {"grid_search": chosen}}
             folder += "".join(f"-{n}" for n in chosen) if sizes else ""
         if preset != "paper":
-            overrides.update((SMOKE_CONFIG if preset == "smoke" else LOCAL_CONFIG)[spec.run])
+            narrowing.update((SMOKE_CONFIG if preset == "smoke" else LOCAL_CONFIG)[spec.run])
         budget = budgets.get(name, budgets[spec.run]) if budgets else None  # None: the tuned example's own
         stop = {"timesteps_total": budget} if budget else None
-        (narrowed,) = [e for e in load_file(EXAMPLES / filename, overrides=overrides, stop=stop,
+        (narrowed,) = [e for e in load_file(EXAMPLES / filename, overrides=narrowing, stop=stop,
                                             storage_path=storage_path, checkpoint_freq=checkpoint_freq)
                        if e.name == experiment]
         narrowed.name = f"{folder}-{preset}"

@@ -3,6 +3,7 @@
 
     rllib train -f tuned_examples/ant.yaml [--stop JSON] [--config JSON] [--storage-path DIR]
                 [--num-samples N] [--address ADDR] [--resume] [--save DIR] [--max-failures N]
+                [--eval-interval N [--eval-episodes M]] [--checkpoint-freq N [--keep-best K]]
     rllib train --run PPO --env rllib_factored/BitFlip-v0 --config '{"rl_module": "factored"}' --stop '{...}'
     rllib benchmark SUITE|EXPERIMENT --preset smoke|local|long|paper [--sizes N ...] [--storage-path DIR]
                 [--address ADDR] [--resume] [--save DIR]
@@ -20,6 +21,9 @@ Without ``--address`` it attaches to the cluster in ``RAY_ADDRESS`` if set, else
 finished trials stay, unfinished and errored ones go on from their newest whole checkpoint on disk
 (:mod:`rllib_factored.resumable`), or from the start without one; an experiment of the file that had not started yet
 starts. ``--max-failures N`` restarts a trial that fails (its node lost) from its last checkpoint, up to N times.
+``--eval-interval N`` evaluates greedily every N iterations (RLlib's evaluation env runners), ``--keep-best K`` keeps
+a trial's K best checkpoints by that return (else the training return) and the latest; ``rllib evaluate TRIAL
+--best`` plays the best one.
 """
 
 from __future__ import annotations
@@ -55,7 +59,11 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         return 0
     try:
-        experiments = _experiments(args) if args.command == "train" else _benchmark(args)
+        evaluation = _evaluation(args)
+        experiments = _experiments(args, evaluation) if args.command == "train" else _benchmark(args, evaluation)
+        if args.keep_best is not None:
+            for experiment in experiments:
+                experiment.keep_best_checkpoints(args.keep_best)
         non_negative_int("--max-failures", args.max_failures)
         check_outputs(experiments, args.save)
         for experiment in experiments:
@@ -74,7 +82,10 @@ def _evaluate(args) -> int:
 
     try:
         env_config = json_object("--env-config", args.env_config) if args.env_config else None
-        checkpoint = evaluate.check_readable(args.checkpoint)
+        if args.best:
+            best, why = evaluate.best_checkpoint(args.checkpoint)
+            print(why, flush=True)
+        checkpoint = evaluate.check_readable(best if args.best else args.checkpoint)
         positive_int("--episodes", args.episodes)  # before Ray starts, as the other refusals
         ray.init(address=args.address, include_dashboard=False, log_to_driver=False)
         try:
@@ -93,23 +104,51 @@ def _evaluate(args) -> int:
     return 0
 
 
-def _experiments(args) -> list[Experiment]:
+def _evaluation(args) -> dict:
+    """The config keys of ``--eval-interval N --eval-episodes M``: RLlib's evaluation env runners, every N
+    iterations, M episodes, greedy (explore off)."""
+    if args.eval_interval is None:
+        if args.eval_episodes is not None:
+            raise ValueError("--eval-episodes needs --eval-interval N (every how many iterations to evaluate)")
+        return {}
+    return {"evaluation_interval": positive_int("--eval-interval", args.eval_interval),
+            "evaluation_duration": positive_int("--eval-episodes", 10 if args.eval_episodes is None
+                                                else args.eval_episodes),
+            "evaluation_duration_unit": "episodes", "evaluation_config": {"explore": False}}
+
+
+def _with_evaluation(overrides: dict, evaluation: dict, runs: set[str]) -> dict:
+    if evaluation and "FactoredMCTS" in runs:
+        raise ValueError("--eval-interval: FactoredMCTS has no evaluation env runners; its training episodes are "
+                         "its search's own (greedy), and rllib evaluate plays a checkpoint")
+    return {**overrides, **evaluation}
+
+
+def _experiments(args, evaluation: dict) -> list[Experiment]:
     config, stop = json_object("--config", args.config), json_object("--stop", args.stop)
     if args.file:
         if args.run or args.env:
             raise ValueError("give either -f FILE or --run/--env, not both")
+        if evaluation:
+            runs = {e.run for e in load_file(args.file)}
+            config = _with_evaluation(config, evaluation, runs)
         return load_file(args.file, overrides=config, stop=stop, num_samples=args.num_samples,
                          storage_path=args.storage_path, checkpoint_freq=args.checkpoint_freq)
     if not (args.run and args.env):
         raise ValueError("give -f FILE.yaml, or --run ALGORITHM and --env ID")
     name = args.experiment_name or f"{args.run}_{args.env.replace('/', '_')}"
+    config = _with_evaluation(config, evaluation, {args.run})
     return [from_spec(name, {"run": args.run, "env": args.env, "config": config}, stop=stop,
                       num_samples=args.num_samples, storage_path=args.storage_path,
                       checkpoint_freq=args.checkpoint_freq)]
 
 
-def _benchmark(args) -> list[Experiment]:
-    return benchmark_experiments(args.suite, args.preset, args.storage_path, args.sizes, args.checkpoint_freq)
+def _benchmark(args, evaluation: dict) -> list[Experiment]:
+    if evaluation:
+        runs = {e.run for e in benchmark_experiments(args.suite, args.preset, args.storage_path, args.sizes)}
+        evaluation = _with_evaluation({}, evaluation, runs)
+    return benchmark_experiments(args.suite, args.preset, args.storage_path, args.sizes, args.checkpoint_freq,
+                                 overrides=evaluation)
 
 
 SAVE_HELP = ("also write each experiment's curves as DIR/<experiment>.csv.gz (small, tidy; rllib compare reads it "
@@ -119,6 +158,10 @@ CHECKPOINT_HELP = ("checkpoint each trial every N iterations (0: only at the end
                    "so that --resume goes on with a cut-off trial from there; a resumed run keeps the one it began with")
 
 
+EVAL_HELP = ("evaluate every N iterations with RLlib's evaluation env runners, greedy (explore off); rllib compare "
+             "reports it beside the training return, whose policy explores")
+KEEP_BEST_HELP = ("keep only the K best checkpoints by the return (the evaluation's with --eval-interval; needs "
+                  "--checkpoint-freq); rllib evaluate TRIAL --best plays the best")
 FAILURES_HELP = ("restart a trial that fails (its node lost, its process killed) up to N times, from its last "
                  "checkpoint, on whichever node has room (Tune's FailureConfig); default 0")
 
@@ -159,10 +202,16 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--save", type=Path, help=SAVE_HELP)
     bench.add_argument("--checkpoint-freq", type=int, metavar="N", help=CHECKPOINT_HELP + "; default: the preset's")
     bench.add_argument("--max-failures", type=int, default=0, metavar="N", help=FAILURES_HELP)
+    for sub in (train_cmd, bench):
+        sub.add_argument("--eval-interval", type=int, metavar="N", help=EVAL_HELP)
+        sub.add_argument("--eval-episodes", type=int, metavar="M", help="episodes per evaluation (default 10)")
+        sub.add_argument("--keep-best", type=int, metavar="K", help=KEEP_BEST_HELP)
     ev = commands.add_parser("evaluate", help="run a checkpoint's policy for some episodes and print its returns",
                              description="Runs episodes of a checkpoint rllib train wrote (rllib_factored/evaluate.py)")
     ev.add_argument("checkpoint", help="a checkpoint_* folder, or a trial folder (its latest checkpoint)")
     ev.add_argument("--episodes", type=int, default=10)
+    ev.add_argument("--best", action="store_true",
+                    help="a trial folder's best checkpoint by its return (the evaluation's where it evaluated)")
     act = ev.add_mutually_exclusive_group()
     act.add_argument("--greedy", dest="explore", action="store_false", help="the deterministic action (default)")
     act.add_argument("--explore", dest="explore", action="store_true", help="sample actions as in training")

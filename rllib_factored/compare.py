@@ -9,7 +9,8 @@ model loss per reported iteration), so results can be re-checked and re-plotted 
 Per results it prints what ran (trials, seeds, env steps, wall time per trial), each variant's final return
 (mean ± std over seeds, and "factored X ± s vs ordinary Y ± s" where both ran), the paper's sample-efficiency
 figure (the fraction of the ordinary NN's budget at which the factored NN's mean curve first reaches the
-ordinary NN's final mean return, and from which it stays there), and for MCTS the final held-out model loss.
+ordinary NN's final mean return, and from which it stays there), the greedy evaluation's final return where the
+run evaluated (``rllib train --eval-interval``), and for MCTS the final held-out model loss.
 ``--plot`` draws every result's curves in one paper-style figure (a mean line and a ±1 std band per variant);
 ``--plots DIR`` saves one per result (``<name>.png``, MCTS also ``<name>-loss.png``). ``--steps N`` reports, plots
 and saves every result as if its trials had been stopped at N env steps (``analysis.stopped_at``): a ``long``
@@ -68,6 +69,10 @@ def report(df: pd.DataFrame, name: str) -> str:
                      if pd.notna(row["steps_to_stay"]) else ", but ends below it")
         lines.append(f"  {_group(row):<32} ordinary final {row['ordinary_final']:.3f}, factored final "
                      f"{row['factored_final']:.3f}: {when}")
+    if df["eval_return"].notna().any():
+        lines += ["final greedy evaluation return (mean ± std over seeds; the training return above explores):"]
+        lines += [f"  {_group(r):<32} {r['variant']:<9} {_mean(r, '9.3f', '7.3f')}  ({_seeds(r)})"
+                  for _, r in final_returns(df, "eval_return").iterrows()]
     if df["model_loss"].notna().any():
         lines += ["final held-out model loss (mean ± std over seeds):"]
         lines += [f"  {_group(r):<32} {r['variant']:<9} {_mean(r, '.4g', '.2g')}"

@@ -92,6 +92,40 @@ def find_checkpoint(path) -> Path:
     return path
 
 
+def best_checkpoint(trial_folder) -> tuple[Path, str]:
+    """The trial folder's whole checkpoint with the best return at its iteration (its ``result.json``): the greedy
+    evaluation's where the trial evaluated (``--eval-interval``), else the training return; and a line saying
+    which and why."""
+    from rllib_factored.analysis import EVAL_RETURN, RETURN
+
+    folder = Path(trial_folder).expanduser().absolute()
+    whole = resumable.whole_checkpoints(folder) if folder.is_dir() else []
+    if not whole:
+        raise ValueError(f"--best: {str(folder)!r} is not a trial folder with whole checkpoints (rllib train writes "
+                         f"them; --checkpoint-freq N takes one every N iterations)")
+    try:
+        rows = [json.loads(line) for line in (folder / "result.json").read_text().splitlines() if line.strip()]
+    except (OSError, ValueError) as e:
+        raise ValueError(f"--best: {folder / 'result.json'} cannot be read ({type(e).__name__}: {e})") from None
+    flat = {int(r.get("training_iteration", 0)): _flat(r) for r in rows}
+    metric = EVAL_RETURN if any(EVAL_RETURN in f for f in flat.values()) else RETURN
+    scored = [(flat[i][metric], i, path) for i, path, _ in whole
+              if isinstance(flat.get(i, {}).get(metric), (int, float)) and np.isfinite(flat[i][metric])]
+    if not scored:
+        raise ValueError(f"--best: no checkpoint of {str(folder)!r} is at an iteration that reported {metric}")
+    value, iteration, path = max(scored, key=lambda s: (s[0], s[1]))
+    which = "greedy evaluation return" if metric == EVAL_RETURN else "training return"
+    return Path(path), (f"the best of {len(scored)} checkpoints by the {which}: {Path(path).name} (iteration "
+                        f"{iteration}, {value:.3f})")
+
+
+def _flat(row: dict, prefix: str = "") -> dict:
+    out = {}
+    for key, value in row.items():
+        out.update(_flat(value, f"{prefix}{key}/") if isinstance(value, dict) else {f"{prefix}{key}": value})
+    return out
+
+
 def _kind(path: Path) -> str | None:
     if (path / "factored_mcts.pt").is_file():
         return "mcts"

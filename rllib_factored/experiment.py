@@ -41,8 +41,29 @@ class Experiment:
     checkpoint_freq: int = 0
     checkpoint_at_end: bool = True
     keep_checkpoints_num: int | None = None
+    #: keep only the K checkpoints best by the return (the greedy evaluation's where the run evaluates)
+    keep_best: int | None = None
     num_samples: int = 1
     storage_path: str | None = None
+
+    @property
+    def evaluation_interval(self) -> int:
+        """Every how many iterations the trials evaluate greedily (RLlib's evaluation env runners; 0: never)."""
+        return int(getattr(self.config, "evaluation_interval", None) or 0) if not isinstance(self.config, dict) else 0
+
+    def keep_best_checkpoints(self, k: int) -> None:
+        """Keep only the ``k`` checkpoints with the best return (the greedy evaluation's where the trials evaluate,
+        else the training return): they must be taken where that return is reported."""
+        where = f"experiment {self.name!r}: --keep-best"
+        schema.positive_int("--keep-best", k)
+        if not self.checkpoint_freq:
+            raise ValueError(f"{where} needs checkpoints to choose from: give --checkpoint-freq N")
+        every = self.evaluation_interval
+        if every and self.checkpoint_freq % every:
+            raise ValueError(f"{where} scores each checkpoint by the evaluation return, reported every {every} "
+                             f"iterations (--eval-interval), and --checkpoint-freq {self.checkpoint_freq} is not a "
+                             f"multiple of it")
+        self.keep_best = k
 
     @property
     def trainable(self):

@@ -27,7 +27,7 @@ from ray import tune
 from ray.tune import Callback
 
 from rllib_factored import compare, upstream
-from rllib_factored.analysis import save_results, shown
+from rllib_factored.analysis import EVAL_RETURN, RETURN, save_results, shown
 from rllib_factored.discover_in_run import GRAPH_FILE as DISCOVERED_GRAPH
 from rllib_factored.experiment import Experiment
 from rllib_factored.outputs import RunLock, check_folder, check_name
@@ -246,9 +246,7 @@ def train(experiment: Experiment, resume: bool = False, save: Path | None = None
                 name=experiment.name, storage_path=os.path.dirname(path), stop=experiment.stop, verbose=0,
                 failure_config=tune.FailureConfig(max_failures=max_failures),
                 callbacks=[ProgressLines(experiment.stop, len(experiment.trial_configs())), NewestCheckpointFirst()],
-                checkpoint_config=tune.CheckpointConfig(checkpoint_frequency=experiment.checkpoint_freq,
-                                                        checkpoint_at_end=experiment.checkpoint_at_end,
-                                                        num_to_keep=experiment.keep_checkpoints_num)))
+                checkpoint_config=checkpoint_config(experiment)))
     results = tuner.fit()
     for r in results:  # Tune continues a restored trial's progress.csv with other fields, and repeats iterations
         upstream.rewrite_progress_csv(r.path)
@@ -319,6 +317,20 @@ def raised_line(text: str, default: str = "") -> str:
     lines = [line.strip() for line in text.splitlines() if line.strip()]
     raised = [line for line in lines if re.match(r"^[\w.]+(Error|Exception|Interrupt)\b.*:", line)]
     return raised[-1] if raised else f"{default}{lines[-1] if lines else ''}"
+
+
+def checkpoint_config(experiment: Experiment) -> tune.CheckpointConfig:
+    """Tune's checkpoint settings of an experiment: its frequency, and which it keeps (``--keep-best K``: the K
+    best by the greedy evaluation's return where the trials evaluate, else by the training return)."""
+    if experiment.keep_best is None:
+        return tune.CheckpointConfig(checkpoint_frequency=experiment.checkpoint_freq,
+                                     checkpoint_at_end=experiment.checkpoint_at_end,
+                                     num_to_keep=experiment.keep_checkpoints_num)
+    return tune.CheckpointConfig(checkpoint_frequency=experiment.checkpoint_freq,
+                                 checkpoint_at_end=experiment.checkpoint_at_end, num_to_keep=experiment.keep_best,
+                                 checkpoint_score_attribute=upstream.checkpoint_score_key(
+                                     EVAL_RETURN if experiment.evaluation_interval else RETURN),
+                                 checkpoint_score_order="max")
 
 
 #: Stop keys that measure how far a trial has come (a return threshold does not).

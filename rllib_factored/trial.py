@@ -1,6 +1,6 @@
-"""The class a trial runs: the algorithm ``run:`` names, with whole checkpoints (:mod:`rllib_factored.resumable`)
-and, for an RLlib algorithm, a graph it may discover before it builds its model
-(:mod:`rllib_factored.discover_in_run`).
+"""The class a trial runs: the algorithm ``run:`` names, with whole checkpoints (:mod:`rllib_factored.resumable`),
+its returns where Tune can score checkpoints by them, and, for an RLlib algorithm, a graph it may discover before it
+builds its model (:mod:`rllib_factored.discover_in_run`).
 
 :func:`trainable` makes it once per algorithm, named as Tune names the algorithm (``PPO``: the trial folders do
 not change) and found by pickle as ``rllib_factored.trial.Trial_<name>``, so an RLlib checkpoint, which pickles
@@ -11,10 +11,19 @@ from __future__ import annotations
 
 import functools
 
+from rllib_factored import upstream
 from rllib_factored.discover_in_run import DiscoversGraph
 from rllib_factored.resumable import WholeCheckpoints
 
 PREFIX = "Trial_"
+
+
+class ScoredCheckpoints:
+    """Results carry the returns at flat keys, so that Tune keeps the best checkpoints by them (``--keep-best``;
+    :func:`rllib_factored.upstream.checkpoint_score_key`)."""
+
+    def step(self):
+        return upstream.with_checkpoint_scores(super().step(), (upstream.EPISODE_RETURN, upstream.EVAL_EPISODE_RETURN))
 
 
 @functools.cache
@@ -24,7 +33,8 @@ def trainable(cls: type) -> type:
 
     if issubclass(cls, WholeCheckpoints):
         return cls
-    mixins = (WholeCheckpoints, DiscoversGraph) if issubclass(cls, Algorithm) else (WholeCheckpoints,)
+    mixins = (WholeCheckpoints, ScoredCheckpoints, DiscoversGraph) if issubclass(cls, Algorithm) else \
+        (WholeCheckpoints, ScoredCheckpoints)
     made = type(cls.__name__, (*mixins, cls), {"__module__": __name__})
     made.__qualname__ = PREFIX + cls.__name__
     return made

@@ -259,3 +259,29 @@ def apply_finite_gradients(learner, gradients_dict) -> bool:
         for name in optimizer_names:
             learner.get_optimizer(module_id, name).step()
     return True
+
+
+#: RLlib's result keys of the training return (its exploring policy's) and the greedy evaluation's return.
+EPISODE_RETURN, EVAL_EPISODE_RETURN = "env_runners/episode_return_mean", "evaluation/env_runners/episode_return_mean"
+#: Where a result's nested metric is copied, flat, for Tune to score checkpoints by it.
+SCORE_PREFIX = "checkpoint_score/"
+
+
+def checkpoint_score_key(metric: str) -> str:
+    """The result key Tune's ``checkpoint_score_attribute`` must name to score checkpoints by ``metric`` (a nested
+    key such as ``evaluation/env_runners/episode_return_mean``). Tune 2.60's checkpoint manager sorts by a flattened
+    result but first looks the key up in the nested one (``score_attr in checkpoint_result.metrics``), so a nested
+    key never matches and the checkpoints are kept by age, silently: :func:`with_checkpoint_scores` copies each
+    metric to a flat key that does."""
+    return SCORE_PREFIX + metric
+
+
+def with_checkpoint_scores(result: dict, metrics) -> dict:
+    """``result`` with each of ``metrics`` that it holds (nested, "/"-separated) also at its flat score key."""
+    for metric in metrics:
+        value = result
+        for part in metric.split("/"):
+            value = value.get(part) if isinstance(value, dict) else None
+        if isinstance(value, (int, float)):
+            result[checkpoint_score_key(metric)] = value
+    return result

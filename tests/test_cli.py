@@ -223,3 +223,28 @@ def test_a_classic_rllib_tuned_example_trains(tmp_path):
     (trial,) = [p for p in (tmp_path / "cartpole-ppo").iterdir() if p.is_dir() and p.name.startswith("PPO")]
     rows = [json.loads(line) for line in (trial / "result.json").read_text().splitlines()]
     assert [r["training_iteration"] for r in rows] == [1, 2] and rows[-1]["num_env_steps_sampled_lifetime"] >= 512
+
+
+def test_eval_interval_evaluates_greedily_keep_best_keeps_the_best_and_evaluate_best_plays_it(tmp_path):
+    out = rllib("train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
+                "--stop", '{"timesteps_total": 1200}', "--eval-interval", "1", "--eval-episodes", "3",
+                "--checkpoint-freq", "1", "--keep-best", "2",
+                "--config", json.dumps({"env_config": {"n_bits": 3}, "seed": 0, "model_config": {"dense": False},
+                                        "min_sample_timesteps_per_iteration": 200,
+                                        "num_steps_sampled_before_learning_starts": 100}))
+    assert out.returncode == 0, out.stderr[-3000:]
+    (trial,) = [p for p in (tmp_path / "bitflip-dqn").iterdir() if p.is_dir() and p.name.startswith("FastDQN")]
+    results = [json.loads(line) for line in (trial / "result.json").read_text().splitlines()]
+    score = {r["training_iteration"]: r["evaluation"]["env_runners"]["episode_return_mean"] for r in results}
+    assert len(score) == 6 and all(r["evaluation"]["env_runners"]["num_episodes"] == 3 for r in results)
+    # the two best by the evaluation's return stay, and the latest, which Tune always keeps
+    best = sorted(score, key=lambda i: (score[i], i))[-2:]
+    kept = {json.loads((c / "rllib_factored_checkpoint.json").read_text())["counters"]["training_iteration"]
+            for c in trial.glob("checkpoint_*")}
+    assert kept == {*best, max(score)}, (score, kept)
+    assert "final greedy evaluation return (mean ± std over seeds" in out.stdout
+    played = rllib("evaluate", str(trial), "--best", "--episodes", "2")
+    assert played.returncode == 0, played.stderr[-3000:]
+    top = max(kept, key=lambda i: (score[i], i))
+    assert "by the greedy evaluation return: checkpoint_" in played.stdout
+    assert f"(iteration {top}, {score[top]:.3f})" in played.stdout, played.stdout

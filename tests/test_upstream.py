@@ -189,3 +189,27 @@ def test_one_finiteness_test_steps_exactly_as_rllibs_apply_gradients(ray_session
         assert all(torch.equal(a, p) for a, p in zip(before, params))
     finally:
         algo.stop()
+
+
+def test_tunes_checkpoint_manager_orders_by_a_flat_key_only(tmp_path):
+    """Tune 2.60 sorts checkpoints by a flattened result but admits only a key of the nested one: a nested
+    ``checkpoint_score_attribute`` keeps them by age (the newest K), so --keep-best scores a flat copy
+    (upstream.checkpoint_score_key)."""
+    from ray.train import Checkpoint, CheckpointConfig
+    from ray.train._internal.checkpoint_manager import _CheckpointManager
+    from ray.train._internal.session import _TrainingResult
+
+    def kept(attribute: str) -> list[float]:
+        manager = _CheckpointManager(CheckpointConfig(num_to_keep=2, checkpoint_score_attribute=attribute,
+                                                      checkpoint_score_order="max"))
+        for i, score in enumerate([3.0, 1.0, 0.0, 2.0]):
+            folder = tmp_path / attribute.replace("/", "_") / str(i)
+            folder.mkdir(parents=True)
+            metrics = upstream.with_checkpoint_scores({"evaluation": {"env_runners": {"episode_return_mean": score}}},
+                                                      [upstream.EVAL_EPISODE_RETURN])
+            manager.register_checkpoint(_TrainingResult(Checkpoint.from_directory(str(folder)), metrics))
+        return sorted(r.metrics["evaluation"]["env_runners"]["episode_return_mean"]
+                      for r in manager.best_checkpoint_results)
+
+    assert kept(upstream.EVAL_EPISODE_RETURN) == [0.0, 2.0]  # nested: the newest two, whatever their scores
+    assert kept(upstream.checkpoint_score_key(upstream.EVAL_EPISODE_RETURN)) == [2.0, 3.0]  # the best one and the latest
