@@ -8,6 +8,7 @@
     rllib benchmark SUITE|EXPERIMENT --preset smoke|local|long|paper [--sizes N ...] [--storage-path DIR]
                 [--address ADDR] [--resume] [--save DIR]
     rllib compare RESULTS [RESULTS ...] [--plot FILE.png] [--plots DIR] [--save DIR]   (rllib_factored.compare)
+    rllib export CHECKPOINT [--onnx policy.onnx] [--pt2 policy.pt2]                    (rllib_factored.export)
     rllib graph discover --env ID --steps N [--out graph.yaml] | check --env ID --graph graph.yaml --steps N
                                                                                    (rllib_factored.graph_cli)
 
@@ -33,7 +34,7 @@ import os
 import sys
 from pathlib import Path
 
-from rllib_factored import compare, evaluate, graph_cli
+from rllib_factored import compare, evaluate, export, graph_cli
 from rllib_factored.benchmark import EXPERIMENTS, PRESETS, SUITES, experiments as benchmark_experiments
 from rllib_factored.experiment import Experiment, from_spec, load_file
 from rllib_factored.runner import check_outputs, check_resumable, run
@@ -44,6 +45,14 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.command == "evaluate":
         return _evaluate(args)
+    if args.command == "export":
+        try:
+            for path in export.export(args.checkpoint, onnx=args.onnx, pt2=args.pt2):
+                print(f"wrote {path}", flush=True)
+        except ValueError as e:
+            print(f"rllib: error: {e}", file=sys.stderr)
+            return 2
+        return 0
     if args.command == "graph":
         try:
             return graph_cli.main(args)
@@ -220,6 +229,11 @@ def _parser() -> argparse.ArgumentParser:
     ev.add_argument("--seed", type=int, default=0)
     ev.add_argument("--video", type=Path, help="write an MP4 per episode here (pip install 'rllib-factored[video]')")
     ev.add_argument("--address", help="an existing Ray cluster (default: $RAY_ADDRESS, else a local one)")
+    ex = commands.add_parser("export", help="write a checkpoint's acting network as ONNX or a torch.export program",
+                             description="rllib_factored/export.py: PPO's policy network, DQN's greedy action")
+    ex.add_argument("checkpoint", help="a checkpoint_* folder, or a trial folder (its latest checkpoint)")
+    ex.add_argument("--onnx", type=Path, help="write it here as ONNX (pip install 'rllib-factored[export]')")
+    ex.add_argument("--pt2", type=Path, help="write it here as a torch.export program (torch.export.load)")
     compare.add_arguments(commands.add_parser(
         "compare", help="factored vs ordinary: final returns, sample efficiency, model loss, plots",
         description=compare.__doc__.split("\n\n")[0]))

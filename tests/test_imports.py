@@ -22,7 +22,7 @@ LAYERS = [
     ("algorithms", {"rl_modules", "catalog_models", "learners", "fast_dqn", "factored_mcts", "discovery",
                     "discover_in_run"}),
     ("driver", {"trial", "wiring", "classic_keys", "experiment", "benchmark"}),
-    ("results", {"analysis", "plots", "compare", "evaluate", "reference"}),
+    ("results", {"analysis", "plots", "compare", "evaluate", "export", "reference"}),
     ("commands", {"runner", "graph_cli", "cli"}),
     ("package", {""}),
 ]

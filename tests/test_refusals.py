@@ -170,6 +170,12 @@ CLI_CASES = [
 GRAPH = ["graph", "discover", "--env", "rllib_factored/BitFlip-v0", "--steps", "100"]
 
 #: (what is wrong, rllib arguments, the message it must give): ``rllib graph``, refused before it collects
+#: (what is wrong, rllib export arguments, the message it must give)
+EXPORT_CASES = [
+    ("rllib export with no file to write", ["export", "."], "rllib export needs --onnx FILE or --pt2 FILE"),
+    ("rllib export of a folder that holds no checkpoint", ["export", "no/such/trial", "--pt2", "p.pt2"],
+     "no/such/trial' does not exist"),
+]
 GRAPH_CASES = [
     ("discover --out into a folder that does not exist", GRAPH + ["--out", "/no/such/folder/graph.yaml"],
      "--out '/no/such/folder/graph.yaml': the folder '/no/such/folder' does not exist"),
@@ -262,6 +268,15 @@ def test_rllib_train_refuses_before_training(what, given, message, tmp_path, cap
     assert not list(tmp_path.glob("*/*")), "a refused run wrote results"
 
 
+@pytest.mark.parametrize("what, given, message", EXPORT_CASES, ids=[c[0] for c in EXPORT_CASES])
+def test_rllib_export_refuses_before_exporting(what, given, message, tmp_path, capsys):
+    from rllib_factored.cli import main
+
+    code = main(given)
+    assert code == 2 and message in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())
+
+
 @pytest.mark.parametrize("what, given, message", GRAPH_CASES, ids=[c[0] for c in GRAPH_CASES])
 def test_rllib_graph_refuses_before_collecting(what, given, message, capsys):
     from rllib_factored.cli import main
@@ -301,7 +316,7 @@ def render() -> str:
             "list is `tests/test_refusals.py`'s table, rendered by `python tests/test_refusals.py >",
             "docs/refusals.md`, and every row is a test.", "",
             "| input | the error says |", "|---|---|"]
-    rows += [f"| {what} | `{message}` |" for what, _, message in CLI_CASES + GRAPH_CASES + PYTHON_CASES]
+    rows += [f"| {what} | `{message}` |" for what, _, message in CLI_CASES + GRAPH_CASES + EXPORT_CASES + PYTHON_CASES]
     return "\n".join(rows) + "\n"
 
 
