@@ -22,7 +22,7 @@ Without ``--address`` it attaches to the cluster in ``RAY_ADDRESS`` if set, else
 finished trials stay, unfinished and errored ones go on from their newest whole checkpoint on disk
 (:mod:`rllib_factored.resumable`), or from the start without one; an experiment of the file that had not started yet
 starts. ``--max-failures N`` restarts a trial that fails (its node lost) from its last checkpoint, up to N times.
-``--eval-interval N`` evaluates greedily every N iterations (RLlib's evaluation env runners), ``--keep-best K`` keeps
+``--mlflow [URI]`` logs each trial to MLflow too (Tune's MLflowLoggerCallback). ``--eval-interval N`` evaluates greedily every N iterations (RLlib's evaluation env runners), ``--keep-best K`` keeps
 a trial's K best checkpoints by that return (else the training return) and the latest; ``rllib evaluate TRIAL
 --best`` plays the best one.
 """
@@ -37,7 +37,7 @@ from pathlib import Path
 from rllib_factored import compare, evaluate, export, graph_cli
 from rllib_factored.benchmark import EXPERIMENTS, PRESETS, SUITES, experiments as benchmark_experiments
 from rllib_factored.experiment import Experiment, from_spec, load_file
-from rllib_factored.runner import check_outputs, check_resumable, run
+from rllib_factored.runner import check_outputs, check_resumable, mlflow_uri, run
 from rllib_factored.schema import json_object, non_negative_int, positive_int
 
 
@@ -70,9 +70,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         evaluation = _evaluation(args)
         experiments = _experiments(args, evaluation) if args.command == "train" else _benchmark(args, evaluation)
-        if args.keep_best is not None:
-            for experiment in experiments:
+        for experiment in experiments:
+            if args.keep_best is not None:
                 experiment.keep_best_checkpoints(args.keep_best)
+            if args.mlflow is not None:
+                experiment.mlflow = mlflow_uri(args.mlflow, experiment)
         non_negative_int("--max-failures", args.max_failures)
         check_outputs(experiments, args.save)
         for experiment in experiments:
@@ -215,6 +217,9 @@ def _parser() -> argparse.ArgumentParser:
         sub.add_argument("--eval-interval", type=int, metavar="N", help=EVAL_HELP)
         sub.add_argument("--eval-episodes", type=int, metavar="M", help="episodes per evaluation (default 10)")
         sub.add_argument("--keep-best", type=int, metavar="K", help=KEEP_BEST_HELP)
+        sub.add_argument("--mlflow", nargs="?", const="", metavar="URI",
+                         help="also log each trial to MLflow at URI (default: a file store, mlruns/ beside the "
+                              "results); pip install 'rllib-factored[tracking]'")
     ev = commands.add_parser("evaluate", help="run a checkpoint's policy for some episodes and print its returns",
                              description="Runs episodes of a checkpoint rllib train wrote (rllib_factored/evaluate.py)")
     ev.add_argument("checkpoint", help="a checkpoint_* folder, or a trial folder (its latest checkpoint)")

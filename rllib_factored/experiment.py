@@ -43,6 +43,8 @@ class Experiment:
     keep_checkpoints_num: int | None = None
     #: keep only the K checkpoints best by the return (the greedy evaluation's where the run evaluates)
     keep_best: int | None = None
+    #: log every trial's results to this MLflow tracking URI too (``--mlflow``)
+    mlflow: str | None = None
     num_samples: int = 1
     storage_path: str | None = None
 

@@ -224,6 +224,32 @@ def check_resumable(experiments: list[Experiment]) -> None:
                                                           for e in experiments))
 
 
+def tracking(experiment: Experiment) -> list:
+    """Tune's MLflow logger where the experiment asks for it (``--mlflow``): each trial one MLflow run, its config
+    as params and every result's numbers as metrics, in the MLflow experiment of the same name."""
+    if experiment.mlflow is None:
+        return []
+    from ray.air.integrations.mlflow import MLflowLoggerCallback
+
+    return [MLflowLoggerCallback(tracking_uri=experiment.mlflow, experiment_name=experiment.name)]
+
+
+def mlflow_uri(value: str, experiment: Experiment) -> str:
+    """``--mlflow``'s tracking URI: as given, or (``--mlflow`` alone) an SQLite store beside the run's results
+    (``mlflow.db``; MLflow 3 refuses its old file store)."""
+    try:
+        import mlflow  # noqa: F401
+        if not value:
+            import alembic  # noqa: F401  (MLflow's SQLite store)
+            import sqlalchemy  # noqa: F401
+    except ImportError as e:
+        raise ValueError(f"--mlflow needs MLflow and, for its local SQLite store, SQLAlchemy and Alembic ({e}): "
+                         f"pip install 'rllib-factored[tracking]'") from None
+    if value:
+        return value
+    return f"sqlite:///{Path(os.path.dirname(run_path(experiment)), 'mlflow.db')}"
+
+
 def run_path(experiment: Experiment) -> str:
     """Where Tune writes the experiment's run: ``<storage path>/<name>``."""
     return os.path.join(os.path.abspath(experiment.storage_path or os.path.expanduser("~/ray_results")),
@@ -245,7 +271,8 @@ def train(experiment: Experiment, resume: bool = False, save: Path | None = None
             run_config=tune.RunConfig(
                 name=experiment.name, storage_path=os.path.dirname(path), stop=experiment.stop, verbose=0,
                 failure_config=tune.FailureConfig(max_failures=max_failures),
-                callbacks=[ProgressLines(experiment.stop, len(experiment.trial_configs())), NewestCheckpointFirst()],
+                callbacks=[ProgressLines(experiment.stop, len(experiment.trial_configs())), NewestCheckpointFirst(),
+                           *tracking(experiment)],
                 checkpoint_config=checkpoint_config(experiment)))
     results = tuner.fit()
     for r in results:  # Tune continues a restored trial's progress.csv with other fields, and repeats iterations

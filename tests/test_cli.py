@@ -248,3 +248,28 @@ def test_eval_interval_evaluates_greedily_keep_best_keeps_the_best_and_evaluate_
     top = max(kept, key=lambda i: (score[i], i))
     assert "by the greedy evaluation return: checkpoint_" in played.stdout
     assert f"(iteration {top}, {score[top]:.3f})" in played.stdout, played.stdout
+
+
+def test_mlflow_logs_each_trial_with_its_return_curve(tmp_path):
+    from mlflow.tracking import MlflowClient
+
+    out = rllib("train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
+                "--stop", '{"timesteps_total": 600}', "--mlflow",
+                "--config", json.dumps({"env_config": {"n_bits": 3}, "seed": {"grid_search": [0, 1]},
+                                        "model_config": {"dense": False}, "min_sample_timesteps_per_iteration": 200,
+                                        "num_steps_sampled_before_learning_starts": 100}))
+    assert out.returncode == 0, out.stderr[-3000:]
+    client = MlflowClient(f"sqlite:///{tmp_path / 'mlflow.db'}")  # --mlflow alone: a store beside the results
+    runs = client.search_runs([client.get_experiment_by_name("bitflip-dqn").experiment_id])
+    assert len(runs) == 2
+    curves = {}
+    for trial in (tmp_path / "bitflip-dqn").iterdir():
+        if trial.is_dir() and trial.name.startswith("FastDQN"):
+            results = [json.loads(line) for line in (trial / "result.json").read_text().splitlines()]
+            curves[results[0]["trial_id"]] = [r["env_runners"]["episode_return_mean"] for r in results]
+    for run in runs:
+        history = client.get_metric_history(run.info.run_id, "env_runners/episode_return_mean")
+        assert [m.step for m in history] == [1, 2, 3]
+        (curve,) = [c for trial_id, c in curves.items() if run.data.tags["trial_name"].endswith(trial_id)]
+        assert [m.value for m in history] == pytest.approx(curve)
+        assert run.data.params["seed"] in ("0", "1")
