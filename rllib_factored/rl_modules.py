@@ -31,13 +31,20 @@ class _MatchingState:
 
     RLlib's ``TorchRLModule.set_state`` loads with ``strict=False`` (an inference-only module receives the
     learner's full state) and complains about missing keys only for inference-only modules. Here every key the
-    module has must be in the state, and the only extra keys allowed are the non-inference attributes (the
-    critic, the target network) that this module does not hold.
+    module has must be in the state, but for one case RLlib makes itself: an inference-only state (the learner's
+    weights without its critic or target network, which is what an env runner is sent) into a full module, which a
+    user's ``MultiRLModuleSpec`` gives every env runner; the state then holds none of those attributes and the
+    module does not use them there. The only extra keys allowed are the non-inference attributes that this module
+    does not hold.
     """
 
     def set_state(self, state) -> None:
         missing, unexpected = self.load_state_dict(convert_to_torch_tensor(state), strict=False)
-        extra = [k for k in unexpected if k.split(".")[0] not in self.get_non_inference_attributes()]
+        non_inference = set(self.get_non_inference_attributes())
+        if missing and all(k.split(".")[0] in non_inference for k in missing) and \
+                not any(k.split(".")[0] in non_inference for k in state):
+            missing = []  # an inference-only state: RLlib's own, to an env runner's full module
+        extra = [k for k in unexpected if k.split(".")[0] not in non_inference]
         if missing or extra:
             raise ValueError(f"{type(self).__name__}: the state does not fit this module (another mode, graph or "
                              f"network?): missing {sorted(missing)[:6]}, unexpected {sorted(extra)[:6]}")

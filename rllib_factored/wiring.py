@@ -19,7 +19,7 @@ from rllib_factored import registry, schema, upstream
 from rllib_factored.envs.access import action_components, action_constraint, env_graph, env_label, with_env
 from rllib_factored.graph import FactoredGraph
 from rllib_factored.discover_in_run import placeholder, wanted_keys
-from rllib_factored.graph_source import DISCOVER, is_discover, resolve_graph
+from rllib_factored.graph_source import DISCOVER, is_discover, is_graph_file, resolve_graph
 from rllib_factored.model_config import KIND_OF_KEY, FactoredModelConfig
 from rllib_factored.networks import FactoredQ, critic_network, policy_network
 from rllib_factored.nn import MODES, FactoredMLP
@@ -33,7 +33,8 @@ def with_factored_model(config, **model_config):
     stack: ``config.training(model={"custom_model": "factored_policy" | "factored_q", "custom_model_config":
     ...})``. ``model_config`` takes the keys of :class:`FactoredModelConfig`, with ``graph`` / ``value_graph``
     as graph kinds of the env, graph files or dicts, resolved here; where ``env_config`` holds a Tune search,
-    per trial (by Tune, on the driver). ``critic: none`` needs PPO's ``use_critic=False`` and vice versa.
+    per trial (by Tune, on the driver). On a multi-agent config they may map each policy to its own graph (a
+    MultiRLModuleSpec, a module per policy). ``critic: none`` needs PPO's ``use_critic=False`` and vice versa.
     """
     if config.env is None:
         raise ValueError("with_factored_model needs an algorithm config whose environment(...) is set")
@@ -42,6 +43,9 @@ def with_factored_model(config, **model_config):
         critic, _ = critic_setting(model_config.get("critic"), config.use_critic)
         if critic is not None:
             model_config = {**model_config, "critic": critic}
+    per_policy = per_policy_graphs(config, model_config)
+    if per_policy is not None:
+        return _with_module_per_policy(config, model, model_config, per_policy)
     resolved = resolve_model_config(model_config, config.env, config.env_config, model is registry.Q)
     if not config.enable_rl_module_and_learner:
         return config.training(model={"custom_model": model.catalog_name, "custom_model_config": resolved})
@@ -49,6 +53,50 @@ def with_factored_model(config, **model_config):
         use_learner(config, registry.load(model.learner))
     return config.rl_module(rl_module_spec=RLModuleSpec(module_class=registry.load(model.module)),
                             model_config=resolved)
+
+
+def per_policy_graphs(config, model_config: Mapping) -> dict | None:
+    """``{policy: {graph key: value}}`` where ``graph`` (or ``value_graph``) maps a multi-agent config's policies to
+    their own graphs; None where one graph serves every policy."""
+    keyed = {key: value for key in ("graph", "value_graph")
+             if isinstance(value := model_config.get(key), Mapping) and "parents" not in value
+             and "grid_search" not in value}
+    if not keyed:
+        return None
+    policies = set(config.policies or ()) if config.is_multi_agent else set()
+    for key, value in keyed.items():
+        if set(value) != policies:
+            raise ValueError(f"model_config {key!r} maps {sorted(map(str, value))} to graphs, and the config's "
+                             f"policies are {sorted(policies) or 'none (not multi-agent: config.multi_agent(...))'}"
+                             f": give one graph per policy")
+    return {policy: {key: value[policy] for key, value in keyed.items()} for policy in sorted(policies)}
+
+
+def _with_module_per_policy(config, model, model_config: Mapping, graphs: dict):
+    """A multi-agent config with each policy's own factored module: RLlib's MultiRLModuleSpec, a spec per policy
+    with that policy's graphs (dicts or files: a multi-agent env's kinds are not resolved)."""
+    from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
+
+    if not config.enable_rl_module_and_learner:
+        raise ValueError("a graph per policy is for the new API stack (a MultiRLModuleSpec); on the old stack give "
+                         "each policy's model in config.multi_agent(policies=...)")
+    if model is registry.Q:
+        raise ValueError("a graph per policy is for PPO-like algorithms here: a multi-agent DQN's action components "
+                         "are not resolved per policy yet")
+    schema.check_keys(FactoredModelConfig, model_config, "model_config", extra=upstream.rllib_model_config_keys())
+    specs = {}
+    for policy, own in graphs.items():
+        resolved = dict(model_config)
+        for key, value in own.items():
+            where = f"model_config {key!r} of policy {policy!r}"
+            if isinstance(value, str) and not is_graph_file(value):
+                raise ValueError(f"{where} is the graph kind {value!r}: a multi-agent env's kinds are not resolved, "
+                                 f"give the policy's graph (a dict, a FactoredGraph or a graph file)")
+            resolved[key] = resolve_graph(value, KIND_OF_KEY[key], where).to_dict()
+        specs[policy] = RLModuleSpec(module_class=registry.load(model.module), model_config=resolved)
+    if model.learner is not None:
+        use_learner(config, registry.load(model.learner))
+    return config.rl_module(rl_module_spec=MultiRLModuleSpec(rl_module_specs=specs))
 
 
 def use_learner(config, learner) -> None:
