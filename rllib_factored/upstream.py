@@ -279,9 +279,11 @@ def checkpoint_score_key(metric: str) -> str:
 def with_checkpoint_scores(result: dict, metrics) -> dict:
     """``result`` with each of ``metrics`` that it holds (nested, "/"-separated) also at its flat score key."""
     for metric in metrics:
-        value = result
-        for part in metric.split("/"):
-            value = value.get(part) if isinstance(value, dict) else None
+        value = result.get(metric)  # a trainable of this library's own reports it flat (FactoredMCTS)
+        if value is None:
+            value = result
+            for part in metric.split("/"):
+                value = value.get(part) if isinstance(value, dict) else None
         if isinstance(value, (int, float)):
             result[checkpoint_score_key(metric)] = value
     return result
