@@ -216,7 +216,7 @@ def test_tunes_checkpoint_manager_orders_by_a_flat_key_only(tmp_path):
 
 
 def test_checkpoint_scores_are_copied_flat_from_nested_and_flat_results():
-    key = upstream.checkpoint_score_key(upstream.EPISODE_RETURN)
-    assert upstream.with_checkpoint_scores({"env_runners": {"episode_return_mean": 2.0}}, [upstream.EPISODE_RETURN])[key] == 2.0
-    assert upstream.with_checkpoint_scores({upstream.EPISODE_RETURN: 3.0}, [upstream.EPISODE_RETURN])[key] == 3.0  # MCTS
-    assert key not in upstream.with_checkpoint_scores({"env_runners": {}}, [upstream.EPISODE_RETURN])
+    key, metrics = upstream.checkpoint_score_key(upstream.EPISODE_RETURN), [upstream.EPISODE_RETURN]
+    assert upstream.with_checkpoint_scores({"env_runners": {"episode_return_mean": 2.0}}, metrics)[key] == 2.0
+    assert upstream.with_checkpoint_scores({upstream.EPISODE_RETURN: 3.0}, metrics)[key] == 3.0  # FactoredMCTS's
+    assert key not in upstream.with_checkpoint_scores({"env_runners": {}}, metrics)
