@@ -90,8 +90,7 @@ PRESETS = {
     "local": ({"FactoredMCTS": 5000, "FastDQN": 20000, "PPO": 200000, "mcts-taxi": 15000, "mcts-cartpole-8": 800,
                "dqn-bitflip-large": None, "dqn-bitflip-large-ordinary": None, "dqn-multi-cartpole-16": None,
                "dqn-bitflip-large-branching": None, "dqn-multi-cartpole-16-branching": None,
-               **dict.fromkeys(["rddl-dqn", "rddl-dqn-ordinary", "rddl-dqn-game-of-life", "rddl-dqn-game-of-life-ordinary",
-                                "rddl-dqn-large", "rddl-ppo"])}, 5),
+               **dict.fromkeys(SUITES["rddl"])}, 5),
     "paper": (None, 5),
 }
 # local, but PPO long enough to decide Fig. 5a-c, and Factored MCTS at ten times the local budget (block-wise

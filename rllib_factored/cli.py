@@ -22,9 +22,9 @@ Without ``--address`` it attaches to the cluster in ``RAY_ADDRESS`` if set, else
 finished trials stay, unfinished and errored ones go on from their newest whole checkpoint on disk
 (:mod:`rllib_factored.resumable`), or from the start without one; an experiment of the file that had not started yet
 starts. ``--max-failures N`` restarts a trial that fails (its node lost) from its last checkpoint, up to N times.
-``--mlflow [URI]`` logs each trial to MLflow too (Tune's MLflowLoggerCallback). ``--eval-interval N`` evaluates greedily every N iterations (RLlib's evaluation env runners), ``--keep-best K`` keeps
-a trial's K best checkpoints by that return (else the training return) and the latest; ``rllib evaluate TRIAL
---best`` plays the best one.
+``--mlflow [URI]`` logs each trial to MLflow too (Tune's MLflowLoggerCallback). ``--eval-interval N`` evaluates
+greedily every N iterations (RLlib's evaluation env runners), ``--keep-best K`` keeps a trial's K best checkpoints
+by that return (else the training return) and the latest; ``rllib evaluate TRIAL --best`` plays the best one.
 """
 
 from __future__ import annotations
