@@ -22,6 +22,8 @@ Without ``--address`` it attaches to the cluster in ``RAY_ADDRESS`` if set, else
 finished trials stay, unfinished and errored ones go on from their newest whole checkpoint on disk
 (:mod:`rllib_factored.resumable`), or from the start without one; an experiment of the file that had not started yet
 starts. ``--max-failures N`` restarts a trial that fails (its node lost) from its last checkpoint, up to N times.
+``--scheduler asha|median|pbt [--metric KEY] [--mode max|min]`` schedules the trials with Tune's own schedulers
+(:mod:`rllib_factored.schedulers`), ``--max-concurrent-trials N`` runs at most N at once.
 ``--mlflow [URI]`` logs each trial to MLflow too (Tune's MLflowLoggerCallback). ``--eval-interval N`` evaluates
 greedily every N iterations (RLlib's evaluation env runners), ``--keep-best K`` keeps a trial's K best checkpoints
 by that return (else the training return) and the latest; ``rllib evaluate TRIAL --best`` plays the best one.
@@ -34,7 +36,7 @@ import os
 import sys
 from pathlib import Path
 
-from rllib_factored import compare, evaluate, export, graph_cli
+from rllib_factored import compare, evaluate, export, graph_cli, schedulers
 from rllib_factored.benchmark import EXPERIMENTS, PRESETS, SUITES, experiments as benchmark_experiments
 from rllib_factored.experiment import Experiment, from_spec, load_file
 from rllib_factored.runner import check_outputs, check_resumable, mlflow_uri, run
@@ -75,6 +77,12 @@ def main(argv: list[str] | None = None) -> int:
                 experiment.keep_best_checkpoints(args.keep_best)
             if args.mlflow is not None:
                 experiment.mlflow = mlflow_uri(args.mlflow, experiment)
+            if args.scheduler is not None:
+                experiment.scheduler = schedulers.scheduler(args.scheduler, experiment, args.metric, args.mode)
+            elif args.metric is not None or args.mode != "max":
+                raise ValueError("--metric and --mode are for --scheduler's decisions: give --scheduler")
+            if args.max_concurrent_trials is not None:
+                experiment.max_concurrent_trials = positive_int("--max-concurrent-trials", args.max_concurrent_trials)
         non_negative_int("--max-failures", args.max_failures)
         check_outputs(experiments, args.save)
         for experiment in experiments:
@@ -217,6 +225,12 @@ def _parser() -> argparse.ArgumentParser:
         sub.add_argument("--eval-interval", type=int, metavar="N", help=EVAL_HELP)
         sub.add_argument("--eval-episodes", type=int, metavar="M", help="episodes per evaluation (default 10)")
         sub.add_argument("--keep-best", type=int, metavar="K", help=KEEP_BEST_HELP)
+        sub.add_argument("--scheduler", choices=schedulers.SCHEDULERS,
+                         help="Tune's ASHA, median stopping rule or population-based training over the trials "
+                              "(rllib_factored/schedulers.py)")
+        sub.add_argument("--metric", help="the result key the scheduler decides by (default: the return)")
+        sub.add_argument("--mode", choices=("max", "min"), default="max")
+        sub.add_argument("--max-concurrent-trials", type=int, metavar="N", help="run at most N trials at once")
         sub.add_argument("--mlflow", nargs="?", const="", metavar="URI",
                          help="also log each trial to MLflow at URI (default: a file store, mlruns/ beside the "
                               "results); pip install 'rllib-factored[tracking]'")

@@ -61,7 +61,7 @@ def run(experiments: list[Experiment], address: str | None = None, resume: bool 
                         raise
                     print(f"rllib: error: experiment {experiment.name!r}: {e}", file=sys.stderr)
                     return 1  # after training began: a failed run, not a refusal (2)
-                stopped = unfinished(results, interruption)
+                stopped = unfinished(results, interruption, experiment.scheduler is not None)
                 if interruption.poll():
                     print(f"rllib: interrupted{interruption.by()}: {len(stopped)} trial(s) of {experiment.name!r} did "
                           f"not finish; go on with the same command and --resume", file=sys.stderr)
@@ -267,7 +267,8 @@ def train(experiment: Experiment, resume: bool = False, save: Path | None = None
     else:
         tuner = tune.Tuner(
             experiment.trainable, param_space=experiment.config,
-            tune_config=tune.TuneConfig(num_samples=experiment.num_samples),
+            tune_config=tune.TuneConfig(num_samples=experiment.num_samples, scheduler=experiment.scheduler,
+                                        max_concurrent_trials=experiment.max_concurrent_trials),
             run_config=tune.RunConfig(
                 name=experiment.name, storage_path=os.path.dirname(path), stop=experiment.stop, verbose=0,
                 failure_config=tune.FailureConfig(max_failures=max_failures),
@@ -277,7 +278,7 @@ def train(experiment: Experiment, resume: bool = False, save: Path | None = None
     results = tuner.fit()
     for r in results:  # Tune continues a restored trial's progress.csv with other fields, and repeats iterations
         upstream.rewrite_progress_csv(r.path)
-    left_out = unfinished(results, interruption)
+    left_out = unfinished(results, interruption, experiment.scheduler is not None)
     errors = [r for r in results if r.error and (r.metrics or {}).get("trial_id", "") not in left_out]
     if left_out:
         print(f"{experiment.name}: {len(results)} trial(s): {len(results) - len(left_out) - len(errors)} finished, "
@@ -322,11 +323,14 @@ def restarted_trials(results) -> dict[str, str]:
     return out
 
 
-def unfinished(results, interruption: Interruption | None = None) -> set[str]:
+def unfinished(results, interruption: Interruption | None = None, early_stopping: bool = False) -> set[str]:
     """The trial ids (``analysis``'s ``trial`` column) of the trials an interruption stopped: not done, and no
     error, or any error after a signal (a SIGTERM to the process group ends Ray's workers too: ``--resume`` goes on
-    with them). A trial that never started has no id and no rows."""
+    with them). A trial that never started has no id and no rows. With ``early_stopping`` (a scheduler that stops
+    trials: ``--scheduler``) a trial that ended short without a signal was stopped by it, not interrupted."""
     signalled = interruption is not None and interruption.poll() is not None
+    if early_stopping and not signalled:
+        return set()
     return {(r.metrics or {}).get("trial_id", "") for r in results
             if (r.error is None or signalled) and not (r.metrics or {}).get("done")}
 

@@ -273,3 +273,32 @@ def test_mlflow_logs_each_trial_with_its_return_curve(tmp_path):
         (curve,) = [c for trial_id, c in curves.items() if run.data.tags["trial_name"].endswith(trial_id)]
         assert [m.value for m in history] == pytest.approx(curve)
         assert run.data.params["seed"] in ("0", "1")
+
+
+TINY_DQN = {"env_config": {"n_bits": 3}, "seed": 0, "model_config": {"dense": False, "fcnet_hiddens": [16]},
+            "min_sample_timesteps_per_iteration": 200, "num_steps_sampled_before_learning_starts": 100}
+
+
+def test_asha_stops_trials_early_and_the_run_reports_them(tmp_path):
+    out = rllib("train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
+                "--stop", '{"timesteps_total": 1600}', "--scheduler", "asha", "--max-concurrent-trials", "2",
+                "--config", json.dumps({**TINY_DQN, "lr": {"grid_search": [1e-5, 1e-4, 1e-3, 3e-2]}}))
+    assert out.returncode == 0, out.stderr[-3000:]
+    steps = []
+    for trial in (tmp_path / "bitflip-dqn").iterdir():
+        if trial.is_dir() and trial.name.startswith("FastDQN"):
+            last = json.loads((trial / "result.json").read_text().splitlines()[-1])
+            steps.append(last["num_env_steps_sampled_lifetime"])
+    assert len(steps) == 4 and min(steps) < 1600 and max(steps) == 1600, steps  # some stopped at a rung
+    assert "4 trial(s), 0 failed" in out.stdout and "interrupted" not in out.stderr
+
+
+def test_pbt_copies_a_better_trials_weights_into_a_worse_one(tmp_path):
+    out = rllib("train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
+                "--stop", '{"timesteps_total": 2400}', "--scheduler", "pbt",
+                "--config", json.dumps({**TINY_DQN, "lr": {"grid_search": [1e-4, 3e-2]}}))
+    assert out.returncode == 0, out.stderr[-3000:]
+    exploits = (tmp_path / "bitflip-dqn" / "pbt_global.txt").read_text().splitlines()
+    assert exploits, "PBT exploited no trial"
+    target, source = json.loads(exploits[0])[:2]  # a trial restored from another's checkpoint, and went on
+    assert target != source and "2 trial(s), 0 failed" in out.stdout

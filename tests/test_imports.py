@@ -21,7 +21,7 @@ LAYERS = [
     ("models", {"model_config", "networks", "transitions", "transition_model", "uct"}),
     ("algorithms", {"rl_modules", "catalog_models", "learners", "fast_dqn", "factored_mcts", "discovery",
                     "discover_in_run"}),
-    ("driver", {"trial", "wiring", "classic_keys", "experiment", "benchmark"}),
+    ("driver", {"trial", "schedulers", "wiring", "classic_keys", "experiment", "benchmark"}),
     ("results", {"analysis", "plots", "compare", "evaluate", "export", "reference"}),
     ("commands", {"runner", "graph_cli", "cli"}),
     ("package", {""}),
