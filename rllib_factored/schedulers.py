@@ -16,11 +16,12 @@ Each is Tune's own class (ASHAScheduler, MedianStoppingRule, PopulationBasedTrai
 from __future__ import annotations
 
 from rllib_factored import upstream
+from rllib_factored.graph_source import is_discover
 from rllib_factored.experiment import Experiment
 
 SCHEDULERS = ("asha", "median", "pbt")
 #: model_config keys that change the network: PBT cannot copy weights between trials that differ in them
-NETWORK_KEYS = ("graph", "value_graph", "dense", "mode", "fcnet_hiddens", "critic", "critic_hiddens", "discover")
+NETWORK_KEYS = ("graph", "value_graph", "dense", "mode", "fcnet_hiddens", "critic", "critic_hiddens")
 
 
 def metric_of(experiment: Experiment, metric: str | None) -> str:
@@ -77,6 +78,10 @@ def mutations(experiment: Experiment) -> dict:
     if varying:
         raise ValueError(f"{where} copies weights between trials, and model_config {varying[0]!r} varies over the "
                          f"grid: the trials' networks differ. Run one experiment per network, or use asha or median")
+    if any(is_discover(model_config.get(k)) for k in ("graph", "value_graph")):
+        raise ValueError(f"{where} copies weights between trials, and with graph: discover each trial finds its own "
+                         f"graph, so their networks may differ: discover once (rllib graph discover --out) and give "
+                         f"the file, or use asha or median")
     if not out:
         raise ValueError(f"{where} mutates the grid-searched config keys, and the grid searches none but the seed "
                          f"(give e.g. lr: {{grid_search: [0.0001, 0.001]}})")

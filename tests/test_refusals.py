@@ -60,6 +60,9 @@ CLI_CASES = [
                     "model_config": {"dense": {"grid_search": [False, True]}}})
      + ["--scheduler", "pbt", "--stop", '{"timesteps_total": 1000}'],
      "model_config 'dense' varies over the grid: the trials' networks differ"),
+    ("--scheduler pbt over trials that each discover their graph",
+     BITS + config({"lr": {"grid_search": [1e-4, 1e-3]}, "rl_module": "factored", "model_config": {"graph": "discover"}})
+     + ["--scheduler", "pbt", "--stop", '{"timesteps_total": 1000}'], "with graph: discover each trial finds its own"),
     ("--scheduler pbt with nothing to mutate", BITS + ["--scheduler", "pbt", "--stop", '{"timesteps_total": 1000}'],
      "mutates the grid-searched config keys, and the grid searches none but the seed"),
     ("--scheduler with no budget to schedule against",
