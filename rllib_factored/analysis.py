@@ -213,9 +213,10 @@ def trial_settings(configs: dict[str, dict]) -> dict[str, str]:
 
 
 def shown(key: str, value):
-    """A config value as a report names it: a graph dict (a kind or file resolved on the driver) by its edges."""
+    """A config value as a report names it: a graph dict (a kind, a file or a dict, resolved on the driver) as
+    ``<graph>``, one value however its edges differ with the env, beside ``discover``."""
     if key.rsplit("/", 1)[-1] in ("graph", "value_graph") and isinstance(value, dict) and "parents" in value:
-        return f"<{sum(map(len, value['parents'].values()))} edges>"
+        return "<graph>"
     return value
 
 

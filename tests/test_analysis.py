@@ -103,14 +103,16 @@ def test_a_grid_over_a_setting_is_reported_per_setting_and_seeds_count_only_the_
     assert finals[["setting", "mean", "count"]].values.tolist() == [["lr=0.001", 1.5, 2], ["lr=0.01", 5.5, 2]]
 
 
-def test_a_grid_over_graphs_names_a_resolved_graph_by_its_edges_and_derived_keys_are_no_setting():
+def test_a_grid_over_graphs_names_a_resolved_graph_as_one_value_and_derived_keys_are_no_setting():
     from rllib_factored.analysis import trial_settings
 
     graph = {"inputs": {"x": [0], "y": [1]}, "outputs": {"a": [0], "b": [1]}, "parents": {"a": ["x"], "b": ["x", "y"]}}
     configs = {"given": {"seed": 0, "_model_config": {"graph": graph, "action_nvec": [2, 2]}},
                "found": {"seed": 0, "_model_config": {"graph": "discover", "action_nvec": [2, 2, 2]}}}
-    assert trial_settings(configs) == {"given": "model_config.graph='<3 edges>'",
+    assert trial_settings(configs) == {"given": "model_config.graph='<graph>'",
                                        "found": "model_config.graph='discover'"}
+    other = {"seed": 0, "_model_config": {"graph": {**graph, "parents": {"a": ["y"], "b": ["y"]}}}}
+    assert set(trial_settings({"given": configs["given"], "other": other}).values()) == {"-"}  # by env size
 
 
 def test_curves_efficiency_and_final_returns(experiments, tmp_path):

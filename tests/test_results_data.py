@@ -47,9 +47,12 @@ QUOTED = {
     "dqn-multi-cartpole-16-local": ("## Beyond the paper: large joint actions", 1),
     "dqn-bitflip-branching-8-local": ("## Beyond the paper: action branching", 2),
     "dqn-multi-cartpole-branching-4-8-local": ("## Beyond the paper: action branching", 1),
+    "dqn-bitflip-large-branching-16-32-local": ("## Beyond the paper: action branching", 2),
     "rddl-dqn-local": ("## Beyond the paper: planning domains (RDDL)", 1),
     "rddl-dqn-ordinary-local": ("## Beyond the paper: planning domains (RDDL)", 1),
     "rddl-ppo-local": ("## Beyond the paper: planning domains (RDDL)", 1),
+    "rddl-dqn-game-of-life-local": ("## Beyond the paper: planning domains (RDDL)", 1),
+    "rddl-dqn-game-of-life-ordinary-local": ("## Beyond the paper: planning domains (RDDL)", 1),
 }
 
 # curves file -> the (env steps, decimals) at which its QUOTED section quotes every trial's return as if

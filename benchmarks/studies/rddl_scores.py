@@ -95,6 +95,10 @@ def main_report(args) -> None:
     baselines = pd.read_csv(args.baselines).groupby(["env_config", "policy"]).mean_return.mean().unstack()
     print("| instance | variant | final return (mean ± std, seeds) | IPPC score |")
     print("|---|---|---|---|")
+    missing = sorted(set(finals.env_config) - set(baselines.index))
+    if missing:
+        raise SystemExit(f"rddl_scores.py report: {args.baselines} has no random / noop rows for {missing}: run "
+                         f"rddl_scores.py baselines first")
     for env_config, rows in finals.groupby("env_config", sort=False):
         floor = float(baselines.loc[env_config].max())
         best = float(rows["mean"].max())
