@@ -75,7 +75,8 @@ def test_a_lost_worker_node_loses_no_trial(two_node_cluster, ray_nodes, tmp_path
     deadline, on_worker = time.time() + 300, None
     while on_worker is None and time.time() < deadline and run.poll() is None:
         for result in tmp_path.glob("lost/*/result.json"):
-            rows = result.read_text().splitlines()
+            text = result.read_text()
+            rows = text.splitlines()[:text.count("\n")]  # whole lines only: Tune may be writing the last one
             if rows and json.loads(rows[-1])["node_ip"] == f"{SUBNET}.2" and len(rows) >= 3 \
                     and list(result.parent.glob("checkpoint_*/rllib_factored_checkpoint.json")):
                 on_worker = result.parent
