@@ -281,7 +281,7 @@ TINY_DQN = {"env_config": {"n_bits": 3}, "seed": 0, "model_config": {"dense": Fa
 
 def test_asha_stops_trials_early_and_the_run_reports_them(tmp_path):
     out = rllib("train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
-                "--stop", '{"timesteps_total": 1600}', "--scheduler", "asha", "--max-concurrent-trials", "2",
+                "--stop", '{"timesteps_total": 1200}', "--scheduler", "asha", "--max-concurrent-trials", "2",
                 "--config", json.dumps({**TINY_DQN, "lr": {"grid_search": [1e-5, 1e-4, 1e-3, 3e-2]}}))
     assert out.returncode == 0, out.stderr[-3000:]
     steps = []
@@ -289,7 +289,7 @@ def test_asha_stops_trials_early_and_the_run_reports_them(tmp_path):
         if trial.is_dir() and trial.name.startswith("FastDQN"):
             last = json.loads((trial / "result.json").read_text().splitlines()[-1])
             steps.append(last["num_env_steps_sampled_lifetime"])
-    assert len(steps) == 4 and min(steps) < 1600 and max(steps) == 1600, steps  # some stopped at a rung
+    assert len(steps) == 4 and min(steps) < 1200 and max(steps) == 1200, steps  # some stopped at a rung
     assert "4 trial(s), 0 failed" in out.stdout and "interrupted" not in out.stderr
 
 
