@@ -53,6 +53,7 @@ QUOTED = {
     "rddl-ppo-local": ("## Beyond the paper: planning domains (RDDL)", 1),
     "rddl-dqn-game-of-life-local": ("## Beyond the paper: planning domains (RDDL)", 1),
     "rddl-dqn-game-of-life-ordinary-local": ("## Beyond the paper: planning domains (RDDL)", 1),
+    "rddl-dqn-large-local": ("## Beyond the paper: planning domains (RDDL)", 1),
 }
 
 # curves file -> the (env steps, decimals) at which its QUOTED section quotes every trial's return as if

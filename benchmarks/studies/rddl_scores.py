@@ -104,7 +104,8 @@ def main_report(args) -> None:
         best = float(rows["mean"].max())
         for _, r in rows.sort_values("variant").iterrows():
             score = max(0.0, (r["mean"] - floor) / (best - floor)) if best > floor else 0.0
-            print(f"| {env_config} | {r.variant} | {r['mean']:.1f} ± {r['std']:.1f} ({int(r['count'])}) | {score:.2f}"
+            spread = f" ± {r['std']:.1f}" if r["count"] > 1 else ""  # one seed has none
+            print(f"| {env_config} | {r.variant} | {r['mean']:.1f}{spread} ({int(r['count'])}) | {score:.2f}"
                   f"{'' if best > floor else ' (no variant beats the better trivial policy)'} |")
         print(f"| {env_config} | random / noop | {baselines.loc[env_config, 'random']:.1f} / "
               f"{baselines.loc[env_config, 'noop']:.1f} | 0 (the better) |")
