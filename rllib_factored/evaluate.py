@@ -107,23 +107,17 @@ def best_checkpoint(trial_folder) -> tuple[Path, str]:
         rows = [json.loads(line) for line in (folder / "result.json").read_text().splitlines() if line.strip()]
     except (OSError, ValueError) as e:
         raise ValueError(f"--best: {folder / 'result.json'} cannot be read ({type(e).__name__}: {e})") from None
-    flat = {int(r.get("training_iteration", 0)): _flat(r) for r in rows}
-    metric = EVAL_RETURN if any(EVAL_RETURN in f for f in flat.values()) else RETURN
-    scored = [(flat[i][metric], i, path) for i, path, _ in whole
-              if isinstance(flat.get(i, {}).get(metric), (int, float)) and np.isfinite(flat[i][metric])]
+    by_iteration = {int(r.get("training_iteration", 0)): r for r in rows}
+    metric = EVAL_RETURN if any(upstream.metric_value(r, EVAL_RETURN) is not None for r in rows) else RETURN
+    values = {i: upstream.metric_value(by_iteration.get(i, {}), metric) for i, _, _ in whole}
+    scored = [(values[i], i, path) for i, path, _ in whole
+              if isinstance(values[i], (int, float)) and np.isfinite(values[i])]
     if not scored:
         raise ValueError(f"--best: no checkpoint of {str(folder)!r} is at an iteration that reported {metric}")
     value, iteration, path = max(scored, key=lambda s: (s[0], s[1]))
     which = "greedy evaluation return" if metric == EVAL_RETURN else "training return"
     return Path(path), (f"the best of {len(scored)} checkpoints by the {which}: {Path(path).name} (iteration "
                         f"{iteration}, {value:.3f})")
-
-
-def _flat(row: dict, prefix: str = "") -> dict:
-    out = {}
-    for key, value in row.items():
-        out.update(_flat(value, f"{prefix}{key}/") if isinstance(value, dict) else {f"{prefix}{key}": value})
-    return out
 
 
 def _kind(path: Path) -> str | None:

@@ -29,6 +29,7 @@ import ray
 from rllib_factored import discovery, evaluate
 from rllib_factored.discover_in_run import groups_of
 from rllib_factored.graph import FactoredGraph, TransitionGraph
+from rllib_factored.model_config import discovery_steps, error_rate
 from rllib_factored.plots import draw_graph
 from rllib_factored.outputs import check_file
 from rllib_factored.schema import available_memory, json_object, positive_int
@@ -66,11 +67,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def main(args) -> int:
     """Runs ``rllib graph``; a mistake in the arguments is a ValueError, which the caller prints."""
     env_config = json_object("--env-config", args.env_config)
-    if args.steps < 50:
-        raise ValueError(f"--steps must be at least 50, got {args.steps}")
+    discovery_steps("--steps", args.steps)  # the rules model_config's discover key has
     positive_int("--fit-steps", args.fit_steps)
-    if not 0 < args.alpha < 1:
-        raise ValueError(f"--alpha is an error rate, between 0 and 1 (exclusive), got {args.alpha}")
+    error_rate("--alpha", args.alpha)
     for flag in ("out", "draw", "scores"):  # every file it will write, before the collection and the fit
         if args.graph_command == "discover" and getattr(args, flag) is not None:
             check_file(getattr(args, flag), f"--{flag}")

@@ -42,17 +42,17 @@ def _graph(name: str, value) -> FactoredGraph:
     return as_graph(value, name)
 
 
-def _steps(name: str, value) -> int:
+def discovery_steps(name: str, value) -> int:
     value = schema.positive_int(name, value)
     if value < 50:
         raise ValueError(f"{name} must be at least 50 (discovery holds out a fifth to score on), got {value}")
     return value
 
 
-def _rate(name: str, value) -> float:
+def error_rate(name: str, value) -> float:
     value = schema.positive_number(name, value)
     if not value < 1:
-        raise ValueError(f"{name} is an error rate, below 1, got {value!r}")
+        raise ValueError(f"{name} is an error rate, between 0 and 1 (exclusive), got {value!r}")
     return value
 
 
@@ -61,10 +61,11 @@ class DiscoverSettings:
     """model_config ``discover``: how a ``graph: discover`` trial finds its graph
     (:mod:`rllib_factored.discover_in_run`)."""
 
-    steps: int = schema.key(5000, _steps, "random-policy transitions collected before training (they count in "
-                            "the trial's env steps); 5,000 recovers every non-termination edge of Multi-CartPole-4/8 "
-                            "and BitFlip-8 (benchmarks/RESULTS.md, \"Graphs from data\")")
-    alpha: float = schema.key(0.01, _rate, "the family-wise error rate of the edge tests")
+    steps: int = schema.key(5000, discovery_steps, "random-policy transitions collected before training (they count "
+                            "in the trial's env steps); 5,000 recover every non-termination edge of "
+                            "Multi-CartPole-4 and BitFlip-8, Multi-CartPole-8 needs 20,000 (benchmarks/RESULTS.md, "
+                            "\"Graphs from data\")")
+    alpha: float = schema.key(0.01, error_rate, "the family-wise error rate of the edge tests")
     fit_steps: int = schema.key(3000, schema.positive_int, "the most gradient steps of the discovery's fit")
     policy: str = schema.key("random", schema.one_of("random"), "the policy that collects them")
 

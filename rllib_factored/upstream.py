@@ -276,14 +276,21 @@ def checkpoint_score_key(metric: str) -> str:
     return SCORE_PREFIX + metric
 
 
+def metric_value(result: dict, metric: str):
+    """A result's value of ``metric``: nested as RLlib reports it ("/"-separated), or flat as this library's own
+    trainables do (FactoredMCTS); None where it has none."""
+    value = result.get(metric)
+    if value is None:
+        value = result
+        for part in metric.split("/"):
+            value = value.get(part) if isinstance(value, dict) else None
+    return value
+
+
 def with_checkpoint_scores(result: dict, metrics) -> dict:
-    """``result`` with each of ``metrics`` that it holds (nested, "/"-separated) also at its flat score key."""
+    """``result`` with each of ``metrics`` that it holds (:func:`metric_value`) also at its flat score key."""
     for metric in metrics:
-        value = result.get(metric)  # a trainable of this library's own reports it flat (FactoredMCTS)
-        if value is None:
-            value = result
-            for part in metric.split("/"):
-                value = value.get(part) if isinstance(value, dict) else None
+        value = metric_value(result, metric)
         if isinstance(value, (int, float)):
             result[checkpoint_score_key(metric)] = value
     return result
