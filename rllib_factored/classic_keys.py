@@ -25,7 +25,7 @@ from rllib_factored import registry, schema, upstream
 from rllib_factored.finite import with_finite_checks
 from rllib_factored.factored_mcts import refuse_discover
 from rllib_factored.graph_source import resolve_graph
-from rllib_factored.wiring import critic_setting, resolved_graph, with_factored_model
+from rllib_factored.wiring import critic_setting, factored_q_settings, resolved_graph, with_factored_model
 
 #: Old config key -> RLlib 2.60 name.
 RENAMED = {
@@ -146,6 +146,8 @@ def translate(run: str, env: str, raw: Mapping, where: str = "config"):
     if observation_filter == "MeanStdFilter" and new_stack:
         config.env_runners(env_to_module_connector=mean_std_filter)
     if model_config is not None or module is not None:
+        if module == "factored":
+            _refuse_factored_q_conflicts(config, settings, where)
         _set_module(config, module, model_config, where)
     return config
 
@@ -252,6 +254,16 @@ def _reported(run: str, key: str) -> bool:
     free = key.startswith(("learners/", "timers/", "evaluation/")) and getattr(registry.algorithm_class(run), "RESULT_KEYS",
                                                                             None) is None
     return free or key in _reported_keys(run)
+
+
+def _refuse_factored_q_conflicts(config, settings: Mapping, where: str) -> None:
+    """A file that asks a factored Q for what it cannot have (``dueling: true``) is refused, not overridden."""
+    if registry.factored_model(config) is not registry.Q:
+        return
+    for key, needed in factored_q_settings(config).items():
+        if key in settings and settings[key] != needed:
+            raise ValueError(f"{where}: {key!r} is {settings[key]!r}, and the factored Q (a sum over action "
+                             f"components) needs {needed!r}: drop the key or set it so")
 
 
 def _set_module(config, module, model_config, where):

@@ -30,7 +30,7 @@ from rllib_factored.envs.joint_action import JointActionCodec
 from rllib_factored.graph_source import is_discover, resolve_graph
 from rllib_factored.nn import MODES
 from rllib_factored.transition_model import TransitionModel, transition_row
-from rllib_factored.uct import search
+from rllib_factored.uct import SearchModel, search
 
 
 #: More children per node than this and a search step no longer fits in memory or time.
@@ -127,6 +127,7 @@ class FactoredMCTS(tune.Trainable):
         self.model = TransitionModel(graph.dense() if self.cfg.dense else graph, self.cfg.fcnet_hiddens, self.cfg.mode)
         self._children = torch.as_tensor(self.joint_actions)
         self._expansion = self.model.expansion(self._children)  # which rows each block runs on, once
+        self.search_model = SearchModel(expand=self.expand, step=self.predict)
         self.optimizer = torch.optim.Adam(self.model.parameters(), lr=self.cfg.lr)
         width_in, width_out = graph.n_inputs, graph.n_outputs
         self.train_data = _Buffer(self.cfg.buffer_size, width_in, width_out)
@@ -162,7 +163,7 @@ class FactoredMCTS(tune.Trainable):
 
     def plan(self, obs: np.ndarray) -> int:
         """The joint action the search picks at ``obs`` with the learned model."""
-        joint, _ = search(obs, self.expand, len(self.joint_actions), self.cfg.rollouts, self.cfg.search_depth,
+        joint, _ = search(obs, self.search_model, len(self.joint_actions), self.cfg.rollouts, self.cfg.search_depth,
                           self.cfg.gamma, self.cfg.ucb_constant, self.rng)
         return joint
 
@@ -213,6 +214,13 @@ class FactoredMCTS(tune.Trainable):
         """Every child of a node at ``obs``, as the learned model predicts them (block by block)."""
         next_obs, reward, done = self.model.children(torch.as_tensor(obs, dtype=torch.float32), self._children,
                                                      self._expansion)
+        return next_obs.numpy(), reward.numpy(), done.numpy()
+
+    def predict(self, obs: np.ndarray, joints: np.ndarray):
+        """One child each of the nodes at ``obs`` ``(B, n_obs)``: joint actions ``joints`` ``(B,)``, as the learned
+        model predicts them."""
+        rows = np.concatenate([obs, self.joint_actions[joints]], 1)
+        next_obs, reward, done = self.model.predict(torch.as_tensor(rows, dtype=torch.float32))
         return next_obs.numpy(), reward.numpy(), done.numpy()
 
     # ------------------------------------------------------------------ checkpoints

@@ -1,62 +1,127 @@
 """UCT tree search (Kocsis & Szepesvári 2006) over a joint discrete action, with a model of the environment.
 
-A node keeps its statistics as arrays over all joint actions; expanding a node asks the model for every child
-at once (one call of ``expand``: a learned model predicts them block by block, :meth:`TransitionModel.children`;
-:func:`expand_with` makes one of a batched simulator), so a search of R rollouts to depth D makes at most R * D
-model calls whatever the number of joint actions. Selection is UCB1: Q(a) + c * sqrt(ln N / N(a)), untried actions first. A rollout's
-return is the discounted sum of the model's rewards to the search depth or a predicted termination.
+Selection is UCB1: Q(a) + c * sqrt(ln N / N(a)), untried actions first. A rollout's return is the discounted sum
+of the model's rewards to the search depth or a predicted termination.
+
+The search asks its :class:`SearchModel` for as little as it uses, in as few calls as it can:
+
+- **Waves.** While the root has untried actions, rollouts that try them pass only through fresh nodes, whose
+  first action is a random untried one too: their paths do not depend on each other's returns, so they run
+  together, one batched model call per level for the whole wave. Drawn at once, they are the same draws
+  sequential UCT makes. Once every root action is tried, rollouts run one at a time, as UCB needs.
+- **A child on demand.** A node on its first visit needs one child: it is asked for that one (in the wave's
+  batch). A node visited again is expanded: every child in one call (a learned model predicts them block by
+  block, :meth:`TransitionModel.children`), kept for every later visit. The root is expanded at once.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 
 #: model(obs (B, n_obs), actions (B, n_components)) -> next obs (B, n_obs), reward (B,), terminated (B,)
 Model = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
-#: expand(obs (n_obs,)) -> every joint action's next obs (A, n_obs), reward (A,), terminated (A,)
-Expand = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
 
-def expand_with(model: Model, joint_actions: np.ndarray) -> Expand:
-    """A batched model (a simulator's ``simulate``, say) asked for every joint action of a node in one call."""
-    return lambda obs: model(np.repeat(obs[None], len(joint_actions), 0), joint_actions)
+@dataclass(frozen=True)
+class SearchModel:
+    """What the search asks of a model.
+
+    ``expand(obs (n_obs,))``: every joint action's (next obs ``(A, n_obs)``, reward ``(A,)``, terminated ``(A,)``).
+    ``step(obs (B, n_obs), joints (B,))``: one child each of B nodes, joint actions given by index.
+    """
+
+    expand: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
+    step: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
+def simulator(model: Model, joint_actions: np.ndarray) -> SearchModel:
+    """A batched model of component actions (a simulator's ``simulate``, say) as the search asks it."""
+    return SearchModel(expand=lambda obs: model(np.repeat(obs[None], len(joint_actions), 0), joint_actions),
+                       step=lambda obs, joints: model(obs, joint_actions[joints]))
 
 
 class Node:
-    __slots__ = ("obs", "visits", "n", "w", "next_obs", "rewards", "dones", "children")
+    __slots__ = ("obs", "visits", "n", "w", "next_obs", "rewards", "dones", "known", "children")
 
     def __init__(self, obs: np.ndarray, n_actions: int):
         self.obs, self.visits = obs, 0
         self.n, self.w = np.zeros(n_actions), np.zeros(n_actions)
-        self.next_obs = self.rewards = self.dones = None
+        self.next_obs = self.rewards = self.dones = None  # every child's, once expanded
+        self.known: dict[int, tuple] = {}  # (next obs, reward, terminated) of the children asked for before that
         self.children: dict[int, Node] = {}
 
+    def outcome(self, action: int) -> tuple | None:
+        if self.next_obs is not None:
+            return self.next_obs[action], self.rewards[action], self.dones[action]
+        return self.known.get(action)
 
-def search(obs: np.ndarray, expand: Expand, n_actions: int, rollouts: int, depth: int, gamma: float,
+
+def search(obs: np.ndarray, model: SearchModel, n_actions: int, rollouts: int, depth: int, gamma: float,
            ucb_constant: float, rng: np.random.Generator) -> tuple[int, Node]:
     """The joint action (an index among the ``n_actions``) to take from ``obs``: the root's most visited, then
     best valued; and the root."""
     root = Node(obs, n_actions)
-    for _ in range(rollouts):
-        node, path = root, []
-        for level in range(depth):
-            if node.next_obs is None:
-                node.next_obs, node.rewards, node.dones = expand(node.obs)
-            action = _ucb(node, ucb_constant, rng)
-            path.append((node, action))
-            if node.dones[action] or level == depth - 1:
-                break
-            node = node.children.get(action) or node.children.setdefault(
-                action, Node(node.next_obs[action], n_actions))
-        ret = 0.0
-        for parent, action in reversed(path):
-            ret = parent.rewards[action] + gamma * ret
-            parent.visits += 1
-            parent.n[action] += 1
-            parent.w[action] += ret
+    root.next_obs, root.rewards, root.dones = model.expand(obs)
+    left = rollouts
+    while left:
+        wave = min(left, max(1, n_actions - root.visits))
+        first = _untried(root, wave, rng) if wave > 1 else [_ucb(root, ucb_constant, rng)]
+        for path in _descend(root, first, model, depth, ucb_constant, rng):
+            ret = 0.0
+            for parent, action in reversed(path):
+                ret = parent.outcome(action)[1] + gamma * ret
+                parent.visits += 1
+                parent.n[action] += 1
+                parent.w[action] += ret
+        left -= wave
     return int(_random_argmax(np.where(root.n == root.n.max(), root.w / np.maximum(root.n, 1), -np.inf), rng)), root
+
+
+def _descend(root: Node, first: list[int], model: SearchModel, depth: int, c: float, rng) -> list[list]:
+    """One path of (node, action) per first action, level by level, each level's missing children asked for in
+    one call."""
+    paths = [[(root, action)] for action in first]
+    live = paths
+    for level in range(depth):
+        _ask(model, [path[-1] for path in live])
+        if level == depth - 1:
+            break
+        going = []
+        for path in live:
+            node, action = path[-1]
+            next_obs, _, done = node.outcome(action)
+            if not done:
+                child = node.children.get(action) or node.children.setdefault(action, Node(next_obs, len(node.n)))
+                path.append((child, _ucb(child, c, rng)))
+                going.append(path)
+        live = going
+    return paths
+
+
+def _ask(model: SearchModel, pairs: list[tuple[Node, int]]) -> None:
+    """Make each (node, action)'s outcome known: a node visited before is expanded, the rest asked in one step."""
+    ask = []
+    for node, action in pairs:
+        if node.outcome(action) is None:
+            if node.visits:
+                node.next_obs, node.rewards, node.dones = model.expand(node.obs)
+                node.known = {}
+            else:
+                ask.append((node, action))
+    if ask:
+        next_obs, rewards, dones = model.step(np.stack([node.obs for node, _ in ask]),
+                                              np.array([action for _, action in ask]))
+        for k, (node, action) in enumerate(ask):
+            node.known[action] = (next_obs[k], rewards[k], dones[k])
+
+
+def _untried(node: Node, k: int, rng: np.random.Generator) -> list[int]:
+    """``k`` of the node's untried actions, in random order: the draws of ``k`` sequential untried-first picks."""
+    untried = np.flatnonzero(node.n == 0)
+    return [int(a) for a in untried[rng.permutation(len(untried))[:k]]]
 
 
 def _ucb(node: Node, c: float, rng: np.random.Generator) -> int:

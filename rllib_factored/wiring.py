@@ -10,6 +10,7 @@ learner will.
 
 from __future__ import annotations
 
+import warnings
 from typing import Mapping
 
 from ray import tune
@@ -47,12 +48,33 @@ def with_factored_model(config, **model_config):
     if per_policy is not None:
         return _with_module_per_policy(config, model, model_config, per_policy)
     resolved = resolve_model_config(model_config, config.env, config.env_config, model is registry.Q)
+    if model is registry.Q:
+        _set_factored_q_settings(config)
     if not config.enable_rl_module_and_learner:
         return config.training(model={"custom_model": model.catalog_name, "custom_model_config": resolved})
     if model.learner is not None:
         use_learner(config, registry.load(model.learner))
     return config.rl_module(rl_module_spec=RLModuleSpec(module_class=registry.load(model.module)),
                             model_config=resolved)
+
+
+def factored_q_settings(config) -> dict:
+    """What RLlib's DQN must be told for a factored Q, a sum over action components: no dueling head and, on the old
+    stack, no layers of its own on top of the model."""
+    return {"dueling": False, **({} if config.enable_rl_module_and_learner else {"hiddens": []})}
+
+
+def _set_factored_q_settings(config) -> None:
+    """Sets :func:`factored_q_settings`, silently over RLlib's defaults, with a warning over a value the user
+    gave."""
+    default = type(config)()
+    for key, value in factored_q_settings(config).items():
+        current = getattr(config, key)
+        if current != value:
+            if current != getattr(default, key):
+                warnings.warn(f"with_factored_model: {key}={current!r} replaced by {value!r}, which the factored Q "
+                              f"(a sum over action components) needs", stacklevel=3)
+            config.training(**{key: value})
 
 
 def per_policy_graphs(config, model_config: Mapping) -> dict | None:

@@ -75,8 +75,8 @@ def test_old_stack_fast_dqn_and_mcts_checkpoints_evaluate(ray_session, tmp_path)
 
     config = (FastDQNConfig().environment("rllib_factored/BitFlip-v0", env_config={"n_bits": 5})
               .env_runners(num_env_runners=0).reporting(min_sample_timesteps_per_iteration=200)
-              .training(dueling=False, num_steps_sampled_before_learning_starts=100).debugging(seed=0))
-    algo = with_factored_model(config, fcnet_hiddens=[16]).build_algo()
+              .training(num_steps_sampled_before_learning_starts=100).debugging(seed=0))
+    algo = with_factored_model(config, fcnet_hiddens=[16]).build_algo()  # the helper sets dueling=False
     algo.train()
     algo.save(str(tmp_path / "dqn"))
     algo.stop()

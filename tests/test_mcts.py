@@ -18,7 +18,7 @@ from rllib_factored.factored_mcts import FactoredMCTS, MCTSConfig
 from rllib_factored.graph import transition_graph
 from rllib_factored.nn import MODES
 from rllib_factored.transition_model import TransitionModel, random_transitions
-from rllib_factored.uct import expand_with, search
+from rllib_factored.uct import Node, SearchModel, search, simulator
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "tuned_examples"
 
@@ -36,30 +36,73 @@ def test_search_with_the_true_simulator_balances_multicartpole_2():
     env = gym.make("rllib_factored/MultiCartPole-v0", num_cartpoles=2)
     joint = np.array([[0, 0], [0, 1], [1, 0], [1, 1]], np.float32)
     rng = np.random.default_rng(0)
-    expand = expand_with(env.unwrapped.simulate, joint)
-    planned = episode_return(env, lambda o: joint[search(o, expand, len(joint), 40, 8, 0.9, 6.4, rng)[0]].astype(int), 0)
+    model = simulator(env.unwrapped.simulate, joint)
+    planned = episode_return(env, lambda o: joint[search(o, model, len(joint), 40, 8, 0.9, 6.4, rng)[0]].astype(int), 0)
     env.action_space.seed(0)
     random = np.mean([episode_return(env, lambda o: env.action_space.sample(), s) for s in range(20)])
     assert planned > 4 * random and planned > 150, (planned, random)
 
 
-def test_search_batches_all_children_in_one_model_call():
-    calls = []
-
+def counting_model(calls, joint):
+    """A deterministic model of 3 binary pushes, as the search asks it, that records each call (its kind, its
+    rows): the reward is the number of pushes (and a tenth of the state's first entry), the obs moves by it, and
+    terminates past 4."""
     def model(obs, actions):
-        calls.append(len(obs))
-        return obs + actions.sum(1, keepdims=True), actions.sum(1), np.zeros(len(obs), bool)
+        reward = actions.sum(1) + obs[:, 0] / 10
+        return obs + actions.sum(1, keepdims=True), reward, obs[:, 0] + actions.sum(1) > 4
 
+    inner = simulator(model, joint)
+
+    def expand(obs):
+        calls.append(("expand", 1))
+        return inner.expand(obs)
+
+    def step(obs, joints):
+        calls.append(("step", len(obs)))
+        return inner.step(obs, joints)
+    return SearchModel(expand, step)
+
+
+def test_rollouts_that_try_the_roots_untried_actions_run_as_one_wave():
+    calls = []
     joint = JointActionCodec([2, 2, 2]).table().astype(np.float32)
-    action, root = search(np.zeros(2, np.float32), expand_with(model, joint), len(joint), rollouts=30, depth=3,
-                          gamma=0.9, ucb_constant=1.0, rng=np.random.default_rng(0))
-    def expanded(node):
-        return (node.next_obs is not None) + sum(expanded(child) for child in node.children.values())
+    action, root = search(np.zeros(2, np.float32), counting_model(calls, joint), len(joint), rollouts=6,
+                          depth=2, gamma=0.9, ucb_constant=1.0, rng=np.random.default_rng(0))
+    # the root expanded, then the 6 rollouts' second level asked for in one call of 6 rows
+    assert calls == [("expand", 1), ("step", 6)]
+    assert sorted(root.n) == [0, 0, 1, 1, 1, 1, 1, 1] and root.visits == 6
+    for a, child in root.children.items():  # each fresh child asked for the one child its path took
+        assert child.next_obs is None and len(child.known) == 1 and child.visits == 1
 
-    # every call evaluates all 8 children of one node, and a node is evaluated once however often it is visited
-    assert set(calls) == {8} and len(calls) == expanded(root)
-    assert len(calls) < 1 + 2 * 30  # each rollout could expand 2 new nodes; revisits of the root's children don't
-    assert joint[action].tolist() == [1, 1, 1] and root.visits == 30  # the reward is the number of pushes
+
+def test_a_node_visited_again_is_expanded_once_and_returns_are_backed_up_exactly():
+    calls = []
+    joint = JointActionCodec([2, 2, 2]).table().astype(np.float32)
+    gamma = 0.9
+    action, root = search(np.zeros(2, np.float32), counting_model(calls, joint), len(joint), rollouts=60,
+                          depth=3, gamma=gamma, ucb_constant=1.0, rng=np.random.default_rng(0))
+    assert root.visits == 60 and joint[action].tolist() == [1, 1, 1]  # the most pushes: the most reward
+
+    def check(node: Node) -> int:
+        """Each action's value is n times its reward plus gamma times what its child's visits returned; counts the
+        node's expansions."""
+        expansions = node.next_obs is not None
+        assert not (expansions and node.known)  # an expanded node keeps no single children besides
+        for a in np.flatnonzero(node.n):
+            _, reward, _ = node.outcome(a)
+            child = node.children.get(a)
+            below = child.w.sum() if child is not None else 0.0
+            assert node.w[a] == pytest.approx(node.n[a] * reward + gamma * below)
+            if child is not None:
+                assert child.visits <= node.n[a]
+                expansions += check(child)
+        return expansions
+
+    expansions = check(root)
+    assert calls.count(("expand", 1)) == expansions  # a node is expanded once however often it is visited
+    # the root, then the first wave's two levels below it: 8 paths, less those that terminated at the first
+    assert calls[:2] == [("expand", 1), ("step", 8)] and calls[2][0] == "step" and 0 < calls[2][1] < 8
+    assert len(calls) < 60 * 2  # far fewer calls than rollouts times levels
 
 
 def test_factored_model_beats_the_dense_one_on_held_out_multicartpole_4():

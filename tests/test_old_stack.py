@@ -39,6 +39,10 @@ def test_old_stack_ppo_with_the_factored_policy_model_learns():
 
 
 def dqn_config(config_class, **training):
+    return with_factored_model(plain_dqn_config(config_class, **training), fcnet_hiddens=[32, 32])
+
+
+def plain_dqn_config(config_class, **training):
     env, env_config = BITS
     config = (config_class().api_stack(**OLD).environment(env, env_config=env_config).env_runners(num_env_runners=0)
               .training(train_batch_size=64, lr=1e-3, target_network_update_freq=10,
@@ -47,7 +51,7 @@ def dqn_config(config_class, **training):
                         **training)
               .reporting(min_sample_timesteps_per_iteration=100)
               .debugging(seed=0))
-    return with_factored_model(config, fcnet_hiddens=[32, 32])
+    return config
 
 
 def test_rllib_old_stack_dqn_still_crashes_while_building():
@@ -57,7 +61,7 @@ def test_rllib_old_stack_dqn_still_crashes_while_building():
 
 
 def test_old_stack_fast_dqn_with_the_factored_q_model_trains():
-    algo = dqn_config(FastDQNConfig, hiddens=[], dueling=False).build_algo()
+    algo = dqn_config(FastDQNConfig).build_algo()  # with_factored_model sets hiddens=[] and dueling=False
     try:
         model = algo.get_policy().model
         assert isinstance(model, FactoredQModel)
@@ -71,7 +75,16 @@ def test_old_stack_fast_dqn_with_the_factored_q_model_trains():
         algo.stop()
 
 
+def test_with_factored_model_sets_what_the_factored_q_needs_and_warns_over_a_users_value():
+    config = dqn_config(FastDQNConfig)  # RLlib's defaults: hiddens [256], dueling on
+    assert config.hiddens == [] and config.dueling is False
+    with pytest.warns(UserWarning, match=r"hiddens=\[128\] replaced by \[\], which the factored Q"):
+        config = dqn_config(FastDQNConfig, hiddens=[128])
+    assert config.hiddens == []
+
+
 @pytest.mark.parametrize("training", [{"dueling": False}, {"hiddens": [], "dueling": True}])
-def test_old_stack_dqn_needs_hiddens_and_dueling_off(training):
+def test_old_stack_dqn_set_by_hand_needs_hiddens_and_dueling_off(training):
+    config = plain_dqn_config(FastDQNConfig, model={"custom_model": "factored_q", "custom_model_config": {}}, **training)
     with pytest.raises(ValueError, match=r"set config.training\(hiddens=\[\], dueling=False\)"):
-        dqn_config(FastDQNConfig, **training).build_algo()
+        config.build_algo()

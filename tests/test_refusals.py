@@ -53,6 +53,8 @@ CLI_CASES = [
      "model_config 'discover': unknown key(s) ['step']; did you mean 'steps'?"),
     ("graph: discover with a policy other than random", BITS + factored(graph="discover", discover={"policy": "ppo"}),
      "'policy' must be one of"),
+    ("a factored Q asked for RLlib's dueling head", DQN + config({"dueling": True, "rl_module": "factored"}),
+     "'dueling' is True, and the factored Q (a sum over action components) needs False"),
     ("graph: discover for FactoredMCTS", MCTS + config({"graph": "discover"}),
      "FactoredMCTS graph 'discover' is not available yet"),
     ("--scheduler pbt over trials whose networks differ",

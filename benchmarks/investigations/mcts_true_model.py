@@ -16,7 +16,7 @@ import numpy as np
 
 import rllib_factored  # noqa: F401
 from rllib_factored.envs.joint_action import JointActionCodec
-from rllib_factored.uct import expand_with, search
+from rllib_factored.uct import search, simulator
 
 
 def main():
@@ -45,10 +45,10 @@ def main():
     env.action_space.seed(0)
     random = run(lambda obs: env.action_space.sample(), 20)
     print(f"Multi-CartPole-{d}, max 200 steps; random policy: mean {np.mean(random):.1f} over 20 episodes")
-    expand = expand_with(env.unwrapped.simulate, joint)
+    model = simulator(env.unwrapped.simulate, joint)
     for horizon in args.horizons:
         start = time.perf_counter()
-        returns = run(lambda obs: joint[search(obs, expand, len(joint), args.rollouts, horizon, 0.9, 6.4,
+        returns = run(lambda obs: joint[search(obs, model, len(joint), args.rollouts, horizon, 0.9, 6.4,
                                                rng)[0]].astype(np.int64), args.episodes)
         print(f"  horizon {horizon:2d}, {args.rollouts} rollouts: returns {[round(float(r), 1) for r in returns]} "
               f"(mean {np.mean(returns):.1f}) in {time.perf_counter() - start:.0f} s")

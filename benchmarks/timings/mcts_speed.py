@@ -4,12 +4,19 @@ of search time spent in the network, in one run.
     python benchmarks/timings/mcts_speed.py [--steps 30] [--rollouts 200] [--depth 2] [--cartpoles 8]
 
 A FactoredMCTS trainer on Multi-CartPole fits its model on warm-up data, then searches ``--steps`` real steps
-from the same states. One simulation is one root-to-depth descent. Each factored mode is timed twice: expanding
-a node block by block (each block at the distinct values of its action parents, what the trainer does) and,
-for reference, every child through the whole network (the expansion before block-wise evaluation). For the
-block-wise path the line also gives the rows the network evaluates per expansion and the share of the
-network's time taken by the blocks that read every action (Multi-CartPole's ``done``): the network timed
-again with those blocks' action parents dropped, so that each runs on one row. Torch uses one thread.
+from the same states. One simulation is one root-to-depth descent. Each model is timed with three searches:
+
+- ``waves``: the trainer's search (``rllib_factored.uct``): rollouts that try the root's untried actions run as
+  one wave, one batched model call per level, and a node is asked for the one child its path takes until it is
+  visited again, when it is expanded block by block;
+- ``every node``: the search before waves: every node expanded, block by block (each block at the distinct
+  values of its action parents), on its first visit, rollouts one at a time;
+- ``whole network`` (factored modes): the same, every child through the whole network, the expansion before
+  block-wise evaluation.
+
+For ``every node`` the line also gives the rows the network evaluates per expansion and the share of the
+network's time taken by the blocks that read every action (Multi-CartPole's ``done``): the network timed again
+with those blocks' action parents dropped, so that each runs on one row. Torch uses one thread.
 """
 
 from __future__ import annotations
@@ -24,25 +31,39 @@ import torch
 import rllib_factored  # noqa: F401
 from rllib_factored.factored_mcts import FactoredMCTS
 from rllib_factored.transition_model import TransitionModel
-from rllib_factored.uct import search
+from rllib_factored.uct import SearchModel, search
 
 
-def timed_search(trainer, expand, args, states) -> tuple[float, float, int]:
-    """(seconds in all, seconds in expand, expand calls) over a search from each state."""
-    in_model, calls = 0.0, 0
+def timed_search(trainer, searched, expand, args, states) -> tuple[float, float, int, int]:
+    """(seconds in all, seconds in the model, expansions, model calls) over a search from each state, with the
+    search model ``searched(expand, step)`` makes of ``expand`` and the trainer's ``predict`` (each call counted
+    and timed)."""
+    in_model, calls = 0.0, {"expand": 0, "step": 0}
 
-    def counted(obs):
-        nonlocal in_model, calls
-        start = time.perf_counter()
-        out = expand(obs)
-        in_model, calls = in_model + time.perf_counter() - start, calls + 1
-        return out
+    def counted(kind, f):
+        def call(*a):
+            nonlocal in_model
+            start = time.perf_counter()
+            out = f(*a)
+            in_model += time.perf_counter() - start
+            calls[kind] += 1
+            return out
+        return call
 
+    model = searched(counted("expand", expand), counted("step", trainer.predict))
     rng = np.random.default_rng(0)
     start = time.perf_counter()
     for obs in states:
-        search(obs, counted, len(trainer.joint_actions), args.rollouts, args.depth, 0.9, 6.4, rng)
-    return time.perf_counter() - start, in_model, calls
+        search(obs, model, len(trainer.joint_actions), args.rollouts, args.depth, 0.9, 6.4, rng)
+    return time.perf_counter() - start, in_model, calls["expand"], calls["expand"] + calls["step"]
+
+
+def every_node_expanded(expand, step=None) -> SearchModel:
+    """The search before waves: a node's every child predicted on its first visit (one model call per node)."""
+    def one_each(obs, joints):
+        children = [expand(o) for o in obs]
+        return tuple(np.stack([child[part][j] for child, j in zip(children, joints)]) for part in range(3))
+    return SearchModel(expand=expand, step=one_each)
 
 
 def whole_network(trainer):
@@ -96,24 +117,32 @@ def main():
         trainer.train()  # warm-up data and a model fit
         states = trainer.train_data.arrays()[0][:args.steps, :trainer.n_obs]  # the same states for every model
         name = "ordinary" if dense else f"factored/{mode}"
-        paths = [("block-wise", trainer.expand)] + ([("whole network", whole_network(trainer))] if not dense else [])
-        for path, expand in paths:
-            total, in_model, calls = timed_search(trainer, expand, args, states)
+        paths = [("waves", SearchModel, trainer.expand), ("every node", every_node_expanded, trainer.expand)]
+        if not dense:
+            paths.append(("whole network", every_node_expanded, whole_network(trainer)))
+        for path, searched, expand in paths:
+            total, in_model, expansions, calls = timed_search(trainer, searched, expand, args, states)
             results[(name, path)] = len(states) * args.rollouts / total
             line = (f"{name:>20} {path:>13}: {results[(name, path)]:8.0f} simulations/s, {total / len(states) * 1e3:6.1f}"
-                    f" ms per real step, {calls / len(states):5.1f} expansions per step, "
-                    f"{100 * in_model / total:4.1f}% of the time in the model")
-            if path == "block-wise" and not dense:  # the ordinary model is one block that reads every action
+                    f" ms per real step, {expansions / len(states):5.1f} expansions and {calls / len(states):5.1f} "
+                    f"model calls per step, {100 * in_model / total:4.1f}% of the time in the model")
+            if path == "every node" and not dense:  # the ordinary model is one block that reads every action
                 line += (f"; {trainer._expansion.evaluated} block rows per expansion (of "
                          f"{len(trainer.model.net.blocks)} x {len(trainer.joint_actions)}), "
                          f"{100 * reading_every_action_share(trainer, states):.0f}% of the network's time in the "
                          f"blocks that read every action")
             print(line, flush=True)
         trainer.stop()
-    ordinary = results[("ordinary", "block-wise")]
-    for name, path in results:
-        if name != "ordinary":
-            print(f"{name} {path}: {results[(name, path)] / ordinary:.2f}x the ordinary model's simulations/s")
+    for path in ("waves", "every node"):
+        ordinary = results[("ordinary", path)]
+        for (name, p), value in results.items():
+            if name != "ordinary" and p == path:
+                print(f"{path}: {name} at {value / ordinary:.2f}x the ordinary model's simulations/s")
+    for (name, p), value in results.items():
+        if p == "waves":
+            print(f"{name}: waves at {value / results[(name, 'every node')]:.1f}x every node expanded"
+                  + (f", {value / results[(name, 'whole network')]:.1f}x through the whole network"
+                     if (name, "whole network") in results else ""))
 
 
 if __name__ == "__main__":
