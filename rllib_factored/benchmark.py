@@ -83,8 +83,7 @@ SUITES = {
 SUITES["discrete"] = SUITES["mcts"] + SUITES["dqn"] + SUITES["ppo-discrete"]
 SUITES["all"] = SUITES["discrete"] + SUITES["ppo-robots"]
 # preset -> (env steps per trial by algorithm, or by experiment where it differs; seeds); None keeps the tuned
-# example's budget. Local: Taxi acts randomly for Table 2's 10,000 warmup steps before it searches; a search step
-# over 8 cartpoles' 256 joint actions costs ~0.5 s (benchmarks/RESULTS-mcts-search.md).
+# example's budget. Local: Taxi acts randomly for Table 2's 10,000 warmup steps before it searches.
 PRESETS = {
     "smoke": ({"FactoredMCTS": 200, "FastDQN": 400, "PPO": 400}, 2),
     "local": ({"FactoredMCTS": 5000, "FastDQN": 20000, "PPO": 200000, "mcts-taxi": 15000, "mcts-cartpole-8": 800,
@@ -93,8 +92,8 @@ PRESETS = {
                **dict.fromkeys(SUITES["rddl"])}, 5),
     "paper": (None, 5),
 }
-# local, but PPO long enough to decide Fig. 5a-c, and Factored MCTS at ten times the local budget (block-wise
-# expansion made the search ~6x faster: benchmarks/RESULTS-mcts-search.md)
+# local, but PPO long enough to decide Fig. 5a-c, and Factored MCTS at ten times the local budget (the search in
+# waves is 12-27x faster than the search of the local budgets: benchmarks/RESULTS-mcts-search.md)
 PRESETS["long"] = ({**PRESETS["local"][0], "PPO": 1_000_000, "FactoredMCTS": 50_000, "mcts-cartpole-8": 8_000}, 5)
 # preset -> checkpoint every this many iterations (the latest two kept), so that --resume goes on with a cut-off
 # trial from its last checkpoint instead of from its first iteration: a long PPO trial is up to an hour here

@@ -33,8 +33,10 @@ from rllib_factored.transition_model import TransitionModel, transition_row
 from rllib_factored.uct import SearchModel, search
 
 
-#: More children per node than this and a search step no longer fits in memory or time.
-MAX_CHILDREN = 2 ** 12
+#: More children per node than this and a search step no longer fits in memory or time: the root's expansion and
+#: every visited node's statistics are arrays over all joint actions (at 2^16, about 0.1-0.2 s and 220 MiB per step
+#: of 200 rollouts: benchmarks/RESULTS-mcts-search.md).
+MAX_CHILDREN = 2 ** 16
 
 
 def refuse_discover(name: str, value) -> None:

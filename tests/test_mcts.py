@@ -138,9 +138,23 @@ def test_config_errors_name_the_key():
         MCTSConfig.from_dict({"horizon": 2})
 
 
+def test_the_search_takes_8192_joint_actions():
+    """2^13 children, refused before waves (every visited node was expanded): a searched step now costs one
+    expansion, the root's."""
+    trainer = FactoredMCTS(config={"env": "rllib_factored/BitFlip-v0", "env_config": {"n_bits": 13},
+                                   "warmup_steps": 20, "env_steps_per_iteration": 30, "updates_per_iteration": 5,
+                                   "rollouts": 50, "batch_size": 16})
+    calls = []
+    expand = trainer.search_model.expand
+    trainer.search_model = SearchModel(lambda obs: calls.append(1) or expand(obs), trainer.search_model.step)
+    result = trainer.train()
+    trainer.stop()
+    assert len(calls) == 10 and np.isfinite(result["search_time_per_step_s"])  # 10 searched steps, one expansion each
+
+
 def test_a_joint_action_too_large_to_enumerate_is_refused():
-    with pytest.raises(ValueError, match="has 8,192 \\(2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2\\), over the 4,096"):
-        FactoredMCTS(config={"env": "rllib_factored/BitFlip-v0", "env_config": {"n_bits": 13}})
+    with pytest.raises(ValueError, match="has 131,072 \\(2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2\\), over the 65,536"):
+        FactoredMCTS(config={"env": "rllib_factored/BitFlip-v0", "env_config": {"n_bits": 17}})
 
 
 def test_the_held_out_loss_is_in_units_frozen_from_warmup():

@@ -146,8 +146,8 @@ CLI_CASES = [
     ("FactoredMCTS's old name for the search depth", MCTS + config({"horizon": 2}),
      "key 'horizon' is now 'search_depth'"),
     ("FactoredMCTS over a joint action too large to enumerate",
-     ["--run", "FactoredMCTS", "--env", "rllib_factored/BitFlip-v0"] + config({"env_config": {"n_bits": 13}}),
-     "has 8,192 (2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2), over the 4,096 a search can enumerate"),
+     ["--run", "FactoredMCTS", "--env", "rllib_factored/BitFlip-v0"] + config({"env_config": {"n_bits": 17}}),
+     "has 131,072 (2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2 x 2), over the 65,536 a search can enumerate"),
     ("a key given twice in a YAML file", "exp:\n  run: PPO\n  env: rllib_factored/BitFlip-v0\n  config:\n"
                                          "    lr: 0.1\n    lr: 0.2\n", "key 'lr' is given twice in one mapping"),
     ("an env that is not an id", "exp:\n  run: PPO\n  env: 5\n", "'env' must be an env id (a string), got 5"),
