@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-from rllib_factored.envs.joint_action import JointDiscreteAction
+from rllib_factored.envs.joint_action import JointDiscreteAction, with_joint_action
 
 # Importing the package (rllib_factored) calls register_envs() and again after every ray.init().
 
@@ -58,7 +58,7 @@ def register_envs() -> None:
 
     for env_id, (entry_point, max_steps) in ENV_SPECS.items():
         if env_id not in gym.registry:
-            gym.register(env_id, entry_point=entry_point, max_episode_steps=max_steps)
+            gym.register(env_id, entry_point=partial(with_joint_action, entry_point), max_episode_steps=max_steps)
         register_env(env_id, partial(make_env, env_id))
 
 __all__ = ["ENV_SPECS", "JointDiscreteAction", "env_error", "make_env", "register_envs"]

@@ -125,11 +125,12 @@ def value_layout(nvec) -> list[list[int]]:
     return [list(range(offsets[k], offsets[k + 1])) for k in range(len(offsets) - 1)]
 
 
-class JointDiscreteAction(gym.ActionWrapper):
+class JointDiscreteAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
     """A MultiDiscrete env with one ``Discrete(prod(nvec))`` action (the valid joint actions only, where the env
     has an ``action_constraint``); its graphs stay over the components."""
 
     def __init__(self, env: gym.Env):
+        gym.utils.RecordConstructorArgs.__init__(self)
         super().__init__(env)
         if not isinstance(env.action_space, spaces.MultiDiscrete) or env.action_space.nvec.ndim != 1:
             raise ValueError(f"JointDiscreteAction needs a 1-D MultiDiscrete action space, got {env.action_space}")
@@ -148,3 +149,12 @@ class JointDiscreteAction(gym.ActionWrapper):
     def factored_graph(self, kind: str = "policy"):
         """The wrapped env's graph: its action groups index the components of the joint action."""
         return self.env.unwrapped.factored_graph(kind)
+
+
+def with_joint_action(entry_point: str, joint_action: bool = False, **kwargs) -> gym.Env:
+    """The gymnasium entry point of this package's ids: the env ``entry_point`` names, in a JointDiscreteAction
+    where ``joint_action`` is true, so that ``gym.make(id, joint_action=True)`` works as the env_config key does."""
+    if not isinstance(joint_action, bool):
+        raise ValueError(f"joint_action must be true or false, got {joint_action!r}")
+    env = gym.envs.registration.load_env_creator(entry_point)(**kwargs)
+    return JointDiscreteAction(env) if joint_action else env

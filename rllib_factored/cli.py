@@ -36,7 +36,7 @@ import os
 import sys
 from pathlib import Path
 
-from rllib_factored import compare, evaluate, export, graph_cli, schedulers
+from rllib_factored import compare, evaluate, export, graph_cli, schedulers, upstream
 from rllib_factored.benchmark import EXPERIMENTS, PRESETS, SUITES, experiments as benchmark_experiments
 from rllib_factored.experiment import Experiment, from_spec, load_file
 from rllib_factored.runner import check_outputs, check_resumable, mlflow_uri, run
@@ -93,7 +93,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"rllib: error: {e}", file=sys.stderr)
         return 2
     return run(experiments, address=args.address, resume=args.resume, exact_resources=args.exact_resources,
-               save=args.save, max_failures=args.max_failures)
+               save=args.save, max_failures=args.max_failures,
+               as_test=args.stop_reward if getattr(args, "as_test", False) else None)
 
 
 def _evaluate(args) -> int:
@@ -143,8 +144,33 @@ def _with_evaluation(overrides: dict, evaluation: dict, runs: set[str]) -> dict:
     return {**overrides, **evaluation}
 
 
+#: RLlib's example-script flags (ray.rllib.utils.test_utils.add_rllib_example_script_args): flag -> stop key
+EXAMPLE_STOPS = {"stop_iters": "training_iteration", "stop_timesteps": "num_env_steps_sampled_lifetime",
+                 "stop_reward": upstream.EPISODE_RETURN}
+
+
+def _example_flags(args, config: dict, stop: dict) -> tuple[dict, dict]:
+    """``--stop-iters/--stop-timesteps/--stop-reward`` into the stop (a trial stops at whichever comes first, as
+    in RLlib's example scripts), ``--num-env-runners`` into the config; each refused where --stop or --config sets
+    the same key."""
+    stop, config = dict(stop), dict(config)
+    for flag, key in EXAMPLE_STOPS.items():
+        value = getattr(args, flag)
+        if value is not None:
+            if key in stop:
+                raise ValueError(f"--{flag.replace('_', '-')} and --stop both set {key!r}: give one")
+            stop[key] = value if flag == "stop_reward" else positive_int(f"--{flag.replace('_', '-')}", value)
+    if args.num_env_runners is not None:
+        if "num_env_runners" in config:
+            raise ValueError("--num-env-runners and --config both set 'num_env_runners': give one")
+        config["num_env_runners"] = non_negative_int("--num-env-runners", args.num_env_runners)
+    if args.as_test and args.stop_reward is None:
+        raise ValueError("--as-test checks that a trial reached --stop-reward: give --stop-reward R")
+    return config, stop
+
+
 def _experiments(args, evaluation: dict) -> list[Experiment]:
-    config, stop = json_object("--config", args.config), json_object("--stop", args.stop)
+    config, stop = _example_flags(args, json_object("--config", args.config), json_object("--stop", args.stop))
     if args.file:
         if args.run or args.env:
             raise ValueError("give either -f FILE or --run/--env, not both")
@@ -206,6 +232,14 @@ def _parser() -> argparse.ArgumentParser:
     train_cmd.add_argument("--save", type=Path, help=SAVE_HELP)
     train_cmd.add_argument("--checkpoint-freq", type=int, metavar="N", help=CHECKPOINT_HELP)
     train_cmd.add_argument("--max-failures", type=int, default=0, metavar="N", help=FAILURES_HELP)
+    examples = train_cmd.add_argument_group("RLlib's example-script flags (a trial stops at whichever stop comes first)")
+    examples.add_argument("--stop-iters", type=int, metavar="N", help="stop a trial after N iterations")
+    examples.add_argument("--stop-timesteps", type=int, metavar="N", help="stop a trial after N env steps")
+    examples.add_argument("--stop-reward", type=float, metavar="R", help="stop a trial once its mean return is R")
+    examples.add_argument("--num-env-runners", type=int, metavar="N", help="the config's num_env_runners")
+    examples.add_argument("--as-test", action="store_true",
+                          help="exit 1 unless some trial of each experiment reached --stop-reward (its greedy "
+                               "evaluation's return with --eval-interval), as RLlib's example scripts do")
     bench = commands.add_parser("benchmark", help="run the paper's experiments at a budget preset",
                                 description="The paper's experiments as Tune sweeps, built from the tuned examples "
                                             "(rllib_factored/benchmark.py lists them and the presets).")

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 import os
 import re
 import signal
@@ -35,11 +36,14 @@ from rllib_factored.resumable import NewestCheckpointFirst
 
 
 def run(experiments: list[Experiment], address: str | None = None, resume: bool = False,
-        exact_resources: bool = False, save: Path | None = None, max_failures: int = 0) -> int:
+        exact_resources: bool = False, save: Path | None = None, max_failures: int = 0,
+        as_test: float | None = None) -> int:
     """Runs the experiments one after the other on a local Ray or the cluster at ``address`` (default
     ``RAY_ADDRESS``), fitting each to a local Ray's CPUs unless ``exact_resources`` (:func:`fit_resources`), each
     one's curves saved under ``save`` if given, a failed trial restarted up to ``max_failures`` times from its
-    last checkpoint; the exit status (this module's docstring)."""
+    last checkpoint; with ``as_test``, a run where some experiment's trials never reached that return fails;
+    the exit status (this module's docstring)."""
+    missed = []
     attached = bool(address or os.environ.get("RAY_ADDRESS"))
     interruption = Interruption()
     locks = contextlib.ExitStack()
@@ -73,6 +77,8 @@ def run(experiments: list[Experiment], address: str | None = None, resume: bool 
                     return 1
                 if any(r.error is not None for r in results):
                     return 1
+                if as_test is not None and not reached(results, as_test, experiment.name):
+                    missed.append(experiment.name)
     except ValueError as e:
         print(f"rllib: error: {e}", file=sys.stderr)
         return 2
@@ -83,7 +89,26 @@ def run(experiments: list[Experiment], address: str | None = None, resume: bool 
     finally:
         ray.shutdown()
         locks.close()
+    if missed:
+        print(f"rllib: --as-test failed: {', '.join(missed)} did not reach --stop-reward {as_test:g}", file=sys.stderr)
+        return 1
     return 0
+
+
+def reached(results, target: float, name: str) -> bool:
+    """Whether some trial reached ``target`` at some iteration (RLlib's ``check_learning_achieved``): by its greedy
+    evaluation's return where it evaluates, else by its training return; says which, in one line."""
+    best, by = -math.inf, "training"
+    for r in results:
+        df = r.metrics_dataframe
+        for key, kind in ((upstream.EVAL_EPISODE_RETURN, "evaluation"), (upstream.EPISODE_RETURN, "training")):
+            if df is not None and key in df.columns and df[key].notna().any():
+                if float(df[key].max()) > best:
+                    best, by = float(df[key].max()), kind
+                break
+    print(f"{name}: --as-test: the best {by} return of its {len(results)} trial(s), {best:.4g}, "
+          f"{'reached' if best >= target else 'did not reach'} --stop-reward {target:g}", flush=True)
+    return best >= target
 
 
 def check_outputs(experiments: list[Experiment], save: Path | None = None) -> None:

@@ -117,16 +117,28 @@ def test_resume_goes_on_with_an_interrupted_run(tmp_path, capsys):
     assert "no run to resume: experiment 'bitflip-dqn' has none in" in capsys.readouterr().err
 
 
-def test_train_without_a_file(tmp_path):
+def test_train_without_a_file_with_rllibs_example_script_flags(tmp_path):
     out = rllib("train", "--run", "PPO", "--env", "rllib_factored/BitFlip-v0", "--storage-path", str(tmp_path),
                 "--config", '{"env_config": {"n_bits": 3}, "rl_module": "factored", "train_batch_size": 200,'
-                            ' "minibatch_size": 100, "num_sgd_iter": 1, "model_config": {"fcnet_hiddens": [8]},'
-                            ' "num_workers": 0}',
-                "--stop", '{"training_iteration": 1}')
-    assert out.returncode == 0, out.stderr[-3000:]
-    assert "iter    1" in out.stdout and "PPO_rllib_factored_BitFlip-v0" in out.stdout
+                            ' "minibatch_size": 100, "num_sgd_iter": 1, "model_config": {"fcnet_hiddens": [8]}}',
+                "--num-env-runners", "0", "--stop-iters", "2", "--stop-reward", "1000", "--as-test")
+    # BitFlip-3's return is at most 3: --as-test fails the run, after the two iterations --stop-iters allows
+    assert out.returncode == 1, out.stderr[-3000:]
+    assert "iter    2" in out.stdout and "iter    3" not in out.stdout and "PPO_rllib_factored_BitFlip-v0" in out.stdout
+    assert "did not reach --stop-reward 1000" in out.stdout and "--as-test failed" in out.stderr
     (trial,) = [p for p in (tmp_path / "PPO_rllib_factored_BitFlip-v0").iterdir() if p.is_dir()]
-    assert json.loads((trial / "params.json").read_text())["num_epochs"] == 1
+    params = json.loads((trial / "params.json").read_text())
+    assert params["num_epochs"] == 1 and params["num_env_runners"] == 0
+
+    # a return the first iteration reaches: the trial stops there, and the test passes
+    out = rllib("train", "--run", "FactoredMCTS", "--env", "rllib_factored/MultiCartPole-v0", "--storage-path",
+                str(tmp_path), "--config", json.dumps({"env_config": {"num_cartpoles": 2}, "warmup_steps": 100,
+                                                       "env_steps_per_iteration": 100, "rollouts": 3}),
+                "--stop-iters", "5", "--stop-reward", "5", "--as-test")
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "iter    1" in out.stdout and "iter    2" not in out.stdout
+    assert re.search(r"--as-test: the best training return of its 1 trial\(s\), [\d.]+, reached --stop-reward 5",
+                     out.stdout), out.stdout
 
 
 def test_errors_are_one_line_and_exit_2(tmp_path):

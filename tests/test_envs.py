@@ -249,6 +249,26 @@ def test_joint_action_round_trip_and_same_steps():
         make_env("rllib_factored/BitFlip-v0", {"joint_action": "yes"})
 
 
+@pytest.mark.parametrize("env_id, kwargs", [(i, k) for i, k in DISCRETE.items() if "Taxi" not in i])
+def test_gym_make_takes_joint_action_and_the_joint_env_passes_check_env(env_id, kwargs):
+    env = gym.make(env_id, **kwargs, joint_action=True)
+    components = gym.make(env_id, **kwargs).action_space
+    n = int(np.prod(components.nvec))
+    assert env.action_space == gym.spaces.Discrete(n) and env.spec.kwargs["joint_action"] is True
+    joint = env.get_wrapper_attr("codec")
+    env.reset(seed=0)
+    for a in range(min(n, 5)):  # every step the wrapper decodes is one the components' env takes
+        assert components.contains(joint.decode(a))
+        env.step(a)
+    inner = env
+    while not isinstance(inner, JointDiscreteAction):  # inside gym.make's own wrappers
+        inner = inner.env
+    check_env(inner, skip_render_check=True)
+    check_env(make_env(env_id, {**kwargs, "joint_action": True}), skip_render_check=True)
+    with pytest.raises(ValueError, match="joint_action must be true or false, got 'yes'"):
+        gym.make(env_id, **kwargs, joint_action="yes")
+
+
 def test_the_joint_action_codec_is_c_order_in_every_direction():
     codec = JointActionCodec([2, 3, 4])
     table = codec.table()
