@@ -37,7 +37,7 @@ def make_env(env_id: str, config: dict | None = None) -> gym.Env:
         raise ValueError(f"env_config 'joint_action' must be true or false, got {joint!r}")
     try:
         env = gym.make(env_id, **config)
-    except (gym.error.Error, TypeError) as e:
+    except (gym.error.Error, TypeError, ImportError) as e:  # ImportError: a module:EnvId whose module is not there
         raise env_error(env_id, config, e) from None
     return JointDiscreteAction(env) if joint else env
 

@@ -27,7 +27,7 @@ def make_env_as_rllib(env, env_config: Mapping | None):
         if upstream.registered_env_creator(env) is not None:
             return upstream.registered_env_creator(env)(config)
         return gym.make(env, **config)
-    except (gym.error.Error, TypeError) as e:
+    except (gym.error.Error, TypeError, ImportError) as e:  # ImportError: a module:EnvId whose module is not there
         raise env_error(env if isinstance(env, str) else env_label(env), config, e) from None
 
 

@@ -168,7 +168,7 @@ class Discovery:
             parents = ", ".join(f"{r.input} ({'identity' if r.forced else f'{r.gain:.3g}, z {r.z:.1f}'}"
                                 f"{': no input passes, the best stands' if r.fallback else ''})"
                                 for r in kept.itertuples())
-            lines.append(f"  {out} <- {parents or '(none)'}")
+            lines.append(f"  {out} <- {parents or '(none: the same value in every transition)'}")
         return "\n".join(lines)
 
 
@@ -214,10 +214,15 @@ def discover(transitions: Transitions, groups=None, *, alpha: float = 0.01, min_
                          "kept": identity or shown})
     edges = pd.DataFrame(rows)
     edges["fallback"] = False
+    targets = transitions.targets
+    constant = {out for out, idx in dense.outputs.items() if np.ptp(targets[:, list(idx)], axis=0).max() == 0}
     parents = {}
     for out, chosen in edges.groupby("output", sort=False):
         kept = chosen[chosen.kept]
-        if kept.empty:  # a graph output needs a parent: the best-scoring one stands, marked
+        if kept.empty and out in constant:  # the same value in every transition (an env that never terminates)
+            parents[out] = []
+            continue
+        if kept.empty:  # the output varies, yet no input passes: the best-scoring one stands, marked
             kept = chosen.nlargest(1, "z")
             edges.loc[kept.index, "fallback"] = True
         parents[out] = list(kept.input)
@@ -402,7 +407,9 @@ class GraphCheck:
         if self.kind != "transition":
             lines = [f"{supported} of the {self.kind} graph's {supported + len(self.unsupported)} edges given by the "
                      f"discovered transition graph, {len(self.missing)} it gives that the graph lacks (an edge "
-                     f"a <- s where s reaches a reward component that a reaches; fit on {d.n_fit:,} transitions)"]
+                     + ("a <- s where s reaches a reward component that a reaches" if self.kind == "policy" else
+                        "r <- s where s reaches reward component r")
+                     + f"; fit on {d.n_fit:,} transitions)"]
             why = lambda r: f" (via {r.via})" if r.via else ""
         else:
             lines = [f"{supported} of the graph's {supported + len(self.unsupported)} tested edges supported by the "

@@ -45,7 +45,8 @@ class FactoredGraph:
     """A bipartite graph between named groups of input indices and named groups of output indices.
 
     ``inputs`` and ``outputs`` map a group name to its flat indices; together a side's groups must cover
-    ``0..n-1`` exactly once. ``parents`` maps every output group to the input groups it depends on.
+    ``0..n-1`` exactly once. ``parents`` maps every output group to the input groups it depends on (none: a learned
+constant, such as the termination of an env that never terminates).
     ``sharing`` (optional) names classes of output groups whose blocks share one sub-network in a Factored NN's
     ``shared`` mode (the cartpoles of Multi-CartPole, a robot's left and right knee); without it, blocks whose
     parents have the same layout share.
@@ -81,9 +82,10 @@ class FactoredGraph:
             if len(set(ins)) != len(ins):
                 raise ValueError(f"FactoredGraph output group {out!r} lists a parent twice: {list(ins)}")
             parents[out] = tuple(ins)
-        for out in self.outputs:
-            if not parents.get(out):
-                raise ValueError(f"FactoredGraph output group {out!r} has no parents")
+        missing = [out for out in self.outputs if out not in parents]
+        if missing:
+            raise ValueError(f"FactoredGraph 'parents' leaves out output group(s) {missing}: give each a list of "
+                             f"input groups ([] for an output that depends on nothing, a learned constant)")
         object.__setattr__(self, "parents", {out: parents[out] for out in self.outputs})
         if self.sharing is not None:
             object.__setattr__(self, "sharing", self._checked_sharing(self.sharing))

@@ -59,6 +59,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
             sub.add_argument("--graph", type=Path,
                              help="the graph file to check (YAML): a transition, policy or value graph; default: "
                                   "--env's own transition graph")
+            sub.add_argument("--kind", choices=("policy", "value"),
+                             help="what --graph holds, where --env states no transition graph and the graph's "
+                                  "outputs could be the action's entries or the reward components")
             sub.add_argument("--scores", type=Path,
                              help="check against this saved discovery (rllib graph discover --scores) instead of "
                                   "collecting and fitting; --env and the collection flags are then not used")
@@ -73,22 +76,21 @@ def main(args) -> int:
     for flag in ("out", "draw", "scores"):  # every file it will write, before the collection and the fit
         if args.graph_command == "discover" and getattr(args, flag) is not None:
             check_file(getattr(args, flag), f"--{flag}")
-    graph = None
+    graph, own, probe = None, None, None
+    if args.env is not None:  # the env first: an id that does not resolve is the first error, not the graph's kind
+        probe = Transitions.collect(args.env, 1, env_config, seed=args.seed)  # the layout, before the real work
+        own = groups_of(args.env, env_config)
     if args.graph_command == "check":
         if args.graph is None and args.env is None:
             raise ValueError("rllib graph check needs --graph (a graph file) or --env (its own transition graph)")
-        graph = FactoredGraph.load(args.graph) if args.graph is not None else _own_graph(args.env, env_config)
+        graph = FactoredGraph.load(args.graph) if args.graph is not None else _own_graph(args.env, own)
         if args.scores is not None:
             print(discovery.Discovery.load(args.scores).check(graph), flush=True)
             return 0
         if args.env is None:
             raise ValueError("rllib graph check needs --env (to collect and fit) or --scores (a saved discovery)")
-    own = groups_of(args.env, env_config)
-    if graph is not None and not isinstance(graph, TransitionGraph) and own is None:
-        raise ValueError(f"graph file {str(args.graph)!r} holds a policy or value graph, checked against the "
-                         f"transition graph discovered over {args.env}'s groups, and {args.env} has no transition "
-                         f"graph of its own to name them: give a transition graph file")
-    probe = Transitions.collect(args.env, 1, env_config, seed=args.seed)  # the layout, before the real work
+        if not isinstance(graph, TransitionGraph) and own is None:
+            own = groups_from(graph, probe, args.kind, f"graph file {str(args.graph)!r}")
     if isinstance(graph, TransitionGraph):
         graph.check_sizes(probe.inputs.shape[1], probe.targets.shape[1], f"{args.env}'s transitions")
     check_memory(args.steps, probe)
@@ -119,12 +121,36 @@ def main(args) -> int:
     return 0
 
 
-def _own_graph(env: str, env_config: dict) -> TransitionGraph:
+def _own_graph(env: str, own: TransitionGraph | None) -> TransitionGraph:
     """The env's own transition graph, the one ``rllib graph check`` checks where no --graph is given."""
-    own = groups_of(env, env_config)
     if own is None:
-        raise ValueError(f"--env {env} states no transition graph of its own: give --graph FILE")
+        raise ValueError(f"--env {env} states no transition graph of its own: give --graph FILE (a transition graph, "
+                         f"or the policy or value graph you train with)")
     return own
+
+
+def groups_from(graph: FactoredGraph, probe: Transitions, kind: str | None, where: str) -> dict:
+    """The groups to discover over, for an env with no transition graph of its own, from the policy or value graph
+    a user trains with: its inputs are the observation's groups, and its outputs the action's (a policy graph) or
+    the reward components (a value graph)."""
+    fits = {"policy": graph.n_outputs == probe.action.shape[1], "value": graph.n_outputs == probe.rewards.shape[1]}
+    if graph.n_inputs != probe.obs.shape[1] or not any(fits.values()):
+        raise ValueError(f"{where} reads {graph.n_inputs} inputs into {graph.n_outputs} outputs, and the env's "
+                         f"transitions have {probe.obs.shape[1]} observation, {probe.action.shape[1]} action and "
+                         f"{probe.rewards.shape[1]} reward entries: a policy graph reads the observation into the "
+                         f"action, a value graph into the reward components")
+    if kind is None:
+        if all(fits.values()):
+            raise ValueError(f"{where}'s {graph.n_outputs} outputs could be the action's entries (a policy graph) or "
+                             f"the reward components (a value graph): say which with --kind policy|value")
+        kind = "policy" if fits["policy"] else "value"
+    elif not fits[kind]:
+        raise ValueError(f"--kind {kind}: {where} has {graph.n_outputs} outputs, and the env's "
+                         f"{'action' if kind == 'policy' else 'reward components'} "
+                         f"{probe.action.shape[1] if kind == 'policy' else probe.rewards.shape[1]}")
+    outputs = {name: list(idx) for name, idx in graph.outputs.items()}
+    observation = {name: list(idx) for name, idx in graph.inputs.items()}
+    return {"observation": observation, **({"action": outputs} if kind == "policy" else {"rewards": list(outputs)})}
 
 
 def check_memory(steps: int, probe: Transitions, copies: int = 4) -> None:

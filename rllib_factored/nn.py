@@ -22,6 +22,7 @@ search node agree on everything but the actions) the block need run once per dis
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
@@ -52,7 +53,7 @@ class BlockLinear(nn.Module):
         fan_in, rows = fan_in or [n_in] * groups, rows or [n_out] * groups
         weight, bias = torch.zeros(groups, n_out, n_in), torch.zeros(groups, n_out, 1)
         for g in range(groups):
-            bound = 1.0 / math.sqrt(fan_in[g])
+            bound = 1.0 / math.sqrt(max(fan_in[g], 1))  # a block with no parents: only its bias matters
             weight[g, :rows[g], :fan_in[g]].uniform_(-bound, bound)
             bias[g, :rows[g]].uniform_(-bound, bound)
         self.weight, self.bias = nn.Parameter(weight), nn.Parameter(bias)
@@ -324,7 +325,8 @@ class SharedMLP(FactoredMLP):
         for c, net in enumerate(self.shared):
             index = getattr(self, f"gather_{c}")
             h = x if index is None else x.index_select(1, index)
-            parts.append(self._run(net, h.reshape(-1, net[0].in_features)).view(x.shape[0], -1))
+            rows = x.shape[0] * len(self.classes[c])  # explicit: a class of blocks with no parents reads 0 columns
+            parts.append(self._run(net, h.reshape(rows, net[0].in_features)).view(x.shape[0], -1))
         y = parts[0] if len(parts) == 1 else torch.cat(parts, dim=1)
         return y if self.read is None else y.index_select(1, self.read)
 
@@ -334,7 +336,7 @@ class SharedMLP(FactoredMLP):
         n_in, offset = self.n_inputs, 0
         inputs, outputs = [], np.empty((n, self.n_outputs), np.int64)
         for members in self.classes:
-            inputs.append(np.concatenate([firsts[b][:, None] * n_in + np.asarray(self.blocks[b].inputs)
+            inputs.append(np.concatenate([firsts[b][:, None] * n_in + np.asarray(self.blocks[b].inputs, np.int64)
                                           for b in members]))
             for b in members:
                 k = len(self.blocks[b].outputs)
@@ -344,8 +346,9 @@ class SharedMLP(FactoredMLP):
 
     def forward_at(self, x, plan):
         flat = x.to(next(self.parameters()).dtype).reshape(-1)
-        parts = [self._run(net, flat.index_select(0, index).view(-1, net[0].in_features)).reshape(-1)
-                 for net, index in zip(self.shared, plan.index["inputs"])]
+        parts = [self._run(net, flat.index_select(0, index).view(sum(len(plan.rows[b]) for b in members),
+                                                                  net[0].in_features)).reshape(-1)
+                 for net, index, members in zip(self.shared, plan.index["inputs"], self.classes)]
         out = (parts[0] if len(parts) == 1 else torch.cat(parts)).index_select(0, plan.index["outputs"])
         return out.view(len(x), self.n_outputs)
 
@@ -355,4 +358,6 @@ MODES = tuple(_BY_MODE)
 
 
 def _mlp(sizes: Sequence[int]) -> nn.ModuleList:
-    return nn.ModuleList(nn.Linear(a, b) for a, b in zip(sizes[:-1], sizes[1:]))
+    with warnings.catch_warnings():  # a block with no parents: a first layer of 0 inputs, only its bias counts
+        warnings.filterwarnings("ignore", "Initializing zero-element tensors")
+        return nn.ModuleList(nn.Linear(a, b) for a, b in zip(sizes[:-1], sizes[1:]))

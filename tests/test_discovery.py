@@ -2,6 +2,7 @@
 graph, graph files, and ``rllib graph``."""
 
 import json
+import re
 import subprocess
 
 import numpy as np
@@ -329,3 +330,41 @@ def test_rllib_graph_names_a_policy_that_is_neither_random_nor_a_checkpoint(tmp_
     code = main(["graph", "discover", "--env", "rllib_factored/BitFlip-v0", "--policy", str(tmp_path / "rnd")])
     err = capsys.readouterr().err
     assert code == 2 and "--policy is 'random' or a checkpoint, and checkpoint" in err and "rnd' does not exist" in err
+
+
+def write_graph(path, parents) -> str:
+    graph = {"inputs": {"light0": [0], "light1": [1]}, "outputs": {"switch0": [0], "switch1": [1]}, "parents": parents}
+    path.write_text(yaml.safe_dump(graph))
+    return str(path)
+
+
+def test_rllib_graph_checks_the_policy_graph_a_user_trains_with_on_their_own_env(tmp_path, capsys):
+    env = ["--env", "lights_env:Lights-v0", "--steps", "600", "--fit-steps", "1500"]
+    wrong = write_graph(tmp_path / "wrong.yaml", {"switch0": ["light1"], "switch1": ["light1"]})
+    # the env's 2 action entries and 2 reward components: a policy graph or a value graph, the user says which
+    assert main(["graph", "check", *env, "--graph", wrong]) == 2
+    assert "could be the action's entries (a policy graph) or the reward components" in capsys.readouterr().err
+    assert main(["graph", "check", *env, "--graph", wrong, "--kind", "policy"]) == 0
+    out = capsys.readouterr().out
+    assert "1 of the policy graph's 2 edges given by the discovered transition graph, 1 it gives that the graph lacks" \
+        in out, out
+    assert re.search(r"switch0 <- light0", out) and re.search(r"switch0 <- light1", out)
+
+
+def test_an_unknown_env_is_the_first_error_and_one_line(tmp_path, capsys):
+    graph = write_graph(tmp_path / "g.yaml", {"switch0": ["light0"], "switch1": ["light1"]})
+    assert main(["graph", "check", "--env", "no_such_module:Env-v0", "--graph", graph]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("rllib: error: env 'no_such_module:Env-v0': No module named 'no_such_module'")
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_an_output_constant_in_the_data_needs_no_parent():
+    """Lights never terminates: discovery gives ``done`` no parent (not the best of its useless inputs), and a
+    transition graph that gives it none checks clean."""
+    data = Transitions.collect("lights_env:Lights-v0", 600, seed=0)
+    found = discover(data, max_steps=1500)
+    assert found.graph.parents["done"] == () and "done <- (none: the same value in every transition)" in str(found)
+    assert found.graph.parents["next_obs0"] == ("obs0", "action0")
+    check = check_graph(found.graph, data, max_steps=1500)
+    assert check.missing.empty and check.unsupported.empty

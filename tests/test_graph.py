@@ -94,8 +94,7 @@ def _with(**changes):
 @pytest.mark.parametrize("data, message", [
     (_with(parents__push9=["cart0"]), "unknown output group 'push9'"),
     (_with(parents__push0=["cart7"]), "'push0' has unknown parent 'cart7'"),
-    (_with(parents__push0=[]), "output group 'push0' has no parents"),
-    (_with(parents__push1=None), "output group 'push1' has no parents"),
+    (_with(parents__push1=None), r"'parents' leaves out output group\(s\) \['push1'\]: give each a list"),
     (_with(parents__push0="cart0"), "parents of 'push0' must be a list"),
     (_with(parents__push0=["cart0", "cart0"]), "'push0' lists a parent twice"),
     (_with(inputs__cart1=[3, 4, 5, 6]), "groups 'cart0' and 'cart1' overlap at index 3"),
@@ -118,8 +117,7 @@ def test_bad_matrices():
         FactoredGraph.from_matrix([[1, 2], [0, 1]])
     with pytest.raises(ValueError, match="must be 2-D"):
         FactoredGraph.from_matrix([1, 0])
-    with pytest.raises(ValueError, match="'out1' has no parents"):
-        FactoredGraph.from_matrix([[1, 0], [0, 0]])
+    assert FactoredGraph.from_matrix([[1, 0], [0, 0]]).parents["out1"] == ()  # a learned constant
 
 
 def test_check_sizes_names_the_side_and_the_groups_beyond_it():

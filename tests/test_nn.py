@@ -34,7 +34,8 @@ def graphs(draw):
     split = lambda perm, sizes: [list(perm[sum(sizes[:k]):sum(sizes[:k + 1])]) for k in range(len(sizes))]
     inputs = {f"i{k}": idx for k, idx in enumerate(split(perm_in, in_sizes))}
     outputs = {f"o{k}": idx for k, idx in enumerate(split(perm_out, out_sizes))}
-    parents = {o: draw(st.lists(st.sampled_from(list(inputs)), min_size=1, unique=True)) for o in outputs}
+    # an output may have no parents (a learned constant: a never-terminating env's done)
+    parents = {o: draw(st.lists(st.sampled_from(list(inputs)), min_size=0, unique=True)) for o in outputs}
     return FactoredGraph(inputs, outputs, parents)
 
 
