@@ -24,7 +24,7 @@ finished trials stay, unfinished and errored ones go on from their newest whole 
 starts. ``--max-failures N`` restarts a trial that fails (its node lost) from its last checkpoint, up to N times.
 ``--scheduler asha|median|pbt [--metric KEY] [--mode max|min]`` schedules the trials with Tune's own schedulers
 (:mod:`rllib_factored.schedulers`), ``--max-concurrent-trials N`` runs at most N at once.
-``--mlflow [URI]`` logs each trial to MLflow too (Tune's MLflowLoggerCallback). ``--eval-interval N`` evaluates
+``--mlflow [URI]`` and ``--wandb [PROJECT]`` log each trial to MLflow and W&B too (Tune's logger callbacks). ``--eval-interval N`` evaluates
 greedily every N iterations (RLlib's evaluation env runners), ``--keep-best K`` keeps a trial's K best checkpoints
 by that return (else the training return) and the latest; ``rllib evaluate TRIAL --best`` plays the best one.
 """
@@ -39,7 +39,7 @@ from pathlib import Path
 from rllib_factored import compare, evaluate, export, graph_cli, schedulers, upstream
 from rllib_factored.benchmark import EXPERIMENTS, PRESETS, SUITES, experiments as benchmark_experiments
 from rllib_factored.experiment import Experiment, from_spec, load_file
-from rllib_factored.runner import check_outputs, check_resumable, mlflow_uri, run
+from rllib_factored.runner import check_outputs, check_resumable, mlflow_uri, run, wandb_project
 from rllib_factored.schema import json_object, non_negative_int, positive_int
 
 
@@ -77,6 +77,8 @@ def main(argv: list[str] | None = None) -> int:
                 experiment.keep_best_checkpoints(args.keep_best)
             if args.mlflow is not None:
                 experiment.mlflow = mlflow_uri(args.mlflow, experiment)
+            if args.wandb is not None:
+                experiment.wandb = wandb_project(args.wandb, experiment)
             if args.scheduler is not None:
                 experiment.scheduler = schedulers.scheduler(args.scheduler, experiment, args.metric, args.mode)
             elif args.metric is not None or args.mode != "max":
@@ -266,8 +268,12 @@ def _parser() -> argparse.ArgumentParser:
         sub.add_argument("--mode", choices=("max", "min"), default="max")
         sub.add_argument("--max-concurrent-trials", type=int, metavar="N", help="run at most N trials at once")
         sub.add_argument("--mlflow", nargs="?", const="", metavar="URI",
-                         help="also log each trial to MLflow at URI (default: a file store, mlruns/ beside the "
+                         help="also log each trial to MLflow at URI (default: an SQLite store, mlflow.db beside the "
                               "results); pip install 'rllib-factored[tracking]'")
+        sub.add_argument("--wandb", nargs="?", const="", metavar="PROJECT",
+                         help="also log each trial to W&B, in PROJECT (default: the experiment's name); online with "
+                              "an API key, or to files beside the results with WANDB_MODE=offline; pip install "
+                              "'rllib-factored[tracking]'")
     ev = commands.add_parser("evaluate", help="run a checkpoint's policy for some episodes and print its returns",
                              description="Runs episodes of a checkpoint rllib train wrote (rllib_factored/evaluate.py)")
     ev.add_argument("checkpoint", help="a checkpoint_* folder, or a trial folder (its latest checkpoint)")

@@ -45,6 +45,8 @@ class Experiment:
     keep_best: int | None = None
     #: log every trial's results to this MLflow tracking URI too (``--mlflow``)
     mlflow: str | None = None
+    #: log every trial's results to this W&B project too (``--wandb``)
+    wandb: str | None = None
     #: Tune's trial scheduler (``--scheduler``: rllib_factored.schedulers), and how many trials run at once
     scheduler: Any = None
     max_concurrent_trials: int | None = None

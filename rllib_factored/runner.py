@@ -252,11 +252,31 @@ def check_resumable(experiments: list[Experiment]) -> None:
 def tracking(experiment: Experiment) -> list:
     """Tune's MLflow logger where the experiment asks for it (``--mlflow``): each trial one MLflow run, its config
     as params and every result's numbers as metrics, in the MLflow experiment of the same name."""
-    if experiment.mlflow is None:
-        return []
-    from ray.air.integrations.mlflow import MLflowLoggerCallback
+    callbacks = []
+    if experiment.mlflow is not None:
+        from ray.air.integrations.mlflow import MLflowLoggerCallback
 
-    return [MLflowLoggerCallback(tracking_uri=experiment.mlflow, experiment_name=experiment.name)]
+        callbacks.append(MLflowLoggerCallback(tracking_uri=experiment.mlflow, experiment_name=experiment.name))
+    if experiment.wandb is not None:  # W&B's own settings decide online or offline (WANDB_MODE, wandb login)
+        from ray.air.integrations.wandb import WandbLoggerCallback
+
+        callbacks.append(WandbLoggerCallback(project=experiment.wandb, group=experiment.name,
+                                             dir=os.path.dirname(run_path(experiment))))
+    return callbacks
+
+
+def wandb_project(value: str, experiment: Experiment) -> str:
+    """``--wandb``'s project (the experiment's name where none is given), once W&B can log: with an API key
+    (``wandb login``, ``WANDB_API_KEY``), or to local files with ``WANDB_MODE=offline`` (``wandb sync`` uploads
+    them later)."""
+    try:
+        import wandb
+    except ImportError as e:
+        raise ValueError(f"--wandb needs W&B ({e}): pip install 'rllib-factored[tracking]'") from None
+    if os.environ.get("WANDB_MODE") not in ("offline", "disabled") and not wandb.login(prompt=False, verify=False):
+        raise ValueError("--wandb: W&B has no API key here (wandb login, or WANDB_API_KEY); or set "
+                             "WANDB_MODE=offline to log to local files beside the results (wandb sync uploads them)")
+    return value or experiment.name
 
 
 def mlflow_uri(value: str, experiment: Experiment) -> str:

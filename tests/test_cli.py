@@ -1,6 +1,7 @@
 """The ``rllib`` console script, run as a user runs it."""
 
 import json
+import os
 import re
 import signal
 import subprocess
@@ -15,8 +16,9 @@ pytestmark = pytest.mark.slow
 EXAMPLES = Path(__file__).resolve().parents[1] / "tuned_examples"
 
 
-def rllib(*args, cwd=None):
-    return subprocess.run(["rllib", *args], capture_output=True, text=True, timeout=600, cwd=cwd)
+def rllib(*args, cwd=None, env=None):
+    return subprocess.run(["rllib", *args], capture_output=True, text=True, timeout=600, cwd=cwd,
+                          env=None if env is None else {**os.environ, **env})
 
 
 def tensorboard_scalars(trial: Path) -> dict[str, list[float]]:
@@ -262,14 +264,15 @@ def test_eval_interval_evaluates_greedily_keep_best_keeps_the_best_and_evaluate_
     assert f"(iteration {top}, {score[top]:.3f})" in played.stdout, played.stdout
 
 
-def test_mlflow_logs_each_trial_with_its_return_curve(tmp_path):
+def test_mlflow_and_wandb_log_each_trial_with_its_return_curve(tmp_path):
     from mlflow.tracking import MlflowClient
 
     out = rllib("train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
-                "--stop", '{"timesteps_total": 600}', "--mlflow",
+                "--stop", '{"timesteps_total": 600}', "--mlflow", "--wandb",
                 "--config", json.dumps({"env_config": {"n_bits": 3}, "seed": {"grid_search": [0, 1]},
                                         "model_config": {"dense": False}, "min_sample_timesteps_per_iteration": 200,
-                                        "num_steps_sampled_before_learning_starts": 100}))
+                                        "num_steps_sampled_before_learning_starts": 100}),
+                env={"WANDB_MODE": "offline"})  # no network: W&B writes its runs beside the results
     assert out.returncode == 0, out.stderr[-3000:]
     client = MlflowClient(f"sqlite:///{tmp_path / 'mlflow.db'}")  # --mlflow alone: a store beside the results
     runs = client.search_runs([client.get_experiment_by_name("bitflip-dqn").experiment_id])
@@ -285,6 +288,24 @@ def test_mlflow_logs_each_trial_with_its_return_curve(tmp_path):
         (curve,) = [c for trial_id, c in curves.items() if run.data.tags["trial_name"].endswith(trial_id)]
         assert [m.value for m in history] == pytest.approx(curve)
         assert run.data.params["seed"] in ("0", "1")
+    # W&B: one offline run per trial, named by its trial id, holding every value of its return curve (W&B's run
+    # file is its own record format; the values are in it as JSON, as W&B logs them)
+    files = {f.name[len("run-"):-len(".wandb")]: f.read_bytes() for f in tmp_path.glob("wandb/offline-run-*/run-*.wandb")}
+    assert sorted(files) == sorted(curves)
+    for trial_id, curve in curves.items():
+        assert all(json.dumps(value).encode() in files[trial_id] for value in curve), trial_id
+
+
+def test_wandb_without_an_api_key_or_offline_mode_is_refused_before_ray_starts(tmp_path, monkeypatch, capsys):
+    from rllib_factored.cli import main
+
+    for var in ("WANDB_MODE", "WANDB_API_KEY"):
+        monkeypatch.delenv(var, raising=False)
+    monkeypatch.setenv("HOME", str(tmp_path))  # no ~/.netrc: nobody logged in
+    monkeypatch.setenv("WANDB_CONFIG_DIR", str(tmp_path / "wandb-config"))
+    assert main(["train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path), "--wandb"]) == 2
+    assert "--wandb: W&B has no API key here (wandb login, or WANDB_API_KEY); or set WANDB_MODE=offline" \
+        in capsys.readouterr().err
 
 
 TINY_DQN = {"env_config": {"n_bits": 3}, "seed": 0, "model_config": {"dense": False, "fcnet_hiddens": [16]},
