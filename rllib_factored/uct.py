@@ -9,9 +9,11 @@ The search asks its :class:`SearchModel` for as little as it uses, in as few cal
   first action is a random untried one too: their paths do not depend on each other's returns, so they run
   together, one batched model call per level for the whole wave. Drawn at once, they are the same draws
   sequential UCT makes. Once every root action is tried, rollouts run one at a time, as UCB needs.
-- **A child on demand.** A node on its first visit needs one child: it is asked for that one (in the wave's
-  batch). A node visited again is expanded: every child in one call (a learned model predicts them block by
-  block, :meth:`TransitionModel.children`), kept for every later visit. The root is expanded at once.
+- **A child on demand.** Where the wave is the whole search (no more rollouts than the root has actions, as in
+  Table 1's 200 rollouts over 8 cartpoles' 256), no node below the root is visited twice: each is asked for the
+  one child its path takes, in the wave's batch. Otherwise a node is expanded when first needed: every child in
+  one call (a learned model predicts them block by block, :meth:`TransitionModel.children`), kept for every later
+  visit. The root is expanded at once.
 """
 
 from __future__ import annotations
@@ -68,11 +70,15 @@ def search(obs: np.ndarray, model: SearchModel, n_actions: int, rollouts: int, d
     left = rollouts
     while left:
         wave = min(left, max(1, n_actions - root.visits))
-        first = _untried(root, wave, rng) if wave > 1 else [_ucb(root, ucb_constant, rng)]
-        for path in _descend(root, first, model, depth, ucb_constant, rng):
+        if wave == 1:
+            paths = [_rollout(root, model, depth, ucb_constant, rng)]
+        else:  # one child of each fresh node, where no later rollout will come back to it: the wave is the rest
+            paths = _descend(root, _untried(root, wave, rng), model, depth, ucb_constant, rng, one_child=wave == left)
+        for path in paths:
             ret = 0.0
             for parent, action in reversed(path):
-                ret = parent.outcome(action)[1] + gamma * ret
+                reward = parent.rewards[action] if parent.rewards is not None else parent.known[action][1]
+                ret = reward + gamma * ret
                 parent.visits += 1
                 parent.n[action] += 1
                 parent.w[action] += ret
@@ -80,13 +86,29 @@ def search(obs: np.ndarray, model: SearchModel, n_actions: int, rollouts: int, d
     return int(_random_argmax(np.where(root.n == root.n.max(), root.w / np.maximum(root.n, 1), -np.inf), rng)), root
 
 
-def _descend(root: Node, first: list[int], model: SearchModel, depth: int, c: float, rng) -> list[list]:
-    """One path of (node, action) per first action, level by level, each level's missing children asked for in
-    one call."""
+def _rollout(root: Node, model: SearchModel, depth: int, c: float, rng) -> list:
+    """One rollout's path of (node, action), as sequential UCT makes it: each node expanded when first needed."""
+    node, path = root, []
+    for level in range(depth):
+        if node.next_obs is None:
+            node.next_obs, node.rewards, node.dones = model.expand(node.obs)
+            node.known = {}
+        action = _ucb(node, c, rng)
+        path.append((node, action))
+        if node.dones[action] or level == depth - 1:
+            break
+        node = node.children.get(action) or node.children.setdefault(action, Node(node.next_obs[action], len(node.n)))
+    return path
+
+
+def _descend(root: Node, first: list[int], model: SearchModel, depth: int, c: float, rng,
+             one_child: bool) -> list[list]:
+    """A wave: one path of (node, action) per first action, level by level, each level's missing children asked
+    for in one call: one child of each node first visited (``one_child``), or all of it."""
     paths = [[(root, action)] for action in first]
     live = paths
     for level in range(depth):
-        _ask(model, [path[-1] for path in live])
+        _ask(model, [path[-1] for path in live], one_child)
         if level == depth - 1:
             break
         going = []
@@ -101,12 +123,13 @@ def _descend(root: Node, first: list[int], model: SearchModel, depth: int, c: fl
     return paths
 
 
-def _ask(model: SearchModel, pairs: list[tuple[Node, int]]) -> None:
-    """Make each (node, action)'s outcome known: a node visited before is expanded, the rest asked in one step."""
+def _ask(model: SearchModel, pairs: list[tuple[Node, int]], one_child: bool) -> None:
+    """Make each (node, action)'s outcome known: a node visited before is expanded (and, unless ``one_child``, a
+    node on its first visit), the rest asked in one step."""
     ask = []
     for node, action in pairs:
-        if node.outcome(action) is None:
-            if node.visits:
+        if node.next_obs is None and action not in node.known:
+            if node.visits or not one_child:
                 node.next_obs, node.rewards, node.dones = model.expand(node.obs)
                 node.known = {}
             else:

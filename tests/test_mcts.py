@@ -100,9 +100,10 @@ def test_a_node_visited_again_is_expanded_once_and_returns_are_backed_up_exactly
 
     expansions = check(root)
     assert calls.count(("expand", 1)) == expansions  # a node is expanded once however often it is visited
-    # the root, then the first wave's two levels below it: 8 paths, less those that terminated at the first
-    assert calls[:2] == [("expand", 1), ("step", 8)] and calls[2][0] == "step" and 0 < calls[2][1] < 8
-    assert len(calls) < 60 * 2  # far fewer calls than rollouts times levels
+    # more rollouts than root actions: later rollouts come back to the first wave's nodes, so every node is
+    # expanded when first needed, none asked for one child
+    assert {kind for kind, _ in calls} == {"expand"}
+    assert len(calls) < 60 * 2  # far fewer calls than rollouts times levels: a revisited node is not asked again
 
 
 def test_factored_model_beats_the_dense_one_on_held_out_multicartpole_4():
