@@ -85,6 +85,11 @@ def translate(run: str, env: str, raw: Mapping, where: str = "config"):
     config = registry.algorithm_class(run).get_default_config()
     known = set(config.to_dict())
     raw = copy.deepcopy(dict(raw))
+    for key in ("env_config", "model_config", "model"):
+        if isinstance(raw.get(key), Mapping) and schema.contains_sampled(raw[key]):
+            raise ValueError(f"{where}: config {key!r} holds a sampled search ({list(schema.SAMPLERS)}) inside it; "
+                             f"sampled searches are for top-level config keys (lr, gamma, ...), grid_search works "
+                             f"anywhere")
     env_config = raw.pop("env_config", None) or {}
     if not isinstance(env_config, Mapping):
         raise ValueError(f"{where}: 'env_config' must be a mapping, got {env_config!r}")
@@ -173,7 +178,13 @@ def _renamed_settings(raw: Mapping, config, known: set[str], where: str) -> dict
             raise ValueError(f"{where}: config keys {given_as[new]!r} and {key!r} are the same setting ({new!r}); "
                              f"give one")
         given_as[new] = key
-        checked = new in VALUE_CHECKS and not schema.is_search(value)
+        if schema.is_sampled(value):
+            schema.sampled_domain(value, f"{where}: config {key!r}")  # its arguments; its values per trial
+        elif isinstance(value, Mapping) and schema.contains_sampled(value):
+            raise ValueError(f"{where}: config {key!r} holds a sampled search ({list(schema.SAMPLERS)}) inside it; "
+                             f"sampled searches are for top-level config keys (lr, gamma, ...), grid_search works "
+                             f"anywhere")
+        checked = new in VALUE_CHECKS and not schema.is_search(value) and not schema.is_sampled(value)
         settings[new] = VALUE_CHECKS[new](f"{where}: config {key!r}", value) if checked else value
     return settings
 

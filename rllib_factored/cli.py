@@ -81,8 +81,10 @@ def main(argv: list[str] | None = None) -> int:
                 experiment.wandb = wandb_project(args.wandb, experiment)
             if args.scheduler is not None:
                 experiment.scheduler = schedulers.scheduler(args.scheduler, experiment, args.metric, args.mode)
-            elif args.metric is not None or args.mode != "max":
-                raise ValueError("--metric and --mode are for --scheduler's decisions: give --scheduler")
+            if args.search_alg is not None:
+                experiment.search_alg = schedulers.search_alg(args.search_alg, experiment, args.metric, args.mode)
+            if args.scheduler is None and args.search_alg is None and (args.metric is not None or args.mode != "max"):
+                raise ValueError("--metric and --mode are for --scheduler's and --search-alg's decisions: give one")
             if args.max_concurrent_trials is not None:
                 experiment.max_concurrent_trials = positive_int("--max-concurrent-trials", args.max_concurrent_trials)
         non_negative_int("--max-failures", args.max_failures)
@@ -264,7 +266,10 @@ def _parser() -> argparse.ArgumentParser:
         sub.add_argument("--scheduler", choices=schedulers.SCHEDULERS,
                          help="Tune's ASHA, median stopping rule or population-based training over the trials "
                               "(rllib_factored/schedulers.py)")
-        sub.add_argument("--metric", help="the result key the scheduler decides by (default: the return)")
+        sub.add_argument("--search-alg", choices=schedulers.SEARCH_ALGS,
+                         help="pick each trial's values of the config's sampled searches ({loguniform: [a, b]}, "
+                              "...) with Tune's Optuna or HyperOpt search, or at random; --num-samples trials")
+        sub.add_argument("--metric", help="the result key the scheduler or search decides by (default: the return)")
         sub.add_argument("--mode", choices=("max", "min"), default="max")
         sub.add_argument("--max-concurrent-trials", type=int, metavar="N", help="run at most N trials at once")
         sub.add_argument("--mlflow", nargs="?", const="", metavar="URI",

@@ -16,6 +16,7 @@ Tune will expand it, on the driver, before Ray starts.
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
@@ -49,6 +50,8 @@ class Experiment:
     wandb: str | None = None
     #: Tune's trial scheduler (``--scheduler``: rllib_factored.schedulers), and how many trials run at once
     scheduler: Any = None
+    #: Tune's search algorithm (``--search-alg``: rllib_factored.schedulers), None for Tune's own grid and random
+    search_alg: Any = None
     max_concurrent_trials: int | None = None
     num_samples: int = 1
     storage_path: str | None = None
@@ -79,8 +82,23 @@ class Experiment:
         return trial.trainable(registry.algorithm_class(self.run))
 
     def trial_configs(self) -> list:
-        """Every trial's AlgorithmConfig (the grid expanded, times num_samples), built without training."""
+        """Every trial's AlgorithmConfig (the grid expanded, times num_samples), built without training; where
+        the config samples values, the configs at each sampled search's check points instead."""
         return [config for _, config in self.trials()]
+
+    @property
+    def n_trials(self) -> int:
+        """How many trials Tune runs: the grid's points times num_samples (a sampled search draws per sample)."""
+        spec = self.config if isinstance(self.config, dict) else self.config.to_dict()
+        return self.num_samples * math.prod(len(options) for path, options in _grid_paths(spec)
+                                            if not schema.is_sampled(_get_path(spec, path)))
+
+    @property
+    def param_space(self):
+        """The config as Tune's ``param_space``; where it samples values, a plain dict with each sampled search one
+        of Tune's distributions."""
+        spec = self.config if isinstance(self.config, dict) else self.config.to_dict()
+        return schema.with_domains(spec) if schema.contains_sampled(spec) else self.config
 
     def trials(self) -> list[tuple[str, Any]]:
         """``(branch, config)`` for every trial: ``branch`` names the grid values that made it (``lr=-1.0,
@@ -103,7 +121,7 @@ class Experiment:
             except Exception as e:  # Tune wraps a graph's error in "Failed to evaluate expression"
                 cause = e.__cause__ or e.__context__ or e
                 raise ValueError(f"grid branch {branch}: {str(cause).strip().splitlines()[0]}") from None
-            out += [(branch, config)] * self.num_samples
+            out += [(branch, config)] * (1 if schema.contains_sampled(spec) else self.num_samples)
         return out
 
     def check(self) -> int:
@@ -139,12 +157,21 @@ class Experiment:
 
 
 def _grid_paths(spec, path=()) -> list[tuple[tuple, list]]:
-    """Where a config holds ``{"grid_search": [...]}``: ``(path of keys, options)``, in Tune's order."""
+    """Where a config holds ``{"grid_search": [...]}``: ``(path of keys, options)``, in Tune's order; and a
+    sampled search with the points it is checked at (``schema.check_points``)."""
     if isinstance(spec, Mapping):
         if set(spec) == {"grid_search"}:
             return [(path, list(spec["grid_search"]))]
+        if schema.is_sampled(spec):
+            return [(path, schema.check_points(spec, "config " + ".".join(map(str, path))))]
         return [found for key, value in spec.items() for found in _grid_paths(value, (*path, key))]
     return []
+
+
+def _get_path(spec, path: tuple):
+    for key in path:
+        spec = spec[key]
+    return spec
 
 
 def _set_paths(spec, values: Mapping[tuple, Any]):
@@ -251,7 +278,8 @@ def _graph_files(config: dict, run: str, base_dir: Path, where: str) -> dict:
 
 def _deep_merge(base: dict, over: Mapping) -> dict:
     for key, value in over.items():
-        if isinstance(value, Mapping) and isinstance(base.get(key), Mapping) and "grid_search" not in value:
+        if (isinstance(value, Mapping) and isinstance(base.get(key), Mapping) and "grid_search" not in value
+                and not schema.is_sampled(value) and not schema.is_sampled(base[key])):
             base[key] = _deep_merge(dict(base[key]), value)
         else:
             base[key] = value

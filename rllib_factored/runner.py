@@ -311,13 +311,15 @@ def train(experiment: Experiment, resume: bool = False, save: Path | None = None
         tuner = tune.Tuner.restore(path, experiment.trainable, resume_errored=True)
     else:
         tuner = tune.Tuner(
-            experiment.trainable, param_space=experiment.config,
+            experiment.trainable, param_space=experiment.param_space,
             tune_config=tune.TuneConfig(num_samples=experiment.num_samples, scheduler=experiment.scheduler,
+                                        search_alg=experiment.search_alg,
+                                        trial_dirname_creator=None if experiment.search_alg is None else short_name,
                                         max_concurrent_trials=experiment.max_concurrent_trials),
             run_config=tune.RunConfig(
                 name=experiment.name, storage_path=os.path.dirname(path), stop=experiment.stop, verbose=0,
                 failure_config=tune.FailureConfig(max_failures=max_failures),
-                callbacks=[ProgressLines(experiment.stop, len(experiment.trial_configs())), NewestCheckpointFirst(),
+                callbacks=[ProgressLines(experiment.stop, experiment.n_trials), NewestCheckpointFirst(),
                            *tracking(experiment)],
                 checkpoint_config=checkpoint_config(experiment)))
     results = tuner.fit()
@@ -355,6 +357,12 @@ def train(experiment: Experiment, resume: bool = False, save: Path | None = None
         print(f"{experiment.name}: curves saved in {save_results(df, Path(save) / f'{experiment.name}.csv.gz')}",
               flush=True)
     return results
+
+
+def short_name(trial) -> str:
+    """A searched trial's folder: its trainable and id (Tune would name it after every key of the searcher's
+    config)."""
+    return f"{trial.trainable_name}_{trial.trial_id}"
 
 
 def restarted_trials(results) -> dict[str, str]:

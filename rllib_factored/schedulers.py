@@ -1,4 +1,5 @@
-"""Tune's trial schedulers from the command line: ``rllib train|benchmark --scheduler asha|median|pbt``.
+"""Tune's trial schedulers and search algorithms from the command line: ``rllib train|benchmark --scheduler
+asha|median|pbt`` and ``--search-alg optuna|hyperopt|random``.
 
 Each is Tune's own class (ASHAScheduler, MedianStoppingRule, PopulationBasedTraining), set from the experiment:
 
@@ -11,15 +12,22 @@ Each is Tune's own class (ASHAScheduler, MedianStoppingRule, PopulationBasedTrai
   mutates the copied config among the grid's own values of each searched key. It copies weights, so every trial
   must have the same network: a grid over the graph, ``dense``, ``mode`` or the hidden sizes is refused (a copy
   between different networks would fail inside the trial, or load the wrong weights).
+
+A search algorithm picks each trial's values from the config's sampled searches (``lr: {loguniform: [1e-5,
+1e-3]}``; :data:`rllib_factored.schema.SAMPLERS`), ``--num-samples`` trials in all, by the same metric and mode:
+Tune's OptunaSearch or HyperOptSearch, learning from the results so far, or Tune's own random draws (``random``,
+what a sampled search gets with no ``--search-alg``). Optuna and HyperOpt take no grid: a ``grid_search`` there is
+refused, with ``choice`` as the way to search over a list.
 """
 
 from __future__ import annotations
 
-from rllib_factored import upstream
+from rllib_factored import schema, upstream
 from rllib_factored.graph_source import is_discover
 from rllib_factored.experiment import Experiment
 
 SCHEDULERS = ("asha", "median", "pbt")
+SEARCH_ALGS = ("optuna", "hyperopt", "random")
 #: model_config keys that change the network: PBT cannot copy weights between trials that differ in them
 NETWORK_KEYS = ("graph", "value_graph", "dense", "mode", "fcnet_hiddens", "critic", "critic_hiddens")
 
@@ -51,6 +59,34 @@ def scheduler(name: str, experiment: Experiment, metric: str | None = None, mode
     return PopulationBasedTraining(time_attr=time_attr, metric=metric, mode=mode,
                                    perturbation_interval=max(budget // 5, 1),
                                    hyperparam_mutations=mutations(experiment))
+
+
+def search_alg(name: str, experiment: Experiment, metric: str | None = None, mode: str = "max"):
+    """Tune's search algorithm ``name`` for the experiment, or None for ``random`` (Tune's own draws)."""
+    where = f"experiment {experiment.name!r}: --search-alg {name}"
+    if name not in SEARCH_ALGS:
+        raise ValueError(f"--search-alg {name!r}: the search algorithms are {list(SEARCH_ALGS)}")
+    spec = experiment.config if isinstance(experiment.config, dict) else experiment.config.to_dict()
+    if not schema.contains_sampled(spec):
+        raise ValueError(f"{where} has nothing to search: give a config key a sampled search, e.g. "
+                         f"--config '{{\"lr\": {{\"loguniform\": [1e-5, 1e-3]}}}}' (one of {list(schema.SAMPLERS)})")
+    if name == "random":
+        return None
+    if schema.contains_search(spec):
+        raise ValueError(f"{where} takes no grid_search (Tune's {name} samples every trial's values): search a "
+                         f"list with {{choice: [...]}} instead")
+    if name == "optuna":
+        try:
+            from ray.tune.search.optuna import OptunaSearch
+        except ImportError as e:
+            raise ValueError(f"{where} needs Optuna ({e}): pip install 'rllib-factored[search]'") from None
+        return OptunaSearch(metric=metric_of(experiment, metric), mode=mode, seed=0)
+    try:
+        import hyperopt  # noqa: F401
+        from ray.tune.search.hyperopt import HyperOptSearch
+    except ImportError as e:
+        raise ValueError(f"{where} needs HyperOpt ({e}): pip install 'rllib-factored[search]'") from None
+    return HyperOptSearch(metric=metric_of(experiment, metric), mode=mode, random_state_seed=0)
 
 
 def _time(experiment: Experiment) -> tuple[str, int]:

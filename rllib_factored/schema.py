@@ -74,6 +74,57 @@ def is_search(value) -> bool:
     return isinstance(value, Mapping) and "grid_search" in value
 
 
+#: Sampled searches in a config written as data (``lr: {loguniform: [1e-5, 1e-3]}``), Tune's own distributions:
+#: the name -> how it is checked on the driver (its check points) before Tune samples it
+SAMPLERS = ("uniform", "loguniform", "randint", "choice")
+
+
+def is_sampled(value) -> bool:
+    """A sampled search (:data:`SAMPLERS`): ``{uniform|loguniform|randint: [low, high]}`` or ``{choice: [...]}``."""
+    return isinstance(value, Mapping) and len(value) == 1 and next(iter(value)) in SAMPLERS
+
+
+def sampled_domain(value, where: str):
+    """Tune's distribution for a sampled search, its arguments checked: a ValueError naming ``where``."""
+    from ray import tune
+
+    (kind, args), = value.items()
+    if kind == "choice":
+        if not isinstance(args, list) or not args:
+            raise ValueError(f"{where}: {{choice: [...]}} needs a non-empty list of values, got {args!r}")
+        return tune.choice(args)
+    if (not isinstance(args, list) or len(args) != 2
+            or not all(isinstance(a, (int, float)) and not isinstance(a, bool) for a in args) or args[0] >= args[1]):
+        raise ValueError(f"{where}: {{{kind}: [low, high]}} needs two numbers, low below high, got {args!r}")
+    if kind == "loguniform" and args[0] <= 0:
+        raise ValueError(f"{where}: {{loguniform: [low, high]}} needs low > 0, got {args!r}")
+    if kind == "randint" and not all(isinstance(a, int) for a in args):
+        raise ValueError(f"{where}: {{randint: [low, high]}} needs ints (high excluded), got {args!r}")
+    return getattr(tune, kind)(*args)
+
+
+def check_points(value, where: str) -> list:
+    """The values of a sampled search that the driver checks each trial at: both ends of a range (randint's
+    high is excluded), every choice."""
+    sampled_domain(value, where)
+    (kind, args), = value.items()
+    return list(args) if kind == "choice" else [args[0], args[1] - 1 if kind == "randint" else args[1]]
+
+
+def with_domains(spec, path=()):
+    """``spec`` with each sampled search replaced by Tune's distribution, as Tune's param_space takes it."""
+    if is_sampled(spec):
+        return sampled_domain(spec, "config " + ".".join(map(str, path)))
+    if isinstance(spec, Mapping):
+        return {key: with_domains(value, (*path, key)) for key, value in spec.items()}
+    return spec
+
+
+def contains_sampled(value) -> bool:
+    """Whether a (nested) config holds a sampled search anywhere."""
+    return is_sampled(value) or (isinstance(value, Mapping) and any(contains_sampled(v) for v in value.values()))
+
+
 def contains_search(value) -> bool:
     """Whether a (nested) config holds a Tune search anywhere."""
     return is_search(value) or (isinstance(value, Mapping) and any(contains_search(v) for v in value.values()))

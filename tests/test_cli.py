@@ -312,6 +312,19 @@ TINY_DQN = {"env_config": {"n_bits": 3}, "seed": 0, "model_config": {"dense": Fa
             "min_sample_timesteps_per_iteration": 200, "num_steps_sampled_before_learning_starts": 100}
 
 
+def test_an_optuna_search_over_lr_samples_each_trial_within_its_range(tmp_path):
+    out = rllib("train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
+                "--stop", '{"timesteps_total": 600}', "--search-alg", "optuna", "--num-samples", "2",
+                "--config", json.dumps({**TINY_DQN, "lr": {"loguniform": [1e-5, 1e-3]}}))
+    assert out.returncode == 0, out.stderr[-3000:]
+    trials = [p for p in (tmp_path / "bitflip-dqn").iterdir() if p.is_dir() and p.name.startswith("FastDQN")]
+    rates = [json.loads((t / "params.json").read_text())["lr"] for t in trials]
+    assert len(rates) == 2 and len(set(rates)) == 2 and all(1e-5 <= r <= 1e-3 for r in rates), rates
+    assert all(len(t.name) < 40 for t in trials)  # named by trainable and id, not by every key of the config
+    assert list((tmp_path / "bitflip-dqn").glob("searcher-state-*.pkl"))  # Optuna's own state, for --resume
+    assert "2 trial(s), 0 failed" in out.stdout
+
+
 def test_asha_stops_trials_early_and_the_run_reports_them(tmp_path):
     out = rllib("train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
                 "--stop", '{"timesteps_total": 1200}', "--scheduler", "asha", "--max-concurrent-trials", "2",

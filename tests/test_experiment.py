@@ -319,3 +319,23 @@ def test_an_override_replaces_a_setting_whichever_name_either_uses():
     (e,) = [e for e in load_file(EXAMPLES / "bitflip_ppo.yaml", overrides={"minibatch_size": 64, "num_env_runners": 0})
             if e.name == "bitflip-ppo"]  # the file says sgd_minibatch_size and num_workers
     assert (e.config.minibatch_size, e.config.num_env_runners) == (64, 0)
+
+
+def test_a_sampled_search_is_checked_at_its_ends_and_handed_to_tune_as_its_distribution():
+    from ray.tune.search.hyperopt import HyperOptSearch
+    from ray.tune.search.sample import Float
+
+    from rllib_factored import schedulers
+
+    spec = {"run": "FastDQN", "env": "rllib_factored/BitFlip-v0",
+            "config": {"rl_module": "factored", "lr": {"loguniform": [1e-5, 1e-3]}, "gamma": {"choice": [0.9, 0.99]}}}
+    experiment = from_spec("searched", spec, num_samples=6)
+    assert experiment.n_trials == 6  # a sampled search draws per sample; it does not multiply the trials
+    checked = {(c.lr, c.gamma) for c in experiment.trial_configs()}  # the driver checks the ends, every choice
+    assert checked == {(1e-5, 0.9), (1e-5, 0.99), (1e-3, 0.9), (1e-3, 0.99)}
+    space = experiment.param_space
+    assert isinstance(space["lr"], Float) and (space["lr"].lower, space["lr"].upper) == (1e-5, 1e-3)
+    assert schedulers.search_alg("random", experiment) is None  # Tune's own random draws
+    assert isinstance(schedulers.search_alg("hyperopt", experiment), HyperOptSearch)
+    gridded = from_spec("gridded", {**spec, "config": {**spec["config"], "seed": {"grid_search": [0, 1]}}}, num_samples=3)
+    assert gridded.n_trials == 6  # the grid's 2 points, 3 samples each
