@@ -7,8 +7,8 @@ A FactoredMCTS trainer on Multi-CartPole fits its model on warm-up data, then se
 from the same states. One simulation is one root-to-depth descent. Each model is timed with three searches:
 
 - ``waves``: the trainer's search (``rllib_factored.uct``): rollouts that try the root's untried actions run as
-  one wave, one batched model call per level, and a node is asked for the one child its path takes until it is
-  visited again, when it is expanded block by block;
+  one wave, one batched model call per level; where the wave is the whole search each node below the root is
+  asked for the one child its path takes, else a node is expanded block by block when first needed;
 - ``every node``: the search before waves: every node expanded, block by block (each block at the distinct
   values of its action parents), on its first visit, rollouts one at a time;
 - ``whole network`` (factored modes): the same, every child through the whole network, the expansion before
