@@ -168,7 +168,7 @@ class Discovery:
             parents = ", ".join(f"{r.input} ({'identity' if r.forced else f'{r.gain:.3g}, z {r.z:.1f}'}"
                                 f"{': no input passes, the best stands' if r.fallback else ''})"
                                 for r in kept.itertuples())
-            lines.append(f"  {out} <- {parents or '(none: the same value in every transition)'}")
+            lines.append(f"  {out} <- {parents or '(none: no transition terminates)'}")
         return "\n".join(lines)
 
 
@@ -214,12 +214,13 @@ def discover(transitions: Transitions, groups=None, *, alpha: float = 0.01, min_
                          "kept": identity or shown})
     edges = pd.DataFrame(rows)
     edges["fallback"] = False
-    targets = transitions.targets
-    constant = {out for out, idx in dense.outputs.items() if np.ptp(targets[:, list(idx)], axis=0).max() == 0}
+    # an env that never terminates: done is the same in every transition, and depends on nothing (a constant reward
+    # keeps its best input: the policy graph is derived through the rewards, and needs a path to one)
+    never_done = not transitions.done.any()
     parents = {}
     for out, chosen in edges.groupby("output", sort=False):
         kept = chosen[chosen.kept]
-        if kept.empty and out in constant:  # the same value in every transition (an env that never terminates)
+        if kept.empty and out == "done" and never_done:
             parents[out] = []
             continue
         if kept.empty:  # the output varies, yet no input passes: the best-scoring one stands, marked

@@ -359,12 +359,12 @@ def test_an_unknown_env_is_the_first_error_and_one_line(tmp_path, capsys):
     assert len(err.strip().splitlines()) == 1
 
 
-def test_an_output_constant_in_the_data_needs_no_parent():
+def test_an_env_that_never_terminates_needs_no_parent_for_done():
     """Lights never terminates: discovery gives ``done`` no parent (not the best of its useless inputs), and a
     transition graph that gives it none checks clean."""
     data = Transitions.collect("lights_env:Lights-v0", 600, seed=0)
     found = discover(data, max_steps=1500)
-    assert found.graph.parents["done"] == () and "done <- (none: the same value in every transition)" in str(found)
+    assert found.graph.parents["done"] == () and "done <- (none: no transition terminates)" in str(found)
     assert found.graph.parents["next_obs0"] == ("obs0", "action0")
     check = check_graph(found.graph, data, max_steps=1500)
     assert check.missing.empty and check.unsupported.empty
