@@ -20,6 +20,7 @@ RESULTS = ROOT / "benchmarks" / "results"
 QUOTED = {
     "mcts-cartpole-local": ("## Factored MCTS on Multi-CartPole-4", 1),
     "mcts-cartpole-8-local": ("## Factored MCTS on Multi-CartPole-8", 1),
+    "mcts-cartpole-long": ("### At ten times the budget: 50,000 steps", 1),
     "mcts-cartpole-8-long": ("### At ten times the budget: 8,000 steps", 1),
     "mcts-taxi-local": ("## Factored MCTS on the simplified Taxi", 1),
     "dqn-bitflip-local": ("## DQN on BitFlip ", 2),
