@@ -85,11 +85,8 @@ def translate(run: str, env: str, raw: Mapping, where: str = "config"):
     config = registry.algorithm_class(run).get_default_config()
     known = set(config.to_dict())
     raw = copy.deepcopy(dict(raw))
-    for key in ("env_config", "model_config", "model"):
-        if isinstance(raw.get(key), Mapping) and schema.contains_sampled(raw[key]):
-            raise ValueError(f"{where}: config {key!r} holds a sampled search ({list(schema.SAMPLERS)}) inside it; "
-                             f"sampled searches are for top-level config keys (lr, gamma, ...), grid_search works "
-                             f"anywhere")
+    for key, value in raw.items():
+        schema.refuse_nested_sampled(key, value, where)
     env_config = raw.pop("env_config", None) or {}
     if not isinstance(env_config, Mapping):
         raise ValueError(f"{where}: 'env_config' must be a mapping, got {env_config!r}")
@@ -180,10 +177,6 @@ def _renamed_settings(raw: Mapping, config, known: set[str], where: str) -> dict
         given_as[new] = key
         if schema.is_sampled(value):
             schema.sampled_domain(value, f"{where}: config {key!r}")  # its arguments; its values per trial
-        elif isinstance(value, Mapping) and schema.contains_sampled(value):
-            raise ValueError(f"{where}: config {key!r} holds a sampled search ({list(schema.SAMPLERS)}) inside it; "
-                             f"sampled searches are for top-level config keys (lr, gamma, ...), grid_search works "
-                             f"anywhere")
         checked = new in VALUE_CHECKS and not schema.is_search(value) and not schema.is_sampled(value)
         settings[new] = VALUE_CHECKS[new](f"{where}: config {key!r}", value) if checked else value
     return settings

@@ -87,17 +87,20 @@ class Experiment:
         return [config for _, config in self.trials()]
 
     @property
+    def spec(self) -> dict:
+        """The config as a plain dict, its searches written as data."""
+        return self.config if isinstance(self.config, dict) else self.config.to_dict()
+
+    @property
     def n_trials(self) -> int:
         """How many trials Tune runs: the grid's points times num_samples (a sampled search draws per sample)."""
-        spec = self.config if isinstance(self.config, dict) else self.config.to_dict()
-        return self.num_samples * math.prod(len(options) for path, options in _grid_paths(spec)
-                                            if not schema.is_sampled(_get_path(spec, path)))
+        return self.num_samples * math.prod(len(options) for _, options in _grid_paths(self.spec, sampled=False))
 
     @property
     def param_space(self):
         """The config as Tune's ``param_space``; where it samples values, a plain dict with each sampled search one
         of Tune's distributions."""
-        spec = self.config if isinstance(self.config, dict) else self.config.to_dict()
+        spec = self.spec
         return schema.with_domains(spec) if schema.contains_sampled(spec) else self.config
 
     def trials(self) -> list[tuple[str, Any]]:
@@ -107,7 +110,7 @@ class Experiment:
         from ray.tune.search.variant_generator import generate_variants
 
         plain = isinstance(self.config, dict)
-        spec = self.config if plain else self.config.to_dict()
+        spec = self.spec
         grids = _grid_paths(spec)
         out = []
         for values in itertools.product(*(options for _, options in grids)):
@@ -156,22 +159,16 @@ class Experiment:
         return len(trials)
 
 
-def _grid_paths(spec, path=()) -> list[tuple[tuple, list]]:
-    """Where a config holds ``{"grid_search": [...]}``: ``(path of keys, options)``, in Tune's order; and a
-    sampled search with the points it is checked at (``schema.check_points``)."""
+def _grid_paths(spec, path=(), sampled: bool = True) -> list[tuple[tuple, list]]:
+    """Where a config holds ``{"grid_search": [...]}``: ``(path of keys, options)``, in Tune's order; and, with
+    ``sampled``, each sampled search with the points it is checked at (``schema.check_points``)."""
     if isinstance(spec, Mapping):
         if set(spec) == {"grid_search"}:
             return [(path, list(spec["grid_search"]))]
         if schema.is_sampled(spec):
-            return [(path, schema.check_points(spec, "config " + ".".join(map(str, path))))]
-        return [found for key, value in spec.items() for found in _grid_paths(value, (*path, key))]
+            return [(path, schema.check_points(spec, "config " + ".".join(map(str, path))))] if sampled else []
+        return [found for key, value in spec.items() for found in _grid_paths(value, (*path, key), sampled)]
     return []
-
-
-def _get_path(spec, path: tuple):
-    for key in path:
-        spec = spec[key]
-    return spec
 
 
 def _set_paths(spec, values: Mapping[tuple, Any]):

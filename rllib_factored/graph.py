@@ -45,8 +45,8 @@ class FactoredGraph:
     """A bipartite graph between named groups of input indices and named groups of output indices.
 
     ``inputs`` and ``outputs`` map a group name to its flat indices; together a side's groups must cover
-    ``0..n-1`` exactly once. ``parents`` maps every output group to the input groups it depends on (none: a learned
-constant, such as the termination of an env that never terminates).
+    ``0..n-1`` exactly once. ``parents`` maps every output group to the input groups it depends on (none: a
+    learned constant, such as the termination of an env that never terminates).
     ``sharing`` (optional) names classes of output groups whose blocks share one sub-network in a Factored NN's
     ``shared`` mode (the cartpoles of Multi-CartPole, a robot's left and right knee); without it, blocks whose
     parents have the same layout share.

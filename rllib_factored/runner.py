@@ -250,8 +250,8 @@ def check_resumable(experiments: list[Experiment]) -> None:
 
 
 def tracking(experiment: Experiment) -> list:
-    """Tune's MLflow logger where the experiment asks for it (``--mlflow``): each trial one MLflow run, its config
-    as params and every result's numbers as metrics, in the MLflow experiment of the same name."""
+    """Tune's MLflow and W&B loggers where the experiment asks for them (``--mlflow``, ``--wandb``): each trial one
+    run, its config as params and every result's numbers as metrics, in the experiment (group) of the same name."""
     callbacks = []
     if experiment.mlflow is not None:
         from ray.air.integrations.mlflow import MLflowLoggerCallback
@@ -275,7 +275,7 @@ def wandb_project(value: str, experiment: Experiment) -> str:
         raise ValueError(f"--wandb needs W&B ({e}): pip install 'rllib-factored[tracking]'") from None
     if os.environ.get("WANDB_MODE") not in ("offline", "disabled") and not wandb.login(prompt=False, verify=False):
         raise ValueError("--wandb: W&B has no API key here (wandb login, or WANDB_API_KEY); or set "
-                             "WANDB_MODE=offline to log to local files beside the results (wandb sync uploads them)")
+                         "WANDB_MODE=offline to log to local files beside the results (wandb sync uploads them)")
     return value or experiment.name
 
 

@@ -66,7 +66,7 @@ def search_alg(name: str, experiment: Experiment, metric: str | None = None, mod
     where = f"experiment {experiment.name!r}: --search-alg {name}"
     if name not in SEARCH_ALGS:
         raise ValueError(f"--search-alg {name!r}: the search algorithms are {list(SEARCH_ALGS)}")
-    spec = experiment.config if isinstance(experiment.config, dict) else experiment.config.to_dict()
+    spec = experiment.spec
     if not schema.contains_sampled(spec):
         raise ValueError(f"{where} has nothing to search: give a config key a sampled search, e.g. "
                          f"--config '{{\"lr\": {{\"loguniform\": [1e-5, 1e-3]}}}}' (one of {list(schema.SAMPLERS)})")

@@ -125,6 +125,14 @@ def contains_sampled(value) -> bool:
     return is_sampled(value) or (isinstance(value, Mapping) and any(contains_sampled(v) for v in value.values()))
 
 
+def refuse_nested_sampled(key: str, value, where: str) -> None:
+    """A sampled search inside a mapping (model_config, env_config, ...) is refused: Tune samples it, but the
+    driver's checks and the factored model's graphs are resolved per key; grid_search works there."""
+    if isinstance(value, Mapping) and not is_sampled(value) and contains_sampled(value):
+        raise ValueError(f"{where}: config {key!r} holds a sampled search ({list(SAMPLERS)}) inside it; sampled "
+                         f"searches are for top-level config keys (lr, gamma, ...), grid_search works anywhere")
+
+
 def contains_search(value) -> bool:
     """Whether a (nested) config holds a Tune search anywhere."""
     return is_search(value) or (isinstance(value, Mapping) and any(contains_search(v) for v in value.values()))

@@ -87,12 +87,12 @@ def search(obs: np.ndarray, model: SearchModel, n_actions: int, rollouts: int, d
 
 
 def _rollout(root: Node, model: SearchModel, depth: int, c: float, rng) -> list:
-    """One rollout's path of (node, action), as sequential UCT makes it: each node expanded when first needed."""
+    """One rollout's path of (node, action), as sequential UCT makes it: each node expanded when first needed (a
+    wave of one path does the same, with a list per level that a hot loop of one path need not build)."""
     node, path = root, []
     for level in range(depth):
         if node.next_obs is None:
             node.next_obs, node.rewards, node.dones = model.expand(node.obs)
-            node.known = {}
         action = _ucb(node, c, rng)
         path.append((node, action))
         if node.dones[action] or level == depth - 1:
@@ -124,16 +124,15 @@ def _descend(root: Node, first: list[int], model: SearchModel, depth: int, c: fl
 
 
 def _ask(model: SearchModel, pairs: list[tuple[Node, int]], one_child: bool) -> None:
-    """Make each (node, action)'s outcome known: a node visited before is expanded (and, unless ``one_child``, a
-    node on its first visit), the rest asked in one step."""
+    """Make each (node, action)'s outcome known: each node expanded, or (``one_child``: a wave no later rollout
+    comes back to, so every node but the root is fresh) its one child asked, all of them in one step."""
     ask = []
     for node, action in pairs:
         if node.next_obs is None and action not in node.known:
-            if node.visits or not one_child:
-                node.next_obs, node.rewards, node.dones = model.expand(node.obs)
-                node.known = {}
-            else:
+            if one_child:
                 ask.append((node, action))
+            else:
+                node.next_obs, node.rewards, node.dones = model.expand(node.obs)
     if ask:
         next_obs, rewards, dones = model.step(np.stack([node.obs for node, _ in ask]),
                                               np.array([action for _, action in ask]))

@@ -58,8 +58,9 @@ def timed_search(trainer, searched, expand, args, states) -> tuple[float, float,
     return time.perf_counter() - start, in_model, calls["expand"], calls["expand"] + calls["step"]
 
 
-def every_node_expanded(expand, step=None) -> SearchModel:
-    """The search before waves: a node's every child predicted on its first visit (one model call per node)."""
+def every_node_expanded(expand, step) -> SearchModel:
+    """The search before waves: a node's every child predicted on its first visit (one model call per node); the
+    trainer's ``step`` goes unused."""
     def one_each(obs, joints):
         children = [expand(o) for o in obs]
         return tuple(np.stack([child[part][j] for child, j in zip(children, joints)]) for part in range(3))
