@@ -8,8 +8,8 @@
 
 Results are read with Tune's own ``ExperimentAnalysis``. A trial's variant is what it ran: this library's
 models (the factored RLModules, the ``factored_policy`` / ``factored_q`` ModelCatalog models, FactoredMCTS)
-are ``factored`` or, with ``dense``, ``ordinary`` (``branching`` for a Q over a MultiDiscrete action); any other
-RLlib model is ``rllib`` (RLlib's own network).
+are ``factored`` (``discovered`` with ``graph: discover``) or, with ``dense``, ``ordinary`` (``branching`` for a Q
+over a MultiDiscrete action); any other RLlib model is ``rllib`` (RLlib's own network).
 ``mode``, ``critic`` and the env's config (``num_cartpoles``, ``n_bits``, ...) are columns too, so one folder
 with a grid over them splits by them.
 """
@@ -24,6 +24,7 @@ import pandas as pd
 
 from rllib_factored import registry, upstream
 from rllib_factored.envs.bitflip import optimal_return
+from rllib_factored.graph_source import is_discover
 
 STEPS, RETURN, LOSS, TIME = ("num_env_steps_sampled_lifetime", upstream.EPISODE_RETURN, "model_loss_held_out",
                              "time_total_s")
@@ -127,7 +128,8 @@ def trial_variant(config: dict) -> tuple[str, dict]:
     """``(variant, model_config)`` of a trial from its config: what network it actually trained."""
     model_config = upstream.result_model_config(config)
     if model_config is None:  # not an RLlib algorithm: FactoredMCTS's plain dict, whose keys are its own
-        return ("ordinary" if config.get("dense") else "factored"), config
+        return ("ordinary" if config.get("dense") else "discovered" if is_discover(config.get("graph")) else
+                "factored"), config
     model = registry.module_model(upstream.result_module_class(config))
     if model is None:
         old_stack = config.get("model") or {}
@@ -141,9 +143,10 @@ def trial_variant(config: dict) -> tuple[str, dict]:
 def variant_name(model: registry.FactoredModel, model_config: dict, env_config: dict) -> str:
     """``factored``; with ``dense``, ``ordinary``, or ``branching`` for a Q over the env's own action (a head
     per component, each over the whole state), where ordinary is a Q value per joint action (``joint_action``).
-    On a plain ``Discrete`` action the two are one network."""
+    On a plain ``Discrete`` action the two are one network. ``discovered``: a factored model whose graph the trial
+    found from its own first transitions (``graph: discover``)."""
     if not model_config.get("dense"):
-        return "factored"
+        return "discovered" if is_discover(model_config.get("graph")) else "factored"
     return "branching" if model is registry.Q and not env_config.get("joint_action") else "ordinary"
 
 

@@ -67,7 +67,17 @@ EXPERIMENTS = {
     "rddl-dqn-game-of-life-ordinary": ("rddl_dqn.yaml", "rddl-dqn-game-of-life-ordinary", None, None),
     "rddl-dqn-large": ("rddl_dqn.yaml", "rddl-dqn-large", None, None),
     "rddl-ppo": ("rddl_ppo.yaml", "rddl-ppo", None, None),
+    # beyond the paper: `graph: discover`, the figure's experiment at one size with the graph found in the trial
+    "discover-dqn-bitflip-8": ("bitflip_dqn.yaml", "bitflip-dqn", [8], "n_bits"),
+    "discover-ppo-multi-cartpole-4": ("multi_cartpole_ppo_table9.yaml", "multi-cartpole-ppo", [4], "num_cartpoles"),
+    "discover-mcts-cartpole-4": ("mcts_cartpole.yaml", "mcts-cartpole", [4], "num_cartpoles"),
+    "discover-dqn-multi-cartpole-8": ("multi_cartpole_dqn.yaml", "multi-cartpole-dqn", [8], "num_cartpoles"),
 }
+# the discover experiments' random transitions (counted in the budget: at equal env steps a hand-written graph
+# trains on them), from the recovery benchmark (benchmarks/RESULTS.md, "Graphs from data"): BitFlip-8's every
+# edge at 1,000; Multi-CartPole-4's at 5,000, a fifth of MCTS's 5,000-step budget at 1,000; the default elsewhere
+DISCOVER_STEPS = {"discover-dqn-bitflip-8": 1000, "discover-ppo-multi-cartpole-4": 5000,
+                  "discover-mcts-cartpole-4": 1000, "discover-dqn-multi-cartpole-8": 5000}
 SUITES = {
     "mcts": ["mcts-cartpole", "mcts-cartpole-8", "mcts-taxi"],
     "dqn": ["dqn-bitflip", "dqn-multi-cartpole"],
@@ -79,6 +89,7 @@ SUITES = {
              "rddl-dqn-large", "rddl-ppo"],
     "dqn-branching": ["dqn-bitflip-branching", "dqn-multi-cartpole-branching", "dqn-bitflip-large-branching",
                       "dqn-multi-cartpole-16-branching"],
+    "discover": list(DISCOVER_STEPS),
 }
 SUITES["discrete"] = SUITES["mcts"] + SUITES["dqn"] + SUITES["ppo-discrete"]
 SUITES["all"] = SUITES["discrete"] + SUITES["ppo-robots"]
@@ -137,6 +148,10 @@ def experiments(suite: str, preset: str, storage_path: str | None = None, sizes:
             chosen = sorted(sizes) if sizes else figure_sizes[:1] if preset == "smoke" else figure_sizes
             narrowing["env_config"] = {size_key: {"grid_search": chosen}}
             folder += "".join(f"-{n}" for n in chosen) if sizes else ""
+        if name in DISCOVER_STEPS:
+            settings = {"steps": 100, "fit_steps": 100} if preset == "smoke" else {"steps": DISCOVER_STEPS[name]}
+            graph_keys = {"graph": "discover", "dense": False, "discover": settings}
+            narrowing.update(graph_keys if spec.run == "FactoredMCTS" else {"model_config": graph_keys})
         if preset != "paper":
             narrowing.update((SMOKE_CONFIG if preset == "smoke" else LOCAL_CONFIG)[spec.run])
         budget = budgets.get(name, budgets[spec.run]) if budgets else None  # None: the tuned example's own

@@ -26,7 +26,7 @@ from typing import Mapping
 
 from rllib_factored.discovery import Discovery, discover, edges_of, transition_groups
 from rllib_factored.envs.access import env_graph
-from rllib_factored.graph import TransitionGraph
+from rllib_factored.graph import TransitionGraph, policy_graph
 from rllib_factored.graph_source import graph_of_kind, is_discover
 from rllib_factored.model_config import KIND_OF_KEY, DiscoverSettings
 from rllib_factored.transitions import Transitions
@@ -49,10 +49,13 @@ def groups_of(env, env_config) -> TransitionGraph | None:
 
 
 def with_graphs(model_config: Mapping, transition: TransitionGraph) -> dict:
-    """model_config with each ``discover`` graph key replaced by that kind of ``transition``, as a dict."""
+    """model_config with each ``discover`` graph key replaced by that kind of ``transition``, as a dict. An action
+    the data linked to no reward sees the whole observation (:func:`policy_graph`'s ``unreached="all"``)."""
     out = {k: v for k, v in model_config.items() if k != "discover"}
     for key in wanted_keys(model_config):
-        out[key] = graph_of_kind(transition, KIND_OF_KEY[key]).to_dict()
+        kind = KIND_OF_KEY[key]
+        graph = policy_graph(transition, unreached="all") if kind == "policy" else graph_of_kind(transition, kind)
+        out[key] = graph.to_dict()
     return out
 
 

@@ -442,18 +442,24 @@ def transition_graph(observation: Mapping[str, Sequence[int]], action: Mapping[s
                            rewards=list(reward_parents))
 
 
-def policy_graph(transition: TransitionGraph) -> FactoredGraph:
+def policy_graph(transition: TransitionGraph, unreached: str = "error") -> FactoredGraph:
     """Observation -> action components, from a :class:`TransitionGraph` (one discovered from data, say).
 
     Action component a sees the observation groups that are ancestors (:meth:`TransitionGraph.ancestors`) of the
     reward components a reaches (:meth:`TransitionGraph.rewards_reached`). For BitFlip that is bit i and target i
-    for flip i. An action that reaches no reward is an error naming it: no policy graph says what it should see.
+    for flip i. An action that reaches no reward is an error naming it (no policy graph says what it should see),
+    or with ``unreached="all"`` sees every observation group: what a graph found from data says there is that the
+    data showed no path, not that there is none.
     """
+    if unreached not in ("error", "all"):
+        raise ValueError(f"policy_graph: unreached must be 'error' or 'all', got {unreached!r}")
     if not isinstance(transition, TransitionGraph):
         raise ValueError(f"policy_graph needs a TransitionGraph, got {type(transition).__name__}")
     parents = {}
     for a in transition.action:
         seen = set().union(*(transition.ancestors(r) for r in transition.rewards_reached(a)))
+        if not seen and unreached == "all":
+            seen = set(transition.observation)
         if not seen:
             moves = {g for g in transition.observation if a in transition.parents[transition.next(g)]}
             raise ValueError(f"policy_graph: action group {a!r} reaches no reward component (through "
