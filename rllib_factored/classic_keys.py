@@ -23,8 +23,7 @@ from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
 from rllib_factored import registry, schema, upstream
 from rllib_factored.finite import with_finite_checks
-from rllib_factored.factored_mcts import refuse_discover
-from rllib_factored.graph_source import resolve_graph
+from rllib_factored.graph_source import is_discover, resolve_graph
 from rllib_factored.wiring import critic_setting, factored_q_settings, resolved_graph, with_factored_model
 
 #: Old config key -> RLlib 2.60 name.
@@ -196,9 +195,8 @@ def _transition_graph_file(value, env, env_config, where: str):
     config is fixed."""
     if schema.is_search(value):
         return {**value, "grid_search": [_transition_graph_file(v, env, env_config, where) for v in value["grid_search"]]}
-    if not isinstance(value, str):
+    if not isinstance(value, str) or is_discover(value):
         return value
-    refuse_discover("graph", value)
     if schema.contains_search(env_config):
         return resolve_graph(value, "transition", f"{where}: 'graph'").to_dict()
     return resolved_graph(value, "transition", env, env_config, f"{where}: 'graph'").to_dict()

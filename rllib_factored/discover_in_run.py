@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import tempfile
 import time
-from dataclasses import dataclass
 from typing import Mapping
 
 from rllib_factored.discovery import Discovery, discover, edges_of, transition_groups
@@ -59,18 +58,56 @@ def with_graphs(model_config: Mapping, transition: TransitionGraph) -> dict:
     return out
 
 
+def most_graph(env, env_config) -> TransitionGraph:
+    """Every edge discovery could find: the dense graph over the env's groups (one per entry where it has none)."""
+    return transition_groups(groups_of(env, env_config), Transitions.collect(env, 1, env_config))
+
+
 def placeholder(model_config: Mapping, env, env_config) -> dict:
-    """model_config as the driver checks it: every discovered graph at its most, the groups' dense graph."""
+    """model_config as the driver checks it: every discovered graph at its most (:func:`most_graph`)."""
     DiscoverSettings.read(model_config.get("discover"))
-    probe = Transitions.collect(env, 1, env_config)
-    return with_graphs(model_config, transition_groups(groups_of(env, env_config), probe))
+    return with_graphs(model_config, most_graph(env, env_config))
 
 
-def find_graph(env, env_config, settings: DiscoverSettings, seed: int) -> Discovery:
-    """The discovery of a trial: ``settings.steps`` random transitions of its env, fit and tested."""
-    data = Transitions.collect(env, settings.steps, env_config, seed=seed)
-    return discover(data, groups_of(env, env_config), alpha=settings.alpha, max_steps=settings.fit_steps,
-                    seed=seed)
+def discover_from(data: Transitions, env, env_config, settings: DiscoverSettings, seed: int) -> Discovery:
+    """The discovery of a trial from its transitions ``data``, over its env's groups."""
+    return discover(data, groups_of(env, env_config), alpha=settings.alpha, max_steps=settings.fit_steps, seed=seed)
+
+
+def saved_discovery(storage) -> Discovery | None:
+    """The discovery an earlier start of this trial wrote to its folder (Tune's ``StorageContext``), or None."""
+    from pyarrow.fs import LocalFileSystem, copy_files
+
+    if storage is None:  # an algorithm built outside Tune
+        return None
+    with tempfile.TemporaryDirectory() as local:
+        try:
+            copy_files(f"{storage.trial_fs_path}/{SCORES_FILE}", f"{local}/{SCORES_FILE}",
+                       source_filesystem=storage.storage_filesystem, destination_filesystem=LocalFileSystem())
+        except (FileNotFoundError, OSError):
+            return None
+        return Discovery.load(f"{local}/{SCORES_FILE}")
+
+
+def save_discovery(storage, found: Discovery) -> None:
+    """Writes the graph file and the scores to the trial folder (wherever Tune keeps it: local or cloud)."""
+    from pyarrow.fs import LocalFileSystem, copy_files
+
+    if storage is None:
+        return
+    with tempfile.TemporaryDirectory() as local:
+        found.graph.save(f"{local}/{GRAPH_FILE}")
+        found.save(f"{local}/{SCORES_FILE}")
+        storage.storage_filesystem.create_dir(storage.trial_fs_path, recursive=True)
+        for name in (GRAPH_FILE, SCORES_FILE):
+            copy_files(f"{local}/{name}", f"{storage.trial_fs_path}/{name}",
+                       source_filesystem=LocalFileSystem(), destination_filesystem=storage.storage_filesystem)
+
+
+def report(found: Discovery, env_steps: int, seconds: float) -> dict:
+    """The metrics of a trial's first result that the progress output prints as one line (seconds 0: read back)."""
+    return {"discovery/edges": len(edges_of(found.graph)), "discovery/seconds": seconds,
+            "discovery/env_steps": env_steps}
 
 
 class DiscoversGraph:
@@ -83,40 +120,21 @@ class DiscoversGraph:
         if wanted_keys(model_config):
             settings = DiscoverSettings.read(model_config.get("discover"))
             start = time.perf_counter()
-            found, fresh = self._discovered(settings)
-            seconds = time.perf_counter() - start if fresh else 0.0
+            storage = getattr(self, "_storage", None)  # Tune's
+            found = saved_discovery(storage)
+            fresh = found is None
+            if fresh:
+                env, env_config = self.config.env, dict(self.config.env_config or {})
+                data = Transitions.collect(env, settings.steps, env_config, seed=int(self.config.seed or 0))
+                found = discover_from(data, env, env_config, settings, int(self.config.seed or 0))
+                save_discovery(storage, found)
             resolved = self.config.copy(copy_frozen=False)
             resolved.rl_module(model_config=with_graphs(model_config, found.graph))
             resolved.freeze()
             self.config = resolved
             self._discovery_steps = settings.steps
-            self._discovery_report = {"discovery/edges": len(edges_of(found.graph)), "discovery/seconds": seconds}
+            self._discovery_report = report(found, settings.steps, time.perf_counter() - start if fresh else 0.0)
         super().setup(config)
-
-    def _discovered(self, settings: DiscoverSettings) -> tuple[Discovery, bool]:
-        """(the trial folder's discovery where an earlier start of this trial wrote it, else a new one; whether it
-        is new)."""
-        from pyarrow.fs import LocalFileSystem, copy_files
-
-        storage = getattr(self, "_storage", None)  # Tune's: None for an algorithm built outside Tune
-        with tempfile.TemporaryDirectory() as local:
-            if storage is not None:
-                try:
-                    copy_files(f"{storage.trial_fs_path}/{SCORES_FILE}", f"{local}/{SCORES_FILE}",
-                               source_filesystem=storage.storage_filesystem, destination_filesystem=LocalFileSystem())
-                    return Discovery.load(f"{local}/{SCORES_FILE}"), False
-                except (FileNotFoundError, OSError):
-                    pass
-            found = find_graph(self.config.env, dict(self.config.env_config or {}), settings,
-                               int(self.config.seed or 0))
-            if storage is not None:
-                found.graph.save(f"{local}/{GRAPH_FILE}")
-                found.save(f"{local}/{SCORES_FILE}")
-                storage.storage_filesystem.create_dir(storage.trial_fs_path, recursive=True)
-                for name in (GRAPH_FILE, SCORES_FILE):
-                    copy_files(f"{local}/{name}", f"{storage.trial_fs_path}/{name}",
-                               source_filesystem=LocalFileSystem(), destination_filesystem=storage.storage_filesystem)
-        return found, True
 
     def step(self):
         result = super().step()

@@ -5,7 +5,10 @@ with the model), storing the transitions, then fits the model with ``updates_per
 minibatches of ``batch_size`` from the replay buffer. Every ``held_out_every``-th transition goes to a held-out
 set instead, on which the model's loss is reported (Fig. 3, first row), in units fixed by the warmup
 transitions' target scale so that it compares across iterations and trials. ``dense: true`` is the ordinary
-NN; ``graph`` takes a transition graph other than the env's (one discovered from data, say).
+NN; ``graph`` takes a transition graph other than the env's (one discovered from data, say), or ``discover``:
+the random warmup then lasts ``discover.steps`` (where longer than ``warmup_steps``), the graph is discovered from
+its transitions (rllib_factored.discover_in_run; nothing else is collected) and the model is built with it; the
+graph is written to the trial folder and carried in every checkpoint.
 
     rllib train -f tuned_examples/mcts_cartpole.yaml          # run: FactoredMCTS
 """
@@ -25,11 +28,15 @@ import torch
 from ray import tune
 
 from rllib_factored import schema
+from rllib_factored.discover_in_run import discover_from, most_graph, report, save_discovery, saved_discovery
 from rllib_factored.envs import make_env
 from rllib_factored.envs.joint_action import JointActionCodec
+from rllib_factored.graph import FactoredGraph
 from rllib_factored.graph_source import is_discover, resolve_graph
+from rllib_factored.model_config import DiscoverSettings
 from rllib_factored.nn import MODES
 from rllib_factored.transition_model import TransitionModel, transition_row
+from rllib_factored.transitions import Transitions
 from rllib_factored.uct import SearchModel, search
 
 
@@ -39,17 +46,14 @@ from rllib_factored.uct import SearchModel, search
 MAX_CHILDREN = 2 ** 16
 
 
-def refuse_discover(name: str, value) -> None:
-    """``graph: discover`` is for the RLlib algorithms (rllib_factored.discover_in_run), not FactoredMCTS yet."""
-    if is_discover(value):
-        raise ValueError(f"FactoredMCTS {name} 'discover' is not available yet (PPO, DQN and FastDQN take it): run "
-                         f"rllib graph discover --env ... --out graph.yaml and give {name}: graph.yaml")
-
-
 def _optional_graph(name: str, value):
-    """A transition graph (a dict, or a file ``rllib graph discover`` wrote), or None for the env's own."""
-    refuse_discover(name, value)
-    return None if value is None else resolve_graph(value, "transition", name)
+    """A transition graph (a dict, or a file ``rllib graph discover`` wrote), ``discover``, or None for the env's
+    own."""
+    return value if value is None or is_discover(value) else resolve_graph(value, "transition", name)
+
+
+def _discover_settings(name: str, value) -> DiscoverSettings:
+    return DiscoverSettings.read(schema.mapping(name, value))
 
 
 @dataclass(frozen=True)
@@ -62,7 +66,11 @@ class MCTSConfig:
     env: str = schema.key("rllib_factored/MultiCartPole-v0", schema.text, "the env id (a discrete action)")
     env_config: dict = schema.key(None, schema.mapping, "the env's config", factory=dict)
     graph: Any = schema.key(None, _optional_graph, "the transition graph, as a dict or a graph file "
-                            "(default: the env's `transition` kind), e.g. one that `rllib graph discover` wrote")
+                            "(default: the env's `transition` kind), e.g. one that `rllib graph discover` wrote; "
+                            "`discover`: found from the warmup's transitions")
+    discover: DiscoverSettings | None = schema.key(None, _discover_settings, "with `graph: discover`: `{steps: "
+                                                   "5000, alpha: 0.01, fit_steps: 3000, policy: random}`; the random "
+                                                   "warmup lasts `steps` where longer than `warmup_steps`")
     rollouts: int = schema.key(50, schema.positive_int, "UCT rollouts per real step (Table 1: \"MCTS rollouts\")")
     search_depth: int = schema.key(2, schema.positive_int, "the depth of a rollout (the tables' \"horizon\")")
     gamma: float = schema.key(0.9, schema.discount, "the search's discount")
@@ -84,7 +92,21 @@ class MCTSConfig:
 
     @classmethod
     def from_dict(cls, config: dict) -> "MCTSConfig":
-        return schema.read(cls, config, "FactoredMCTS config")
+        cfg = schema.read(cls, config, "FactoredMCTS config")
+        if cfg.discover is not None and not is_discover(cfg.graph):
+            raise ValueError("FactoredMCTS config 'discover' says how graph: discover finds the graph, and 'graph' "
+                             f"is {cfg.graph!r}: give graph: discover, or leave 'discover' out")
+        return cfg
+
+    @property
+    def discovers(self) -> DiscoverSettings | None:
+        """How the graph is found (``graph: discover``), else None."""
+        return (self.discover or DiscoverSettings.read(None)) if is_discover(self.graph) else None
+
+    @property
+    def warmup(self) -> int:
+        """Random steps before the search: ``warmup_steps``, or the discovery's where it is longer."""
+        return max(self.warmup_steps, self.discovers.steps) if self.discovers else self.warmup_steps
 
 
 class FactoredMCTS(tune.Trainable):
@@ -108,7 +130,8 @@ class FactoredMCTS(tune.Trainable):
             raise ValueError(f"FactoredMCTS expands every joint action of a node: {cfg.env} has {codec.size:,} "
                              f"({' x '.join(map(str, nvec))}), over the {MAX_CHILDREN:,} a search can "
                              f"enumerate. Use factored DQN or PPO, whose cost grows with the components' sizes")
-        graph = env.unwrapped.factored_graph("transition") if cfg.graph is None else cfg.graph
+        graph = (env.unwrapped.factored_graph("transition") if cfg.graph is None else
+                 most_graph(cfg.env, cfg.env_config) if cfg.discovers else cfg.graph)  # discover: its most
         graph.check_sizes(env.observation_space.shape[0] + len(nvec), graph.n_outputs,
                           f"for {cfg.env}'s obs and action")
         return env, codec, graph
@@ -126,11 +149,12 @@ class FactoredMCTS(tune.Trainable):
         self.nvec = codec.nvec
         self.joint_actions = codec.table().astype(np.float32)  # row j: joint action j
         self.n_obs = self.env.observation_space.shape[0]
-        self.model = TransitionModel(graph.dense() if self.cfg.dense else graph, self.cfg.fcnet_hiddens, self.cfg.mode)
         self._children = torch.as_tensor(self.joint_actions)
-        self._expansion = self.model.expansion(self._children)  # which rows each block runs on, once
         self.search_model = SearchModel(expand=self.expand, step=self.predict)
-        self.optimizer = torch.optim.Adam(self.model.parameters(), lr=self.cfg.lr)
+        self.model = self.found = None  # with graph: discover, built once the warmup's transitions give the graph
+        self._discovery_report = {}
+        if not self.cfg.discovers:
+            self._build(graph)
         width_in, width_out = graph.n_inputs, graph.n_outputs
         self.train_data = _Buffer(self.cfg.buffer_size, width_in, width_out)
         self.held_out = _Buffer(max(self.cfg.buffer_size // self.cfg.held_out_every, 1), width_in, width_out)
@@ -141,21 +165,46 @@ class FactoredMCTS(tune.Trainable):
         self._episode_return = 0.0
         self.obs, _ = self.env.reset(seed=self.cfg.seed)
 
+    def _build(self, graph) -> None:
+        """The model, its expansion plan and its optimizer, for transition graph ``graph``."""
+        self.model = TransitionModel(graph.dense() if self.cfg.dense else graph, self.cfg.fcnet_hiddens, self.cfg.mode)
+        self._expansion = self.model.expansion(self._children)  # which rows each block runs on, once
+        self.optimizer = torch.optim.Adam(self.model.parameters(), lr=self.cfg.lr)
+
+    def _discover(self) -> None:
+        """The graph from the warmup's transitions (both buffers), or from the trial folder where an earlier start
+        of this trial found it; then the model."""
+        start = time.perf_counter()
+        storage = getattr(self, "_storage", None)  # Tune's
+        found = saved_discovery(storage)
+        fresh = found is None
+        if fresh:
+            rows = [np.concatenate(parts) for parts in zip(self.train_data.arrays(), self.held_out.arrays())]
+            data = Transitions.from_rows(*rows, self.n_obs)
+            found = discover_from(data, self.cfg.env, self.cfg.env_config, self.cfg.discovers, self.cfg.seed)
+            save_discovery(storage, found)
+        self.found = found.graph
+        self._build(self.found)
+        self._discovery_report = report(found, self.steps, time.perf_counter() - start if fresh else 0.0)
+
     # ------------------------------------------------------------------ acting and learning
     def step(self) -> dict:
         search_time, searched = 0.0, 0
         for _ in range(self.cfg.env_steps_per_iteration):
-            if self.steps < self.cfg.warmup_steps:
+            if self.steps < self.cfg.warmup:
                 joint = int(self.rng.integers(len(self.joint_actions)))
             else:
                 start = time.perf_counter()
                 joint = self.plan(self.obs)
                 search_time, searched = search_time + time.perf_counter() - start, searched + 1
             self._act(joint)
-        if len(self.train_data) >= self.cfg.batch_size:
+            if self.model is None and self.steps >= self.cfg.warmup:  # graph: discover, and the warmup is over
+                self._discover()
+        if self.model is not None and len(self.train_data) >= self.cfg.batch_size:
             self._fit()
         recent = self.returns[-100:]
-        return {
+        report_once, self._discovery_report = self._discovery_report, {}
+        return {**report_once,
             "env_runners": {"episode_return_mean": float(np.mean(recent)) if recent else float("nan"),
                             "num_episodes": len(self.returns)},
             "num_env_steps_sampled_lifetime": self.steps,
@@ -181,7 +230,7 @@ class FactoredMCTS(tune.Trainable):
         buffer = self.held_out if self.steps % self.cfg.held_out_every == self.cfg.held_out_every - 1 else self.train_data
         buffer.add(row_in, row_out)
         self.steps += 1
-        if self.steps == self.cfg.warmup_steps:
+        if self.steps == self.cfg.warmup:
             self._warmup_rows = len(self.train_data)
         self._episode_return += reward
         if terminated or truncated:
@@ -206,7 +255,7 @@ class FactoredMCTS(tune.Trainable):
             self.optimizer.step()
 
     def _held_out_loss(self) -> float:
-        if not len(self.held_out) or not len(self.train_data):
+        if self.model is None or not len(self.held_out) or not len(self.train_data):
             return float("nan")
         inputs, targets = self.held_out.arrays()
         with torch.no_grad():
@@ -239,7 +288,8 @@ class FactoredMCTS(tune.Trainable):
             warnings.warn(f"FactoredMCTS: {self.cfg.env} cannot be pickled ({type(e).__name__}: {e}); a restored "
                           f"trainer starts a fresh episode", stacklevel=2)
             episode = None
-        torch.save({"model": self.model.state_dict(), "optimizer": self.optimizer.state_dict(),
+        model = {"model": self.model.state_dict(), "optimizer": self.optimizer.state_dict()} if self.model else {}
+        torch.save({**model, "graph": self.found.to_dict() if self.found else None,
                     "train": self.train_data.state(), "held_out": self.held_out.state(),
                     "steps": int(self.steps), "returns": [float(r) for r in self.returns],
                     "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
@@ -258,8 +308,12 @@ class FactoredMCTS(tune.Trainable):
             raise ValueError(f"checkpoint file {str(file)!r} holds more than tensors and plain values (written by "
                              f"an older rllib-factored, or altered); it is not loaded ({str(e).splitlines()[0]})") \
                 from None
-        self.model.load_state_dict(state["model"])
-        self.optimizer.load_state_dict(state["optimizer"])
+        if state.get("graph") is not None:  # discovered: the model is built with the graph the checkpoint carries
+            self.found = FactoredGraph.from_dict(state["graph"])
+            self._build(self.found)
+        if "model" in state:
+            self.model.load_state_dict(state["model"])
+            self.optimizer.load_state_dict(state["optimizer"])
         self.train_data.load(state["train"])
         self.held_out.load(state["held_out"])
         self.steps, self.returns, self.loss_scale = state["steps"], list(state["returns"]), state["loss_scale"]

@@ -63,6 +63,13 @@ class Transitions:
         return np.concatenate([self.next_obs, self.rewards, self.done[:, None]], 1)
 
     @classmethod
+    def from_rows(cls, inputs: np.ndarray, targets: np.ndarray, n_obs: int) -> "Transitions":
+        """The transitions whose :attr:`inputs` and :attr:`targets` are these (a transition model's training rows)."""
+        inputs, targets = np.asarray(inputs), np.asarray(targets)
+        return cls(obs=inputs[:, :n_obs], action=inputs[:, n_obs:], next_obs=targets[:, :n_obs],
+                   rewards=targets[:, n_obs:-1], done=targets[:, -1])
+
+    @classmethod
     def collect(cls, env, n: int, env_config: Mapping | None = None, seed: int = 0,
                 progress: Progress | None = None) -> "Transitions":
         """``n`` transitions of a random policy in ``env`` (an env id, registered or gymnasium's, or a class), made

@@ -8,13 +8,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 import yaml
 
 import rllib_factored  # noqa: F401  (registers the envs)
-from rllib_factored.discover_in_run import GRAPH_FILE, SCORES_FILE, DiscoversGraph
+from rllib_factored.discover_in_run import GRAPH_FILE, SCORES_FILE, discover_from, save_discovery, saved_discovery
 from rllib_factored.envs.access import env_graph
 from rllib_factored.graph import FactoredGraph, policy_graph
 from rllib_factored.model_config import DiscoverSettings
+from rllib_factored.transitions import Transitions
 
 STEPS = 2000  # BitFlip-4's graph from this many random transitions: every edge the policy graph needs
 
@@ -109,21 +111,55 @@ class _Storage:
         self.trial_fs_path, self.storage_filesystem = str(folder), LocalFileSystem()
 
 
-class _Config:
-    env, env_config, seed = "rllib_factored/BitFlip-v0", {"n_bits": 2}, 0
-
-
-def test_a_restarted_trial_reads_its_graph_back_and_collects_nothing(tmp_path, monkeypatch):
+def test_a_restarted_trial_reads_its_graph_back_from_its_folder(tmp_path):
     """Tune restores a trial by starting it again: its setup finds the discovery the first start wrote."""
-    from rllib_factored import transitions
+    storage = _Storage(tmp_path / "trial")
+    assert saved_discovery(storage) is None
+    data = Transitions.collect("rllib_factored/BitFlip-v0", 300, {"n_bits": 2})
+    first = discover_from(data, "rllib_factored/BitFlip-v0", {"n_bits": 2}, DiscoverSettings(steps=300, fit_steps=100), 0)
+    save_discovery(storage, first)
+    assert (tmp_path / "trial" / GRAPH_FILE).is_file()
+    assert saved_discovery(storage).graph == first.graph == FactoredGraph.load(tmp_path / "trial" / GRAPH_FILE)
 
-    calls = []
+
+MCTS_BITS = {"env": "rllib_factored/BitFlip-v0", "env_config": {"n_bits": 4}, "graph": "discover",
+             "discover": {"steps": 1000, "fit_steps": 1500}, "env_steps_per_iteration": 500, "warmup_steps": 100,
+             "updates_per_iteration": 50, "rollouts": 5, "fcnet_hiddens": [16]}
+
+
+@pytest.mark.slow
+def test_factored_mcts_discovers_from_its_warmup_collects_nothing_more_and_its_checkpoint_carries_the_graph(
+        tmp_path, monkeypatch):
+    from rllib_factored import transitions
+    from rllib_factored.factored_mcts import FactoredMCTS
+
+    collected = []
     collect = transitions.Transitions.collect.__func__
     monkeypatch.setattr(transitions.Transitions, "collect",
-                        classmethod(lambda cls, *a, **k: calls.append(a) or collect(cls, *a, **k)))
-    trial = type("Trial", (), {"_storage": _Storage(tmp_path / "trial"), "config": _Config()})()
-    settings = DiscoverSettings(steps=300, fit_steps=100)
-    first, fresh = DiscoversGraph._discovered(trial, settings)
-    assert fresh and len(calls) == 1 and (tmp_path / "trial" / GRAPH_FILE).is_file()
-    again, fresh = DiscoversGraph._discovered(trial, settings)
-    assert not fresh and len(calls) == 1 and again.graph == first.graph
+                        classmethod(lambda cls, env, n, *a, **k: collected.append(n) or collect(cls, env, n, *a, **k)))
+    trainer = FactoredMCTS(config=MCTS_BITS)
+    first = trainer.train()  # 500 of the 1,000 warmup steps: random, no model yet
+    assert trainer.model is None and np.isnan(first["model_loss_held_out"]) and "discovery/edges" not in first
+    second = trainer.train()  # the warmup is over: the graph is found from its 1,000 transitions, before step 1,001
+    assert second["discovery/env_steps"] == 1000 and second["discovery/edges"] > 0
+    assert second["num_env_steps_sampled_lifetime"] == 1000  # the search starts in the third iteration
+    assert set(collected) == {1}  # only the probe that sizes the buffers: the discovery collected nothing
+    # BitFlip-4's policy graph from the warmup's transitions (the sharing classes are the env's, not the data's)
+    assert policy_graph(trainer.found) == env_graph("rllib_factored/BitFlip-v0", {"n_bits": 4}, "policy").with_sharing(None)
+    third = trainer.train()
+    assert np.isfinite(third["model_loss_held_out"]) and np.isfinite(third["search_time_per_step_s"])
+    trainer.save_checkpoint(str(tmp_path))
+    restored = FactoredMCTS(config=MCTS_BITS)
+    restored.load_checkpoint(str(tmp_path))
+    assert restored.found == trainer.found and restored.model is not None
+    rows = torch.rand(32, trainer.found.n_inputs)
+    with torch.no_grad():
+        assert all(torch.equal(a, b) for a, b in zip(trainer.model.predict(rows), restored.model.predict(rows)))
+    assert "discovery/edges" not in restored.train() and set(collected) == {1}
+
+
+def test_factored_mcts_refuses_discover_settings_without_graph_discover():
+    from rllib_factored.factored_mcts import MCTSConfig
+
+    with pytest.raises(ValueError, match="'discover' says how graph: discover finds the graph, and 'graph' is None"):
+        MCTSConfig.from_dict({"discover": {"steps": 500}})

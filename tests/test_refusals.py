@@ -72,8 +72,8 @@ CLI_CASES = [
      "config 'model_config' holds a sampled search"),
     ("a factored Q asked for RLlib's dueling head", DQN + config({"dueling": True, "rl_module": "factored"}),
      "'dueling' is True, and the factored Q (a sum over action components) needs False"),
-    ("graph: discover for FactoredMCTS", MCTS + config({"graph": "discover"}),
-     "FactoredMCTS graph 'discover' is not available yet"),
+    ("FactoredMCTS discover settings without graph: discover", MCTS + config({"discover": {"steps": 500}}),
+     "'discover' says how graph: discover finds the graph, and 'graph' is None"),
     ("--scheduler pbt over trials whose networks differ",
      BITS + config({"lr": {"grid_search": [1e-4, 1e-3]}, "rl_module": "factored",
                     "model_config": {"dense": {"grid_search": [False, True]}}})
