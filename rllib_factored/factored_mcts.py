@@ -32,8 +32,9 @@ from rllib_factored.discover_in_run import discover_from, most_graph, report, sa
 from rllib_factored.envs import make_env
 from rllib_factored.envs.joint_action import JointActionCodec
 from rllib_factored.graph import FactoredGraph
+from rllib_factored.graph_check_in_run import check_metrics
 from rllib_factored.graph_source import is_discover, resolve_graph
-from rllib_factored.model_config import DiscoverSettings
+from rllib_factored.model_config import DiscoverSettings, GraphCheckSettings
 from rllib_factored.nn import MODES
 from rllib_factored.transition_model import TransitionModel, transition_row
 from rllib_factored.transitions import Transitions
@@ -54,6 +55,10 @@ def _optional_graph(name: str, value):
 
 def _discover_settings(name: str, value) -> DiscoverSettings:
     return DiscoverSettings.read(schema.mapping(name, value))
+
+
+def _graph_check_settings(name: str, value) -> GraphCheckSettings:
+    return GraphCheckSettings.read(schema.mapping(name, value))
 
 
 @dataclass(frozen=True)
@@ -88,6 +93,11 @@ class MCTSConfig:
     updates_per_iteration: int = schema.key(200, schema.non_negative_int, "model updates per iteration (not in "
                                             "the paper's tables)")
     held_out_every: int = schema.key(10, schema.positive_int, "every n-th transition goes to the held-out set")
+    graph_check_interval: int = schema.key(0, schema.non_negative_int, "every this many iterations the model's "
+                                           "graph is checked against the buffer's latest transitions "
+                                           "(`graph/missing_edges`; 0: never)")
+    graph_check: GraphCheckSettings | None = schema.key(None, _graph_check_settings, "with `graph_check_interval`: "
+                                                        "`{transitions: 5000, alpha: 0.01, fit_steps: 3000}`")
     seed: int = schema.key(0, schema.non_negative_int, "seeds the env, the search and torch")
 
     @classmethod
@@ -167,7 +177,8 @@ class FactoredMCTS(tune.Trainable):
 
     def _build(self, graph) -> None:
         """The model, its expansion plan and its optimizer, for transition graph ``graph``."""
-        self.model = TransitionModel(graph.dense() if self.cfg.dense else graph, self.cfg.fcnet_hiddens, self.cfg.mode)
+        self.graph = graph.dense() if self.cfg.dense else graph  # the model's
+        self.model = TransitionModel(self.graph, self.cfg.fcnet_hiddens, self.cfg.mode)
         self._expansion = self.model.expansion(self._children)  # which rows each block runs on, once
         self.optimizer = torch.optim.Adam(self.model.parameters(), lr=self.cfg.lr)
 
@@ -204,6 +215,9 @@ class FactoredMCTS(tune.Trainable):
             self._fit()
         recent = self.returns[-100:]
         report_once, self._discovery_report = self._discovery_report, {}
+        every = self.cfg.graph_check_interval
+        if every and self.model is not None and (self.iteration + 1) % every == 0:
+            report_once.update(self._graph_check())
         return {**report_once,
             "env_runners": {"episode_return_mean": float(np.mean(recent)) if recent else float("nan"),
                             "num_episodes": len(self.returns)},
@@ -211,6 +225,13 @@ class FactoredMCTS(tune.Trainable):
             "model_loss_held_out": self._held_out_loss(),
             "search_time_per_step_s": search_time / searched if searched else float("nan"),
         }
+
+    def _graph_check(self) -> dict:
+        """The model's graph against the buffer's latest transitions (rllib_factored.graph_check_in_run)."""
+        settings = self.cfg.graph_check or GraphCheckSettings.read(None)
+        inputs, targets = (a[-settings.transitions:] for a in self.train_data.arrays())
+        return check_metrics(self.graph, Transitions.from_rows(inputs, targets, self.n_obs), None, settings,
+                             self.cfg.seed)
 
     def plan(self, obs: np.ndarray) -> int:
         """The joint action the search picks at ``obs`` with the learned model."""

@@ -8,7 +8,7 @@ train``).
 
 The keys (see :class:`FactoredModelConfig`; ``docs/reference.md`` lists them): ``graph``, ``value_graph``,
 ``dense``, ``mode``, ``fcnet_hiddens``, ``fcnet_activation``, ``critic``, ``critic_hiddens``, ``action_nvec``,
-``action_constraint``, ``discover``.
+``action_constraint``, ``discover``, ``graph_check_interval``, ``graph_check``.
 Keys RLlib adds by itself (PPO's ``vf_share_layers``; DQN's ``double_q``, ``dueling``, ...) pass through;
 anything else is an error that names the key.
 """
@@ -74,8 +74,25 @@ class DiscoverSettings:
         return schema.read(cls, value, "model_config 'discover'")
 
 
+@dataclass(frozen=True)
+class GraphCheckSettings:
+    """``graph_check``: what a ``graph_check_interval`` check fits (:mod:`rllib_factored.graph_check_in_run`)."""
+
+    transitions: int = schema.key(5000, discovery_steps, "the latest this many transitions the trial has")
+    alpha: float = schema.key(0.01, error_rate, "the family-wise error rate of the edge tests")
+    fit_steps: int = schema.key(3000, schema.positive_int, "the most gradient steps of the check's fit")
+
+    @classmethod
+    def read(cls, value) -> "GraphCheckSettings":
+        return schema.read(cls, value, "'graph_check'")
+
+
 def _discover(name: str, value) -> DiscoverSettings:
     return value if isinstance(value, DiscoverSettings) else DiscoverSettings.read(schema.mapping(name, value))
+
+
+def _graph_check(name: str, value) -> GraphCheckSettings:
+    return value if isinstance(value, GraphCheckSettings) else GraphCheckSettings.read(schema.mapping(name, value))
 
 
 @dataclass(frozen=True)
@@ -111,6 +128,13 @@ class FactoredModelConfig:
     discover: DiscoverSettings | None = schema.key(None, _discover, "with `graph: discover`: `{steps: 5000, alpha: "
                                                    "0.01, fit_steps: 3000, policy: random}`, how the trial finds its "
                                                    "graph before it trains")
+
+    graph_check_interval: int = schema.key(0, schema.non_negative_int, "every this many iterations the trial checks "
+                                           "its graph against its recent transitions and reports `graph/missing_edges` "
+                                           "(0: never)")
+    graph_check: GraphCheckSettings | None = schema.key(None, _graph_check, "with `graph_check_interval`: "
+                                                        "`{transitions: 5000, alpha: 0.01, fit_steps: 3000}`, what a "
+                                                        "check fits")
 
     @classmethod
     def from_model_config(cls, model_config: Mapping | None, algorithm: str = "") -> "FactoredModelConfig":

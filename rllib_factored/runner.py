@@ -31,6 +31,7 @@ from rllib_factored import compare, upstream
 from rllib_factored.analysis import EVAL_RETURN, RETURN, save_results, shown
 from rllib_factored.discover_in_run import GRAPH_FILE as DISCOVERED_GRAPH
 from rllib_factored.experiment import Experiment
+from rllib_factored.graph_check_in_run import MISSING, MISSING_EDGES
 from rllib_factored.outputs import RunLock, check_folder, check_name
 from rllib_factored.resumable import NewestCheckpointFirst
 
@@ -429,7 +430,7 @@ class ProgressLines(Callback):
     def __init__(self, stop: dict | None = None, n_trials: int = 1):
         self._start = time.time()
         self._stop = {k: v for k, v in (stop or {}).items() if k in PROGRESS_KEYS and isinstance(v, (int, float))}
-        self._n_trials, self._done, self._base = max(n_trials, 1), {}, {}
+        self._n_trials, self._done, self._base, self._missing = max(n_trials, 1), {}, {}, {}
 
     def setup(self, **info):  # the run's start, also when a resumed run brings this callback back
         self._start, self._done, self._base = time.time(), {}, {}
@@ -445,6 +446,12 @@ class ProgressLines(Callback):
                      f"transitions" if result["discovery/seconds"] else "read back from its first start")
             print(f"{trial.trial_id} graph: discover: {int(result['discovery/edges'])} edges, {found}: "
                   f"{os.path.join(trial.path or '', DISCOVERED_GRAPH)}", flush=True)
+        missing = result.get(MISSING)
+        if missing is not None and missing != self._missing.get(trial.trial_id, ""):  # graph_check_interval
+            self._missing[trial.trial_id] = missing
+            print(f"{trial.trial_id} WARNING graph check: the data shows {int(result[MISSING_EDGES])} edge(s) the "
+                  f"model's graph lacks: {missing}" if missing else
+                  f"{trial.trial_id} graph check: the data now shows no edge the model's graph lacks", flush=True)
         ret = result.get("env_runners", {}).get("episode_return_mean")
         ret = f"{ret:9.3f}" if isinstance(ret, (int, float)) else "        -"
         steps = result.get("num_env_steps_sampled_lifetime", 0)

@@ -1,6 +1,7 @@
 """The class a trial runs: the algorithm ``run:`` names, with whole checkpoints (:mod:`rllib_factored.resumable`),
 its returns where Tune can score checkpoints by them, and, for an RLlib algorithm, a graph it may discover before it
-builds its model (:mod:`rllib_factored.discover_in_run`).
+builds its model (:mod:`rllib_factored.discover_in_run`) and check as it trains
+(:mod:`rllib_factored.graph_check_in_run`).
 
 :func:`trainable` makes it once per algorithm, named as Tune names the algorithm (``PPO``: the trial folders do
 not change) and found by pickle as ``rllib_factored.trial.Trial_<name>``, so an RLlib checkpoint, which pickles
@@ -13,6 +14,7 @@ import functools
 
 from rllib_factored import upstream
 from rllib_factored.discover_in_run import DiscoversGraph
+from rllib_factored.graph_check_in_run import ChecksGraph
 from rllib_factored.resumable import WholeCheckpoints
 
 PREFIX = "Trial_"
@@ -28,12 +30,13 @@ class ScoredCheckpoints:
 
 @functools.cache
 def trainable(cls: type) -> type:
-    """``cls`` with :class:`WholeCheckpoints` and, for an RLlib Algorithm, :class:`DiscoversGraph`."""
+    """``cls`` with :class:`WholeCheckpoints` and, for an RLlib Algorithm, :class:`ChecksGraph` over
+    :class:`DiscoversGraph` (a discovered graph is the one checked)."""
     from ray.rllib.algorithms.algorithm import Algorithm
 
     if issubclass(cls, WholeCheckpoints):
         return cls
-    mixins = (WholeCheckpoints, ScoredCheckpoints, DiscoversGraph) if issubclass(cls, Algorithm) else \
+    mixins = (WholeCheckpoints, ScoredCheckpoints, ChecksGraph, DiscoversGraph) if issubclass(cls, Algorithm) else \
         (WholeCheckpoints, ScoredCheckpoints)
     made = type(cls.__name__, (*mixins, cls), {"__module__": __name__})
     made.__qualname__ = PREFIX + cls.__name__

@@ -1,0 +1,85 @@
+"""Beyond the paper: `graph: discover` against the hand-written graph and the dense one, at equal env steps.
+
+    rllib benchmark discover --preset local --save benchmarks/results      # the discovered trials (4 experiments)
+    python benchmarks/studies/discover_vs_hand.py                          # the table, from the kept curves
+
+Each discover experiment is a figure's experiment at one env size with ``graph: discover`` (rllib_factored/
+benchmark.py, ``DISCOVER_STEPS``: the random transitions it collects, counted in its budget). Its hand-written and
+dense rows are that figure's own runs, at the same budget, seeds and values, read from the curves kept in
+benchmarks/results (a longer run's curve read at the budget: ``analysis.stopped_at``). The final return is the last
+report's mean episode return; the target is discovered >= 0.9 x hand-written, and above dense.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from rllib_factored.analysis import final_returns, load_results, stopped_at
+
+RESULTS = Path(__file__).resolve().parents[1] / "results"
+#: the variants as this table names them (the CSVs' ``factored`` is the hand-written graph here)
+LABELS = {"factored": "hand-written", "ordinary": "dense (ordinary, joint)", "branching": "dense (branching)"}
+
+# setting -> (discovered curves, [(curves of the hand-written and dense rows, the variants they give)], env
+# config, budget)
+SETTINGS = {
+    "DQN BitFlip-8": ("discover-dqn-bitflip-8-local", [("dqn-bitflip-local", ("factored", "ordinary")),
+                                                       ("dqn-bitflip-branching-8-local", ("branching",))],
+                      "n_bits=8", 20_000),
+    "PPO Multi-CartPole-4": ("discover-ppo-multi-cartpole-4-local",
+                             [("ppo-multi-cartpole-4-long", ("factored", "ordinary"))],
+                             "max_episode_steps=1000, num_cartpoles=4", 200_000),
+    "MCTS Multi-CartPole-4": ("discover-mcts-cartpole-4-local", [("mcts-cartpole-long", ("factored", "ordinary"))],
+                              "num_cartpoles=4", 5_000),
+    "DQN Multi-CartPole-8": ("discover-dqn-multi-cartpole-8-local",
+                             [("dqn-multi-cartpole-local", ("factored", "ordinary")),
+                              ("dqn-multi-cartpole-branching-4-8-local", ("branching",))],
+                             "max_episode_steps=200, num_cartpoles=8", 20_000),
+}
+
+
+def curves(name: str, env_config: str, budget: int) -> pd.DataFrame:
+    df = load_results([RESULTS / f"{name}.csv.gz"])
+    df = df[df.env_config == env_config]
+    if df.empty:
+        raise ValueError(f"{name}: no trials with env_config {env_config!r}")
+    return stopped_at(df, budget) if df.env_steps.max() > budget * 1.05 else df
+
+
+def table() -> pd.DataFrame:
+    rows = []
+    for setting, (found, others, env_config, budget) in SETTINGS.items():
+        path = RESULTS / f"{found}.csv.gz"
+        if not path.is_file():
+            print(f"{setting}: {path.name} not run yet (rllib benchmark {found.removesuffix('-local')} --preset local)")
+            continue
+        frames = [curves(found, env_config, budget)]
+        for name, variants in others:
+            df = curves(name, env_config, budget)
+            frames.append(df[df.variant.isin(variants)])
+        finals = final_returns(pd.concat(frames, ignore_index=True)).set_index("variant")
+        hand = finals.loc["factored", "mean"]
+        for variant, r in finals.iterrows():
+            rows.append({"setting": setting, "budget": budget, "variant": variant, "mean": r["mean"],
+                         "std": r["std"], "seeds": int(r["count"]), "of_hand": r["mean"] / hand})
+    return pd.DataFrame(rows)
+
+
+def main() -> None:
+    df = table()
+    for setting, group in df.groupby("setting", sort=False):
+        print(f"## {setting} ({group.budget.iloc[0]:,} env steps)")
+        for r in group.itertuples():
+            print(f"  {LABELS.get(r.variant, r.variant):<24} {r.mean:9.2f} ± {r.std:7.2f}  ({r.seeds} seeds)  {r.of_hand:5.2f} of hand-written")
+        found = group.set_index("variant")
+        if "discovered" in found.index:
+            dense = found.drop(["discovered", "factored"], errors="ignore")["mean"].max()
+            ratio = found.loc["discovered", "of_hand"]
+            print(f"  target: discovered >= 0.9 of hand-written: {'met' if ratio >= 0.9 else 'not met'} ({ratio:.2f}); "
+                  f"above dense ({dense:.2f}): {'yes' if found.loc['discovered', 'mean'] > dense else 'no'}")
+
+
+if __name__ == "__main__":
+    main()
