@@ -16,7 +16,7 @@ CARTPOLES = {"num_cartpoles": 2}
 #: random actions only (a warmup longer than the run), 2,000 transitions an iteration, a check every iteration
 RANDOM_MCTS = {"env_config": CARTPOLES, "warmup_steps": 10_000, "env_steps_per_iteration": 2000,
                "updates_per_iteration": 10, "graph_check_interval": 1,
-               "graph_check": {"transitions": 2000, "fit_steps": 1500}}
+               "graph_check": {"transitions": 2000, "fit_steps": 1000}}
 
 
 def _without(edge_output: str, edge_input: str) -> dict:

@@ -20,10 +20,16 @@ from rllib_factored.analysis import final_returns, load_results, stopped_at
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 #: the variants as this table names them (the CSVs' ``factored`` is the hand-written graph here)
-LABELS = {"factored": "hand-written", "ordinary": "dense (ordinary, joint)", "branching": "dense (branching)"}
+LABELS = {"factored": "hand-written", "ordinary": "dense (ordinary)", "branching": "dense (branching)"}
+#: each discovered trial's discovery (its folder's discovery.json.gz), as ``<experiment>-seed<k>.json.gz``
+DISCOVERIES = RESULTS / "discoveries" / "in-run"
 
 # setting -> (discovered curves, [(curves of the hand-written and dense rows, the variants they give)], env
-# config, budget)
+# config, budget); and the env each setting's discoveries are scored against
+ENVS = {"DQN BitFlip-8": ("rllib_factored/BitFlip-v0", {"n_bits": 8}),
+        "PPO Multi-CartPole-4": ("rllib_factored/MultiCartPole-v0", {"num_cartpoles": 4}),
+        "MCTS Multi-CartPole-4": ("rllib_factored/MultiCartPole-v0", {"num_cartpoles": 4}),
+        "DQN Multi-CartPole-8": ("rllib_factored/MultiCartPole-v0", {"num_cartpoles": 8})}
 SETTINGS = {
     "DQN BitFlip-8": ("discover-dqn-bitflip-8-local", [("dqn-bitflip-local", ("factored", "ordinary")),
                                                        ("dqn-bitflip-branching-8-local", ("branching",))],
@@ -67,12 +73,35 @@ def table() -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def graphs_found(setting: str, found: str) -> str | None:
+    """The setting's discoveries against the env's own transition graph: the mean precision and recall of the
+    next-state and reward edges, and of the policy graph's edges (what a DQN or PPO trial trains with)."""
+    from rllib_factored.discovery import Discovery, edges_of, recovery
+    from rllib_factored.envs.access import env_graph
+    from rllib_factored.graph import policy_graph
+
+    files = sorted(DISCOVERIES.glob(f"{found}-seed*.json.gz"))
+    if not files:
+        return None
+    env, env_config = ENVS[setting]
+    truth, policy = env_graph(env, env_config, "transition"), env_graph(env, env_config, "policy")
+    scores = [recovery(Discovery.load(f), truth, without=["done"]) for f in files]
+    derived = [edges_of(policy_graph(Discovery.load(f).graph, unreached="all")) for f in files]
+    exact = sum(d == edges_of(policy) for d in derived)
+    return (f"  graphs found ({len(files)} seeds): next-state and reward edges precision "
+            f"{sum(s['precision'] for s in scores) / len(scores):.2f}, recall {sum(s['recall'] for s in scores) / len(scores):.2f}; "
+            f"the policy graph derived from it is the env's in {exact} of {len(files)}")
+
+
 def main() -> None:
     df = table()
     for setting, group in df.groupby("setting", sort=False):
         print(f"## {setting} ({group.budget.iloc[0]:,} env steps)")
         for r in group.itertuples():
             print(f"  {LABELS.get(r.variant, r.variant):<24} {r.mean:9.2f} ± {r.std:7.2f}  ({r.seeds} seeds)  {r.of_hand:5.2f} of hand-written")
+        line = graphs_found(setting, SETTINGS[setting][0])
+        if line:
+            print(line)
         found = group.set_index("variant")
         if "discovered" in found.index:
             dense = found.drop(["discovered", "factored"], errors="ignore")["mean"].max()
