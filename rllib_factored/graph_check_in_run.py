@@ -80,7 +80,9 @@ def codec_of(model_config: Mapping) -> JointActionCodec | None:
 
 class ChecksGraph:
     """For an RLlib Algorithm: ``graph_check_interval`` in its module's model_config (the module docstring says
-    what it reports). PPO checks the episodes of its last train batch, FastDQN its replay's latest rows."""
+    what it reports). PPO checks the episodes of its last train batches, FastDQN the latest that went into its
+    replay. RLlib hands an algorithm no hook with its sampled episodes, so the one call they pass through on this
+    trial's algorithm (PPO's ``learner_group.update(episodes=...)``, FastDQN's ``add_episodes``) is wrapped."""
 
     def setup(self, config):
         super().setup(config)
