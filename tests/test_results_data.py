@@ -22,6 +22,7 @@ QUOTED = {
     "discover-dqn-multi-cartpole-8-local": ("## Beyond the paper: `graph: discover` inside the run", 1),
     "discover-ppo-multi-cartpole-4-local": ("## Beyond the paper: `graph: discover` inside the run", 1),
     "discover-mcts-cartpole-4-local": ("## Beyond the paper: `graph: discover` inside the run", 1),
+    "discover-dqn-bitflip-8-local": ("## Beyond the paper: `graph: discover` inside the run", 2),
     "mcts-cartpole-8-local": ("## Factored MCTS on Multi-CartPole-8", 1),
     "mcts-cartpole-long": ("### At ten times the budget: 50,000 steps", 1),
     "mcts-cartpole-8-long": ("### At ten times the budget: 8,000 steps", 1),
