@@ -117,7 +117,7 @@ class ChecksGraph:
 
     def step(self):
         result = super().step()
-        if self._check_every and self._recent and result.get("training_iteration", 0) % self._check_every == 0:
+        if self._check_every and self._recent and (self.iteration + 1) % self._check_every == 0:  # the one ending
             model_config = self.config.model_config
             graph = FactoredGraph.from_dict(model_config["graph"])
             graph = graph.dense() if model_config.get("dense") else graph
