@@ -229,9 +229,8 @@ class FactoredMCTS(tune.Trainable):
     def _graph_check(self) -> dict:
         """The model's graph against the buffer's latest transitions (rllib_factored.graph_check_in_run)."""
         settings = self.cfg.graph_check or GraphCheckSettings.read(None)
-        inputs, targets = (a[-settings.transitions:] for a in self.train_data.arrays())
-        return check_metrics(self.graph, Transitions.from_rows(inputs, targets, self.n_obs), None, settings,
-                             self.cfg.seed)
+        data = Transitions.from_rows(*(a[-settings.transitions:] for a in self.train_data.arrays()), self.n_obs)
+        return check_metrics(self.graph, data, None, settings, self.cfg.seed)
 
     def plan(self, obs: np.ndarray) -> int:
         """The joint action the search picks at ``obs`` with the learned model."""

@@ -122,8 +122,7 @@ class ChecksGraph:
             graph = FactoredGraph.from_dict(model_config["graph"])
             graph = graph.dense() if model_config.get("dense") else graph
             data = transitions_of_episodes([e for chunk in self._recent for e in chunk], codec_of(model_config))
-            data = Transitions(*(getattr(data, f)[-self._check_settings.transitions:] for f in
-                                 ("obs", "action", "next_obs", "rewards", "done")))
+            data = data.latest(self._check_settings.transitions)
             result.update(check_metrics(graph, data, groups_of(self.config.env, dict(self.config.env_config or {})),
                                         self._check_settings, int(self.config.seed or 0)))
         return result

@@ -62,6 +62,10 @@ class Transitions:
         """next obs ‖ reward components ‖ done: a transition graph's output layout."""
         return np.concatenate([self.next_obs, self.rewards, self.done[:, None]], 1)
 
+    def latest(self, n: int) -> "Transitions":
+        """The last ``n`` transitions (all of them where there are fewer)."""
+        return dataclasses.replace(self, **{f.name: getattr(self, f.name)[-int(n):] for f in dataclasses.fields(self)})
+
     @classmethod
     def from_rows(cls, inputs: np.ndarray, targets: np.ndarray, n_obs: int) -> "Transitions":
         """The transitions whose :attr:`inputs` and :attr:`targets` are these (a transition model's training rows)."""
