@@ -30,6 +30,7 @@ ENVS = {
                                                              "instance": "1"}),
     "rddl-traffic-1": ("rllib_factored/RDDL-v0", {"domain": "Traffic_MDP_ippc2014", "instance": "1"}),
     "rddl-game-of-life-1": ("rllib_factored/RDDL-v0", {"domain": "GameOfLife_MDP_ippc2011", "instance": "1"}),
+    "rddl-power-gen-1": ("rllib_factored/RDDL-v0", {"domain": "PowerGen_ippc2023", "instance": "1"}),  # a real action
 }
 FIELDS = ["env", "n", "seed", "precision", "recall", "precision_no_done", "recall_no_done", "edges_found",
           "edges_true", "extra", "missing", "seconds"]
