@@ -152,3 +152,12 @@ def test_the_wrong_graph_tables_results_md_shows_are_the_committed_rows():
     assert out.returncode == 0 and len(rows) == 18, out.stderr[-2000:]  # 9 variants x 2 experiments
     text = (ROOT / "benchmarks" / "RESULTS.md").read_text()
     assert not [row for row in rows if row not in text], "benchmarks/studies/wrong_graph.py report prints rows RESULTS.md lacks"
+
+
+def test_the_graph_recovery_table_results_md_shows_is_the_committed_rows():
+    out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "studies" / "graph_discovery.py"), "report"],
+                         capture_output=True, text=True, timeout=120, cwd=ROOT)
+    rows = [line for line in out.stdout.splitlines() if line.startswith("| ") and not line.startswith("| env")]
+    assert out.returncode == 0 and len(rows) >= 16, out.stderr[-2000:]
+    text = (ROOT / "benchmarks" / "RESULTS.md").read_text()
+    assert not [row for row in rows if row not in text], "graph_discovery.py report prints rows RESULTS.md lacks"
