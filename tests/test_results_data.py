@@ -54,6 +54,7 @@ QUOTED = {
     "dqn-bitflip-branching-8-local": ("## Beyond the paper: action branching", 2),
     "dqn-multi-cartpole-branching-4-8-local": ("## Beyond the paper: action branching", 1),
     "dqn-bitflip-large-branching-16-32-local": ("## Beyond the paper: action branching", 2),
+    "dqn-multi-cartpole-16-branching-local": ("## Beyond the paper: action branching", 1),
     "rddl-dqn-local": ("## Beyond the paper: planning domains (RDDL)", 1),
     "rddl-dqn-ordinary-local": ("## Beyond the paper: planning domains (RDDL)", 1),
     "rddl-ppo-local": ("## Beyond the paper: planning domains (RDDL)", 1),
