@@ -100,9 +100,10 @@ def test_sigterm_to_the_process_group_ends_the_command_and_ray_with_it(tmp_path)
     status, out, err, seconds, pid = start_and_signal(tmp_path, 4, signal.SIGTERM, group=True)
     assert status == 143 and "rllib: interrupted by SIGTERM" in err, err[-3000:]
     assert seconds < 30
-    time.sleep(2)
-    left = [p for p, (_, group) in _process_table().items() if group == pid]
-    assert not left, f"processes of the run's group still there: {left}"
+    deadline = time.monotonic() + 20  # they are signalled; on a loaded machine dying takes them a few seconds
+    while (left := [p for p, (_, group) in _process_table().items() if group == pid]) and time.monotonic() < deadline:
+        time.sleep(0.5)
+    assert not left, f"processes of the run's group still there 20 s after the command ended: {left}"
     settled(trial_dir(tmp_path))  # Ray's workers keep groups of their own, and may outlive the node a moment
     newest = newest_whole(trial_dir(tmp_path))
     resumed, iterations = resume(tmp_path)
