@@ -146,19 +146,19 @@ def test_compare_refuses_a_budget_past_the_trials_end(capsys):
     assert "--steps 2000000" in err and "before 2,000,000" in err, err
 
 
-def test_the_wrong_graph_tables_results_md_shows_are_the_committed_rows():
-    out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "studies" / "wrong_graph.py"), "report"],
+def report_rows_missing_from_results_md(script: str, header: str, n_rows: int) -> list[str]:
+    """The table rows ``benchmarks/studies/SCRIPT report`` prints (at least ``n_rows``) that RESULTS.md lacks."""
+    out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "studies" / script), "report"],
                          capture_output=True, text=True, timeout=120, cwd=ROOT)
-    rows = [line for line in out.stdout.splitlines() if line.startswith("| ") and not line.startswith("| variant")]
-    assert out.returncode == 0 and len(rows) == 18, out.stderr[-2000:]  # 9 variants x 2 experiments
+    rows = [line for line in out.stdout.splitlines() if line.startswith("| ") and not line.startswith(header)]
+    assert out.returncode == 0 and len(rows) >= n_rows, out.stderr[-2000:]
     text = (ROOT / "benchmarks" / "RESULTS.md").read_text()
-    assert not [row for row in rows if row not in text], "benchmarks/studies/wrong_graph.py report prints rows RESULTS.md lacks"
+    return [row for row in rows if row not in text]
+
+
+def test_the_wrong_graph_tables_results_md_shows_are_the_committed_rows():
+    assert not report_rows_missing_from_results_md("wrong_graph.py", "| variant", 18)  # 9 variants x 2 experiments
 
 
 def test_the_graph_recovery_table_results_md_shows_is_the_committed_rows():
-    out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "studies" / "graph_discovery.py"), "report"],
-                         capture_output=True, text=True, timeout=120, cwd=ROOT)
-    rows = [line for line in out.stdout.splitlines() if line.startswith("| ") and not line.startswith("| env")]
-    assert out.returncode == 0 and len(rows) >= 16, out.stderr[-2000:]
-    text = (ROOT / "benchmarks" / "RESULTS.md").read_text()
-    assert not [row for row in rows if row not in text], "graph_discovery.py report prints rows RESULTS.md lacks"
+    assert not report_rows_missing_from_results_md("graph_discovery.py", "| env", 16)
