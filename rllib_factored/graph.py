@@ -364,6 +364,16 @@ class TransitionGraph(FactoredGraph):
     def n_rewards(self) -> int:
         return len(self.rewards)
 
+    def carried(self) -> np.ndarray:
+        """Per observation entry, whether its next value is learned as a change from its current one: where the
+        graph has the identity edge ``next_g <- g``. A fluent the env overwrites from other variables (an RDDL
+        ``prevProd' = curProd``) has no such edge, and its next value is learned as a level, so that no prediction
+        of it reads g: every learned next-state output then depends on its graph parents and on no other input."""
+        carried = np.zeros(self.n_obs, dtype=bool)
+        for g in self.observation:
+            carried[list(self.inputs[g])] = g in self.parents[self.next(g)]
+        return carried
+
     def ancestors(self, reward: str) -> set[str]:
         """The observation groups that can reach a reward component through the dynamics (the backward closure
         over the next-observation parents): what its value depends on."""

@@ -1,10 +1,12 @@
 """A learned environment model: a FactoredMLP over the env's transition graph (paper §5, Fig. 2b).
 
 Input: observation ‖ action components. Output, in the :class:`~rllib_factored.graph.TransitionGraph`'s
-layout: the next observation (learned as a change from the current one), the reward components, and a
-termination logit. Inputs and targets are standardised per entry with statistics of the training data, which
-keeps every output's parents as the graph says (a per-entry affine map mixes nothing). ``graph.dense()``
-gives the ordinary-NN baseline.
+layout: the next observation, the reward components, and a termination logit. A next-state group is learned as a
+change from the current one where the graph has its identity edge ``next_g <- g``, and as a level where it does
+not (:meth:`~rllib_factored.graph.TransitionGraph.carried`): a prediction then reads its graph parents only.
+Inputs and targets are standardised per entry with statistics of the training data, which keeps every output's
+parents as the graph says (a per-entry affine map mixes nothing). ``graph.dense()`` gives the ordinary-NN
+baseline.
 
 :meth:`TransitionModel.children` predicts every child of a search node at once, each block of the network
 evaluated only at the distinct values of its own action parents among the joint actions (:meth:`expansion`,
@@ -33,28 +35,29 @@ class TransitionModel(nn.Module):
                              f"got {type(graph).__name__}")
         self.n_obs = graph.n_obs
         self.net = FactoredMLP(graph, hidden_sizes, mode=mode, activation="relu")
+        self.register_buffer("carried", torch.as_tensor(graph.carried(), dtype=torch.float32), persistent=False)
         for name, size in (("in_mean", graph.n_inputs), ("in_std", graph.n_inputs),
                            ("out_mean", graph.n_outputs - 1), ("out_std", graph.n_outputs - 1)):
             self.register_buffer(name, torch.zeros(size) if "mean" in name else torch.ones(size))
 
     def set_normalisation(self, inputs: np.ndarray, targets: np.ndarray) -> None:
-        """Per-entry mean and std of the inputs and of the (delta-obs ‖ reward) targets."""
+        """Per-entry mean and std of the inputs and of the (next obs ‖ reward) targets, as learned."""
         x = torch.as_tensor(inputs)
         self.in_mean.copy_(x.mean(0)), self.in_std.copy_(x.std(0).clamp_min(1e-3))
         mean, std = self.target_scale(inputs, targets)
         self.out_mean.copy_(mean), self.out_std.copy_(std)
 
     def target_scale(self, inputs, targets) -> tuple[torch.Tensor, torch.Tensor]:
-        """Per-entry mean and std of the (delta-obs ‖ reward) targets of these transitions."""
+        """Per-entry mean and std of the (next obs ‖ reward) targets of these transitions, as learned."""
         t = self._targets(torch.as_tensor(inputs), torch.as_tensor(targets))[:, :-1]
         return t.mean(0), t.std(0).clamp_min(1e-3)
 
     def forward(self, inputs: torch.Tensor) -> torch.Tensor:
-        """Raw network outputs in normalised units: (delta obs ‖ rewards) and the termination logit."""
+        """Raw network outputs in normalised units: (next obs, as learned ‖ rewards) and the termination logit."""
         return self.net((inputs - self.in_mean) / self.in_std)
 
     def loss(self, inputs: torch.Tensor, targets: torch.Tensor, scale=None) -> torch.Tensor:
-        """MSE on the standardised next-state change and rewards, plus BCE on termination.
+        """MSE on the standardised next state (as learned) and rewards, plus BCE on termination.
 
         ``scale`` (a ``target_scale``, frozen) fixes the units of the MSE, so that losses compare across
         iterations and trials; by default they are the model's current normalisation (what it trains on).
@@ -89,12 +92,12 @@ class TransitionModel(nn.Module):
 
     def _decode(self, inputs: torch.Tensor, out: torch.Tensor):
         values = out[:, :-1] * self.out_std + self.out_mean
-        next_obs = inputs[:, :self.n_obs] + values[:, :self.n_obs]
+        next_obs = inputs[:, :self.n_obs] * self.carried + values[:, :self.n_obs]
         return next_obs, values[:, self.n_obs:].sum(1), out[:, -1] > 0
 
     def _targets(self, inputs: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
-        delta = targets[:, :self.n_obs] - inputs[:, :self.n_obs]
-        return torch.cat([delta, targets[:, self.n_obs:]], dim=1)
+        learned = targets[:, :self.n_obs] - inputs[:, :self.n_obs] * self.carried
+        return torch.cat([learned, targets[:, self.n_obs:]], dim=1)
 
 
 def transition_row(obs, action, next_obs, info, terminated) -> tuple[np.ndarray, np.ndarray]:

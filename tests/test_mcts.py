@@ -280,6 +280,26 @@ def test_a_nodes_children_block_by_block_are_its_children_row_by_row(mode, graph
     assert min(rows) == 1 and max(rows) == len(joint)  # the block of no action parent, the one of every action
 
 
+@settings(max_examples=30, deadline=None)
+@given(graph=transition_graphs(), seed=st.integers(0, 99))
+def test_each_predicted_next_state_reads_its_graph_parents_and_no_other_input(graph, seed):
+    """The made.py test for the model as MCTS uses it, decoding included: a next-state entry without the identity
+    edge ``next_g <- g`` is learned as a level, so its prediction does not read g either (the residual would)."""
+    torch.manual_seed(seed)
+    model = TransitionModel(graph, (8,))
+    rng = np.random.default_rng(seed)
+    model.set_normalisation(rng.normal(size=(50, graph.n_inputs)).astype(np.float32),
+                            rng.normal(size=(50, graph.n_outputs)).astype(np.float32))
+    x = torch.as_tensor(rng.normal(size=(5, graph.n_inputs)), dtype=torch.float32)
+    jacobian = torch.autograd.functional.jacobian(lambda v: model._decode(v, model(v))[0], x)  # (5, n_obs, 5, in)
+    reads = jacobian.abs().sum((0, 2)) > 0                                                      # (n_obs, n_inputs)
+    allowed = torch.as_tensor(graph.mask()[:graph.n_obs], dtype=torch.bool)
+    assert not (reads & ~allowed).any()
+    for g in graph.observation:
+        i = graph.inputs[g][0]
+        assert bool(reads[i, i]) == (g in graph.parents[graph.next(g)]) == bool(model.carried[i]), g
+
+
 def test_expanding_eight_cartpoles_evaluates_280_block_rows_and_the_dense_model_256():
     graph = MultiCartPoleEnv(8).factored_graph("transition")
     joint = torch.as_tensor(JointActionCodec([2] * 8).table(), dtype=torch.float32)

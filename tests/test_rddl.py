@@ -180,3 +180,28 @@ def test_the_noop_action_is_every_fluent_at_its_rddl_default():
     powergen.reset(seed=0)
     _, _, _, _, info = powergen.step(powergen.noop_action)
     np.testing.assert_array_equal(info["executed_action"], powergen.noop_action)
+
+
+def test_the_transition_model_learns_a_fluent_the_file_overwrites():
+    """PowerGen's ``prevProd'(?p) = curProd(?p)``: the file's graph has no edge from prevProd to its next value, so
+    the model learns that value as a level (from the action) rather than as a change (which would read prevProd).
+    Learned as a change it was no better than the mean (relative error 1.02); as a level, 0.004."""
+    from rllib_factored.transition_model import TransitionModel, random_transitions
+
+    graph, x, y = random_transitions("rllib_factored/RDDL-v0", 1500, seed=0, domain="PowerGen_ippc2023", instance="1")
+    overwritten = [graph.inputs[g][0] for g in ("prevProd___p1", "prevProd___p2")]
+    assert not graph.carried()[overwritten].any() and graph.carried()[graph.inputs["temperature"]].all()
+    torch.manual_seed(0)
+    model = TransitionModel(graph, (64, 64))
+    model.set_normalisation(x[:1000], y[:1000])
+    optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
+    generator = torch.Generator().manual_seed(0)
+    xt, yt = torch.as_tensor(x[:1000]), torch.as_tensor(y[:1000])
+    for _ in range(1500):
+        batch = torch.randint(0, 1000, (64,), generator=generator)
+        loss = model.loss(xt[batch], yt[batch])
+        optimizer.zero_grad(), loss.backward(), optimizer.step()
+    predicted, _, _ = model.predict(torch.as_tensor(x[1000:]))
+    truth = y[1000:, overwritten]
+    relative = ((predicted.numpy()[:, overwritten] - truth) ** 2).mean(0) / truth.var(0)
+    assert (relative < 0.05).all(), relative
