@@ -76,8 +76,10 @@ class Discovery:
     """What :func:`discover` found: the graph, and one row per candidate edge in ``edges`` (``output``, ``input``,
     ``gain`` in nats per transition, ``null`` the output's decoy gain, ``z`` and ``p_value`` of the gain over it,
     ``shown`` where it passes the rule, ``kept``, ``forced`` for the identity edges ``next_g <- g`` (kept, shown or
-    not), ``fallback`` for an output's best input kept
-    because none passed)."""
+    not), ``fallback`` for an output's best input kept because none passed).
+
+    An identity edge's score is whether next_g's value depends on g (``identity_score`` ``"value"``). Discoveries
+    saved before that scored g's change (``"change"``); they check every graph but one without an identity edge."""
 
     graph: TransitionGraph
     edges: pd.DataFrame
@@ -88,6 +90,7 @@ class Discovery:
     n_fit: int
     n_test: int
     seconds: float
+    identity_score: str = "value"
 
     def check(self, graph: FactoredGraph) -> "GraphCheck":
         """This discovery's verdict on ``graph``: a transition graph over the same groups (:func:`check_graph`), or
@@ -98,9 +101,14 @@ class Discovery:
         if list(graph.inputs) != list(self.graph.inputs) or list(graph.outputs) != list(self.graph.outputs):
             raise ValueError(f"check: the graph's groups {list(graph.inputs)} -> {list(graph.outputs)} are not the "
                              f"discovered ones {list(self.graph.inputs)} -> {list(self.graph.outputs)}")
+        lacking = [g for g in graph.observation if g not in graph.parents[graph.next(g)]]
+        if lacking and self.identity_score != "value":
+            raise ValueError(f"check: the graph has no identity edge next_g <- g for {lacking[:3]}"
+                             f"{' ...' if len(lacking) > 3 else ''}, and this discovery scored identity edges on g's "
+                             f"change, not on next_g's value (it was saved by an older rllib-factored): refit it")
         edges = self.edges.copy()
         edges["in_graph"] = [p in graph.parents[o] for o, p in zip(edges.output, edges.input)]
-        # an identity edge the graph lacks is missing where the data shows g's change depends on g
+        # an identity edge the graph lacks is missing where the data shows next_g's value depends on g
         edges["verdict"] = np.select([edges.in_graph & edges.forced, edges.in_graph & edges.kept, edges.in_graph,
                                       edges.shown], ["identity", "supported", "unsupported", "missing"], "absent")
         return GraphCheck(self, edges)
@@ -149,6 +157,8 @@ class Discovery:
             with opener(path, "rt") as f:
                 data = json.load(f)
             fields = {f.name for f in dataclasses.fields(cls)}
+            if isinstance(data, dict) and set(data) == fields - {"identity_score"}:
+                data["identity_score"] = "change"  # saved before identity edges were scored on the value
             if not isinstance(data, dict) or set(data) != fields:
                 raise ValueError(f"it has keys {sorted(data) if isinstance(data, dict) else type(data).__name__}, "
                                  f"not {sorted(fields)}")
@@ -265,8 +275,11 @@ def _held_out_gains(dense: TransitionGraph, data: Transitions, hidden_sizes, max
     order = np.random.default_rng(seed).permutation(n)
     n_test, n_valid = max(n // 5, 10), max(n // 10, 5)
     test, valid, fit = order[:n_test], order[n_test:n_test + n_valid], order[n_test + n_valid:]
-    scale = lambda a: (a - a[fit].mean(0)) / np.where(a[fit].std(0) > 1e-6, a[fit].std(0), 1.0)
-    x, t[:, :-1] = scale(x), scale(t[:, :-1])
+    stats = lambda a: (a[fit].mean(0), np.where(a[fit].std(0) > 1e-6, a[fit].std(0), 1.0))
+    (x_mean, x_std), (t_mean, t_std), (level_mean, level_std) = stats(x), stats(t[:, :-1]), stats(y[:, :n_obs])
+    obs_now = torch.as_tensor(x[:, :n_obs], dtype=torch.float32)
+    level = torch.as_tensor((y[:, :n_obs] - level_mean) / level_std, dtype=torch.float32)
+    x, t[:, :-1] = (x - x_mean) / x_std, (t[:, :-1] - t_mean) / t_std
     x, t = torch.as_tensor(x, dtype=torch.float32), torch.as_tensor(t, dtype=torch.float32)
 
     net = CandidateModels(dense, hidden_sizes, seed)
@@ -274,10 +287,25 @@ def _held_out_gains(dense: TransitionGraph, data: Transitions, hidden_sizes, max
     read = torch.tensor([idx + [idx[-1]] * (net.width - len(idx)) for idx in outputs])  # (O, k), padded
     valid_rows = torch.tensor([[j < len(idx) for j in range(net.width)] for idx in outputs])
     done = dense.n_outputs - 1
+    # the model of next_g that does not see g predicts next_g's value, not its change (which would read g): its
+    # score is whether the value depends on g, what a graph without the identity edge claims it does not
+    as_level = torch.zeros(net.shape, dtype=torch.bool)
+    names, outs = list(dense.inputs), list(dense.outputs)
+    for g in dense.observation:
+        as_level[outs.index(dense.next(g)), 1 + names.index(g)] = True
+    read_obs = read.clamp_max(n_obs - 1)                          # (O, k): the entries of the obs outputs
+    per_entry = lambda a: torch.as_tensor(a, dtype=torch.float32)[read_obs].unsqueeze(1)  # (O, 1, k)
+    gain, shift, per_now = (per_entry(level_std / t_std[:n_obs]),
+                            per_entry((level_mean - t_mean[:n_obs]) / t_std[:n_obs]), per_entry(1 / t_std[:n_obs]))
+
+    def in_change_units(out, rows) -> torch.Tensor:  # the level models' outputs as predictions of the change
+        change = out * gain + shift - obs_now[rows][:, read_obs].unsqueeze(2) * per_now
+        return torch.where(as_level[None, :, :, None], change, out)
 
     def losses(rows) -> torch.Tensor:  # (O, 1 + G): each model's mean loss on these rows
         out = net(x[rows])                                        # (N, O, 1 + G, k)
-        target = t[rows][:, read].unsqueeze(2).expand_as(out)      # (N, O, 1 + G, k)
+        target = torch.where(as_level[None, :, :, None], level[rows][:, read_obs].unsqueeze(2),
+                             t[rows][:, read].unsqueeze(2))       # (N, O, 1 + G, k)
         is_done = (read == done).view(1, len(outputs), 1, -1).expand_as(out)
         loss = torch.where(is_done, F.binary_cross_entropy_with_logits(out, target.clamp(0, 1), reduction="none"),
                            (out - target).pow(2))
@@ -312,7 +340,7 @@ def _held_out_gains(dense: TransitionGraph, data: Transitions, hidden_sizes, max
     with torch.no_grad():
         for p, b in zip(net.parameters(), best):
             p.copy_(b)
-        fitted, out = net(x[fit]), net(x[test])
+        fitted, out = in_change_units(net(x[fit]), fit), in_change_units(net(x[test]), test)
         fit_target, target = t[fit][:, read].unsqueeze(2), t[test][:, read].unsqueeze(2).expand_as(out)
         variance = (fitted - fit_target).pow(2).mean(0).clamp_min(VARIANCE_FLOOR)   # (O, 1 + G, k)
         error = (out - target).pow(2)
@@ -385,7 +413,7 @@ def recovery(found, truth: FactoredGraph, without: Sequence[str] = ()) -> dict:
 class GraphCheck:
     """A graph checked against data: ``edges`` is :class:`Discovery`'s table with ``in_graph`` and ``verdict``
     (``supported``, ``unsupported``: the graph has it, the data does not show it; ``missing``: the data shows it,
-    the graph lacks it, an identity edge ``next_g <- g`` included where g's change depends on g; ``absent``;
+    the graph lacks it, an identity edge ``next_g <- g`` included where next_g's value depends on g; ``absent``;
     ``identity``: the graph has that edge, which is never tested as unsupported). For a transition graph the rows
     are :class:`Discovery`'s, with their scores; for a policy or value graph (``kind``) they say whether the
     discovered transition graph gives the edge (``derived``) and through which reward components (``via``)."""

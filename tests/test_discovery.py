@@ -1,6 +1,7 @@
 """Graph discovery and checking (rllib_factored.discovery) on a system whose graph is known, the derived policy
 graph, graph files, and ``rllib graph``."""
 
+import dataclasses
 import json
 import re
 import subprocess
@@ -49,9 +50,10 @@ def test_discovery_recovers_a_known_graph_exactly(found):
     assert {o: set(p) for o, p in found.graph.parents.items()} == {o: set(p) for o, p in TRUTH.parents.items()}, \
         str(found)
     assert recovery(found.graph, TRUTH) == {"precision": 1.0, "recall": 1.0, "extra": [], "missing": []}
-    # the identity edge of a variable that never changes is kept, untested; no fallback was needed
+    # the identity edge is kept untested; its score is whether the value depends on the variable, as it does for
+    # one that never changes; no fallback was needed
     row = found.edges[(found.edges.output == "next_x4") & (found.edges.input == "x4")].iloc[0]
-    assert row.forced and row.kept and not found.edges.fallback.any()
+    assert row.forced and row.kept and row.shown and not found.edges.fallback.any()
     # a true edge scores far above its output's null, and the null of every output is near zero
     scores = found.edges.set_index(["output", "input"])
     assert scores.loc[("next_x0", "a0"), "z"] > 10 and scores.loc[("done", "x2"), "z"] > 4
@@ -69,15 +71,34 @@ def test_check_graph_flags_a_dropped_and_an_added_edge(found):
     wrong = dict(TRUTH.parents)
     wrong["next_x0"] = ["x0", "a0"]                   # drops x1 -> next_x0
     wrong["r1"] = ["x3", "x5"]                        # adds x5 -> r1
-    wrong["next_x2"] = ["a1"]                         # drops x2 -> next_x2: x2's change depends on x2 (0.9 x2)
-    wrong["next_x4"] = ["x5"]                         # drops x4 -> next_x4 (x4 never changes), adds x5
+    wrong["next_x2"] = ["a1"]                         # drops x2 -> next_x2 (0.9 x2)
+    wrong["next_x4"] = ["x5"]                         # drops x4 -> next_x4 (x4 never changes, so its value is x4's)
     graph = TransitionGraph(TRUTH.inputs, TRUTH.outputs, wrong, observation=TRUTH.observation,
                             action=TRUTH.action, rewards=TRUTH.rewards)
     check = found.check(graph)
-    assert list(zip(check.missing.output, check.missing.input)) == [("next_x0", "x1"), ("next_x2", "x2")]
+    assert list(zip(check.missing.output, check.missing.input)) == [("next_x0", "x1"), ("next_x2", "x2"),
+                                                                     ("next_x4", "x4")]
     assert list(zip(check.unsupported.output, check.unsupported.input)) == [("next_x4", "x5"), ("r1", "x5")]
     assert "next_x0 <- x1" in str(check) and "r1 <- x5" in str(check)
     assert (check.edges.verdict == "supported").sum() == len(edges_of(TRUTH)) - 1
+
+
+def test_a_variable_overwritten_from_others_needs_no_edge_from_itself():
+    """x1' = tanh(x0) + a0 reads x0 and a0, not x1: a graph without next_x1 <- x1 is right (PowerGen's ``prevProd' =
+    curProd`` in RDDL). x1's change does read x1, and a check scored on the change named that edge missing."""
+    rng = np.random.default_rng(0)
+    x, a = rng.standard_normal((2000, 3)), rng.uniform(-1, 1, (2000, 1))
+    nxt = np.stack([x[:, 0] + 0.5 * a[:, 0], np.tanh(x[:, 0]) + a[:, 0], 0.9 * x[:, 2]], 1)
+    nxt += 0.05 * rng.standard_normal(nxt.shape)
+    data = Transitions(x, a, nxt, np.tanh(x[:, 2:]), np.zeros(2000))
+    obs = {f"x{i}": [i] for i in range(3)}
+    file_graph = transition_graph(obs, {"a0": [0]}, {"x0": ["x0", "a0"], "x1": ["x0", "a0"], "x2": ["x2"]},
+                                  {"r0": ["x2"]}, ["x0"])
+    found = discover(data, file_graph, max_steps=1500)
+    assert found.check(file_graph).missing.empty, str(found.check(file_graph))
+    without_carry = dataclasses.replace(file_graph, parents=dict(file_graph.parents, next_x0=["a0"]))
+    check = found.check(without_carry)
+    assert list(zip(check.missing.output, check.missing.input)) == [("next_x0", "x0")]
 
 
 @pytest.mark.parametrize("name", ["found.json", "found.json.gz"])
@@ -94,6 +115,19 @@ def test_a_saved_discovery_checks_a_graph_as_the_fit_did(found, tmp_path, name):
         Discovery.load(tmp_path / "other.json")
     with pytest.raises(ValueError, match="discovery file .*absent.json.* cannot be read"):
         Discovery.load(tmp_path / "absent.json")
+
+
+def test_a_discovery_saved_before_identity_edges_were_scored_on_the_value_refuses_only_that_check(found, tmp_path):
+    found.save(tmp_path / "old.json")
+    saved = json.loads((tmp_path / "old.json").read_text())
+    del saved["identity_score"]
+    (tmp_path / "old.json").write_text(json.dumps(saved))
+    old = Discovery.load(tmp_path / "old.json")
+    assert old.identity_score == "change" and old.check(TRUTH).missing.empty
+    without_carry = dataclasses.replace(TRUTH, parents=dict(TRUTH.parents, next_x2=["a1"]))
+    with pytest.raises(ValueError, match=r"no identity edge next_g <- g for \['x2'\].*scored identity edges on g's "
+                                         r"change.*refit it"):
+        old.check(without_carry)
 
 
 def test_a_policy_or_value_graph_is_checked_against_the_one_the_discovered_graph_gives(found):
