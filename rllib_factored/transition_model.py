@@ -74,6 +74,13 @@ class TransitionModel(nn.Module):
     @torch.no_grad()
     def predict(self, inputs: torch.Tensor):
         """(next obs, total reward, terminated) in env units."""
+        next_obs, rewards, logit = self.predict_outputs(inputs)
+        return next_obs, rewards.sum(1), logit > 0
+
+    @torch.no_grad()
+    def predict_outputs(self, inputs: torch.Tensor):
+        """(next obs, reward components, termination logit) in env units: what to score a model by, in the same
+        units whichever next-state groups its graph learns as changes."""
         return self._decode(inputs, self(inputs))
 
     def expansion(self, joint_actions: torch.Tensor) -> BlockRows:
@@ -88,12 +95,13 @@ class TransitionModel(nn.Module):
         (:meth:`expansion` of these joint actions) names: (next obs ``(A, n_obs)``, reward ``(A,)``,
         terminated ``(A,)``)."""
         inputs = torch.cat([obs.expand(len(joint_actions), -1), joint_actions], 1)
-        return self._decode(inputs, self.net.forward_at((inputs - self.in_mean) / self.in_std, plan))
+        next_obs, rewards, logit = self._decode(inputs, self.net.forward_at((inputs - self.in_mean) / self.in_std,
+                                                                            plan))
+        return next_obs, rewards.sum(1), logit > 0
 
     def _decode(self, inputs: torch.Tensor, out: torch.Tensor):
         values = out[:, :-1] * self.out_std + self.out_mean
-        next_obs = inputs[:, :self.n_obs] * self.carried + values[:, :self.n_obs]
-        return next_obs, values[:, self.n_obs:].sum(1), out[:, -1] > 0
+        return inputs[:, :self.n_obs] * self.carried + values[:, :self.n_obs], values[:, self.n_obs:], out[:, -1]
 
     def _targets(self, inputs: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
         learned = targets[:, :self.n_obs] - inputs[:, :self.n_obs] * self.carried
