@@ -1,7 +1,9 @@
 """Factored MCTS: the search itself, the factored model's advantage, and the trainer end to end."""
 
+import dataclasses
 import json
 import subprocess
+import warnings
 from pathlib import Path
 
 import gymnasium as gym
@@ -137,6 +139,17 @@ def test_config_errors_name_the_key():
         MCTSConfig.from_dict({"search_depth": 0})
     with pytest.raises(ValueError, match="key 'horizon' is now 'search_depth'"):
         MCTSConfig.from_dict({"horizon": 2})
+
+
+def test_a_users_graph_without_an_identity_edge_is_named_before_training():
+    own = MultiCartPoleEnv(2).factored_graph("transition")
+    dropped = dataclasses.replace(own, parents={**own.parents, "next_cart1": ["push1"]})
+    config = {"env": "rllib_factored/MultiCartPole-v0", "env_config": {"num_cartpoles": 2}}
+    with pytest.warns(UserWarning, match=r"no identity edge next_g <- g for \['cart1'\]"):
+        FactoredMCTS.check_config(MCTSConfig.from_dict({**config, "graph": dropped.to_dict()}))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        FactoredMCTS.check_config(MCTSConfig.from_dict({**config, "graph": own.to_dict()}))
 
 
 def test_the_search_takes_8192_joint_actions():
