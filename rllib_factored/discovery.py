@@ -101,7 +101,7 @@ class Discovery:
         if list(graph.inputs) != list(self.graph.inputs) or list(graph.outputs) != list(self.graph.outputs):
             raise ValueError(f"check: the graph's groups {list(graph.inputs)} -> {list(graph.outputs)} are not the "
                              f"discovered ones {list(self.graph.inputs)} -> {list(self.graph.outputs)}")
-        lacking = [g for g in graph.observation if g not in graph.parents[graph.next(g)]]
+        lacking = graph.without_identity()
         if lacking and self.identity_score != "value":
             raise ValueError(f"check: the graph has no identity edge next_g <- g for {lacking[:3]}"
                              f"{' ...' if len(lacking) > 3 else ''}, and this discovery scored identity edges on g's "

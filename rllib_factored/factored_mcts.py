@@ -144,7 +144,7 @@ class FactoredMCTS(tune.Trainable):
                  most_graph(cfg.env, cfg.env_config) if cfg.discovers else cfg.graph)  # discover: its most
         graph.check_sizes(env.observation_space.shape[0] + len(nvec), graph.n_outputs,
                           f"for {cfg.env}'s obs and action")
-        lacking = [g for g in graph.observation if g not in graph.parents[graph.next(g)]]
+        lacking = graph.without_identity()
         if cfg.graph is not None and not cfg.discovers and not cfg.dense and lacking:
             warnings.warn(f"FactoredMCTS: the graph has no identity edge next_g <- g for {lacking}: the model learns "
                           f"their next values from their other parents alone, as values, not changes. Where a next "

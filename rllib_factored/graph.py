@@ -369,10 +369,14 @@ class TransitionGraph(FactoredGraph):
         graph has the identity edge ``next_g <- g``. A fluent the env overwrites from other variables (an RDDL
         ``prevProd' = curProd``) has no such edge, and its next value is learned as a level, so that no prediction
         of it reads g: every learned next-state output then depends on its graph parents and on no other input."""
-        carried = np.zeros(self.n_obs, dtype=bool)
-        for g in self.observation:
-            carried[list(self.inputs[g])] = g in self.parents[self.next(g)]
+        carried = np.ones(self.n_obs, dtype=bool)
+        for g in self.without_identity():
+            carried[list(self.inputs[g])] = False
         return carried
+
+    def without_identity(self) -> list[str]:
+        """The observation groups whose next value the graph says does not read them (no ``next_g <- g``)."""
+        return [g for g in self.observation if g not in self.parents[self.next(g)]]
 
     def ancestors(self, reward: str) -> set[str]:
         """The observation groups that can reach a reward component through the dynamics (the backward closure

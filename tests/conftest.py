@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 import ray
+import torch
 
 
 @pytest.fixture(autouse=True, scope="session")
@@ -119,3 +120,13 @@ def ray_nodes():
     nodes = RayNodes()
     yield nodes
     nodes.stop()
+
+
+@pytest.fixture
+def one_torch_thread():
+    """A small fit on one torch thread: beside the other worker's Ray training, more threads only contend (a 15 s
+    fit took 95-105 s with torch's default threads)."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)

@@ -83,7 +83,7 @@ def test_check_graph_flags_a_dropped_and_an_added_edge(found):
     assert (check.edges.verdict == "supported").sum() == len(edges_of(TRUTH)) - 1
 
 
-def test_a_variable_overwritten_from_others_needs_no_edge_from_itself():
+def test_a_variable_overwritten_from_others_needs_no_edge_from_itself(one_torch_thread):
     """x1' = tanh(x0) + a0 reads x0 and a0, not x1: a graph without next_x1 <- x1 is right (PowerGen's ``prevProd' =
     curProd`` in RDDL). x1's change does read x1, and a check scored on the change named that edge missing."""
     rng = np.random.default_rng(0)
