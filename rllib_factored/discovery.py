@@ -7,8 +7,9 @@ on held-out transitions than one that does not (the gain, in nats per transition
 conditional mutual information). All ``O x (1 + G)`` models are one :class:`CandidateModels`, fit together.
 An edge is kept where its gain beats that of shuffled copies of real inputs (decoys: the null) significantly,
 Bonferroni-corrected so that the chance of any false edge is at most ``alpha``, and by at least ``min_gain``
-nats and ``relative`` of the output's strongest input's. The rule, its constants and the measurements behind
-them are in ``docs/guide.md``, "How discovery decides".
+nats per transition in which the input acts (``min_gain`` times its activity: the fraction of transitions in which
+it is away from its most common value) and ``relative`` of the output's strongest input's. The rule, its
+constants and the measurements behind them are in ``docs/guide.md``, "How discovery decides".
 """
 
 from __future__ import annotations
@@ -75,7 +76,8 @@ def transition_groups(groups, transitions: Transitions) -> TransitionGraph:
 class Discovery:
     """What :func:`discover` found: the graph, and one row per candidate edge in ``edges`` (``output``, ``input``,
     ``gain`` in nats per transition, ``null`` the output's decoy gain, ``z`` and ``p_value`` of the gain over it,
-    ``shown`` where it passes the rule, ``kept``, ``forced`` for the identity edges ``next_g <- g`` (kept, shown or
+    ``activity`` the input's fraction of transitions away from its most common value, ``shown`` where it passes the
+    rule, ``kept``, ``forced`` for the identity edges ``next_g <- g`` (kept, shown or
     not), ``fallback`` for an output's best input kept because none passed).
 
     An identity edge's score is whether next_g's value depends on g (``identity_score`` ``"value"``). Discoveries
@@ -140,6 +142,26 @@ class Discovery:
                                      ["supported", "unsupported", "missing"], "absent")
         return GraphCheck(self, edges, kind)
 
+    def decide(self, *, alpha: float | None = None, min_gain: float | None = None, relative: float | None = None,
+               transitions: Transitions | None = None) -> "Discovery":
+        """The rule applied again to these scores with other settings (None keeps this discovery's), without a
+        refit. A discovery saved before ``min_gain`` scaled with each input's activity has none stored: it needs
+        the ``transitions`` it was fit on, to measure it."""
+        alpha, min_gain, relative = (self.alpha if alpha is None else alpha,
+                                     self.min_gain if min_gain is None else min_gain,
+                                     self.relative if relative is None else relative)
+        _check_rule("decide", alpha, min_gain, relative)
+        edges = self.edges
+        if transitions is not None:
+            activity = _activity(self.graph, transitions)
+            edges = edges.assign(activity=edges.input.map(activity))
+        elif "activity" not in edges:
+            raise ValueError("decide: this discovery was saved before discovery measured each input's activity; "
+                             "pass the transitions it was fit on (transitions=)")
+        graph, edges = _decide(self.graph, edges, alpha, min_gain, relative,
+                               never_done=not self.graph.parents.get("done", [None]))
+        return dataclasses.replace(self, graph=graph, edges=edges, alpha=alpha, min_gain=min_gain, relative=relative)
+
     def save(self, path) -> None:
         """Writes the graph, the scores and the rule's settings as JSON (gzipped where ``path`` ends in ``.gz``),
         so a graph can be checked against this discovery again without refitting."""
@@ -170,8 +192,8 @@ class Discovery:
     def __str__(self) -> str:
         tested = int((~self.edges.forced).sum())
         lines = [f"{int(self.edges.kept.sum())} of {len(self.edges)} candidate edges kept ({tested} tested against "
-                 f"decoys, at {self.alpha}/{tested}, gain over the null >= {self.min_gain} nats and >= "
-                 f"{self.relative} of the output's strongest; null spread {self.null_spread:.3g} nats); fit on {self.n_fit:,} transitions, scored on {self.n_test:,} held "
+                 f"decoys, at {self.alpha}/{tested}, gain over the null >= {self.min_gain} nats times the input's "
+                 f"activity and >= {self.relative} of the output's strongest; null spread {self.null_spread:.3g} nats); fit on {self.n_fit:,} transitions, scored on {self.n_test:,} held "
                  f"out, {self.seconds:.1f} s"]
         for out, rows in self.edges.groupby("output", sort=False):
             kept = rows[rows.kept | rows.fallback]
@@ -187,12 +209,7 @@ def discover(transitions: Transitions, groups=None, *, alpha: float = 0.01, min_
              lr: float = 3e-3, seed: int = 0, progress: Progress | None = None) -> Discovery:
     """The transition graph the data supports, over ``groups`` (see :func:`transition_groups`), with a score
     per candidate edge (the module docstring states the score and the rule)."""
-    if not 0 < alpha < 1:
-        raise ValueError(f"discover: alpha must be in (0, 1), got {alpha!r}")
-    if min_gain < 0:
-        raise ValueError(f"discover: min_gain must be >= 0, got {min_gain!r}")
-    if not 0 <= relative < 1:
-        raise ValueError(f"discover: relative must be in [0, 1), got {relative!r}")
+    _check_rule("discover", alpha, min_gain, relative)
     if int(max_steps) < 1:
         raise ValueError(f"discover: max_steps must be >= 1, got {max_steps!r}")
     if int(decoys) < 2:
@@ -207,38 +224,64 @@ def discover(transitions: Transitions, groups=None, *, alpha: float = 0.01, min_
     spread = float(np.sqrt(((null - offset) ** 2).sum() / (null.size - len(null))))
     own_spread = np.maximum(null.std(1, ddof=1), spread)          # a noisier output than most is tested as noisy
     forced = {(dense.next(g), g) for g in dense.observation}
-    m = real.size - len(forced)
-    tested = np.array([[(out, name) not in forced for name in dense.inputs] for out in dense.outputs])
-    strongest = np.where(tested, real - offset, -np.inf).max(1)  # each output's strongest tested gain over its null
+    activity = _activity(dense, transitions)
     from scipy import stats
 
     rows = []
     for o, out in enumerate(dense.outputs):
         for g, name in enumerate(dense.inputs):
             z = (real[o, g] - offset[o, 0]) / (own_spread[o] * math.sqrt(1 + 1 / null.shape[1]))
-            p = float(stats.norm.sf(z))
-            identity = (out, name) in forced
-            shown = bool(p < alpha / m and real[o, g] - offset[o, 0] >= max(min_gain, relative * strongest[o]))
             rows.append({"output": out, "input": name, "gain": float(real[o, g]), "null": float(offset[o, 0]),
-                         "z": float(z), "p_value": p, "forced": identity, "shown": shown,
-                         "kept": identity or shown})
-    edges = pd.DataFrame(rows)
+                         "z": float(z), "p_value": float(stats.norm.sf(z)), "forced": (out, name) in forced,
+                         "activity": activity[name]})
+    # an env that never terminates: done is the same in every transition, and depends on nothing
+    graph, edges = _decide(dense, pd.DataFrame(rows), alpha, min_gain, relative, never_done=not transitions.done.any())
+    return Discovery(graph, edges, alpha, min_gain, relative, spread, n_fit, n_test, time.perf_counter() - start)
+
+
+def _check_rule(caller: str, alpha: float, min_gain: float, relative: float) -> None:
+    if not 0 < alpha < 1:
+        raise ValueError(f"{caller}: alpha must be in (0, 1), got {alpha!r}")
+    if min_gain < 0:
+        raise ValueError(f"{caller}: min_gain must be >= 0, got {min_gain!r}")
+    if not 0 <= relative < 1:
+        raise ValueError(f"{caller}: relative must be in [0, 1), got {relative!r}")
+
+
+def _activity(groups: TransitionGraph, data: Transitions) -> dict[str, float]:
+    """Per input group, the fraction of transitions in which it is away from its most common value: about 1 for a
+    real-valued group (its values seldom repeat), 1/11 for one of SysAdmin-1's ten reboots under a random policy."""
+    x = data.inputs
+    activity = {}
+    for name, idx in groups.inputs.items():
+        _, counts = np.unique(x[:, list(idx)], axis=0, return_counts=True)
+        activity[name] = float(1 - counts.max() / len(x))
+    return activity
+
+
+def _decide(dense: TransitionGraph, edges: pd.DataFrame, alpha: float, min_gain: float, relative: float,
+            never_done: bool) -> tuple[TransitionGraph, pd.DataFrame]:
+    """The rule (module docstring) on the scores: the graph, and ``edges`` with ``shown``, ``kept`` and
+    ``fallback`` set."""
+    edges = edges.copy()
+    over = edges.gain - edges.null
+    tested = ~edges.forced.astype(bool)
+    strongest = over.where(tested, -np.inf).groupby(edges.output, sort=False).transform("max")
+    threshold = np.maximum(min_gain * edges.activity, relative * strongest)
+    edges["shown"] = (edges.p_value < alpha / int(tested.sum())) & (over >= threshold)
+    edges["kept"] = edges.forced.astype(bool) | edges.shown
     edges["fallback"] = False
-    # an env that never terminates: done is the same in every transition, and depends on nothing (a constant reward
-    # keeps its best input: the policy graph is derived through the rewards, and needs a path to one)
-    never_done = not transitions.done.any()
     parents = {}
     for out, chosen in edges.groupby("output", sort=False):
         kept = chosen[chosen.kept]
         if kept.empty and out == "done" and never_done:
             parents[out] = []
             continue
-        if kept.empty:  # the output varies, yet no input passes: the best-scoring one stands, marked
-            kept = chosen.nlargest(1, "z")
+        if kept.empty:  # the output varies, yet no input passes: the best-scoring one stands, marked (a constant
+            kept = chosen.nlargest(1, "z")  # reward keeps it too: the policy graph is derived through the rewards)
             edges.loc[kept.index, "fallback"] = True
         parents[out] = list(kept.input)
-    graph = dataclasses.replace(dense, parents=parents)
-    return Discovery(graph, edges, alpha, min_gain, relative, spread, n_fit, n_test, time.perf_counter() - start)
+    return dataclasses.replace(dense, parents=parents), edges
 
 
 def _with_decoys(dense: TransitionGraph, data: Transitions, k: int, seed: int) -> tuple[TransitionGraph, Transitions]:
@@ -444,7 +487,8 @@ class GraphCheck:
             lines = [f"{supported} of the graph's {supported + len(self.unsupported)} tested edges supported by the "
                      f"data, {len(self.missing)} edges the data shows that the graph lacks (fit on {d.n_fit:,} "
                      f"transitions, scored on {d.n_test:,} held out; rule: above the decoys' null at {d.alpha}/m, "
-                     f"gain over it >= {d.min_gain} nats and >= {d.relative} of the output's strongest)"]
+                     f"gain over it >= {d.min_gain} nats times the input's activity and >= {d.relative} of the output's "
+                     f"strongest)"]
             why = lambda r: f": gain {r.gain:.3g} nats (null {r.null:.3g}), z = {r.z:.1f}"
         for title, rows in (("missing from the graph (the data shows them)", self.missing),
                             ("in the graph, not shown by the data", self.unsupported)):

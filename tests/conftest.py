@@ -15,6 +15,13 @@ import pytest
 import ray
 import torch
 
+# One OpenMP thread in every process of the suite: this one, the ``rllib`` commands it runs and the Ray daemons and
+# workers they start inherit it (Ray sets it for its workers only where unset). The two pytest-xdist workers'
+# trainings already fill both cores, and a torch with a thread per core beside them spins on its locks: the MCTS
+# model-fit and graph-check tests took 192 s with torch's default threads, 146 s with one (README).
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+torch.set_num_threads(int(os.environ["OMP_NUM_THREADS"]))
+
 
 @pytest.fixture(autouse=True, scope="session")
 def _algorithm_logdirs_in_a_temp_folder(tmp_path_factory):
@@ -120,13 +127,3 @@ def ray_nodes():
     nodes = RayNodes()
     yield nodes
     nodes.stop()
-
-
-@pytest.fixture
-def one_torch_thread():
-    """A small fit on one torch thread: beside the other worker's Ray training, more threads only contend (a 15 s
-    fit took 95-105 s with torch's default threads)."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)

@@ -83,7 +83,7 @@ def test_check_graph_flags_a_dropped_and_an_added_edge(found):
     assert (check.edges.verdict == "supported").sum() == len(edges_of(TRUTH)) - 1
 
 
-def test_a_variable_overwritten_from_others_needs_no_edge_from_itself(one_torch_thread):
+def test_a_variable_overwritten_from_others_needs_no_edge_from_itself():
     """x1' = tanh(x0) + a0 reads x0 and a0, not x1: a graph without next_x1 <- x1 is right (PowerGen's ``prevProd' =
     curProd`` in RDDL). x1's change does read x1, and a check scored on the change named that edge missing."""
     rng = np.random.default_rng(0)
@@ -99,6 +99,58 @@ def test_a_variable_overwritten_from_others_needs_no_edge_from_itself(one_torch_
     without_carry = dataclasses.replace(file_graph, parents=dict(file_graph.parents, next_x0=["a0"]))
     check = found.check(without_carry)
     assert list(zip(check.missing.output, check.missing.input)) == [("next_x0", "x0")]
+
+
+def rare_reboots(n: int, seed: int) -> Transitions:
+    """SysAdmin's shape: a computer that is up in 9 of 10 transitions and fails at random, a reboot (in 1 of 11
+    transitions, as a random policy with one action in ten computers' reboots it) that brings it up for certain and
+    costs 0.75."""
+    rng = np.random.default_rng(seed)
+    up = (rng.random(n) < 0.9).astype(float)
+    other = rng.standard_normal(n)
+    reboot = (rng.random(n) < 1 / 11).astype(float)
+    stays = rng.random(n) < np.where(up > 0, 0.9, 0.05)
+    nxt = np.stack([np.where(reboot > 0, 1.0, stays.astype(float)), 0.9 * other + 0.1 * rng.standard_normal(n)], 1)
+    rewards = np.stack([up - 0.75 * reboot], 1)
+    return Transitions(np.stack([up, other], 1), reboot[:, None], nxt, rewards, np.zeros(n))
+
+
+def test_a_rare_but_certain_dependency_is_kept():
+    """A gain of a tenth of a nat per transition in which the input acts: a reboot in 1 of 11 transitions gains
+    less than 0.1 nats a transition, under the unscaled line, and is kept (SysAdmin-1's reboots at 20,000)."""
+    graph = transition_graph({"up": [0], "other": [1]}, {"reboot": [0]},
+                             {"up": ["up", "reboot"], "other": ["other"]}, {"cost": ["up", "reboot"]}, [])
+    data = rare_reboots(4000, 0)
+    found = discover(data, graph, max_steps=1500)
+    assert {o: set(p) for o, p in found.graph.parents.items()} == {o: set(p) for o, p in graph.parents.items()}, \
+        str(found)
+    scores = found.edges.set_index(["output", "input"])
+    assert scores.loc[("next_up", "reboot"), "activity"] == pytest.approx(1 / 11, abs=0.02)
+    assert scores.loc[("next_other", "other"), "activity"] > 0.99  # a real-valued input: its values seldom repeat
+    over = scores.gain - scores.null
+    assert over[("next_up", "reboot")] < found.min_gain  # not vacuous: the unscaled rule would drop it
+    assert list(found.decide(min_gain=found.min_gain / scores.loc[("next_up", "reboot"), "activity"]).graph.parents[
+        "next_up"]) == ["up"]
+
+
+def test_a_discovery_decides_again_under_other_settings_without_a_refit(found, tmp_path):
+    assert found.decide().graph == found.graph  # its own settings: the same graph
+    pd.testing.assert_frame_equal(found.decide().edges, found.edges)
+    strict = found.decide(alpha=1e-12, min_gain=5.0)
+    kept = strict.edges[strict.edges.kept & ~strict.edges.forced]
+    assert len(kept) < len(found.edges[found.edges.kept & ~found.edges.forced]) and strict.min_gain == 5.0
+    assert set(zip(kept.output, kept.input)) <= edges_of(TRUTH)
+    # saved before activity was measured: decide needs the transitions, and measures the same activity from them
+    found.save(tmp_path / "old.json")
+    saved = json.loads((tmp_path / "old.json").read_text())
+    del saved["edges"]["activity"]
+    (tmp_path / "old.json").write_text(json.dumps(saved))
+    old = Discovery.load(tmp_path / "old.json")
+    with pytest.raises(ValueError, match="decide: this discovery was saved before .* pass the transitions"):
+        old.decide()
+    assert old.decide(transitions=synthetic(3000, 0)).graph == found.graph
+    with pytest.raises(ValueError, match="decide: alpha must be in"):
+        found.decide(alpha=2)
 
 
 @pytest.mark.parametrize("name", ["found.json", "found.json.gz"])

@@ -182,7 +182,7 @@ def test_the_noop_action_is_every_fluent_at_its_rddl_default():
     np.testing.assert_array_equal(info["executed_action"], powergen.noop_action)
 
 
-def test_the_transition_model_learns_a_fluent_the_file_overwrites(one_torch_thread):
+def test_the_transition_model_learns_a_fluent_the_file_overwrites():
     """PowerGen's ``prevProd'(?p) = curProd(?p)``: the file's graph has no edge from prevProd to its next value, so
     the model learns that value as a level (from the action) rather than as a change (which would read prevProd).
     Learned as a change it was no better than the mean (relative error 1.02); as a level, 0.004."""

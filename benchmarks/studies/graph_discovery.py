@@ -42,7 +42,8 @@ DISCOVERIES = Path(__file__).resolve().parents[1] / "results" / "discoveries"
 def discovered(env_name: str, n: int, seed: int):
     """(the transitions, the Discovery) of the env's N random-policy transitions of this seed, over its own groups
     with discover's defaults; the Discovery is read from DISCOVERIES where an earlier run saved it (this
-    benchmark's, or wrong_graph.py's, which learns with the same seeds' graphs and checks graphs against them)."""
+    benchmark's, or wrong_graph.py's, which learns with the same seeds' graphs and checks graphs against them). One
+    saved before discovery measured its inputs' activity is decided again with it and saved back, with no refit."""
     import rllib_factored  # noqa: F401  (registers the envs)
     from rllib_factored.discovery import Discovery, discover
     from rllib_factored.transitions import Transitions
@@ -52,8 +53,12 @@ def discovered(env_name: str, n: int, seed: int):
     data = Transitions.collect(env, n, config, seed=seed)
     path = DISCOVERIES / f"{env_name}-{n}-seed{seed}.json.gz"
     if path.is_file():
-        return data, Discovery.load(path)
-    found = discover(data, env_graph(env, config, "transition"), seed=seed)
+        found = Discovery.load(path)
+        if "activity" in found.edges:
+            return data, found
+        found = found.decide(transitions=data)  # saved before min_gain scaled with activity: the rule, no refit
+    else:
+        found = discover(data, env_graph(env, config, "transition"), seed=seed)
     path.parent.mkdir(parents=True, exist_ok=True)
     part = path.with_name(f"{path.name}.{os.getpid()}.gz")  # whole or absent, with two benchmarks running
     found.save(part)
