@@ -145,8 +145,8 @@ class Discovery:
     def decide(self, *, alpha: float | None = None, min_gain: float | None = None, relative: float | None = None,
                transitions: Transitions | None = None) -> "Discovery":
         """The rule applied again to these scores with other settings (None keeps this discovery's), without a
-        refit. A discovery saved before ``min_gain`` scaled with each input's activity has none stored: it needs
-        the ``transitions`` it was fit on, to measure it."""
+        refit. A discovery saved before the rule read each input's activity has none stored: it needs the
+        ``transitions`` it was fit on, to measure it."""
         alpha, min_gain, relative = (self.alpha if alpha is None else alpha,
                                      self.min_gain if min_gain is None else min_gain,
                                      self.relative if relative is None else relative)
@@ -192,8 +192,8 @@ class Discovery:
     def __str__(self) -> str:
         tested = int((~self.edges.forced).sum())
         lines = [f"{int(self.edges.kept.sum())} of {len(self.edges)} candidate edges kept ({tested} tested against "
-                 f"decoys, at {self.alpha}/{tested}, gain over the null >= {self.min_gain} nats times the input's "
-                 f"activity and >= {self.relative} of the output's strongest; null spread {self.null_spread:.3g} nats); fit on {self.n_fit:,} transitions, scored on {self.n_test:,} held "
+                 f"decoys, at {self.alpha}/{tested}, gain over the null >= {self.min_gain} nats per transition "
+                 f"in which the input acts and >= {self.relative} of the output's strongest; null spread {self.null_spread:.3g} nats); fit on {self.n_fit:,} transitions, scored on {self.n_test:,} held "
                  f"out, {self.seconds:.1f} s"]
         for out, rows in self.edges.groupby("output", sort=False):
             kept = rows[rows.kept | rows.fallback]
@@ -267,6 +267,8 @@ def _decide(dense: TransitionGraph, edges: pd.DataFrame, alpha: float, min_gain:
     over = edges.gain - edges.null
     tested = ~edges.forced.astype(bool)
     strongest = over.where(tested, -np.inf).groupby(edges.output, sort=False).transform("max")
+    # min_gain per transition in which the input acts; relative is of the output's strongest gain per transition
+    # (scaled by activity too, it kept GameOfLife-1's far cells' set actions at 5,000: three false edges)
     threshold = np.maximum(min_gain * edges.activity, relative * strongest)
     edges["shown"] = (edges.p_value < alpha / int(tested.sum())) & (over >= threshold)
     edges["kept"] = edges.forced.astype(bool) | edges.shown
@@ -487,8 +489,8 @@ class GraphCheck:
             lines = [f"{supported} of the graph's {supported + len(self.unsupported)} tested edges supported by the "
                      f"data, {len(self.missing)} edges the data shows that the graph lacks (fit on {d.n_fit:,} "
                      f"transitions, scored on {d.n_test:,} held out; rule: above the decoys' null at {d.alpha}/m, "
-                     f"gain over it >= {d.min_gain} nats times the input's activity and >= {d.relative} of the output's "
-                     f"strongest)"]
+                     f"gain over it >= {d.min_gain} nats per transition in which the input acts and >= {d.relative} "
+                     f"of the output's strongest)"]
             why = lambda r: f": gain {r.gain:.3g} nats (null {r.null:.3g}), z = {r.z:.1f}"
         for title, rows in (("missing from the graph (the data shows them)", self.missing),
                             ("in the graph, not shown by the data", self.unsupported)):

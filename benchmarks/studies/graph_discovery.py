@@ -3,6 +3,7 @@
     python benchmarks/studies/graph_discovery.py recover [--envs ...] [--sizes 1000 5000 20000] [--seeds 0 1 2 3 4]
                                                  [--out benchmarks/results/graph-recovery.csv] [--resume]
     python benchmarks/studies/graph_discovery.py report [--csv benchmarks/results/graph-recovery.csv]
+    python benchmarks/studies/graph_discovery.py redecide [--csv benchmarks/results/graph-recovery.csv]
 
 ``recover`` collects N transitions of a random policy per (env, N, seed), runs
 :func:`rllib_factored.discovery.discover` with its defaults over the env's own groups, and appends one row to the
@@ -10,6 +11,8 @@ CSV: edge precision and recall against the env's hand-written graph (identity ed
 ``done`` edges left out too, the edges found and missed, and the wall time of the discovery (the first rows' include
 the collection's second or so). Each discovery is saved under ``results/discoveries/`` and read back from there.
 ``--resume`` skips the (env, N, seed) rows the CSV has. ``report`` prints the table of RESULTS.md from the CSV.
+``redecide`` rewrites every row of the CSV from its saved discovery by the current rule (``Discovery.decide``; a
+fit where none is saved), after a change of the rule.
 """
 
 from __future__ import annotations
@@ -42,8 +45,8 @@ DISCOVERIES = Path(__file__).resolve().parents[1] / "results" / "discoveries"
 def discovered(env_name: str, n: int, seed: int):
     """(the transitions, the Discovery) of the env's N random-policy transitions of this seed, over its own groups
     with discover's defaults; the Discovery is read from DISCOVERIES where an earlier run saved it (this
-    benchmark's, or wrong_graph.py's, which learns with the same seeds' graphs and checks graphs against them). One
-    saved before discovery measured its inputs' activity is decided again with it and saved back, with no refit."""
+    benchmark's, or wrong_graph.py's, which learns with the same seeds' graphs and checks graphs against them) and
+    decided again by the current rule, with no refit (saved back where that changed it)."""
     import rllib_factored  # noqa: F401  (registers the envs)
     from rllib_factored.discovery import Discovery, discover
     from rllib_factored.transitions import Transitions
@@ -53,10 +56,10 @@ def discovered(env_name: str, n: int, seed: int):
     data = Transitions.collect(env, n, config, seed=seed)
     path = DISCOVERIES / f"{env_name}-{n}-seed{seed}.json.gz"
     if path.is_file():
-        found = Discovery.load(path)
-        if "activity" in found.edges:
+        saved = Discovery.load(path)
+        found = saved.decide(transitions=data)  # the current rule on the saved scores: no refit
+        if found.edges.equals(saved.edges):
             return data, found
-        found = found.decide(transitions=data)  # saved before min_gain scaled with activity: the rule, no refit
     else:
         found = discover(data, env_graph(env, config, "transition"), seed=seed)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -111,6 +114,23 @@ def main_recover(args) -> None:
                           flush=True)
 
 
+def main_redecide(args) -> None:
+    with args.csv.open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    saved = lambda r: (DISCOVERIES / f"{r['env']}-{r['n']}-seed{r['seed']}.json.gz").is_file()
+    for i in sorted(range(len(rows)), key=lambda i: not saved(rows[i])):  # the refits last
+        old, rows[i] = rows[i], recover(rows[i]["env"], int(rows[i]["n"]), int(rows[i]["seed"]))
+        print(f"{old['env']:17s} N={int(old['n']):>6,} seed {old['seed']}: recall without done "
+              f"{float(old['recall_no_done']):.2f} -> {rows[i]['recall_no_done']:.2f}, precision "
+              f"{float(old['precision']):.2f} -> {rows[i]['precision']:.2f}", flush=True)
+    part = args.csv.with_name(f"{args.csv.name}.{os.getpid()}")
+    with part.open("w", newline="") as f:
+        writer = csv.DictWriter(f, FIELDS)
+        writer.writeheader()
+        writer.writerows(rows)
+    part.replace(args.csv)
+
+
 def main_report(args) -> None:
     import pandas as pd
 
@@ -136,11 +156,11 @@ def main() -> None:
     rec.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
     rec.add_argument("--out", type=Path, default=DEFAULT_CSV)
     rec.add_argument("--resume", action="store_true", help="skip the rows the CSV already has")
-    rep = commands.add_parser("report")
-    rep.add_argument("--csv", type=Path, default=DEFAULT_CSV)
+    for name in ("report", "redecide"):
+        commands.add_parser(name).add_argument("--csv", type=Path, default=DEFAULT_CSV)
     args = parser.parse_args()
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    main_recover(args) if args.command == "recover" else main_report(args)
+    {"recover": main_recover, "report": main_report, "redecide": main_redecide}[args.command](args)
 
 
 if __name__ == "__main__":
