@@ -17,8 +17,9 @@ import torch
 
 # One OpenMP thread in every process of the suite: this one, the ``rllib`` commands it runs and the Ray daemons and
 # workers they start inherit it (Ray sets it for its workers only where unset). The two pytest-xdist workers'
-# trainings already fill both cores, and a torch with a thread per core beside them spins on its locks: the MCTS
-# model-fit and graph-check tests took 192 s with torch's default threads, 146 s with one (README).
+# trainings already fill both cores, and a torch with a thread per core beside them spins on its locks: in the full
+# suite, the in-process ``rllib graph discover`` test took 153 s with torch's default threads and 48 s with one. The
+# suite's total is CPU-bound either way (README): the time moves to the Ray trainings beside it.
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 torch.set_num_threads(int(os.environ["OMP_NUM_THREADS"]))
 
