@@ -158,8 +158,8 @@ class Discovery:
         elif "activity" not in edges:
             raise ValueError("decide: this discovery was saved before discovery measured each input's activity; "
                              "pass the transitions it was fit on (transitions=)")
-        graph, edges = _decide(self.graph, edges, alpha, min_gain, relative,
-                               never_done=not self.graph.parents.get("done", [None]))
+        # done has no parent only where no transition terminated (otherwise its best input stands, as a fallback)
+        graph, edges = _decide(self.graph, edges, alpha, min_gain, relative, never_done=not self.graph.parents["done"])
         return dataclasses.replace(self, graph=graph, edges=edges, alpha=alpha, min_gain=min_gain, relative=relative)
 
     def save(self, path) -> None:
@@ -265,13 +265,13 @@ def _decide(dense: TransitionGraph, edges: pd.DataFrame, alpha: float, min_gain:
     ``fallback`` set."""
     edges = edges.copy()
     over = edges.gain - edges.null
-    tested = ~edges.forced.astype(bool)
+    tested = ~edges.forced
     strongest = over.where(tested, -np.inf).groupby(edges.output, sort=False).transform("max")
     # min_gain per transition in which the input acts; relative is of the output's strongest gain per transition
     # (scaled by activity too, it kept GameOfLife-1's far cells' set actions at 5,000: three false edges)
     threshold = np.maximum(min_gain * edges.activity, relative * strongest)
     edges["shown"] = (edges.p_value < alpha / int(tested.sum())) & (over >= threshold)
-    edges["kept"] = edges.forced.astype(bool) | edges.shown
+    edges["kept"] = edges.forced | edges.shown
     edges["fallback"] = False
     parents = {}
     for out, chosen in edges.groupby("output", sort=False):
