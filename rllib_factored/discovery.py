@@ -206,9 +206,12 @@ class Discovery:
 
 def discover(transitions: Transitions, groups=None, *, alpha: float = 0.01, min_gain: float = 0.1,
              relative: float = 0.2, decoys: int = 6, hidden_sizes: Sequence[int] = (32, 32), max_steps: int = 3000, batch_size: int = 256,
-             lr: float = 3e-3, seed: int = 0, progress: Progress | None = None) -> Discovery:
+             lr: float = 3e-3, seed: int = 0, outputs: Sequence[str] | None = None,
+             progress: Progress | None = None) -> Discovery:
     """The transition graph the data supports, over ``groups`` (see :func:`transition_groups`), with a score
-    per candidate edge (the module docstring states the score and the rule)."""
+    per candidate edge (the module docstring states the score and the rule). ``outputs``: fit only these output
+    groups' models (what :func:`~rllib_factored.graph_screen.screen_graph` names); the others keep every input,
+    untested, and have no rows in ``edges``."""
     _check_rule("discover", alpha, min_gain, relative)
     if int(max_steps) < 1:
         raise ValueError(f"discover: max_steps must be >= 1, got {max_steps!r}")
@@ -216,27 +219,41 @@ def discover(transitions: Transitions, groups=None, *, alpha: float = 0.01, min_
         raise ValueError(f"discover: decoys must be >= 2 (the null's spread is estimated from them), got {decoys!r}")
     start = time.perf_counter()
     dense = transition_groups(groups, transitions)
-    with_decoys, data = _with_decoys(dense, transitions, int(decoys), seed)
-    gains, n_fit, n_test = _held_out_gains(with_decoys, data, hidden_sizes, max_steps, batch_size, lr, seed, progress)
-    gain = gains.mean(0)                                          # (outputs, real inputs + decoys)
+    fitted = list(dense.outputs) if outputs is None else list(outputs)
+    unknown = [o for o in fitted if o not in dense.outputs]
+    if unknown or not fitted:
+        raise ValueError(f"discover: outputs {unknown or fitted} are not among the output groups {list(dense.outputs)}")
+    with_decoys, data = _with_decoys(dense, transitions, [list(dense.inputs[g]) for g in _spread(dense, decoys)],
+                                     seed)
+    every_but_one = _leave_one_out(with_decoys)
+    ll, n_fit, n_test = _held_out_loglik(with_decoys, data, {o: every_but_one for o in fitted}, hidden_sizes,
+                                         max_steps, batch_size, lr, seed, progress)
+    gain = (ll[:, :, :1] - ll[:, :, 1:]).mean(0)                   # (outputs, real inputs + decoys)
     real, null = gain[:, :len(dense.inputs)], gain[:, len(dense.inputs):]
-    offset = null.mean(1, keepdims=True)                          # each output's null: what a useless input scores
-    spread = float(np.sqrt(((null - offset) ** 2).sum() / (null.size - len(null))))
-    own_spread = np.maximum(null.std(1, ddof=1), spread)          # a noisier output than most is tested as noisy
+    offset, spread, z = _over_the_null(real, null)
     forced = {(dense.next(g), g) for g in dense.observation}
     activity = _activity(dense, transitions)
     from scipy import stats
 
     rows = []
-    for o, out in enumerate(dense.outputs):
+    for o, out in enumerate(fitted):
         for g, name in enumerate(dense.inputs):
-            z = (real[o, g] - offset[o, 0]) / (own_spread[o] * math.sqrt(1 + 1 / null.shape[1]))
             rows.append({"output": out, "input": name, "gain": float(real[o, g]), "null": float(offset[o, 0]),
-                         "z": float(z), "p_value": float(stats.norm.sf(z)), "forced": (out, name) in forced,
+                         "z": float(z[o, g]), "p_value": float(stats.norm.sf(z[o, g])), "forced": (out, name) in forced,
                          "activity": activity[name]})
     # an env that never terminates: done is the same in every transition, and depends on nothing
     graph, edges = _decide(dense, pd.DataFrame(rows), alpha, min_gain, relative, never_done=not transitions.done.any())
     return Discovery(graph, edges, alpha, min_gain, relative, spread, n_fit, n_test, time.perf_counter() - start)
+
+
+def _over_the_null(real: np.ndarray, null: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
+    """Each output's null (its decoys' mean gain: what a useless input scores), the null's spread pooled over the
+    outputs, and each real gain's z over its output's null, ``real`` ``(outputs, inputs)``, ``null``
+    ``(outputs, decoys)``: an output noisier than most is tested at its own spread."""
+    offset = null.mean(1, keepdims=True)
+    spread = float(np.sqrt(((null - offset) ** 2).sum() / (null.size - len(null))))
+    own_spread = np.maximum(null.std(1, ddof=1), spread)[:, None]
+    return offset, spread, (real - offset) / (own_spread * math.sqrt(1 + 1 / null.shape[1]))
 
 
 def _check_rule(caller: str, alpha: float, min_gain: float, relative: float) -> None:
@@ -273,7 +290,7 @@ def _decide(dense: TransitionGraph, edges: pd.DataFrame, alpha: float, min_gain:
     edges["shown"] = (edges.p_value < alpha / int(tested.sum())) & (over >= threshold)
     edges["kept"] = edges.forced | edges.shown
     edges["fallback"] = False
-    parents = {}
+    parents = dict(dense.parents)  # an output not fitted keeps every input
     for out, chosen in edges.groupby("output", sort=False):
         kept = chosen[chosen.kept]
         if kept.empty and out == "done" and never_done:
@@ -286,17 +303,22 @@ def _decide(dense: TransitionGraph, edges: pd.DataFrame, alpha: float, min_gain:
     return dataclasses.replace(dense, parents=parents), edges
 
 
-def _with_decoys(dense: TransitionGraph, data: Transitions, k: int, seed: int) -> tuple[TransitionGraph, Transitions]:
-    """The groups and transitions with ``k`` decoy input groups appended to the action: copies of real input
-    groups (spread over them) with their rows shuffled, so each has its group's values and no relation to
-    anything."""
-    rng = np.random.default_rng([seed, 1])
+def _spread(dense: TransitionGraph, k: int) -> list[str]:
+    """The ``k`` input groups discovery's decoys copy, spread over the inputs."""
     names = list(dense.inputs)
+    return [names[j * len(names) // k] for j in range(k)]
+
+
+def _with_decoys(dense: TransitionGraph, data: Transitions, sources: Sequence[Sequence[int]],
+                 seed: int) -> tuple[TransitionGraph, Transitions]:
+    """The groups and transitions with a decoy input group ``decoy{j}`` appended to the action per entry of
+    ``sources``: a copy of those input columns with its rows shuffled, so that it has their values and no relation
+    to anything."""
+    rng = np.random.default_rng([seed, 1])
     x = data.inputs
     columns, decoy_groups = [], {}
     n_act = data.action.shape[1]
-    for j in range(k):
-        source = dense.inputs[names[j * len(names) // k]]
+    for j, source in enumerate(sources):
         decoy_groups[f"decoy{j}"] = list(range(n_act + sum(map(len, decoy_groups.values())),
                                                n_act + sum(map(len, decoy_groups.values())) + len(source)))
         columns.append(x[rng.permutation(len(x))][:, list(source)])
@@ -307,10 +329,19 @@ def _with_decoys(dense: TransitionGraph, data: Transitions, k: int, seed: int) -
     return graph, dataclasses.replace(data, action=np.concatenate([data.action, *columns], 1))
 
 
-def _held_out_gains(dense: TransitionGraph, data: Transitions, hidden_sizes, max_steps, batch_size, lr, seed,
-                    progress) -> tuple[np.ndarray, int, int]:
-    """Per held-out transition, per output group, per input group: the log-likelihood gain from seeing it,
-    ``(n_test, n_output_groups, n_input_groups)``; and the numbers of fit and test transitions."""
+def _leave_one_out(dense: TransitionGraph) -> torch.Tensor:
+    """``(1 + G, n_inputs)``: model 0 sees every input, model v every input but group v - 1."""
+    sees = torch.ones(1 + len(dense.inputs), dense.n_inputs)
+    for v, idx in enumerate(dense.inputs.values(), start=1):
+        sees[v, list(idx)] = 0.0
+    return sees
+
+
+def _held_out_loglik(dense: TransitionGraph, data: Transitions, sees: Mapping[str, torch.Tensor], hidden_sizes,
+                     max_steps, batch_size, lr, seed, progress, copies: int = 0) -> tuple[np.ndarray, int, int]:
+    """Per held-out transition, per output group of ``sees``, per model of it: the log-likelihood of the output
+    under the model, ``(n_test, len(sees), V)``; and the numbers of fit and test transitions. ``sees[o]`` is ``(V,
+    n_inputs)``: which input columns each of o's V models sees (``copies``: see :class:`CandidateModels`)."""
     n = len(data)
     if n < 50:
         raise ValueError(f"discover needs at least 50 transitions, got {n}")
@@ -327,17 +358,18 @@ def _held_out_gains(dense: TransitionGraph, data: Transitions, hidden_sizes, max
     x, t[:, :-1] = (x - x_mean) / x_std, (t[:, :-1] - t_mean) / t_std
     x, t = torch.as_tensor(x, dtype=torch.float32), torch.as_tensor(t, dtype=torch.float32)
 
-    net = CandidateModels(dense, hidden_sizes, seed)
-    outputs = [list(idx) for idx in dense.outputs.values()]
+    net = CandidateModels(dense, hidden_sizes, seed, sees, copies)
+    outputs = [list(dense.outputs[o]) for o in sees]
     read = torch.tensor([idx + [idx[-1]] * (net.width - len(idx)) for idx in outputs])  # (O, k), padded
     valid_rows = torch.tensor([[j < len(idx) for j in range(net.width)] for idx in outputs])
     done = dense.n_outputs - 1
-    # the model of next_g that does not see g predicts next_g's value, not its change (which would read g): its
+    # a model of next_g that does not see g predicts next_g's value, not its change (which would read g): its
     # score is whether the value depends on g, what a graph without the identity edge claims it does not
     as_level = torch.zeros(net.shape, dtype=torch.bool)
-    names, outs = list(dense.inputs), list(dense.outputs)
-    for g in dense.observation:
-        as_level[outs.index(dense.next(g)), 1 + names.index(g)] = True
+    for o, out in enumerate(sees):
+        g = next((g for g in dense.observation if dense.next(g) == out), None)
+        if g is not None:
+            as_level[o] = sees[out][:, list(dense.inputs[g])].sum(1) == 0
     read_obs = read.clamp_max(n_obs - 1)                          # (O, k): the entries of the obs outputs
     per_entry = lambda a: torch.as_tensor(a, dtype=torch.float32)[read_obs].unsqueeze(1)  # (O, 1, k)
     gain, shift, per_now = (per_entry(level_std / t_std[:n_obs]),
@@ -379,7 +411,7 @@ def _held_out_gains(dense: TransitionGraph, data: Transitions, hidden_sizes, max
             best_loss = torch.where(better[:, None], loss, best_loss)
         waited = 0 if better.any() else waited + 1
         if progress and (step % (10 * every) == 0 or waited >= patience or step == max_steps):
-            progress(f"fit step {step:,}: stopping-set loss of the full models {best_loss[:, 0].sum():.4f}")
+            progress(f"fit step {step:,}: stopping-set loss of model 0 of each output {best_loss[:, 0].sum():.4f}")
         if waited >= patience:
             break
     with torch.no_grad():
@@ -394,37 +426,50 @@ def _held_out_gains(dense: TransitionGraph, data: Transitions, hidden_sizes, max
         bern = -F.binary_cross_entropy_with_logits(out, target.clamp(0, 1), reduction="none")
         is_done = (read == done).view(1, len(outputs), 1, -1).expand_as(out)
         ll = (torch.where(is_done, bern, gauss) * valid_rows.view(1, len(outputs), 1, -1)).sum(-1)  # (n, O, 1 + G)
-    return (ll[:, :, :1] - ll[:, :, 1:]).numpy(), len(fit), n_test
+    return ll.numpy(), len(fit), n_test
 
 
 class CandidateModels(torch.nn.Module):
-    """The models discovery compares, one small MLP per (output group o, input group left out or none): the
-    ``O x (1 + G)`` sub-networks of a Factored NN's ``independent`` mode, every layer one
-    :class:`~rllib_factored.nn.BlockLinear`. Model ``(o, v)`` sees every input but group ``v - 1`` (``v = 0``: all),
-    masked out of its first layer's weight; it predicts o's entries (``width``: the largest group's, padded).
-    ``(N, n_in) -> (N, O, 1 + G, width)``."""
+    """The models discovery compares, one small MLP per (output group o, model v of it): ``O x V`` sub-networks of
+    a Factored NN's ``independent`` mode, every layer one :class:`~rllib_factored.nn.BlockLinear`. ``sees[o]`` (``V x
+    n_in``) masks what o's models see out of their first layer's weight; by default model ``(o, v)`` sees every
+    input but group ``v - 1`` (``v = 0``: all), for every output. Each predicts o's entries (``width``: the largest
+    group's, padded). ``(N, n_in) -> (N, O, V, width)``.
 
-    def __init__(self, dense: TransitionGraph, hidden_sizes: Sequence[int], seed: int):
+    ``copies``: the inputs are ``1 + copies`` blocks of the same columns, the real ones and shuffled copies (the
+    screen's decoys); a model reads each column from one block at most, and its first layer has one weight per
+    column, applied to the block it reads the column from (a model that reads no copy costs no more than one that
+    reads none)."""
+
+    def __init__(self, dense: TransitionGraph, hidden_sizes: Sequence[int], seed: int,
+                 sees: Mapping[str, torch.Tensor] | None = None, copies: int = 0):
         super().__init__()
-        groups, n_in = list(dense.inputs.values()), dense.n_inputs
-        self.shape = (len(dense.outputs), 1 + len(groups))
-        self.width = max(len(idx) for idx in dense.outputs.values())
-        sees = torch.ones(1 + len(groups), n_in)
-        for v, idx in enumerate(groups, start=1):
-            sees[v, list(idx)] = 0.0
-        self.register_buffer("sees", sees.repeat(self.shape[0], 1).unsqueeze(1), persistent=False)  # (B, 1, n_in)
-        models = self.shape[0] * self.shape[1]
-        sizes = [n_in, *hidden_sizes, self.width]
+        if sees is None:
+            sees = {o: _leave_one_out(dense) for o in dense.outputs}
+        masks = torch.stack([torch.as_tensor(m, dtype=torch.float32) for m in sees.values()])  # (O, V, n_in)
+        self.shape = tuple(masks.shape[:2])
+        self.width = max(len(dense.outputs[o]) for o in sees)
+        models, n_col = self.shape[0] * self.shape[1], dense.n_inputs // (1 + copies)
+        blocks = masks.reshape(models, 1 + copies, n_col)
+        if (blocks.sum(1) > 1).any():
+            raise ValueError("CandidateModels: a model reads a column from two blocks (the real one and a copy)")
+        self.register_buffer("sees", blocks.transpose(0, 1).unsqueeze(2), persistent=False)  # (1 + c, B, 1, n_col)
+        self.readers = [torch.nonzero(blocks[:, j].any(-1)).flatten() for j in range(1, 1 + copies)]
+        sizes = [n_col, *hidden_sizes, self.width]
         with torch.random.fork_rng(devices=[]):  # seeded weights; the caller's torch RNG is left as it was
             torch.manual_seed(seed)
             self.layers = torch.nn.ModuleList(BlockLinear(models, a, b) for a, b in zip(sizes[:-1], sizes[1:]))
-        with torch.no_grad():  # o's models start as one: what differs at the end is the group left out, not luck
+        with torch.no_grad():  # o's models start as one: what differs at the end is what they see, not luck
             for p in self.parameters():
                 p.view(*self.shape, -1)[:, 1:] = p.view(*self.shape, -1)[:, :1]
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        first = self.layers[0]
-        h = torch.baddbmm(first.bias, first.weight * self.sees, x.t().expand(len(self.sees), -1, -1))
+        first, n_col = self.layers[0], self.sees.shape[-1]
+        h = torch.baddbmm(first.bias, first.weight * self.sees[0], x[:, :n_col].t().expand(len(self.sees[0]), -1, -1))
+        for j, models in enumerate(self.readers, start=1):  # the copies, each for the models that read it
+            block = x[:, j * n_col:(j + 1) * n_col].t()
+            h = h.index_add(0, models, torch.bmm(first.weight[models] * self.sees[j][models],
+                                                 block.expand(len(models), -1, -1)))
         for layer in self.layers[1:]:  # in place: a layer's backward needs its input, not its output; 30% faster
             h = layer(F.relu(h, inplace=True))
         return h.permute(2, 0, 1).reshape(x.shape[0], *self.shape, self.width)

@@ -1,0 +1,116 @@
+"""Beyond the paper: the graph screen (one test per output) on the RDDL instances the full check is too slow for.
+
+    python benchmarks/studies/graph_screen.py run [--envs ...] [--sizes 5000] [--seeds 0] [--full]
+                                              [--out benchmarks/results/graph-screen.csv] [--resume]
+    python benchmarks/studies/graph_screen.py report [--csv benchmarks/results/graph-screen.csv]
+
+``run`` collects N transitions of a random policy per (env, N, seed) and screens the env's own transition graph (the
+one read from its RDDL file) with :func:`rllib_factored.graph_screen.screen_graph`'s defaults; one row per run: the
+outputs screened and flagged, the edges named missing, the models fit and the screen's wall time. ``--full`` also
+checks the same transitions edge by edge (:func:`rllib_factored.discovery.check_graph`, what ``rllib graph check``
+does without ``--screen``), in the same process after the screen: its missing edges and wall time, for the ratio.
+``--resume`` skips the (env, N, seed) rows the CSV has. ``report`` prints the table of RESULTS.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+from pathlib import Path
+
+from graph_discovery import ENVS as RECOVERY_ENVS
+
+ENVS = {**RECOVERY_ENVS, **{f"rddl-{name}-10": ("rllib_factored/RDDL-v0", {"domain": domain, "instance": "10"})
+                            for name, domain in (("sysadmin", "SysAdmin_MDP_ippc2011"),
+                                                 ("academic-advising", "AcademicAdvising_MDP_ippc2014"),
+                                                 ("traffic", "Traffic_MDP_ippc2014"),
+                                                 ("game-of-life", "GameOfLife_MDP_ippc2011"))}}
+FIELDS = ["env", "n", "seed", "input_groups", "outputs", "screened", "flagged", "missing", "models", "seconds",
+          "full_models", "full_missing", "full_seconds"]
+DEFAULT_CSV = Path(__file__).resolve().parents[1] / "results" / "graph-screen.csv"
+DECOYS_FULL = 6  # check_graph's default decoys
+
+
+def screen(env_name: str, n: int, seed: int, full: bool) -> dict:
+    import rllib_factored  # noqa: F401  (registers the envs)
+    from rllib_factored.discovery import check_graph
+    from rllib_factored.envs.access import env_graph
+    from rllib_factored.graph_screen import screen_graph
+    from rllib_factored.transitions import Transitions
+
+    env, config = ENVS[env_name]
+    data = Transitions.collect(env, n, config, seed=seed)
+    graph = env_graph(env, config, "transition")
+    found = screen_graph(graph, data, seed=seed)
+    flagged = found.outputs[found.outputs.flagged].output
+    screened = found.outputs[found.outputs.outside > 0]
+    row = {"env": env_name, "n": n, "seed": seed, "input_groups": len(graph.inputs), "outputs": len(graph.outputs),
+           "screened": len(screened), "flagged": " ".join(flagged),
+           "missing": " ".join(f"{r.output}<-{r.input}" for r in found.missing.itertuples()),
+           "models": found.models, "seconds": round(found.seconds, 1)}
+    if full:
+        check = check_graph(graph, data, seed=seed)
+        row.update(full_models=len(graph.outputs) * (1 + len(graph.inputs) + DECOYS_FULL),
+                   full_missing=" ".join(f"{r.output}<-{r.input}" for r in check.missing.itertuples()),
+                   full_seconds=round(check.discovery.seconds, 1))
+    return row
+
+
+def main_run(args) -> None:
+    done = set()
+    if args.resume and args.out.is_file():
+        with args.out.open() as f:
+            done = {(r["env"], int(r["n"]), int(r["seed"])) for r in csv.DictReader(f)}
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    new = not args.out.is_file() or not args.resume
+    with args.out.open("w" if new else "a", newline="") as f:
+        writer = csv.DictWriter(f, FIELDS)
+        if new:
+            writer.writeheader()
+        for env in args.envs:
+            for n in args.sizes:
+                for seed in args.seeds:
+                    if (env, n, seed) in done:
+                        continue
+                    row = screen(env, n, seed, args.full)
+                    writer.writerow(row)
+                    f.flush()
+                    print(f"{env:25s} N={n:>6,} seed {seed}: {row['screened']} outputs screened, flagged: "
+                          f"{row['flagged'] or '-'}; missing: {row['missing'] or '-'}; {row['seconds']:.0f} s"
+                          + (f"; full check: missing {row['full_missing'] or '-'}, {row['full_seconds']:.0f} s"
+                             if args.full else ""), flush=True)
+
+
+def main_report(args) -> None:
+    import pandas as pd
+
+    rows = pd.read_csv(args.csv, keep_default_na=False)
+    print("| env | N | seed | input groups | outputs screened | models | flagged | missing | s | full check: "
+          "models, missing, s |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for r in rows.itertuples():
+        full = (f"{int(r.full_models):,}, {r.full_missing or 'none'}, {float(r.full_seconds):.0f}"
+                if str(r.full_seconds) else "not run")
+        print(f"| {r.env} | {r.n:,} | {r.seed} | {r.input_groups} | {r.screened} | {r.models:,} | "
+              f"{r.flagged or 'none'} | {r.missing or 'none'} | {r.seconds:.0f} | {full} |")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+    run = commands.add_parser("run")
+    run.add_argument("--envs", nargs="+", choices=list(ENVS), default=[e for e in ENVS if e.endswith("-10")])
+    run.add_argument("--sizes", nargs="+", type=int, default=[5000])
+    run.add_argument("--seeds", nargs="+", type=int, default=[0])
+    run.add_argument("--full", action="store_true", help="also check edge by edge, for the time and the verdicts")
+    run.add_argument("--out", type=Path, default=DEFAULT_CSV)
+    run.add_argument("--resume", action="store_true", help="skip the rows the CSV already has")
+    commands.add_parser("report").add_argument("--csv", type=Path, default=DEFAULT_CSV)
+    args = parser.parse_args()
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    {"run": main_run, "report": main_report}[args.command](args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,142 @@
+"""Screening a transition graph against data: one test per output group, not one per candidate edge.
+
+:func:`~rllib_factored.discovery.check_graph` fits ``O x (1 + G)`` models, one per output and input group left
+out: hours on a 100-group instance here. Checking a graph asks less than discovering one: does anything outside an
+output's parents in the graph tell more about it? Per output, a model that sees its parents is compared with one
+that sees every input, and with ``decoys`` models that see its parents and a row-shuffled copy of every other input
+(the null: as many inputs, no relation): ``O x (2 + decoys)`` models. An output is flagged where the gain over its
+parents beats the null's significantly (Bonferroni over the outputs tested, as discovery is over the edges) and by at
+least ``min_gain`` times the least active input outside its parents (no single edge under that line could pass
+discovery's rule). Then the flagged outputs alone are fit edge by edge (:func:`~rllib_factored.discovery.discover`'s
+``outputs``), which names the edges. The screen does not test the graph's own edges: it can say a graph lacks an edge,
+not that it has one too many.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+import pandas as pd
+import torch
+from scipy import stats
+
+from rllib_factored.discovery import (GraphCheck, _activity, _check_rule, _held_out_loglik, _over_the_null,
+                                      _with_decoys, discover, transition_groups)
+from rllib_factored.graph import TransitionGraph
+from rllib_factored.transitions import Progress, Transitions
+
+
+@dataclass(frozen=True)
+class GraphScreen:
+    """What :func:`screen_graph` found. ``outputs``: one row per output group (``outside``: the input groups outside
+    its parents; ``gain`` in nats per transition of seeing them too, ``null`` its decoys' mean, ``z``, ``p_value``,
+    ``line`` the least gain over the null that flags it, ``flagged``); ``named``: the edge-by-edge check of the
+    flagged outputs (None where none is)."""
+
+    outputs: pd.DataFrame
+    named: GraphCheck | None
+    alpha: float
+    min_gain: float
+    decoys: int
+    n_fit: int
+    n_test: int
+    seconds: float
+
+    @property
+    def models(self) -> int:
+        """How many models the screen fit (the edge-by-edge fit of the flagged outputs not counted)."""
+        return int((self.outputs.outside > 0).sum()) * (2 + self.decoys)
+
+    @property
+    def missing(self) -> pd.DataFrame:
+        """The edges the data shows that the graph lacks, as :class:`~rllib_factored.discovery.GraphCheck` rows."""
+        if self.named is None:
+            return pd.DataFrame(columns=["output", "input", "gain", "null", "z", "verdict"])
+        return self.named.missing
+
+    def __str__(self) -> str:
+        tested = self.outputs[self.outputs.outside > 0]
+        flagged = tested[tested.flagged]
+        lines = [f"{len(tested) - len(flagged)} of {len(tested)} outputs screened show nothing outside their parents "
+                 f"in the graph ({len(self.outputs) - len(tested)} have every input as a parent); "
+                 f"{len(self.missing)} edges the data shows that the graph lacks (one test per output at "
+                 f"{self.alpha}/{len(tested)}, gain over the decoys' null >= {self.min_gain} nats per transition in "
+                 f"which the least active input outside acts; fit on {self.n_fit:,} transitions, scored on "
+                 f"{self.n_test:,} held out, {self.models:,} models, {self.seconds:.1f} s; the graph's own edges are not tested)"]
+        if len(flagged):
+            lines.append("outputs that depend on inputs outside their parents:")
+            lines.extend(f"  {r.output}: gain {r.gain:.3g} nats (null {r.null:.3g}), z = {r.z:.1f}"
+                         for r in flagged.itertuples())
+        if len(self.missing):
+            lines.append("missing from the graph (the flagged outputs fit edge by edge):")
+            lines.extend(f"  {r.output} <- {r.input}: gain {r.gain:.3g} nats (null {r.null:.3g}), z = {r.z:.1f}"
+                         for r in self.missing.itertuples())
+        elif len(flagged):
+            lines.append("no single edge into them passes discovery's rule (the dependence is spread over inputs)")
+        return "\n".join(lines)
+
+
+def screen_graph(graph: TransitionGraph, transitions: Transitions, *, alpha: float = 0.01, min_gain: float = 0.1,
+                 decoys: int = 3, hidden_sizes: Sequence[int] = (32, 32), max_steps: int = 3000,
+                 batch_size: int = 256, lr: float = 3e-3, seed: int = 0,
+                 progress: Progress | None = None) -> GraphScreen:
+    """Screens ``graph`` (a transition graph over the transitions' groups) against ``transitions``, output by output
+    (the module docstring states the test); the flagged outputs are then checked edge by edge at the same
+    ``alpha``, ``min_gain``, fit settings and seed."""
+    if not isinstance(graph, TransitionGraph):
+        raise ValueError(f"screen_graph: the screen checks a transition graph, got a {type(graph).__name__} (check a "
+                         f"policy or value graph with check_graph)")
+    _check_rule("screen_graph", alpha, min_gain, 0.0)
+    if int(decoys) < 2:
+        raise ValueError(f"screen_graph: decoys must be >= 2 (the null's spread is estimated from them), got "
+                         f"{decoys!r}")
+    start = time.perf_counter()
+    dense = transition_groups(graph, transitions)
+    n_in = dense.n_inputs
+    wide, data = _with_decoys(dense, transitions, [range(n_in)] * int(decoys), seed)
+    activity = _activity(dense, transitions)
+    sees, outside = {}, {}
+    for out in dense.outputs:
+        outside[out] = [g for g in dense.inputs if g not in graph.parents[out]]
+        if not outside[out]:
+            continue
+        mask = torch.zeros(2 + int(decoys), wide.n_inputs)
+        parents = [i for g in graph.parents[out] for i in dense.inputs[g]]
+        others = [i for g in outside[out] for i in dense.inputs[g]]
+        mask[:, parents] = 1.0                       # model 0: its parents; 1: every input; 2 + j: its parents and
+        mask[1, others] = 1.0                        # decoy j's shuffled copy of every other input
+        for j in range(int(decoys)):
+            mask[2 + j, [n_in * (1 + j) + i for i in others]] = 1.0
+        sees[out] = mask
+    if sees:
+        ll, n_fit, n_test = _held_out_loglik(wide, data, sees, hidden_sizes, max_steps, batch_size, lr, seed,
+                                             progress, copies=int(decoys))
+        gain = (ll[:, :, 1:] - ll[:, :, :1]).mean(0)             # (outputs screened, 1 + decoys)
+        offset, _, z = _over_the_null(gain[:, :1], gain[:, 1:])
+    else:
+        n_fit = n_test = 0
+    tested = {out: o for o, out in enumerate(sees)}
+    rows = []
+    for out in dense.outputs:
+        o = tested.get(out)
+        row = {"output": out, "outside": len(outside[out]), "gain": np.nan, "null": np.nan, "z": np.nan,
+               "p_value": 1.0, "line": np.nan, "flagged": False}
+        if o is not None:
+            line = min_gain * min(activity[g] for g in outside[out])
+            p = float(stats.norm.sf(z[o, 0]))
+            row.update(gain=float(gain[o, 0]), null=float(offset[o, 0]), z=float(z[o, 0]), p_value=p, line=line,
+                       flagged=bool(p < alpha / len(sees) and gain[o, 0] - offset[o, 0] >= line))
+        rows.append(row)
+    table = pd.DataFrame(rows)
+    flagged = list(table.output[table.flagged])
+    named = None
+    if flagged:
+        if progress:
+            progress(f"{len(flagged)} output(s) flagged: fitting them edge by edge")
+        named = discover(transitions, dense, alpha=alpha, min_gain=min_gain, hidden_sizes=hidden_sizes,
+                         max_steps=max_steps, batch_size=batch_size, lr=lr, seed=seed, outputs=flagged,
+                         progress=progress).check(graph)
+    return GraphScreen(table, named, alpha, min_gain, int(decoys), n_fit, n_test, time.perf_counter() - start)
