@@ -2,7 +2,7 @@
 
     rllib graph discover --env ID [--env-config JSON] --steps N [--policy random|CHECKPOINT] [--seed S]
                          [--out graph.yaml] [--draw graph.png]
-    rllib graph check --env ID [--graph graph.yaml] [--env-config JSON] --steps N [--seed S]
+    rllib graph check --env ID [--graph graph.yaml] [--env-config JSON] --steps N [--seed S] [--screen]
     rllib graph check --scores found.json.gz (--graph graph.yaml | --env ID [--env-config JSON])
 
 Both collect ``--steps`` transitions of a random policy (:meth:`rllib_factored.transitions.Transitions.collect`), or
@@ -16,7 +16,10 @@ those edges marked, ``--scores`` saves the whole discovery (:meth:`~rllib_factor
 lacks: from a new fit, or from a discovery saved with ``--scores`` (no collection, no fit). The file may hold a
 transition graph (checked edge by edge, with scores) or a policy or value graph, as PPO and DQN take (checked
 against the one the discovered transition graph gives). Without ``--graph`` it checks the env's own transition
-graph: the one its code (or, for an RDDL domain, its file) states.
+graph: the one its code (or, for an RDDL domain, its file) states. ``--screen`` checks a transition graph with one
+test per output rather than per edge (:func:`rllib_factored.graph_screen.screen_graph`: for graphs of many groups,
+where the edge-by-edge fit takes hours), naming the missing edges of the outputs it flags; it does not test the
+graph's own edges.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ import ray
 from rllib_factored import discovery, evaluate
 from rllib_factored.discover_in_run import groups_of
 from rllib_factored.graph import FactoredGraph, TransitionGraph
+from rllib_factored.graph_screen import screen_graph
 from rllib_factored.model_config import discovery_steps, error_rate
 from rllib_factored.plots import draw_graph
 from rllib_factored.outputs import check_file
@@ -65,6 +69,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
             sub.add_argument("--scores", type=Path,
                              help="check against this saved discovery (rllib graph discover --scores) instead of "
                                   "collecting and fitting; --env and the collection flags are then not used")
+            sub.add_argument("--screen", action="store_true",
+                             help="one test per output, not per edge: does anything outside its parents tell more? "
+                                  "(a transition graph; O x 5 models, not O x (G + 7): for graphs of many groups); "
+                                  "names the missing edges of the outputs it flags, tests none of the graph's own")
 
 
 def main(args) -> int:
@@ -84,6 +92,11 @@ def main(args) -> int:
         if args.graph is None and args.env is None:
             raise ValueError("rllib graph check needs --graph (a graph file) or --env (its own transition graph)")
         graph = FactoredGraph.load(args.graph) if args.graph is not None else _own_graph(args.env, own)
+        if args.screen and args.scores is not None:
+            raise ValueError("--screen fits its own models on new transitions: it does not read --scores")
+        if args.screen and not isinstance(graph, TransitionGraph):
+            raise ValueError(f"--screen checks a transition graph; {str(args.graph)!r} holds a "
+                             f"{type(graph).__name__} (a policy or value graph): check it without --screen")
         if args.scores is not None:
             print(discovery.Discovery.load(args.scores).check(graph), flush=True)
             return 0
@@ -96,6 +109,11 @@ def main(args) -> int:
     check_memory(args.steps, probe)
     say = lambda line: print(f"  {line}", flush=True)
     data = _collect(args, env_config, say)
+    if graph is not None and args.screen:
+        print("fitting the models of the screen", flush=True)
+        print(screen_graph(graph, data, alpha=args.alpha, seed=args.seed, max_steps=args.fit_steps, progress=say),
+              flush=True)
+        return 0
     if graph is not None:
         print("fitting the models", flush=True)
         print(discovery.check_graph(graph, data, groups=own, alpha=args.alpha, seed=args.seed,

@@ -303,6 +303,12 @@ def test_rllib_graph_discover_writes_a_graph_that_check_then_reads(tmp_path, cap
                  "--fit-steps", "1500"]) == 0
     out = capsys.readouterr().out
     assert "missing from the graph (the data shows them):\n  next_cart1 <- push1" in out, out
+    # --screen: one test per output, then the outputs it flags edge by edge
+    assert main(["graph", "check", *env, "--graph", str(tmp_path / "wrong.yaml"), "--steps", "2000",
+                 "--fit-steps", "1500", "--screen"]) == 0
+    screened = capsys.readouterr().out
+    assert "outputs that depend on inputs outside their parents:\n  next_cart1: gain" in screened, screened
+    assert "missing from the graph (the flagged outputs fit edge by edge):\n  next_cart1 <- push1" in screened
     # the same check against the discovery saved with --scores: no env, no collection, no fit
     assert main(["graph", "check", "--scores", str(tmp_path / "found.json.gz"), "--graph",
                  str(tmp_path / "wrong.yaml")]) == 0
@@ -320,6 +326,11 @@ def test_rllib_graph_discover_writes_a_graph_that_check_then_reads(tmp_path, cap
     assert main(["graph", "check", "--scores", str(tmp_path / "found.json.gz"), *env]) == 0
     own_check = capsys.readouterr().out
     assert ", 0 edges the data shows that the graph lacks" in own_check and "missing from" not in own_check, own_check
+    assert main(["graph", "check", "--scores", str(tmp_path / "found.json.gz"), "--graph", str(tmp_path / "wrong.yaml"),
+                 "--screen"]) == 2
+    assert "--screen fits its own models on new transitions: it does not read --scores" in capsys.readouterr().err
+    assert main(["graph", "check", *env, "--graph", str(tmp_path / "pi.yaml"), "--screen"]) == 2
+    assert "--screen checks a transition graph;" in capsys.readouterr().err
     assert main(["graph", "check", "--graph", str(tmp_path / "wrong.yaml")]) == 2
     assert "needs --env (to collect and fit) or --scores" in capsys.readouterr().err
     assert main(["graph", "check", "--scores", str(tmp_path / "found.json.gz")]) == 2

@@ -20,7 +20,7 @@ LAYERS = [
               "envs.rddl", "envs.rddl_graph", "envs.robots", "envs.simple_taxi"}),
     ("models", {"model_config", "networks", "transitions", "transition_model", "uct"}),
     ("algorithms", {"rl_modules", "catalog_models", "learners", "fast_dqn", "factored_mcts", "discovery",
-                    "discover_in_run", "graph_check_in_run"}),
+                    "graph_screen", "discover_in_run", "graph_check_in_run"}),
     ("driver", {"trial", "schedulers", "wiring", "classic_keys", "experiment", "benchmark"}),
     ("results", {"analysis", "plots", "compare", "evaluate", "export", "reference"}),
     ("commands", {"runner", "graph_cli", "cli"}),

@@ -202,13 +202,13 @@ CLI_CASES = [
 
 GRAPH = ["graph", "discover", "--env", "rllib_factored/BitFlip-v0", "--steps", "100"]
 
-#: (what is wrong, rllib arguments, the message it must give): ``rllib graph``, refused before it collects
 #: (what is wrong, rllib export arguments, the message it must give)
 EXPORT_CASES = [
     ("rllib export with no file to write", ["export", "."], "rllib export needs --onnx FILE or --pt2 FILE"),
     ("rllib export of a folder that holds no checkpoint", ["export", "no/such/trial", "--pt2", "p.pt2"],
      "no/such/trial' does not exist"),
 ]
+#: (what is wrong, rllib arguments, the message it must give): ``rllib graph``, refused before it collects
 GRAPH_CASES = [
     ("discover --out into a folder that does not exist", GRAPH + ["--out", "/no/such/folder/graph.yaml"],
      "--out '/no/such/folder/graph.yaml': the folder '/no/such/folder' does not exist"),
@@ -218,6 +218,9 @@ GRAPH_CASES = [
     ("--fit-steps 0", GRAPH + ["--fit-steps", "0"], "--fit-steps must be a positive int, got 0"),
     ("more --steps than memory holds", GRAPH[:-1] + ["1000000000000"],
      "--steps 1,000,000,000,000: 1,000,000,000,000 transitions of"),
+    ("check --screen against a saved discovery",
+     ["graph", "check", "--env", "rllib_factored/BitFlip-v0", "--scores", "found.json.gz", "--screen"],
+     "--screen fits its own models on new transitions: it does not read --scores"),
 ]
 
 
