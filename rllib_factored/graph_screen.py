@@ -79,6 +79,27 @@ class GraphScreen:
         return "\n".join(lines)
 
 
+def screen_models(graph: TransitionGraph, dense: TransitionGraph, transitions: Transitions, decoys: int,
+                  seed: int) -> tuple[TransitionGraph, Transitions, dict[str, torch.Tensor]]:
+    """The groups and transitions with ``decoys`` shuffled copies of every input appended, and per output with an
+    input outside its parents what its ``2 + decoys`` models see: 0 its parents, 1 every input, 2 + j its parents and
+    copy j of every other input."""
+    n_in = dense.n_inputs
+    wide, data = _with_decoys(dense, transitions, [range(n_in)] * decoys, seed)
+    sees = {}
+    for out in dense.outputs:
+        others = [i for g in dense.inputs if g not in graph.parents[out] for i in dense.inputs[g]]
+        if not others:
+            continue
+        mask = torch.zeros(2 + decoys, wide.n_inputs)
+        mask[:, [i for g in graph.parents[out] for i in dense.inputs[g]]] = 1.0
+        mask[1, others] = 1.0
+        for j in range(decoys):
+            mask[2 + j, [n_in * (1 + j) + i for i in others]] = 1.0
+        sees[out] = mask
+    return wide, data, sees
+
+
 def screen_graph(graph: TransitionGraph, transitions: Transitions, *, alpha: float = 0.01, min_gain: float = 0.1,
                  decoys: int = 3, hidden_sizes: Sequence[int] = (32, 32), max_steps: int = 3000,
                  batch_size: int = 256, lr: float = 3e-3, seed: int = 0,
@@ -95,22 +116,9 @@ def screen_graph(graph: TransitionGraph, transitions: Transitions, *, alpha: flo
                          f"{decoys!r}")
     start = time.perf_counter()
     dense = transition_groups(graph, transitions)
-    n_in = dense.n_inputs
-    wide, data = _with_decoys(dense, transitions, [range(n_in)] * int(decoys), seed)
+    wide, data, sees = screen_models(graph, dense, transitions, int(decoys), seed)
     activity = _activity(dense, transitions)
-    sees, outside = {}, {}
-    for out in dense.outputs:
-        outside[out] = [g for g in dense.inputs if g not in graph.parents[out]]
-        if not outside[out]:
-            continue
-        mask = torch.zeros(2 + int(decoys), wide.n_inputs)
-        parents = [i for g in graph.parents[out] for i in dense.inputs[g]]
-        others = [i for g in outside[out] for i in dense.inputs[g]]
-        mask[:, parents] = 1.0                       # model 0: its parents; 1: every input; 2 + j: its parents and
-        mask[1, others] = 1.0                        # decoy j's shuffled copy of every other input
-        for j in range(int(decoys)):
-            mask[2 + j, [n_in * (1 + j) + i for i in others]] = 1.0
-        sees[out] = mask
+    outside = {out: [g for g in dense.inputs if g not in graph.parents[out]] for out in dense.outputs}
     if sees:
         ll, n_fit, n_test = _held_out_loglik(wide, data, sees, hidden_sizes, max_steps, batch_size, lr, seed,
                                              progress, copies=int(decoys))

@@ -3,13 +3,16 @@
     python benchmarks/studies/graph_screen.py run [--envs ...] [--sizes 5000] [--seeds 0] [--full]
                                               [--out benchmarks/results/graph-screen.csv] [--resume]
     python benchmarks/studies/graph_screen.py report [--csv benchmarks/results/graph-screen.csv]
+    python benchmarks/studies/graph_screen.py cost [--envs ...] [--steps 5]
 
 ``run`` collects N transitions of a random policy per (env, N, seed) and screens the env's own transition graph (the
 one read from its RDDL file) with :func:`rllib_factored.graph_screen.screen_graph`'s defaults; one row per run: the
 outputs screened and flagged, the edges named missing, the models fit and the screen's wall time. ``--full`` also
 checks the same transitions edge by edge (:func:`rllib_factored.discovery.check_graph`, what ``rllib graph check``
 does without ``--screen``), in the same process after the screen: its missing edges and wall time, for the ratio.
-``--resume`` skips the (env, N, seed) rows the CSV has. ``report`` prints the table of RESULTS.md.
+``--resume`` skips the (env, N, seed) rows the CSV has. ``report`` prints the table of RESULTS.md. ``cost`` times one
+gradient step (a minibatch of 256, forward, backward and Adam) of the screen's models and of the edge-by-edge check's,
+in one process, per env: the ratio of the two is the speed-up a fit of as many steps gets.
 """
 
 from __future__ import annotations
@@ -55,6 +58,49 @@ def screen(env_name: str, n: int, seed: int, full: bool) -> dict:
                    full_missing=" ".join(f"{r.output}<-{r.input}" for r in check.missing.itertuples()),
                    full_seconds=round(check.discovery.seconds, 1))
     return row
+
+
+def step_seconds(env_name: str, steps: int) -> dict:
+    """Seconds per gradient step of the screen's models and of the edge-by-edge check's, on the env's own graph."""
+    import time
+
+    import torch
+
+    import rllib_factored  # noqa: F401  (registers the envs)
+    from rllib_factored import discovery
+    from rllib_factored.envs.access import env_graph
+    from rllib_factored.graph_screen import screen_models
+    from rllib_factored.transitions import Transitions
+
+    env, config = ENVS[env_name]
+    data = Transitions.collect(env, 300, config, seed=0)
+    graph = env_graph(env, config, "transition")
+    dense = discovery.transition_groups(graph, data)
+    wide, _, sees = screen_models(graph, dense, data, 3, seed=0)
+    full, _ = discovery._with_decoys(dense, data, [list(dense.inputs[g]) for g in discovery._spread(dense, DECOYS_FULL)],
+                                     0)
+    nets = {"screen": (discovery.CandidateModels(wide, (32, 32), 0, sees, copies=3), wide.n_inputs),
+            "full": (discovery.CandidateModels(full, (32, 32), 0), full.n_inputs)}
+    row = {"env": env_name}
+    for name, (net, width) in nets.items():
+        optimizer, x = torch.optim.Adam(net.parameters(), lr=3e-3), torch.randn(256, width)
+        for i in range(1 + steps):  # the first step warms up
+            if i == 1:
+                start = time.perf_counter()
+            optimizer.zero_grad()
+            net(x).pow(2).mean().backward()
+            optimizer.step()
+        row[f"{name}_models"] = net.shape[0] * net.shape[1]
+        row[f"{name}_s"] = (time.perf_counter() - start) / steps
+    return row
+
+
+def main_cost(args) -> None:
+    for env in args.envs:
+        r = step_seconds(env, args.steps)
+        print(f"{env:25s} screen: {r['screen_models']:>6,} models, {r['screen_s'] * 1000:7.0f} ms a step; edge by "
+              f"edge: {r['full_models']:>6,} models, {r['full_s'] * 1000:7.0f} ms a step; "
+              f"{r['full_s'] / r['screen_s']:.1f}x", flush=True)
 
 
 def main_run(args) -> None:
@@ -107,9 +153,12 @@ def main() -> None:
     run.add_argument("--out", type=Path, default=DEFAULT_CSV)
     run.add_argument("--resume", action="store_true", help="skip the rows the CSV already has")
     commands.add_parser("report").add_argument("--csv", type=Path, default=DEFAULT_CSV)
+    cost = commands.add_parser("cost")
+    cost.add_argument("--envs", nargs="+", choices=list(ENVS), default=["rddl-sysadmin-1", "rddl-sysadmin-10"])
+    cost.add_argument("--steps", type=int, default=5)
     args = parser.parse_args()
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    {"run": main_run, "report": main_report}[args.command](args)
+    {"run": main_run, "report": main_report, "cost": main_cost}[args.command](args)
 
 
 if __name__ == "__main__":
