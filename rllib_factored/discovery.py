@@ -226,8 +226,8 @@ def discover(transitions: Transitions, groups=None, *, alpha: float = 0.01, min_
     with_decoys, data = _with_decoys(dense, transitions, [list(dense.inputs[g]) for g in _spread(dense, decoys)],
                                      seed)
     every_but_one = _leave_one_out(with_decoys)
-    ll, n_fit, n_test = _held_out_loglik(with_decoys, data, {o: every_but_one for o in fitted}, hidden_sizes,
-                                         max_steps, batch_size, lr, seed, progress)
+    ll, _, n_fit, n_test = _held_out_loglik(with_decoys, data, {o: every_but_one for o in fitted}, hidden_sizes,
+                                            max_steps, batch_size, lr, seed, progress)
     gain = (ll[:, :, :1] - ll[:, :, 1:]).mean(0)                   # (outputs, real inputs + decoys)
     real, null = gain[:, :len(dense.inputs)], gain[:, len(dense.inputs):]
     offset, spread, z = _over_the_null(real, null)
@@ -338,9 +338,10 @@ def _leave_one_out(dense: TransitionGraph) -> torch.Tensor:
 
 
 def _held_out_loglik(dense: TransitionGraph, data: Transitions, sees: Mapping[str, torch.Tensor], hidden_sizes,
-                     max_steps, batch_size, lr, seed, progress, copies: int = 0) -> tuple[np.ndarray, int, int]:
+                     max_steps, batch_size, lr, seed, progress, copies: int = 0) -> tuple[np.ndarray, np.ndarray, int, int]:
     """Per held-out transition, per output group of ``sees``, per model of it: the log-likelihood of the output
-    under the model, ``(n_test, len(sees), V)``; and the numbers of fit and test transitions. ``sees[o]`` is ``(V,
+    under the model, ``(n_test, len(sees), V)``; each model's held-out squared error over its target's variance
+    (``(len(sees), V)``, at the output's worst entry; inf for done); and the numbers of fit and test transitions. ``sees[o]`` is ``(V,
     n_inputs)``: which input columns each of o's V models sees (``copies``: see :class:`CandidateModels`)."""
     n = len(data)
     if n < 50:
@@ -426,7 +427,10 @@ def _held_out_loglik(dense: TransitionGraph, data: Transitions, sees: Mapping[st
         bern = -F.binary_cross_entropy_with_logits(out, target.clamp(0, 1), reduction="none")
         is_done = (read == done).view(1, len(outputs), 1, -1).expand_as(out)
         ll = (torch.where(is_done, bern, gauss) * valid_rows.view(1, len(outputs), 1, -1)).sum(-1)  # (n, O, 1 + G)
-    return ll.numpy(), len(fit), n_test
+        # each model's held-out squared error in units of its target's variance, at its worst entry (done: inf)
+        residual = torch.where(valid_rows[:, None, :], error.mean(0), -math.inf).amax(-1)
+        residual[(read == done).any(1)] = math.inf
+    return ll.numpy(), residual.numpy(), len(fit), n_test
 
 
 class CandidateModels(torch.nn.Module):

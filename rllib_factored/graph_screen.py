@@ -7,7 +7,9 @@ that sees every input, and with ``decoys`` models that see its parents and a row
 (the null: as many inputs, no relation): ``O x (2 + decoys)`` models. An output is flagged where the gain over its
 parents beats the null's significantly (Bonferroni over the outputs tested, as discovery is over the edges) and by at
 least ``min_gain`` times the least active input outside its parents (no single edge under that line could pass
-discovery's rule). Then the flagged outputs alone are fit edge by edge (:func:`~rllib_factored.discovery.discover`'s
+discovery's rule), unless its parents already predict it exactly (held-out squared error within
+:data:`~rllib_factored.discovery.VARIANCE_FLOOR` of its variance: what more inputs gain there is the fit's
+precision on a deterministic output, not information). Then the flagged outputs alone are fit edge by edge (:func:`~rllib_factored.discovery.discover`'s
 ``outputs``), which names the edges. The screen does not test the graph's own edges: it can say a graph lacks an edge,
 not that it has one too many.
 """
@@ -23,7 +25,7 @@ import pandas as pd
 import torch
 from scipy import stats
 
-from rllib_factored.discovery import (GraphCheck, _activity, _check_rule, _held_out_loglik, _over_the_null,
+from rllib_factored.discovery import (VARIANCE_FLOOR, GraphCheck, _activity, _check_rule, _held_out_loglik, _over_the_null,
                                       _with_decoys, discover, transition_groups)
 from rllib_factored.graph import TransitionGraph
 from rllib_factored.transitions import Progress, Transitions
@@ -33,7 +35,8 @@ from rllib_factored.transitions import Progress, Transitions
 class GraphScreen:
     """What :func:`screen_graph` found. ``outputs``: one row per output group (``outside``: the input groups outside
     its parents; ``gain`` in nats per transition of seeing them too, ``null`` its decoys' mean, ``z``, ``p_value``,
-    ``line`` the least gain over the null that flags it, ``flagged``); ``named``: the edge-by-edge check of the
+    ``line`` the least gain over the null that flags it, ``exact`` where its parents predict it within the
+    variance floor, ``flagged``); ``named``: the edge-by-edge check of the
     flagged outputs (None where none is)."""
 
     outputs: pd.DataFrame
@@ -61,7 +64,8 @@ class GraphScreen:
         tested = self.outputs[self.outputs.outside > 0]
         flagged = tested[tested.flagged]
         lines = [f"{len(tested) - len(flagged)} of {len(tested)} outputs screened show nothing outside their parents "
-                 f"in the graph ({len(self.outputs) - len(tested)} have every input as a parent); "
+                 f"in the graph ({int(tested.exact.sum())} of them predicted exactly by their parents; "
+                 f"{len(self.outputs) - len(tested)} have every input as a parent); "
                  f"{len(self.missing)} edges the data shows that the graph lacks (one test per output at "
                  f"{self.alpha}/{len(tested)}, gain over the decoys' null >= {self.min_gain} nats per transition in "
                  f"which the least active input outside acts; fit on {self.n_fit:,} transitions, scored on "
@@ -120,8 +124,8 @@ def screen_graph(graph: TransitionGraph, transitions: Transitions, *, alpha: flo
     activity = _activity(dense, transitions)
     outside = {out: [g for g in dense.inputs if g not in graph.parents[out]] for out in dense.outputs}
     if sees:
-        ll, n_fit, n_test = _held_out_loglik(wide, data, sees, hidden_sizes, max_steps, batch_size, lr, seed,
-                                             progress, copies=int(decoys))
+        ll, residual, n_fit, n_test = _held_out_loglik(wide, data, sees, hidden_sizes, max_steps, batch_size, lr,
+                                                       seed, progress, copies=int(decoys))
         gain = (ll[:, :, 1:] - ll[:, :, :1]).mean(0)             # (outputs screened, 1 + decoys)
         offset, _, z = _over_the_null(gain[:, :1], gain[:, 1:])
     else:
@@ -131,12 +135,16 @@ def screen_graph(graph: TransitionGraph, transitions: Transitions, *, alpha: flo
     for out in dense.outputs:
         o = tested.get(out)
         row = {"output": out, "outside": len(outside[out]), "gain": np.nan, "null": np.nan, "z": np.nan,
-               "p_value": 1.0, "line": np.nan, "flagged": False}
+               "p_value": 1.0, "line": np.nan, "exact": False, "flagged": False}
         if o is not None:
             line = min_gain * min(activity[g] for g in outside[out])
             p = float(stats.norm.sf(z[o, 0]))
+            # its parents predict it to within the floor: what more inputs gain is the fit's precision, not
+            # information (SysAdmin-10's reboot costs, -0.75 reboot(c) with a reboot in 2% of steps, gained so)
+            exact = bool(residual[o, 0] <= VARIANCE_FLOOR)
             row.update(gain=float(gain[o, 0]), null=float(offset[o, 0]), z=float(z[o, 0]), p_value=p, line=line,
-                       flagged=bool(p < alpha / len(sees) and gain[o, 0] - offset[o, 0] >= line))
+                       exact=exact, flagged=bool(p < alpha / len(sees) and gain[o, 0] - offset[o, 0] >= line
+                                                 and not exact))
         rows.append(row)
     table = pd.DataFrame(rows)
     flagged = list(table.output[table.flagged])

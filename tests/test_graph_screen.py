@@ -24,6 +24,9 @@ def test_the_true_graph_passes_and_the_null_is_matched(data):
     # the decoy models see as many inputs as the one that sees every input, drawn alike: a useless real input
     # scores as the null does (a decoy column started at zero once: z = -4 to -10 on this graph)
     assert found.outputs.z.abs().max() < 3.5, str(found.outputs)
+    # the outputs with no noise are predicted exactly by their parents (never flagged: more inputs can only add
+    # precision there); the noisy ones are not
+    assert set(found.outputs.output[found.outputs.exact]) == {"next_x4", "r0", "r1"}, str(found.outputs)
 
 
 def test_the_screen_flags_the_outputs_that_lack_a_parent_and_names_the_edges(data):

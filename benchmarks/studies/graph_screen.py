@@ -29,7 +29,8 @@ ENVS = {**RECOVERY_ENVS, **{f"rddl-{name}-10": ("rllib_factored/RDDL-v0", {"doma
                                                  ("academic-advising", "AcademicAdvising_MDP_ippc2014"),
                                                  ("traffic", "Traffic_MDP_ippc2014"),
                                                  ("game-of-life", "GameOfLife_MDP_ippc2011"))}}
-FIELDS = ["env", "n", "seed", "input_groups", "outputs", "screened", "flagged", "missing", "models", "seconds",
+FIELDS = ["env", "n", "seed", "input_groups", "outputs", "screened", "exact", "exact_over_line", "flagged", "missing",
+          "models", "seconds",
           "full_models", "full_missing", "full_seconds"]
 DEFAULT_CSV = Path(__file__).resolve().parents[1] / "results" / "graph-screen.csv"
 DECOYS_FULL = 6  # check_graph's default decoys
@@ -49,7 +50,10 @@ def screen(env_name: str, n: int, seed: int, full: bool) -> dict:
     flagged = found.outputs[found.outputs.flagged].output
     screened = found.outputs[found.outputs.outside > 0]
     row = {"env": env_name, "n": n, "seed": seed, "input_groups": len(graph.inputs), "outputs": len(graph.outputs),
-           "screened": len(screened), "flagged": " ".join(flagged),
+           "screened": len(screened), "exact": int(screened.exact.sum()),
+           "exact_over_line": " ".join(screened.output[screened.exact & (screened.p_value < found.alpha / len(screened))
+                                                       & (screened.gain - screened.null >= screened.line)]),
+           "flagged": " ".join(flagged),
            "missing": " ".join(f"{r.output}<-{r.input}" for r in found.missing.itertuples()),
            "models": found.models, "seconds": round(found.seconds, 1)}
     if full:
@@ -132,14 +136,14 @@ def main_report(args) -> None:
     import pandas as pd
 
     rows = pd.read_csv(args.csv, keep_default_na=False)
-    print("| env | N | seed | input groups | outputs screened | models | flagged | missing | s | full check: "
-          "models, missing, s |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("| env | N | seed | input groups | outputs screened | models | exact from parents (over the line) | flagged | "
+          "missing | s | full check: models, missing, s |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows.itertuples():
         full = (f"{int(r.full_models):,}, {r.full_missing or 'none'}, {float(r.full_seconds):.0f}"
                 if str(r.full_seconds) else "not run")
         print(f"| {r.env} | {r.n:,} | {r.seed} | {r.input_groups} | {r.screened} | {r.models:,} | "
-              f"{r.flagged or 'none'} | {r.missing or 'none'} | {r.seconds:.0f} | {full} |")
+              f"{r.exact} ({r.exact_over_line or 'none'}) | {r.flagged or 'none'} | {r.missing or 'none'} | {r.seconds:.0f} | {full} |")
 
 
 def main() -> None:
