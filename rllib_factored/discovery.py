@@ -338,11 +338,13 @@ def _leave_one_out(dense: TransitionGraph) -> torch.Tensor:
 
 
 def _held_out_loglik(dense: TransitionGraph, data: Transitions, sees: Mapping[str, torch.Tensor], hidden_sizes,
-                     max_steps, batch_size, lr, seed, progress, copies: int = 0) -> tuple[np.ndarray, np.ndarray, int, int]:
+                     max_steps, batch_size, lr, seed, progress,
+                     copies: int = 0) -> tuple[np.ndarray, np.ndarray, int, int]:
     """Per held-out transition, per output group of ``sees``, per model of it: the log-likelihood of the output
     under the model, ``(n_test, len(sees), V)``; each model's held-out squared error over its target's variance
-    (``(len(sees), V)``, at the output's worst entry; inf for done); and the numbers of fit and test transitions. ``sees[o]`` is ``(V,
-    n_inputs)``: which input columns each of o's V models sees (``copies``: see :class:`CandidateModels`)."""
+    (``(len(sees), V)``, at the output's worst entry; inf for done); and the numbers of fit and test transitions.
+    ``sees[o]`` is ``(V, n_inputs)``: which input columns each of o's V models sees (``copies``: see
+    :class:`CandidateModels`)."""
     n = len(data)
     if n < 50:
         raise ValueError(f"discover needs at least 50 transitions, got {n}")

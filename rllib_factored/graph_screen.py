@@ -9,9 +9,9 @@ parents beats the null's significantly (Bonferroni over the outputs tested, as d
 least ``min_gain`` times the least active input outside its parents (no single edge under that line could pass
 discovery's rule), unless its parents already predict it exactly (held-out squared error within
 :data:`~rllib_factored.discovery.VARIANCE_FLOOR` of its variance: what more inputs gain there is the fit's
-precision on a deterministic output, not information). Then the flagged outputs alone are fit edge by edge (:func:`~rllib_factored.discovery.discover`'s
-``outputs``), which names the edges. The screen does not test the graph's own edges: it can say a graph lacks an edge,
-not that it has one too many.
+precision on a deterministic output, not information). Then the flagged outputs alone are fit edge by edge
+(:func:`~rllib_factored.discovery.discover`'s ``outputs``), which names the edges. The screen does not test the
+graph's own edges: it can say a graph lacks an edge, not that it has one too many.
 """
 
 from __future__ import annotations
@@ -25,8 +25,8 @@ import pandas as pd
 import torch
 from scipy import stats
 
-from rllib_factored.discovery import (VARIANCE_FLOOR, GraphCheck, _activity, _check_rule, _held_out_loglik, _over_the_null,
-                                      _with_decoys, discover, transition_groups)
+from rllib_factored.discovery import (VARIANCE_FLOOR, GraphCheck, _activity, _check_rule, _held_out_loglik,
+                                      _over_the_null, _with_decoys, discover, transition_groups)
 from rllib_factored.graph import TransitionGraph
 from rllib_factored.transitions import Progress, Transitions
 
@@ -36,8 +36,7 @@ class GraphScreen:
     """What :func:`screen_graph` found. ``outputs``: one row per output group (``outside``: the input groups outside
     its parents; ``gain`` in nats per transition of seeing them too, ``null`` its decoys' mean, ``z``, ``p_value``,
     ``line`` the least gain over the null that flags it, ``exact`` where its parents predict it within the
-    variance floor, ``flagged``); ``named``: the edge-by-edge check of the
-    flagged outputs (None where none is)."""
+    variance floor, ``flagged``); ``named``: the edge-by-edge check of the flagged outputs (None where none is)."""
 
     outputs: pd.DataFrame
     named: GraphCheck | None
@@ -69,7 +68,8 @@ class GraphScreen:
                  f"{len(self.missing)} edges the data shows that the graph lacks (one test per output at "
                  f"{self.alpha}/{len(tested)}, gain over the decoys' null >= {self.min_gain} nats per transition in "
                  f"which the least active input outside acts; fit on {self.n_fit:,} transitions, scored on "
-                 f"{self.n_test:,} held out, {self.models:,} models, {self.seconds:.1f} s; the graph's own edges are not tested)"]
+                 f"{self.n_test:,} held out, {self.models:,} models, {self.seconds:.1f} s; the graph's own edges are "
+                 f"not tested)"]
         if len(flagged):
             lines.append("outputs that depend on inputs outside their parents:")
             lines.extend(f"  {r.output}: gain {r.gain:.3g} nats (null {r.null:.3g}), z = {r.z:.1f}"

@@ -7,9 +7,10 @@
 
 ``run`` collects N transitions of a random policy per (env, N, seed) and screens the env's own transition graph (the
 one read from its RDDL file) with :func:`rllib_factored.graph_screen.screen_graph`'s defaults; one row per run: the
-outputs screened and flagged, the edges named missing, the models fit and the screen's wall time. ``--full`` also
-checks the same transitions edge by edge (:func:`rllib_factored.discovery.check_graph`, what ``rllib graph check``
-does without ``--screen``), in the same process after the screen: its missing edges and wall time, for the ratio.
+outputs screened and flagged, the edges named missing, the models fit and the screen's wall time. The edge-by-edge
+check of the same transitions (:func:`rllib_factored.discovery.check_graph`, what ``rllib graph check`` does without
+``--screen``) is read from graph_discovery.py's saved discovery where there is one (its wall time from that run), or,
+with ``--full``, fit in the same process after the screen: its missing edges and wall time beside the screen's.
 ``--resume`` skips the (env, N, seed) rows the CSV has. ``report`` prints the table of RESULTS.md. ``cost`` times one
 gradient step (a minibatch of 256, forward, backward and Adam) of the screen's models and of the edge-by-edge check's,
 in one process, per env: the ratio of the two is the speed-up a fit of as many steps gets.
@@ -22,7 +23,7 @@ import csv
 import os
 from pathlib import Path
 
-from graph_discovery import ENVS as RECOVERY_ENVS
+from graph_discovery import DISCOVERIES, ENVS as RECOVERY_ENVS
 
 ENVS = {**RECOVERY_ENVS, **{f"rddl-{name}-10": ("rllib_factored/RDDL-v0", {"domain": domain, "instance": "10"})
                             for name, domain in (("sysadmin", "SysAdmin_MDP_ippc2011"),
@@ -30,15 +31,14 @@ ENVS = {**RECOVERY_ENVS, **{f"rddl-{name}-10": ("rllib_factored/RDDL-v0", {"doma
                                                  ("traffic", "Traffic_MDP_ippc2014"),
                                                  ("game-of-life", "GameOfLife_MDP_ippc2011"))}}
 FIELDS = ["env", "n", "seed", "input_groups", "outputs", "screened", "exact", "exact_over_line", "flagged", "missing",
-          "models", "seconds",
-          "full_models", "full_missing", "full_seconds"]
+          "models", "seconds", "full_models", "full_missing", "full_seconds", "full_source"]
 DEFAULT_CSV = Path(__file__).resolve().parents[1] / "results" / "graph-screen.csv"
 DECOYS_FULL = 6  # check_graph's default decoys
 
 
 def screen(env_name: str, n: int, seed: int, full: bool) -> dict:
     import rllib_factored  # noqa: F401  (registers the envs)
-    from rllib_factored.discovery import check_graph
+    from rllib_factored.discovery import Discovery, check_graph
     from rllib_factored.envs.access import env_graph
     from rllib_factored.graph_screen import screen_graph
     from rllib_factored.transitions import Transitions
@@ -56,11 +56,12 @@ def screen(env_name: str, n: int, seed: int, full: bool) -> dict:
            "flagged": " ".join(flagged),
            "missing": " ".join(f"{r.output}<-{r.input}" for r in found.missing.itertuples()),
            "models": found.models, "seconds": round(found.seconds, 1)}
-    if full:
-        check = check_graph(graph, data, seed=seed)
+    saved = DISCOVERIES / f"{env_name}-{n}-seed{seed}.json.gz"  # graph_discovery.py's fit of the same transitions
+    if full or saved.is_file():
+        check = check_graph(graph, data, seed=seed) if full else Discovery.load(saved).check(graph)
         row.update(full_models=len(graph.outputs) * (1 + len(graph.inputs) + DECOYS_FULL),
                    full_missing=" ".join(f"{r.output}<-{r.input}" for r in check.missing.itertuples()),
-                   full_seconds=round(check.discovery.seconds, 1))
+                   full_seconds=round(check.discovery.seconds, 1), full_source="refit" if full else saved.name)
     return row
 
 
@@ -81,8 +82,8 @@ def step_seconds(env_name: str, steps: int) -> dict:
     graph = env_graph(env, config, "transition")
     dense = discovery.transition_groups(graph, data)
     wide, _, sees = screen_models(graph, dense, data, 3, seed=0)
-    full, _ = discovery._with_decoys(dense, data, [list(dense.inputs[g]) for g in discovery._spread(dense, DECOYS_FULL)],
-                                     0)
+    copied = [list(dense.inputs[g]) for g in discovery._spread(dense, DECOYS_FULL)]
+    full, _ = discovery._with_decoys(dense, data, copied, 0)
     nets = {"screen": (discovery.CandidateModels(wide, (32, 32), 0, sees, copies=3), wide.n_inputs),
             "full": (discovery.CandidateModels(full, (32, 32), 0), full.n_inputs)}
     row = {"env": env_name}
@@ -136,14 +137,15 @@ def main_report(args) -> None:
     import pandas as pd
 
     rows = pd.read_csv(args.csv, keep_default_na=False)
-    print("| env | N | seed | input groups | outputs screened | models | exact from parents (over the line) | flagged | "
-          "missing | s | full check: models, missing, s |")
+    print("| env | N | seed | input groups | outputs screened | models | exact from parents (over the line) | "
+          "flagged | missing | s | edge by edge: models, missing, s |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows.itertuples():
         full = (f"{int(r.full_models):,}, {r.full_missing or 'none'}, {float(r.full_seconds):.0f}"
-                if str(r.full_seconds) else "not run")
+                + (" (saved)" if r.full_source != "refit" else "") if str(r.full_seconds) else "not run")
         print(f"| {r.env} | {r.n:,} | {r.seed} | {r.input_groups} | {r.screened} | {r.models:,} | "
-              f"{r.exact} ({r.exact_over_line or 'none'}) | {r.flagged or 'none'} | {r.missing or 'none'} | {r.seconds:.0f} | {full} |")
+              f"{r.exact} ({r.exact_over_line or 'none'}) | {r.flagged or 'none'} | {r.missing or 'none'} | "
+              f"{r.seconds:.0f} | {full} |")
 
 
 def main() -> None:
