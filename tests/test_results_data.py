@@ -162,3 +162,7 @@ def test_the_wrong_graph_tables_results_md_shows_are_the_committed_rows():
 
 def test_the_graph_recovery_table_results_md_shows_is_the_committed_rows():
     assert not report_rows_missing_from_results_md("graph_discovery.py", "| env", 16)
+
+
+def test_the_graph_screen_table_results_md_shows_is_the_committed_rows():
+    assert not report_rows_missing_from_results_md("graph_screen.py", "| env", 4)  # the four largest instances
