@@ -25,11 +25,16 @@ from pathlib import Path
 
 from graph_discovery import DISCOVERIES, ENVS as RECOVERY_ENVS
 
-ENVS = {**RECOVERY_ENVS, **{f"rddl-{name}-10": ("rllib_factored/RDDL-v0", {"domain": domain, "instance": "10"})
-                            for name, domain in (("sysadmin", "SysAdmin_MDP_ippc2011"),
-                                                 ("academic-advising", "AcademicAdvising_MDP_ippc2014"),
-                                                 ("traffic", "Traffic_MDP_ippc2014"),
-                                                 ("game-of-life", "GameOfLife_MDP_ippc2011"))}}
+#: The RDDL suite's other instances: each discrete domain's largest official one, and this project's "1-half" files
+#: (instance 1 with max-nondef-actions raised to 5: more actions at once in the random data).
+ENVS = {**RECOVERY_ENVS,
+        **{f"rddl-{name}-10": ("rllib_factored/RDDL-v0", {"domain": domain, "instance": "10"})
+           for name, domain in (("sysadmin", "SysAdmin_MDP_ippc2011"),
+                                ("academic-advising", "AcademicAdvising_MDP_ippc2014"),
+                                ("traffic", "Traffic_MDP_ippc2014"), ("game-of-life", "GameOfLife_MDP_ippc2011"))},
+        **{f"rddl-{name}-1-half": ("rllib_factored/RDDL-v0", {"domain": domain, "instance": "1-half"})
+           for name, domain in (("sysadmin", "SysAdmin_MDP_ippc2011"),
+                                ("academic-advising", "AcademicAdvising_MDP_ippc2014"))}}
 FIELDS = ["env", "n", "seed", "input_groups", "outputs", "screened", "exact", "exact_over_line", "flagged", "missing",
           "models", "seconds", "full_models", "full_missing", "full_seconds", "full_source"]
 DEFAULT_CSV = Path(__file__).resolve().parents[1] / "results" / "graph-screen.csv"
@@ -152,7 +157,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     commands = parser.add_subparsers(dest="command", required=True)
     run = commands.add_parser("run")
-    run.add_argument("--envs", nargs="+", choices=list(ENVS), default=[e for e in ENVS if e.endswith("-10")])
+    run.add_argument("--envs", nargs="+", choices=list(ENVS), default=[e for e in ENVS if e not in RECOVERY_ENVS])
     run.add_argument("--sizes", nargs="+", type=int, default=[5000])
     run.add_argument("--seeds", nargs="+", type=int, default=[0])
     run.add_argument("--full", action="store_true", help="also check edge by edge, for the time and the verdicts")
