@@ -222,7 +222,8 @@ def discover(transitions: Transitions, groups=None, *, alpha: float = 0.01, min_
     fitted = list(dense.outputs) if outputs is None else list(outputs)
     unknown = [o for o in fitted if o not in dense.outputs]
     if unknown or not fitted:
-        raise ValueError(f"discover: outputs {unknown or fitted} are not among the output groups {list(dense.outputs)}")
+        raise ValueError(f"discover: outputs must name some of the output groups {list(dense.outputs)}, got "
+                         f"{list(outputs)}")
     with_decoys, data = _with_decoys(dense, transitions, [list(dense.inputs[g]) for g in _spread(dense, decoys)],
                                      seed)
     every_but_one = _leave_one_out(with_decoys)

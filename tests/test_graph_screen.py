@@ -7,7 +7,6 @@ import pytest
 import torch
 
 from rllib_factored.discovery import CandidateModels, _with_decoys, transition_groups
-from rllib_factored.graph import FactoredGraph
 from rllib_factored.graph_screen import screen_graph
 from test_discovery import TRUTH, synthetic
 
@@ -44,10 +43,8 @@ def test_the_screen_flags_the_outputs_that_lack_a_parent_and_names_the_edges(dat
     assert "next_x0 <- x1: gain" in str(found) and "3 edges the data shows that the graph lacks" in str(found)
 
 
-def test_a_graph_that_is_not_a_transition_graph_is_refused(data):
-    policy = FactoredGraph({"x0": [0]}, {"a0": [0]}, {"a0": ["x0"]})
-    with pytest.raises(ValueError, match="screen checks a transition graph, got a FactoredGraph"):
-        screen_graph(policy, data)
+def test_fewer_than_two_decoys_are_refused(data):
+    # (a policy or value graph is refused too: tests/test_refusals.py, docs/refusals.md)
     with pytest.raises(ValueError, match="decoys must be >= 2"):
         screen_graph(TRUTH, data, decoys=1)
 

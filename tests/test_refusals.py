@@ -273,7 +273,29 @@ def _check_policy_graph_without_groups():
     check_graph(env_graph(env, config, "policy"), Transitions.collect(env, 60, config))
 
 
+def _discover_an_unknown_output():
+    from rllib_factored.discovery import discover
+    from rllib_factored.transitions import Transitions
+    from rllib_factored.envs.access import env_graph
+
+    env, config = "rllib_factored/BitFlip-v0", {"n_bits": 2}
+    discover(Transitions.collect(env, 60, config), env_graph(env, config, "transition"), outputs=["next_bit9"])
+
+
+def _screen_a_policy_graph():
+    from rllib_factored.graph_screen import screen_graph
+    from rllib_factored.transitions import Transitions
+    from rllib_factored.envs.access import env_graph
+
+    env, config = "rllib_factored/BitFlip-v0", {"n_bits": 2}
+    screen_graph(env_graph(env, config, "policy"), Transitions.collect(env, 60, config))
+
+
 PYTHON_CASES = [
+    ("discover's outputs naming a group that is not an output", _discover_an_unknown_output,
+     "discover: outputs must name some of the output groups"),
+    ("screen_graph of a policy graph", _screen_a_policy_graph,
+     "screen_graph: the screen checks a transition graph, got a FactoredGraph"),
     ("check_graph of a policy graph with no transition groups to discover over", _check_policy_graph_without_groups,
      "is checked against a discovered transition graph, whose groups must be given (groups=: the env's "
      "transition graph)"),
