@@ -89,29 +89,38 @@ def recover(env_name: str, n: int, seed: int) -> dict:
             "seconds": round(seconds, 1)}
 
 
-def main_recover(args) -> None:
+def each_new_row(out: Path, resume: bool, fields: list[str], envs, sizes, seeds):
+    """The (env, N, seed) runs the CSV ``out`` lacks (every one without ``resume``, which starts it afresh), each
+    with a function that appends its row to the CSV at once: a run cut short keeps every row it finished."""
     done = set()
-    if args.resume and args.out.is_file():
-        with args.out.open() as f:
+    if resume and out.is_file():
+        with out.open() as f:
             done = {(r["env"], int(r["n"]), int(r["seed"])) for r in csv.DictReader(f)}
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    new = not args.out.is_file() or not args.resume
-    with args.out.open("w" if new else "a", newline="") as f:
-        writer = csv.DictWriter(f, FIELDS)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    new = not out.is_file() or not resume
+    with out.open("w" if new else "a", newline="") as f:
+        writer = csv.DictWriter(f, fields)
         if new:
             writer.writeheader()
-        for env in args.envs:
-            for n in args.sizes:
-                for seed in args.seeds:
-                    if (env, n, seed) in done:
-                        continue
-                    row = recover(env, n, seed)
-                    writer.writerow(row)
-                    f.flush()
-                    print(f"{env:17s} N={n:>6,} seed {seed}: precision {row['precision']:.2f} recall "
-                          f"{row['recall']:.2f} (without done: {row['precision_no_done']:.2f} / "
-                          f"{row['recall_no_done']:.2f}), {row['seconds']:.0f} s; extra: {row['extra'] or '-'}",
-                          flush=True)
+
+        def write(row: dict) -> None:
+            writer.writerow(row)
+            f.flush()
+
+        for env in envs:
+            for n in sizes:
+                for seed in seeds:
+                    if (env, n, seed) not in done:
+                        yield env, n, seed, write
+
+
+def main_recover(args) -> None:
+    for env, n, seed, write in each_new_row(args.out, args.resume, FIELDS, args.envs, args.sizes, args.seeds):
+        row = recover(env, n, seed)
+        write(row)
+        print(f"{env:17s} N={n:>6,} seed {seed}: precision {row['precision']:.2f} recall "
+              f"{row['recall']:.2f} (without done: {row['precision_no_done']:.2f} / "
+              f"{row['recall_no_done']:.2f}), {row['seconds']:.0f} s; extra: {row['extra'] or '-'}", flush=True)
 
 
 def main_redecide(args) -> None:

@@ -19,11 +19,10 @@ in one process, per env: the ratio of the two is the speed-up a fit of as many s
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 from pathlib import Path
 
-from graph_discovery import DISCOVERIES, ENVS as RECOVERY_ENVS
+from graph_discovery import DISCOVERIES, ENVS as RECOVERY_ENVS, each_new_row
 
 #: The RDDL suite's other instances: each discrete domain's largest official one, and this project's "1-half" files
 #: (instance 1 with max-nondef-actions raised to 5: more actions at once in the random data).
@@ -114,28 +113,13 @@ def main_cost(args) -> None:
 
 
 def main_run(args) -> None:
-    done = set()
-    if args.resume and args.out.is_file():
-        with args.out.open() as f:
-            done = {(r["env"], int(r["n"]), int(r["seed"])) for r in csv.DictReader(f)}
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    new = not args.out.is_file() or not args.resume
-    with args.out.open("w" if new else "a", newline="") as f:
-        writer = csv.DictWriter(f, FIELDS)
-        if new:
-            writer.writeheader()
-        for env in args.envs:
-            for n in args.sizes:
-                for seed in args.seeds:
-                    if (env, n, seed) in done:
-                        continue
-                    row = screen(env, n, seed, args.full)
-                    writer.writerow(row)
-                    f.flush()
-                    print(f"{env:25s} N={n:>6,} seed {seed}: {row['screened']} outputs screened, flagged: "
-                          f"{row['flagged'] or '-'}; missing: {row['missing'] or '-'}; {row['seconds']:.0f} s"
-                          + (f"; full check: missing {row['full_missing'] or '-'}, {row['full_seconds']:.0f} s"
-                             if args.full else ""), flush=True)
+    for env, n, seed, write in each_new_row(args.out, args.resume, FIELDS, args.envs, args.sizes, args.seeds):
+        row = screen(env, n, seed, args.full)
+        write(row)
+        print(f"{env:25s} N={n:>6,} seed {seed}: {row['screened']} outputs screened, flagged: "
+              f"{row['flagged'] or '-'}; missing: {row['missing'] or '-'}; {row['seconds']:.0f} s"
+              + (f"; full check: missing {row['full_missing'] or '-'}, {row['full_seconds']:.0f} s"
+                 if args.full else ""), flush=True)
 
 
 def main_report(args) -> None:
