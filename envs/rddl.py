@@ -25,6 +25,7 @@ from __future__ import annotations
 import collections
 import functools
 import os
+import warnings
 from pathlib import Path
 
 import gymnasium as gym
@@ -89,28 +90,33 @@ class RDDLEnv(FactoredEnv, gym.Env):
         if env.sampler.is_pomdp:
             raise ValueError(f"RDDL domain {domain!r} is a POMDP (observation fluents "
                              f"{list(env.model.observ_fluents)[:3]}...): the factored modules read the state")
-        ranges = {**env.model.state_ranges, **env.model.action_ranges}
-        odd = [n for n, r in ranges.items() if r not in ("bool", "int", "real")]
-        if odd:
-            raise ValueError(f"RDDL domain {domain!r}: fluent {odd[0]!r} has the enumerated type "
-                             f"{ranges[odd[0]]!r}, which this wrapper does not take (bool, int and real ones)")
+        #: each grounded fluent's kind: "bool", "int", "real", or the objects of its enumerated type
+        self._kinds = {n: _kind(env.model, r) for n, r in {**env.sampler.grounded_action_ranges,
+                                                           **_grounded_state_ranges(env)}.items()}
         self.state_names = list(env.observation_space.spaces)
-        self.action_names = list(env.action_space.spaces)
-        low, high = zip(*(_bounds(name, space) for name, space in env.observation_space.spaces.items()))
+        #: each state fluent's observation columns: one, or one per value of an enumerated fluent (one-hot)
+        self.state_columns, low, high = {}, [], []
+        for name, space in env.observation_space.spaces.items():
+            lo, hi = _bounds(name, space, self._kinds[name])
+            self.state_columns[name] = list(range(len(low), len(low) + len(lo)))
+            low, high = low + lo, high + hi
         self.observation_space = spaces.Box(np.array(low, np.float32), np.array(high, np.float32), dtype=np.float32)
-        self.action_space, self._starts = _action_space(env.action_space)
+        self.action_names, self.action_space, self._starts = _action_space(env.action_space, self._kinds)
         noop = env.sampler.grounded_noop_actions
-        self._default = (None if self._starts is None else
-                         np.array([int(noop[n]) - s for n, s in zip(self.action_names, self._starts)], np.int64))
+        discrete = [n for n in self.action_names if self._kinds[n] != "real"]
+        self._default = (np.array([int(noop[n]) - s for n, s in zip(discrete, self._starts)], np.int64)
+                         if discrete else None)
+        real_noop = np.array([float(noop[n]) for n in self.action_names if self._kinds[n] == "real"], np.float32)
         #: every action fluent at its RDDL default (the IPPC's "noop" policy), in this env's action space
-        self.noop_action = (self._default.copy() if self._default is not None else
-                            np.array([float(noop[n]) for n in self.action_names], np.float32))
+        self.noop_action = (real_noop if self._default is None else self._default.copy() if not len(real_noop)
+                            else (self._default.copy(), real_noop))
         limit = int(env.max_allowed_actions)
+        mixed = isinstance(self.action_space, spaces.Tuple)
+        if limit < len(self.action_names) and (self._default is None or mixed):
+            raise ValueError(f"RDDL domain {domain!r}: max-nondef-actions {limit} over {len(self.action_names)} "
+                             f"action fluents, some of them real; this wrapper limits only discrete actions")
         self.action_constraint = (ActionConstraint(self._default, limit)
                                   if self._default is not None and limit < len(self.action_names) else None)
-        if self._starts is None and limit < len(self.action_names):
-            raise ValueError(f"RDDL domain {domain!r}: max-nondef-actions {limit} over {len(self.action_names)} "
-                             f"real action fluents; this wrapper limits only discrete actions")
         self._state = None
 
     # ------------------------------------------------------------------ gymnasium
@@ -121,13 +127,15 @@ class RDDLEnv(FactoredEnv, gym.Env):
         return self._flat(obs), {}
 
     def step(self, action):
-        action = np.asarray(action)
-        executed = self._repaired(action) if self.action_constraint is not None else action
-        rddl_action = self._rddl_action(executed)
+        discrete, real = self._parts(action)
+        if self.action_constraint is not None:
+            discrete = self._repaired(discrete)
+        executed = discrete if real is None else real if discrete is None else (discrete, real)
+        rddl_action = self._rddl_action(discrete, real)
         state = self._state
         obs, reward, terminated, truncated, _ = self._env.step(rddl_action)
         self._state = obs
-        components = self._reward_components(state, rddl_action)
+        components = self._reward_components(state, rddl_action, float(reward))
         info = {"reward_components": components, "executed_action": executed}
         return self._flat(obs), float(reward), bool(terminated), bool(truncated), info
 
@@ -136,15 +144,36 @@ class RDDLEnv(FactoredEnv, gym.Env):
 
     # ------------------------------------------------------------------ helpers
     def _flat(self, obs) -> np.ndarray:
-        return np.array([float(np.asarray(obs[n]).reshape(-1)[0]) for n in self.state_names], np.float32)
+        out = np.zeros(self.observation_space.shape, np.float32)
+        for name, columns in self.state_columns.items():
+            value = np.asarray(obs[name]).reshape(-1)[0]
+            kind = self._kinds[name]
+            if isinstance(kind, tuple):  # an enumerated fluent: the column of its value
+                out[columns[_object_index(kind, value)]] = 1.0
+            else:
+                out[columns[0]] = float(value)
+        return out
 
-    def _rddl_action(self, action) -> dict:
+    def _parts(self, action):
+        """``(discrete components, real components)`` of an action in this env's space (either may be None)."""
+        if isinstance(self.action_space, spaces.Tuple):
+            return np.asarray(action[0], np.int64), np.asarray(action[1], np.float64)
         if self._starts is None:
-            clipped = np.clip(np.asarray(action, np.float64), self.action_space.low, self.action_space.high)
-            return {n: float(v) for n, v in zip(self.action_names, clipped)}
-        kinds = self._env.sampler.grounded_action_ranges
-        return {n: (bool(v) if kinds[n] == "bool" else int(v + s))
-                for n, v, s in zip(self.action_names, np.asarray(action, np.int64), self._starts)}
+            return None, np.asarray(action, np.float64)
+        return np.asarray(action, np.int64), None
+
+    def _rddl_action(self, discrete, real) -> dict:
+        out = {}
+        if real is not None:
+            box = self.action_space[1] if isinstance(self.action_space, spaces.Tuple) else self.action_space
+            names = [n for n in self.action_names if self._kinds[n] == "real"]
+            out.update({n: float(v) for n, v in zip(names, np.clip(real, box.low, box.high))})
+        if discrete is not None:
+            names = [n for n in self.action_names if self._kinds[n] != "real"]
+            for n, v, s in zip(names, discrete, self._starts):
+                kind = self._kinds[n]  # an enumerated action: pyRDDLGym takes its value's index
+                out[n] = bool(v) if kind == "bool" else int(v) if isinstance(kind, tuple) else int(v + s)
+        return out
 
     def _repaired(self, action: np.ndarray) -> np.ndarray:
         """At most ``max_nondefault`` non-default components: a uniformly random choice of them is kept."""
@@ -156,15 +185,18 @@ class RDDLEnv(FactoredEnv, gym.Env):
         repaired[keep] = action[keep]
         return repaired
 
-    def _reward_components(self, state, action) -> np.ndarray:
+    def _reward_components(self, state, action, reward: float) -> np.ndarray:
         """Each reward term's value at the step: the state before it, the action, the next state, and (where the
-        reward reads them) the step's intermediate fluents from pyRDDLGym's substitutions."""
+        reward reads them) the step's intermediate fluents from pyRDDLGym's substitutions. A graph read from the
+        lifted file (:attr:`_grounded` is None) has the reward as its one component."""
+        if self._grounded is None:
+            return np.array([reward], np.float32)
         fluents = {}
         if self._reward_reads_interm:
             fluents.update(self._env.model.ground_vars_with_values(self._env.sampler.subs))
-        fluents.update({n: _plain(state[n]) for n in self.state_names})
-        fluents.update({n: _plain(v) for n, v in action.items()})
-        fluents.update({f"{n}'": _plain(self._state[n]) for n in self.state_names})
+        fluents.update({n: self._value(n, state[n]) for n in self.state_names})
+        fluents.update({n: self._value(n, v) for n, v in action.items()})
+        fluents.update({f"{n}'": self._value(n, self._state[n]) for n in self.state_names})
         values = collections.ChainMap(fluents, self._non_fluents)  # no copy of the non-fluents a step
         out = np.zeros(len(self._components), np.float32)
         for k, (terms, reads, cache) in enumerate(zip(self._components, self._component_reads, self._term_cache)):
@@ -177,6 +209,11 @@ class RDDLEnv(FactoredEnv, gym.Env):
             out[k] = cache[key]
         return out
 
+    def _value(self, name: str, value):
+        """A fluent's value as the grounded expressions compare it: an enumerated one as its ``@object``."""
+        kind, value = self._kinds[name], _plain(value)
+        return f"@{kind[_object_index(kind, value)]}" if isinstance(kind, tuple) else value
+
     @functools.cached_property
     def _component_reads(self) -> list[tuple[str, ...]]:
         """The fluents (state, action, next state) each reward component's terms read, after the non-fluents."""
@@ -185,10 +222,9 @@ class RDDLEnv(FactoredEnv, gym.Env):
 
     @functools.cached_property
     def _term_cache(self) -> list[dict | None]:
-        ranges = {**self._env.sampler.grounded_action_ranges,
-                  **{n: r for n, r in self._grounded.state_ranges.items()},
-                  **{f"{n}'": r for n, r in self._grounded.state_ranges.items()}}
-        return [{} if all(ranges.get(n) in ("bool", "int") for n in reads) and not self._reward_reads_interm
+        discrete = {n for n, kind in self._kinds.items() if kind != "real"}
+        discrete |= {f"{n}'" for n in discrete}
+        return [{} if all(n in discrete for n in reads) and not self._reward_reads_interm
                 else None for reads in self._component_reads]
 
     @functools.cached_property
@@ -199,9 +235,19 @@ class RDDLEnv(FactoredEnv, gym.Env):
     # grounding takes up to a second (Traffic): done when a graph or the reward's terms are first asked for
     @functools.cached_property
     def _grounded(self):
+        """The grounded model, or None where pyRDDLGym's grounder cannot ground the domain (PushYourLuck's
+        ``Discrete`` sampling, Tamarisk's free parameter) though its simulator runs it: the graph is then read
+        from the lifted CPFs (:func:`rddl_graph.lifted_parents`)."""
+        from pyRDDLGym.core.debug.exception import RDDLNotImplementedError
         from pyRDDLGym.core.grounder import RDDLGrounder
 
-        return RDDLGrounder(self._env.model.ast).ground()
+        try:
+            return RDDLGrounder(self._env.model.ast).ground()
+        except RDDLNotImplementedError as e:
+            warnings.warn(f"RDDL {self.domain}: pyRDDLGym's grounder cannot ground it ({e}); its graph is read from "
+                          f"the lifted CPFs (each CPF's fluents over every object its variables range over, a "
+                          f"superset of the grounded graph) and the reward is one component", RuntimeWarning)
+            return None
 
     @functools.cached_property
     def _non_fluents(self) -> dict:
@@ -230,9 +276,48 @@ class RDDLEnv(FactoredEnv, gym.Env):
         return _GRAPHS[key]
 
     def _graph_from_file(self) -> TransitionGraph:
+        if self._grounded is None:
+            return self._graph_from_lifted_file()
+        return self._graph_from_grounded_file()
+
+    def _graph_from_lifted_file(self) -> TransitionGraph:
+        """Each next-state fluent's parents are the fluents its lifted CPF names (a next-state fluent it reads:
+        that one's parents), the reward one component."""
+        model, order = self._env.model, [*self.state_names, *self.action_names]
+        known = set(order) | {f"{n}'" for n in self.state_names}
+
+        def named(exprs, binding) -> set[str]:
+            found = set().union(*(rddl_graph.lifted_parents(model, e, binding) for e in exprs))
+            if found - known:
+                raise ValueError(f"RDDL {self.domain}: the graph reads {sorted(found - known)[:3]}, which are "
+                                 f"neither state nor action fluents of the instance")
+            return found
+
+        reads = {}
+        for n in self.state_names:
+            lifted, objects = model.parse_grounded(n)
+            params, expr = model.cpfs[f"{lifted}'"]
+            reads[f"{n}'"] = named([expr], {v: o for (v, _), o in zip(params, objects)})
+        while True:  # a next-state fluent read by another CPF stands for its own parents
+            resolved = {k: set().union(*(reads.get(n, {n}) for n in v)) - {k} for k, v in reads.items()}
+            if resolved == reads:
+                break
+            reads = resolved
+
+        def parents(found):
+            found = set().union(*(reads.get(n, {n}) for n in found))
+            return [n for n in order if n in found]
+
+        next_parents = {n: parents(reads[f"{n}'"]) or [n] for n in self.state_names}
+        return transition_graph(dict(self.state_columns), {n: [i] for i, n in enumerate(self.action_names)},
+                                next_parents, {"reward0": parents(named([model.reward], {}))},
+                                parents(named(model.terminations, {})))
+
+    def _graph_from_grounded_file(self) -> TransitionGraph:
         """Each next-state fluent's parents from its CPF, each reward component's from its terms, done's from
-        the terminal conditions (where these read the next state, through its parents). An instance without one (most IPPC MDPs end only at the horizon) never
-        terminates; as a graph output needs a parent, its done reads the state and learns the constant."""
+        the terminal conditions (where these read the next state, through its parents). An instance without one
+        (most IPPC MDPs end only at the horizon, a truncation) never terminates: its done has no parents, a learned
+        constant, so a model spends no block reading the state for it."""
         g, nf = self._grounded, self._non_fluents
         order = [*self.state_names, *self.action_names]
 
@@ -244,7 +329,7 @@ class RDDLEnv(FactoredEnv, gym.Env):
                                  f"state nor action fluents of the instance")
             return [n for n in order if n in found]
 
-        obs = {n: [i] for i, n in enumerate(self.state_names)}
+        obs = dict(self.state_columns)
         act = {n: [i] for i, n in enumerate(self.action_names)}
         # a fluent whose next value reads nothing (a constant, a coin of fixed odds) keeps itself as its parent:
         # a graph output needs one, and it adds no information
@@ -252,7 +337,7 @@ class RDDLEnv(FactoredEnv, gym.Env):
         # a reward or terminal condition that reads the next state reads that state's parents
         after = {**self._parents_of, **{f"{n}'": frozenset(p) for n, p in next_parents.items()}}
         rewards = {f"reward{k}": parents(*terms, lookup=after) for k, terms in enumerate(self._components)}
-        done = (parents(*g.terminations, lookup=after) if g.terminations else []) or list(self.state_names)
+        done = parents(*g.terminations, lookup=after) if g.terminations else []
         return transition_graph(obs, act, next_parents, rewards, done)
 
     def _policy_graph(self) -> FactoredGraph:
@@ -264,23 +349,50 @@ def _plain(value):
     return value.item() if hasattr(value, "item") else value
 
 
-def _bounds(name: str, space: gym.Space) -> tuple[float, float]:
+def _kind(model, prange: str):
+    """``"bool"``, ``"int"`` or ``"real"``, or the objects of an enumerated type (a tuple)."""
+    if prange in ("bool", "int", "real"):
+        return prange
+    if prange in model.type_to_objects:
+        return tuple(model.type_to_objects[prange])
+    raise ValueError(f"RDDL fluent range {prange!r} is neither bool, int, real nor an enumerated type")
+
+
+def _grounded_state_ranges(env) -> dict[str, str]:
+    """Each grounded state fluent's range, from its lifted fluent's (no grounding of the CPFs needed)."""
+    return {n: env.model.state_ranges[env.model.parse_grounded(n)[0]] for n in env.observation_space.spaces}
+
+
+def _object_index(objects: tuple, value) -> int:
+    """The index of an enumerated fluent's value, given as its object (``"high"``, ``"@high"``) or its index."""
+    if isinstance(value, (str, np.str_)):
+        return objects.index(str(value).lstrip("@"))
+    return int(value)
+
+
+def _bounds(name: str, space: gym.Space, kind) -> tuple[list[float], list[float]]:
+    """The observation columns' bounds of a state fluent: one column, or one 0/1 column per enumerated value."""
+    if isinstance(kind, tuple):
+        return [0.0] * len(kind), [1.0] * len(kind)
     if isinstance(space, spaces.Discrete):
-        return float(space.start), float(space.start + space.n - 1)
+        return [float(space.start)], [float(space.start + space.n - 1)]
     if isinstance(space, spaces.Box) and space.shape in ((), (1,)):
-        return float(np.asarray(space.low).reshape(-1)[0]), float(np.asarray(space.high).reshape(-1)[0])
+        return [float(np.asarray(space.low).reshape(-1)[0])], [float(np.asarray(space.high).reshape(-1)[0])]
     raise ValueError(f"RDDL state fluent {name!r} has the space {space}, which this wrapper does not take")
 
 
-def _action_space(space: spaces.Dict):
-    """``(MultiDiscrete over the discrete fluents, each one's first value)`` or ``(Box over real ones, None)``."""
-    items = list(space.spaces.items())
-    discrete = [isinstance(s, spaces.Discrete) for _, s in items]
-    if all(discrete):
-        return (spaces.MultiDiscrete([int(s.n) for _, s in items]), np.array([int(s.start) for _, s in items]))
-    if not any(discrete):
-        low, high = zip(*(_bounds(n, s) for n, s in items))
-        return spaces.Box(np.array(low, np.float32), np.array(high, np.float32), dtype=np.float32), None
-    mixed = [n for (n, _), d in zip(items, discrete) if not d][:3]
-    raise ValueError(f"RDDL action fluents mix discrete and real ones ({mixed} are real): this wrapper takes "
-                     f"all discrete (MultiDiscrete) or all real (Box)")
+def _action_space(space: spaces.Dict, kinds: dict):
+    """``(action names, space, each discrete component's first value)``: a ``MultiDiscrete`` over boolean,
+    integer and enumerated fluents (an enumerated one has a value per object), a ``Box`` over real ones, or where
+    a domain has both (MarsRover) ``Tuple((MultiDiscrete, Box))``, the discrete fluents first: the composite
+    action RLlib's PPO takes."""
+    discrete = [(n, s) for n, s in space.spaces.items() if kinds[n] != "real"]
+    real = [(n, s) for n, s in space.spaces.items() if kinds[n] == "real"]
+    names = [n for n, _ in discrete] + [n for n, _ in real]
+    multi = spaces.MultiDiscrete([int(s.n) for _, s in discrete]) if discrete else None
+    starts = np.array([int(s.start) for _, s in discrete]) if discrete else None
+    if real:
+        low, high = zip(*(_bounds(n, s, "real") for n, s in real))
+        box = spaces.Box(np.array(low, np.float32).reshape(-1), np.array(high, np.float32).reshape(-1),
+                         dtype=np.float32)
+    return names, (box if multi is None else multi if not real else spaces.Tuple((multi, box))), starts

@@ -14,6 +14,7 @@ grounds into one), each a component with its own parents.
 
 from __future__ import annotations
 
+import itertools
 import math
 import operator
 from typing import Mapping
@@ -153,3 +154,47 @@ def fluent_parents(grounded, non_fluents: Mapping) -> dict[str, frozenset]:
     for name in inner:
         lookup.get(name)
     return parents_of
+
+
+def lifted_parents(model, expr, binding: Mapping[str, str]) -> set[str]:
+    """The grounded state, action and next-state fluents a lifted expression names, where pyRDDLGym's grounder
+    cannot ground the domain: a variable ``binding`` gives is that object, any other (a quantifier's) ranges over
+    every object of its type, and intermediate and derived fluents are followed to what they name. Non-fluents
+    are not evaluated, so this is a superset of the grounded graph, which is safe for a mask."""
+    memo: dict[str, set[str]] = {}
+
+    def visit(e, bound) -> set[str]:
+        if e.etype[0] != "pvar":
+            return set().union(*(visit(c, bound) for c in children(e)))
+        name, args = e.args
+        base, primed = (name[:-1], "'") if name.endswith("'") else (name, "")
+        kind = model.variable_types.get(base)
+        if kind in (None, "non-fluent") or name.startswith("@"):
+            return set()
+        types = model.variable_params.get(base, [])
+        choices = [[_object(a, bound, t, model)] if _object(a, bound, t, model) else model.type_to_objects[t]
+                   for a, t in zip(args or [], types)]
+        out = set()
+        for objects in itertools.product(*choices):
+            grounded = model.ground_var(base, list(objects))
+            if kind in ("interm-fluent", "derived-fluent"):
+                if grounded not in memo:
+                    memo[grounded] = set()  # a cycle stops here
+                    params, body = model.cpfs[base]
+                    memo[grounded] = visit(body, {v: o for (v, _), o in zip(params, objects)})
+                out |= memo[grounded]
+            else:
+                out.add(grounded + primed)
+        return out
+
+    return visit(expr, dict(binding))
+
+
+def _object(arg, bound: Mapping[str, str], type_: str, model) -> str | None:
+    """The object a lifted pvar argument names, or None where it ranges over its type."""
+    if isinstance(arg, str) and arg.startswith("?"):
+        return bound.get(arg)
+    if isinstance(arg, str):
+        name = arg.lstrip("@")
+        return name if name in model.type_to_objects.get(type_, ()) else None
+    return None  # a nested expression as an argument: any object

@@ -66,6 +66,8 @@ EXPERIMENTS = {
     "rddl-dqn-game-of-life": ("rddl_dqn.yaml", "rddl-dqn-game-of-life", None, None),
     "rddl-dqn-game-of-life-ordinary": ("rddl_dqn.yaml", "rddl-dqn-game-of-life-ordinary", None, None),
     "rddl-dqn-large": ("rddl_dqn.yaml", "rddl-dqn-large", None, None),
+    "rddl-dqn-wildfire": ("rddl_dqn.yaml", "rddl-dqn-wildfire", None, None),
+    "rddl-dqn-wildfire-ordinary": ("rddl_dqn.yaml", "rddl-dqn-wildfire-ordinary", None, None),
     "rddl-ppo": ("rddl_ppo.yaml", "rddl-ppo", None, None),
     # beyond the paper: `graph: discover`, the figure's experiment at one size with the graph found in the trial
     "discover-dqn-bitflip-8": ("bitflip_dqn.yaml", "bitflip-dqn", [8], "n_bits"),
@@ -86,7 +88,7 @@ SUITES = {
     "ppo-robots": ["ppo-halfcheetah", "ppo-ant", "ppo-humanoid"],
     "dqn-large": ["dqn-bitflip-large", "dqn-bitflip-large-ordinary", "dqn-multi-cartpole-16"],
     "rddl": ["rddl-dqn", "rddl-dqn-ordinary", "rddl-dqn-game-of-life", "rddl-dqn-game-of-life-ordinary",
-             "rddl-dqn-large", "rddl-ppo"],
+             "rddl-dqn-large", "rddl-dqn-wildfire", "rddl-dqn-wildfire-ordinary", "rddl-ppo"],
     "dqn-branching": ["dqn-bitflip-branching", "dqn-multi-cartpole-branching", "dqn-bitflip-large-branching",
                       "dqn-multi-cartpole-16-branching"],
     "discover": list(DISCOVER_STEPS),

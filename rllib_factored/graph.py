@@ -16,6 +16,7 @@ termination groups, which is what a transition model and :func:`value_graph` rea
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping, NamedTuple, Sequence
@@ -456,32 +457,39 @@ def transition_graph(observation: Mapping[str, Sequence[int]], action: Mapping[s
                            rewards=list(reward_parents))
 
 
-def policy_graph(transition: TransitionGraph, unreached: str = "error") -> FactoredGraph:
+def policy_graph(transition: TransitionGraph, unreached: str = "none") -> FactoredGraph:
     """Observation -> action components, from a :class:`TransitionGraph` (one discovered from data, say).
 
     Action component a sees the observation groups that are ancestors (:meth:`TransitionGraph.ancestors`) of the
     reward components a reaches (:meth:`TransitionGraph.rewards_reached`). For BitFlip that is bit i and target i
-    for flip i. An action that reaches no reward is an error naming it (no policy graph says what it should see),
-    or with ``unreached="all"`` sees every observation group: what a graph found from data says there is that the
-    data showed no path, not that there is none.
+    for flip i. An action that reaches no reward has nothing it should see: by default (``unreached="none"``) it
+    gets no parents, a learned constant (Wildfire's ``cut-out`` on a cell the CPF masks out). With
+    ``unreached="all"`` it sees every observation group instead: what a graph found from data says there is that
+    the data showed no path, not that there is none. Either way one :class:`UnreachedActionWarning` names them.
     """
-    if unreached not in ("error", "all"):
-        raise ValueError(f"policy_graph: unreached must be 'error' or 'all', got {unreached!r}")
+    if unreached not in ("none", "all"):
+        raise ValueError(f"policy_graph: unreached must be 'none' or 'all', got {unreached!r}")
     if not isinstance(transition, TransitionGraph):
         raise ValueError(f"policy_graph needs a TransitionGraph, got {type(transition).__name__}")
-    parents = {}
+    parents, lost = {}, []
     for a in transition.action:
         seen = set().union(*(transition.ancestors(r) for r in transition.rewards_reached(a)))
-        if not seen and unreached == "all":
-            seen = set(transition.observation)
         if not seen:
-            moves = {g for g in transition.observation if a in transition.parents[transition.next(g)]}
-            raise ValueError(f"policy_graph: action group {a!r} reaches no reward component (through "
-                             f"{sorted(moves) or 'no observation group'}), so no observation matters to it")
+            lost.append(a)
+            seen = set(transition.observation) if unreached == "all" else set()
         parents[a] = [g for g in transition.observation if g in seen]
+    if lost:
+        what = "sees every observation group" if unreached == "all" else "gets no parents (a learned constant)"
+        shown = ", ".join(map(repr, lost[:6])) + (f" and {len(lost) - 6} more" if len(lost) > 6 else "")
+        warnings.warn(f"policy_graph: {len(lost)} action group(s) reach no reward component, so no observation "
+                      f"matters to them; each {what}: {shown}", UnreachedActionWarning, stacklevel=2)
     n_obs = transition.n_obs
     return FactoredGraph({g: list(transition.inputs[g]) for g in transition.observation},
                          {a: [i - n_obs for i in transition.inputs[a]] for a in transition.action}, parents)
+
+
+class UnreachedActionWarning(UserWarning):
+    """An action group that reaches no reward, given no parents (or every observation) in a policy graph."""
 
 
 def value_graph(transition: TransitionGraph) -> FactoredGraph:

@@ -41,10 +41,22 @@ def action_layout(space: gym.Space) -> list[list[int]]:
     if isinstance(space, gym.spaces.Box) and len(space.shape) == 1:
         n = space.shape[0]
         return [[k, n + k] for k in range(n)]
+    if _is_composite(space):  # RLlib's TorchMultiDistribution: the categorical inputs, then the Gaussian's
+        discrete, real = space.spaces
+        offset, n = int(np.sum(discrete.nvec)), real.shape[0]
+        return value_layout(discrete.nvec) + [[offset + k, offset + n + k] for k in range(n)]
     if isinstance(space, gym.spaces.MultiBinary):
         raise ValueError(f"RLlib has no distribution for MultiBinary actions ({space}): "
                          f"expose MultiDiscrete([2] * {space.n}) instead")
-    raise ValueError(f"Factored policies support Discrete, 1-D MultiDiscrete and 1-D Box actions, got {space}")
+    raise ValueError(f"Factored policies support Discrete, 1-D MultiDiscrete, 1-D Box and Tuple((MultiDiscrete, "
+                     f"Box)) actions, got {space}")
+
+
+def _is_composite(space: gym.Space) -> bool:
+    """A discrete and a real part in one action, ``Tuple((MultiDiscrete, Box))`` (an RDDL domain with both)."""
+    return (isinstance(space, gym.spaces.Tuple) and len(space.spaces) == 2
+            and isinstance(space.spaces[0], gym.spaces.MultiDiscrete) and space.spaces[0].nvec.ndim == 1
+            and isinstance(space.spaces[1], gym.spaces.Box) and len(space.spaces[1].shape) == 1)
 
 
 def action_dist_cls(space: gym.Space):
@@ -53,6 +65,10 @@ def action_dist_cls(space: gym.Space):
                                                                       TorchMultiCategorical)
 
     action_layout(space)  # the same errors for unsupported spaces
+    if _is_composite(space):  # one head per component, combined as RLlib combines a composite action's parts
+        from ray.rllib.core.models.catalog import Catalog
+
+        return Catalog._get_dist_cls_from_action_space(space, framework="torch")
     if isinstance(space, gym.spaces.Discrete):
         return TorchCategorical
     if isinstance(space, gym.spaces.MultiDiscrete):

@@ -16,7 +16,9 @@ import rllib_factored  # noqa: F401  (registers the envs)
 from rllib_factored.cli import main
 from rllib_factored.discovery import Discovery, check_graph, discover, edges_of, recovery
 from rllib_factored.envs.access import env_graph
-from rllib_factored.graph import FactoredGraph, TransitionGraph, policy_graph, transition_graph, value_graph
+from rllib_factored.graph import (FactoredGraph, TransitionGraph, UnreachedActionWarning, policy_graph, transition_graph,
+                                  value_graph)
+from rllib_factored.nn import FactoredMLP
 from rllib_factored.plots import draw_graph
 from rllib_factored.transitions import Transitions
 
@@ -252,8 +254,18 @@ def test_policy_graph_follows_the_dynamics_to_the_rewards():
     graph = TransitionGraph(TRUTH.inputs, TRUTH.outputs, parents, observation=TRUTH.observation,
                             action=TRUTH.action, rewards=TRUTH.rewards)
     assert graph.rewards_reached("a1") == []
-    with pytest.raises(ValueError, match=r"action group 'a1' reaches no reward component \(through \['x4'\]\)"):
-        policy_graph(graph)
+    # a1 has nothing it should see: no parents (a learned constant), or every observation for a graph from data;
+    # one warning names it either way
+    with pytest.warns(UnreachedActionWarning, match=r"1 action group\(s\) reach no reward.*no parents.*: 'a1'$"):
+        none = policy_graph(graph)
+    assert none.parents["a1"] == () and none.parents["a0"] == derived.parents["a0"]
+    with pytest.warns(UnreachedActionWarning, match=r"each sees every observation group: 'a1'$"):
+        every = policy_graph(graph, unreached="all")
+    assert every.parents["a1"] == tuple(graph.observation)
+    grads = torch.autograd.functional.jacobian(FactoredMLP(none, [8]), torch.randn(TRUTH.n_obs))
+    assert torch.count_nonzero(grads[list(none.outputs["a1"])]) == 0  # its output reads no input
+    with pytest.raises(ValueError, match="unreached must be 'none' or 'all', got 'error'"):
+        policy_graph(graph, unreached="error")
 
 
 def test_a_graph_file_round_trips_and_bad_files_are_named(tmp_path):

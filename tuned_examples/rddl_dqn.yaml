@@ -151,3 +151,55 @@ rddl-dqn-large:
       fcnet_hiddens: [64, 64, 64]
       dense: {grid_search: [false, true]}   # factored, branching
     seed: {grid_search: [0, 1, 2, 3, 4]}
+
+# A fifth domain: Wildfire (IPPC 2014) at instance 1 (a 3 x 3 grid, one cell cut out or put out a step: 19 valid
+# joint actions). Three of its cut-out actions (on the TARGET cells, which the CPF masks out) reach no reward: the
+# policy graph gives them no parents (a learned constant). The rest of its policy graph is dense (fire spreads to
+# every cell within a few steps), so factored is branching here; its sparse graph is the transition graph.
+rddl-dqn-wildfire:
+  run: FastDQN
+  env: rllib_factored/RDDL-v0
+  stop:
+    timesteps_total: 10000        # as rddl-dqn
+  config:
+    env_config: {domain: Wildfire_MDP_ippc2014, instance: "1"}
+    gamma: 0.99
+    train_batch_size: 128
+    lr: 0.001
+    exploration_config:
+      initial_epsilon: 0.3
+      final_epsilon: 0.05
+      epsilon_timesteps: 5000
+    target_network_update_freq: 10
+    rollout_fragment_length: 8
+    training_intensity: 128
+    dueling: false
+    rl_module: factored
+    model_config:
+      fcnet_hiddens: [64, 64, 64]
+      dense: {grid_search: [false, true]}   # factored, branching
+    seed: {grid_search: [0, 1, 2, 3, 4]}
+
+rddl-dqn-wildfire-ordinary:
+  run: FastDQN
+  env: rllib_factored/RDDL-v0
+  stop:
+    timesteps_total: 10000
+  config:
+    env_config: {domain: Wildfire_MDP_ippc2014, instance: "1", joint_action: true}   # the 19 valid joint actions
+    gamma: 0.99
+    train_batch_size: 128
+    lr: 0.001
+    exploration_config:
+      initial_epsilon: 0.3
+      final_epsilon: 0.05
+      epsilon_timesteps: 5000
+    target_network_update_freq: 10
+    rollout_fragment_length: 8
+    training_intensity: 128
+    dueling: false
+    rl_module: factored
+    model_config:
+      fcnet_hiddens: [64, 64, 64]
+      dense: true
+    seed: {grid_search: [0, 1, 2, 3, 4]}
