@@ -7,11 +7,18 @@
 a user's own problem; a repository name and a path: one of this project's instances in ``rddl_instances/``,
 or the user's, of a repository domain).
 
-The observation is a ``Box`` over the grounded state fluents in pyRDDLGym's order (booleans as 0/1); the action
-a ``MultiDiscrete`` over the grounded boolean and integer action fluents, or a ``Box`` where every action fluent
-is real. Groups are the grounded names (``running___c1``, ``reboot___c1``). The transition graph is read from the
-grounded CPFs and reward with the instance's non-fluents evaluated (:mod:`rddl_graph`); the reward's
-components are the terms of its top-level sum, reported in ``info["reward_components"]``.
+The observation is a ``Box`` over the grounded state fluents in pyRDDLGym's order: booleans as 0/1, integers and
+reals as they are, an enumerated fluent as one 0/1 column per value of its type (one-hot; its group is those
+columns). The action is a ``MultiDiscrete`` over the grounded boolean, integer and enumerated action fluents (an
+enumerated one is one component with a value per object), a ``Box`` where every action fluent is real, and
+``Tuple((MultiDiscrete, Box))``, the discrete fluents first, where a domain has both (MarsRover): RLlib's PPO trains
+it with a composite distribution. Groups are the grounded names (``running___c1``, ``reboot___c1``). The transition
+graph is read from the grounded CPFs and reward with the instance's non-fluents evaluated (:mod:`rddl_graph`); the
+reward's components are the terms of its top-level sum, reported in ``info["reward_components"]``. Where
+pyRDDLGym's grounder cannot ground a domain that its simulator runs (PushYourLuck, Tamarisk, and the IPPC 2018
+domains that sample a ``Discrete``), the graph is read from the lifted CPFs instead, a superset that is safe for a
+mask, with the reward as one component (and a warning that says so). A ``done`` without a terminal condition
+(most IPPC MDPs end only at their horizon) has no parents.
 
 ``max-nondef-actions`` below the number of action fluents is the env's ``action_constraint``. Factored DQN's
 greedy and exploration keep to it, and the ordinary NN's joint action lists only the valid joint actions. An
@@ -396,3 +403,32 @@ def _action_space(space: spaces.Dict, kinds: dict):
         box = spaces.Box(np.array(low, np.float32).reshape(-1), np.array(high, np.float32).reshape(-1),
                          dtype=np.float32)
     return names, (box if multi is None else multi if not real else spaces.Tuple((multi, box))), starts
+
+
+def try_instance(domain: str, instance, steps: int = 200, seed: int = 0) -> dict:
+    """Runs an instance end to end as a new user would: made through the registry, both factored graphs built,
+    ``steps`` random steps with finite rewards whose components sum to the reward. Returns what was read (the
+    graph's source, ``grounded`` or ``lifted``, and its sizes); raises on the first thing that fails. The slow
+    test and ``benchmarks/studies/rddl_domains.py`` run every IPPC domain through it."""
+    env = gym.make("rllib_factored/RDDL-v0", domain=domain, instance=instance).unwrapped
+    try:
+        transition, policy = env.factored_graph("transition"), env.factored_graph("policy")
+        env.reset(seed=seed)
+        env.action_space.seed(seed)
+        for _ in range(steps):
+            obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+            components = info["reward_components"]
+            if not (np.isfinite(reward) and np.isfinite(obs).all()):
+                raise ValueError(f"RDDL {domain} instance {instance}: a non-finite reward or observation")
+            if not np.isclose(components.sum(), reward, rtol=1e-3, atol=1e-3):
+                raise ValueError(f"RDDL {domain} instance {instance}: the reward components sum to "
+                                 f"{components.sum()}, the reward is {reward}")
+            if terminated or truncated:
+                env.reset()
+        mask = transition.mask()
+        return {"graph": "grounded" if env._grounded is not None else "lifted", "observations": transition.n_obs,
+                "actions": len(env.action_names), "rewards": transition.n_rewards,
+                "density": float(mask.sum() / mask.size),
+                "policy_parents": sum(len(p) for p in policy.parents.values())}
+    finally:
+        env.close()

@@ -183,7 +183,9 @@ LARGEST = [(d, "10") for d in ("SysAdmin_MDP_ippc2011", "AcademicAdvising_MDP_ip
 RDDL = {"rddl-dqn": {(d, i, False) for d, i in INSTANCES}, "rddl-dqn-ordinary": {(d, i, True) for d, i in INSTANCES},
         "rddl-dqn-game-of-life": {("GameOfLife_MDP_ippc2011", "1", False)},
         "rddl-dqn-game-of-life-ordinary": {("GameOfLife_MDP_ippc2011", "1", True)},
-        "rddl-dqn-large": {(d, i, False) for d, i in LARGEST}}
+        "rddl-dqn-large": {(d, i, False) for d, i in LARGEST},
+        "rddl-dqn-wildfire": {("Wildfire_MDP_ippc2014", "1", False)},
+        "rddl-dqn-wildfire-ordinary": {("Wildfire_MDP_ippc2014", "1", True)}}
 #: Beyond the paper, Table 9's PPO values but the batch sizes (5,000 and 500), on PowerGen and Traffic
 RDDL_PPO = {"rddl-ppo": {("PowerGen_ippc2023", "1"), ("Traffic_MDP_ippc2014", "1")}}
 #: Beyond the paper, at Table 3's values: action branching (dense on the MultiDiscrete action), by size

@@ -5,6 +5,8 @@ from __future__ import annotations
 import itertools
 import math
 import re
+import sys
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -15,10 +17,15 @@ from gymnasium.utils.env_checker import check_env
 import rllib_factored  # noqa: F401  (registers the envs)
 from rllib_factored.envs import make_env
 from rllib_factored.envs.joint_action import ActionConstraint, JointActionCodec
+from rllib_factored.envs.rddl import try_instance
+from rllib_factored.graph import FactoredGraph, UnreachedActionWarning
 from rllib_factored.networks import ComponentValues
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 SYSADMIN = {"domain": "SysAdmin_MDP_ippc2011", "instance": 1}
+OWN = Path(__file__).resolve().parent / "rddl"
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks" / "studies"))
+from rddl_domains import ippc_domains  # noqa: E402  (the study's list of domains, one home)
 
 
 def rddl(**config):
@@ -205,3 +212,164 @@ def test_the_transition_model_learns_a_fluent_the_file_overwrites():
     truth = y[1000:, overwritten]
     relative = ((predicted.numpy()[:, overwritten] - truth) ** 2).mean(0) / truth.var(0)
     assert (relative < 0.05).all(), relative
+
+
+def test_a_users_own_domain_with_an_enumerated_fluent_and_actions_with_no_effect():
+    """Enumerated state fluents are one-hot groups, enumerated actions one component with a value per object; the
+    actions that reach no reward (wave, and dial where WIRED is false) get no parents, named in one warning."""
+    files = {"domain": str(OWN / "enum_lights_domain.rddl"), "instance": str(OWN / "enum_lights_instance.rddl")}
+    env = rddl(**files)
+    check_env(env)
+    assert env.state_columns == {"mode___r1": [0, 1, 2], "mode___r2": [3, 4, 5], "lit___r1": [6], "lit___r2": [7]}
+    assert env.action_names[:2] == ["dial___r1", "dial___r2"] and list(env.action_space.nvec) == [3, 3, 2, 2, 2, 2]
+    graph = env.factored_graph("transition")
+    assert graph.parents["next_mode___r1"] == ("mode___r1", "dial___r1") and graph.inputs["mode___r1"] == (0, 1, 2)
+    assert graph.parents["next_mode___r2"] == ("mode___r2",)  # WIRED(r2) is false: dial(r2) is folded away
+    assert graph.parents["done"] == ()  # no terminal condition: done is a learned constant
+    with pytest.warns(UnreachedActionWarning, match="3 action group.*'dial___r2', 'wave___r1', 'wave___r2'$"):
+        policy = rddl(**files).factored_graph("policy")
+    assert policy.parents["dial___r1"] == ("mode___r1",)
+    assert policy.parents["dial___r2"] == policy.parents["wave___r1"] == policy.parents["wave___r2"] == ()
+    obs, _ = env.reset(seed=0)
+    np.testing.assert_array_equal(obs[:6], [0, 1, 0, 1, 0, 0])  # init-state mode(r1) = @low; r2 at its default
+    obs, *_ = env.step(np.array([2, 2, 1, 0, 1, 0]))  # dial both to @high, flip r1's light
+    np.testing.assert_array_equal(obs, [0, 0, 1, 1, 0, 0, 1, 0])  # r1 high, r2 unwired (still off), r1 lit
+    _, reward, _, _, info = env.step(env.noop_action)
+    assert reward == 2.0 and list(info["reward_components"]) == [1.0, 0.0, 1.0, 0.0]  # mode(r1) == @high, lit(r1)
+
+
+@pytest.mark.parametrize("domain", ["SysAdmin_MDP_ippc2011", "Wildfire_MDP_ippc2014", "AcademicAdvising_MDP_ippc2014",
+                                    "CrossingTraffic_MDP_ippc2014", "MarsRover_ippc2023"])
+def test_the_graph_read_from_the_lifted_cpfs_holds_every_edge_of_the_grounded_one(domain):
+    """What a domain pyRDDLGym cannot ground gets: checked here on domains it can, edge by edge."""
+    env = rddl(domain=domain, instance=1)
+    grounded, lifted = env.factored_graph("transition"), env._graph_from_lifted_file()
+    for name in grounded.observation:
+        output = grounded.next(name)
+        assert set(grounded.parents[output]) <= set(lifted.parents[output]), output
+    assert set().union(*(grounded.parents[r] for r in grounded.rewards)) <= set(lifted.parents["reward0"])
+    assert set(grounded.parents["done"]) <= set(lifted.parents["done"])
+
+
+@pytest.mark.parametrize("domain, message", [("Tamarisk_MDP_ippc2014", "Free parameter <?s>"),
+                                             ("PushYourLuck_ippc2018", "Random sampling of type <Discrete>")])
+def test_a_domain_the_grounder_cannot_ground_gets_its_graph_from_the_lifted_file(domain, message):
+    env = rddl(domain=domain, instance=1)
+    with pytest.warns(RuntimeWarning, match=re.escape(f"pyRDDLGym's grounder cannot ground it ({message}")):
+        graph = env.factored_graph("transition")
+    assert graph.rewards == ("reward0",) and graph.mask().sum() < graph.mask().size
+    env.reset(seed=0)
+    for _ in range(20):
+        _, reward, _, _, info = env.step(env.action_space.sample())
+        assert list(info["reward_components"]) == [np.float32(reward)]
+    if domain == "PushYourLuck_ippc2018":  # a value is seen once a die that shows it is rolled
+        assert {"die-value-seen___1", "roll___d1"} <= set(graph.parents["next_die-value-seen___1"])
+        assert "cash-out" in graph.parents["reward0"]
+
+
+def test_done_reads_the_terminal_condition_where_the_domain_has_one():
+    assert rddl(**SYSADMIN).factored_graph("transition").parents["done"] == ()  # ends only at the horizon
+    car = rddl(domain="MountainCar_ippc2023", instance=1).factored_graph("transition")
+    assert "pos" in car.parents["done"] or any(p.startswith("pos") for p in car.parents["done"])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("domain", ippc_domains())
+def test_every_ippc_mdp_domain_runs_end_to_end_at_instance_1(domain):
+    """Made, both graphs, 200 random steps with finite rewards summing their components, and check_env."""
+    found = try_instance(domain, 1)
+    assert found["observations"] >= 1 and 0 < found["density"] <= 1
+    check_env(rddl(domain=domain, instance=1), skip_render_check=True)
+
+
+def test_a_mixed_action_is_one_tuple_and_the_factored_policy_has_a_head_of_each_kind():
+    """MarsRover's harvest (bool) and power (real) fluents: Tuple((MultiDiscrete, Box)), RLlib's composite
+    distribution over a categorical head per discrete component and a Gaussian per real one, each head reading
+    only its parents."""
+    from gymnasium import spaces
+    from ray.rllib.core.columns import Columns
+
+    from rllib_factored import with_factored_model
+    from ray.rllib.algorithms.ppo import PPOConfig
+
+    env_config = {"domain": "MarsRover_ippc2023", "instance": "1"}
+    env = rddl(**env_config)
+    assert isinstance(env.action_space, spaces.Tuple)
+    assert env.action_names == ["harvest___d1", "harvest___d2", "power-x___d1", "power-x___d2", "power-y___d1",
+                                "power-y___d2"]
+    # the file's policy graph is dense here (every action reaches the harvest reward); a sparse one shows the masks
+    own = env.factored_graph("policy")
+    parents = {"harvest___d1": ["mineral-harvested___m1"], "harvest___d2": ["pos-x___d2"],
+               "power-x___d1": ["vel-x___d1", "pos-x___d1"], "power-x___d2": ["vel-x___d2"],
+               "power-y___d1": ["vel-y___d1", "pos-y___d1"], "power-y___d2": ["pos-y___d2"]}
+    graph = FactoredGraph(own.inputs, own.outputs, parents)
+    config = with_factored_model(PPOConfig().environment("rllib_factored/RDDL-v0", env_config=env_config),
+                                 fcnet_hiddens=[16], graph=graph)
+    spec = config.rl_module_spec
+    spec.observation_space, spec.action_space, spec.model_config = env.observation_space, env.action_space, \
+        config.model_config
+    module = spec.build()
+    obs = torch.as_tensor(np.stack([env.observation_space.sample().clip(-5, 5) for _ in range(4)]))
+    inputs = module.forward_exploration({Columns.OBS: obs})[Columns.ACTION_DIST_INPUTS]
+    assert inputs.shape == (4, 2 * 2 + 2 * 4)  # two logits per harvest, then the 4 means and 4 log-stds
+    dist = module.get_exploration_action_dist_cls().from_logits(inputs)
+    sample = dist.sample()
+    assert env.action_space.contains((sample[0][0].numpy(), sample[1][0].numpy().astype(np.float32).clip(-.1, .1)))
+    assert dist.logp(sample).shape == (4,) and torch.isfinite(dist.entropy()).all()
+    jacobian = torch.autograd.functional.jacobian(module.pi, obs[:1])[0, :, 0]  # (12 inputs to the dist, 9 obs)
+    heads = {"harvest___d1": [0, 1], "harvest___d2": [2, 3], **{name: [4 + k, 8 + k] for k, name in
+                                                                  enumerate(env.action_names[2:])}}
+    for name, rows in heads.items():
+        reads = {int(j) for j in torch.nonzero(jacobian[rows])[:, 1]}
+        assert reads == set().union(*(graph.inputs[p] for p in parents[name])), name
+
+
+@pytest.mark.slow
+def test_factored_ppo_trains_on_a_mixed_action(ray_session):
+    """RLlib 2.60's PPO on MarsRover's Tuple action: sampled, executed, and learned from (the weights move, the
+    losses are finite); no wrapper, no flattening."""
+    from ray.rllib.algorithms.ppo import PPOConfig
+
+    from rllib_factored import with_factored_model
+
+    config = (PPOConfig().environment("rllib_factored/RDDL-v0",
+                                      env_config={"domain": "MarsRover_ippc2023", "instance": "1"})
+              .env_runners(num_env_runners=0).training(train_batch_size=200, minibatch_size=100, num_epochs=2)
+              .debugging(seed=0))
+    algo = with_factored_model(config, fcnet_hiddens=[16]).build_algo()
+    try:
+        before = {k: v.copy() for k, v in algo.get_module().get_state().items()}
+        for _ in range(2):
+            result = algo.train()
+        learner = result["learners"]["default_policy"]
+        assert np.isfinite(learner["policy_loss"]) and np.isfinite(learner["entropy"])
+        after = algo.get_module().get_state()
+        assert any(not np.allclose(before[k], after[k]) for k in before)
+        assert result["env_runners"]["num_env_steps_sampled_lifetime"] >= 400
+    finally:
+        algo.stop()
+
+
+def test_factored_dqn_on_wildfire_gives_an_action_that_reaches_no_reward_a_constant_q():
+    """Wildfire-1's cut-out on its TARGET cells, which the CPF masks out: no parents in the policy graph, so their
+    Q values are the same in every state (the run trains: `rllib benchmark rddl-dqn-wildfire`)."""
+    from ray.rllib.core.columns import Columns
+
+    from rllib_factored import with_factored_model
+    from rllib_factored.fast_dqn import FastDQNConfig
+
+    env_config = {"domain": "Wildfire_MDP_ippc2014", "instance": "1"}
+    env = make_env("rllib_factored/RDDL-v0", env_config)
+    config = with_factored_model(FastDQNConfig().environment("rllib_factored/RDDL-v0", env_config=env_config)
+                                 .training(dueling=False), fcnet_hiddens=[16])
+    spec = config.rl_module_spec
+    spec.observation_space, spec.action_space, spec.model_config = env.observation_space, env.action_space, \
+        config.model_config
+    module = spec.build()
+    names = env.unwrapped.action_names
+    lost = [names.index(n) for n in ("cut-out___x2__y2", "cut-out___x2__y3", "cut-out___x3__y1")]
+    obs = torch.as_tensor(np.stack([env.observation_space.sample() for _ in range(64)]))
+    q = module.action_values.by_component(module.compute_q_values({Columns.OBS: obs})["qf_preds"])
+    assert torch.allclose(q[:, lost], q[:1, lost].expand(64, -1, -1))
+    kept = [k for k in range(len(names)) if k not in lost]
+    assert not torch.allclose(q[:, kept], q[:1, kept].expand(64, -1, -1))

@@ -1,0 +1,112 @@
+"""Every instance of every IPPC MDP domain through ``rllib_factored/RDDL-v0``, as a new user would try them.
+
+    python benchmarks/studies/rddl_domains.py run [--domains ...] [--out benchmarks/results/rddl-domains.csv] [--resume]
+    python benchmarks/studies/rddl_domains.py report [--csv benchmarks/results/rddl-domains.csv]
+
+``run`` takes each MDP domain of rddlrepository's IPPC 2011, 2014, 2018 and 2023 folders, and each of its instances,
+through :func:`rllib_factored.envs.rddl.try_instance` (made through the registry, the transition and policy graphs
+built, 200 random steps with finite rewards whose components sum to the reward): one CSV row per instance, its
+outcome (``ok`` or the error's type and message) and what was read (the graph's source: the grounded CPFs, or the
+lifted ones where pyRDDLGym's grounder cannot ground the domain). ``--resume`` skips the instances the CSV has.
+``report`` prints "N of M run end to end", per domain, and each failure's cause.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import time
+import warnings
+from pathlib import Path
+
+FIELDS = ["domain", "instance", "outcome", "graph", "observations", "actions", "rewards", "density",
+          "policy_parents", "seconds"]
+DEFAULT_CSV = Path(__file__).resolve().parents[1] / "results" / "rddl-domains.csv"
+YEARS = ("ippc2011", "ippc2014", "ippc2018", "ippc2023")
+
+
+def ippc_domains() -> list[str]:
+    """The IPPC MDP domains of rddlrepository (31 in rddlrepository 2.2), POMDPs left out."""
+    from rddlrepository.core.manager import RDDLRepoManager
+
+    return [p for p in RDDLRepoManager(rebuild=False).list_problems()
+            if any(year in p for year in YEARS) and "POMDP" not in p]
+
+
+def instances(domain: str) -> list[str]:
+    from rddlrepository.core.manager import RDDLRepoManager
+
+    return RDDLRepoManager(rebuild=False).get_problem(domain).list_instances()
+
+
+def run_one(domain: str, instance: str) -> dict:
+    import rllib_factored  # noqa: F401  (registers the envs)
+    from rllib_factored.envs.rddl import try_instance
+
+    start = time.perf_counter()
+    row = {"domain": domain, "instance": instance}
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            found = try_instance(domain, instance)
+        row.update(outcome="ok", **{**found, "density": round(found["density"], 4)})
+    except Exception as e:  # the study records every failure's cause; it stops on none
+        row["outcome"] = f"{type(e).__name__}: {str(e).splitlines()[0][:200]}"
+    row["seconds"] = round(time.perf_counter() - start, 2)
+    return row
+
+
+def main_run(args) -> None:
+    done = set()
+    if args.resume and args.out.is_file():
+        with args.out.open() as f:
+            done = {(r["domain"], r["instance"]) for r in csv.DictReader(f)}
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    new = not (args.resume and args.out.is_file())
+    with args.out.open("w" if new else "a", newline="") as f:
+        writer = csv.DictWriter(f, FIELDS)
+        if new:
+            writer.writeheader()
+        for domain in args.domains or ippc_domains():
+            for instance in instances(domain):
+                if (domain, instance) in done:
+                    continue
+                row = run_one(domain, instance)
+                writer.writerow(row)
+                f.flush()
+                print(f"{domain:32s} {instance:>3s}  {row['outcome'][:100]}  ({row['seconds']} s)", flush=True)
+
+
+def main_report(args) -> None:
+    import pandas as pd
+
+    rows = pd.read_csv(args.csv, dtype={"instance": str})
+    ok = rows.outcome == "ok"
+    at_one = rows[rows.instance == "1"]
+    print(f"{int(ok.sum())} of {len(rows)} instances run end to end ({rows.domain.nunique()} domains); at instance 1: "
+          f"{int((at_one.outcome == 'ok').sum())} of {len(at_one)}")
+    print("| domain | instances run | graph read from | observations x actions (instance 1) |")
+    print("|---|---|---|---|")
+    for domain, group in rows.groupby("domain", sort=False):
+        one = group[group.instance == "1"].iloc[0] if (group.instance == "1").any() else group.iloc[0]
+        sizes = f"{int(one.observations)} x {int(one.actions)}" if one.outcome == "ok" else "—"
+        print(f"| {domain} | {int((group.outcome == 'ok').sum())} of {len(group)} | "
+              f"{'/'.join(sorted(set(group.graph.dropna())))} | {sizes} |")
+    for r in rows[~ok].itertuples():
+        print(f"failed: {r.domain} instance {r.instance}: {r.outcome}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+    run = commands.add_parser("run")
+    run.add_argument("--domains", nargs="+", help="rddlrepository names (default: every IPPC MDP domain)")
+    run.add_argument("--out", type=Path, default=DEFAULT_CSV)
+    run.add_argument("--resume", action="store_true", help="skip the instances the CSV already has")
+    commands.add_parser("report").add_argument("--csv", type=Path, default=DEFAULT_CSV)
+    args = parser.parse_args()
+    {"run": main_run, "report": main_report}[args.command](args)
+
+
+if __name__ == "__main__":
+    main()
