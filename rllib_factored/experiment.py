@@ -21,7 +21,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-import yaml
 
 from rllib_factored import registry, schema, trial
 from rllib_factored.classic_keys import check_values, translate, translate_stop, without_aliases
@@ -187,32 +186,13 @@ def load_file(path, overrides: Mapping | None = None, stop: Mapping | None = Non
     """Reads a tuned-example YAML file; ``overrides`` (``--config``) is merged over every experiment's config,
     ``num_samples`` and ``checkpoint_freq`` (given: not None) over its own."""
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"Tuned-example file {str(path)!r} does not exist")
-    try:
-        data = yaml.load(path.read_text(), Loader=UniqueKeyLoader)
-    except yaml.YAMLError as e:
-        raise ValueError(f"{path}: not valid YAML: {' '.join(str(e).split())}") from None
+    data = schema.load_yaml(path, "Tuned-example file")
     if not isinstance(data, dict) or not data:
         raise ValueError(f"{path}: expected {{experiment_name: {{run: ..., env: ..., config: ...}}}}")
     return [from_spec(name, spec, overrides=overrides, stop=stop, num_samples=num_samples,
                       storage_path=storage_path, checkpoint_freq=checkpoint_freq,
                       where=f"{path}: experiment {name!r}", base_dir=path.parent)
             for name, spec in data.items()]
-
-
-class UniqueKeyLoader(yaml.SafeLoader):
-    """``yaml.safe_load``'s loader, but a key given twice in one mapping is an error, not the last one winning."""
-
-    def construct_mapping(self, node, deep=False):
-        seen = set()
-        for key_node, _ in node.value:
-            key = self.construct_object(key_node, deep=deep)
-            if key in seen:
-                raise yaml.constructor.ConstructorError(
-                    None, None, f"key {key!r} is given twice in one mapping", key_node.start_mark)
-            seen.add(key)
-        return super().construct_mapping(node, deep=deep)
 
 
 def from_spec(name: str, spec: Mapping, overrides: Mapping | None = None, stop: Mapping | None = None,

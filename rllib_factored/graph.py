@@ -63,13 +63,12 @@ class FactoredGraph:
             groups = getattr(self, side)
             if not isinstance(groups, Mapping) or not groups:
                 raise ValueError(f"FactoredGraph {side!r} must be a non-empty mapping of group name to indices")
-            object.__setattr__(self, side, {str(k): _indices(side, k, v) for k, v in groups.items()})
+            object.__setattr__(self, side, {k: _indices(side, k, v) for k, v in _as_strings(side, groups).items()})
             _check_partition(side, getattr(self, side))
         if not isinstance(self.parents, Mapping):
             raise ValueError("FactoredGraph 'parents' must map each output group to a list of input groups")
         parents = {}
-        for out, ins in self.parents.items():
-            out = str(out)  # group names are strings, whatever YAML made of them (a group named 1)
+        for out, ins in _as_strings("parents", self.parents).items():
             if out not in self.outputs:
                 raise ValueError(f"FactoredGraph 'parents' names unknown output group {out!r}; "
                                  f"output groups are {list(self.outputs)}")
@@ -96,7 +95,7 @@ class FactoredGraph:
             raise ValueError("FactoredGraph 'sharing' must map a class name to a list of output groups")
         owner: dict[str, str] = {}
         out = {}
-        for name, groups in sharing.items():
+        for name, groups in _as_strings("sharing", sharing).items():
             if isinstance(groups, str) or not isinstance(groups, Sequence) or not groups:
                 raise ValueError(f"FactoredGraph sharing class {name!r} must be a non-empty list of output groups")
             for g in map(str, groups):
@@ -104,8 +103,8 @@ class FactoredGraph:
                     raise ValueError(f"FactoredGraph sharing class {name!r} names unknown output group {g!r}")
                 if g in owner:
                     raise ValueError(f"FactoredGraph output group {g!r} is in sharing classes {owner[g]!r} and {name!r}")
-                owner[g] = str(name)
-            out[str(name)] = tuple(str(g) for g in groups)
+                owner[g] = name
+            out[name] = tuple(str(g) for g in groups)
         return out
 
     # ------------------------------------------------------------------ construction
@@ -272,17 +271,12 @@ class FactoredGraph:
 
     @classmethod
     def load(cls, path) -> "FactoredGraph":
-        """Reads a graph file that :meth:`save` wrote (or any YAML/JSON of the plain form), with ``yaml.safe_load``;
-        a missing or malformed file is a ValueError naming it."""
-        import yaml
+        """Reads a graph file that :meth:`save` wrote (or any YAML/JSON of the plain form), as ``yaml.safe_load``
+        does but refusing a key given twice; a missing, oversized or malformed file is a ValueError naming it."""
+        from rllib_factored.schema import load_yaml
 
         path = Path(path)
-        if not path.is_file():
-            raise ValueError(f"graph file {str(path)!r} does not exist")
-        try:
-            data = yaml.safe_load(path.read_text())
-        except yaml.YAMLError as e:
-            raise ValueError(f"graph file {str(path)!r} is not valid YAML: {' '.join(str(e).split())}") from None
+        data = load_yaml(path, "graph file")
         try:
             return cls.from_dict(data)
         except ValueError as e:
@@ -413,6 +407,20 @@ def _indices(side: str, name, value) -> tuple[int, ...]:
     return tuple(out)
 
 
+def _as_strings(side: str, groups: Mapping) -> dict:
+    """Group names are strings, whatever YAML made of them (a group named 1 is "1"); two names that are one
+    string (1 and "1") are an error naming both, not one group silently merged into the other."""
+    out, given = {}, {}
+    for name, value in groups.items():
+        if not isinstance(name, (str, int)) or isinstance(name, bool):
+            raise ValueError(f"FactoredGraph {side} group name {name!r} must be a string")
+        if str(name) in out:
+            raise ValueError(f"FactoredGraph {side} groups {given[str(name)]!r} and {name!r} are one name as strings "
+                             f"(group names are strings): rename one")
+        out[str(name)], given[str(name)] = value, name
+    return out
+
+
 def _check_partition(side: str, groups: Mapping[str, tuple[int, ...]]) -> None:
     owner: dict[int, str] = {}
     for name, idx in groups.items():
@@ -423,10 +431,15 @@ def _check_partition(side: str, groups: Mapping[str, tuple[int, ...]]) -> None:
                 raise ValueError(f"FactoredGraph {side} groups {owner[j]!r} and {name!r} overlap at index {j}"
                                  if owner[j] != name else f"FactoredGraph {side} group {name!r} repeats index {j}")
             owner[j] = name
-    missing = sorted(set(range(max(owner) + 1)) - set(owner))
-    if missing:
-        raise ValueError(f"FactoredGraph {side} indices {missing} are in no group "
-                         f"(the groups must cover 0..{max(owner)} exactly once)")
+    top = max(owner)
+    if top + 1 != len(owner):  # the gaps from the sorted indices, not a set over the range (a typo of 3e9: 9 GB)
+        held = sorted(owner)
+        gaps = [(a + 1, b) for a, b in zip([-1, *held], held) if b > a + 1]
+        shown = [j for lo, hi in gaps for j in range(lo, min(hi, lo + 6))][:6]
+        count = sum(hi - lo for lo, hi in gaps)
+        listed = f"{shown}" if count == len(shown) else f"{shown[:-1] + ['...']} ({count:,} of them)".replace("'", "")
+        raise ValueError(f"FactoredGraph {side} indices {listed} are in no group "
+                         f"(the groups must cover 0..{top} exactly once)")
 
 
 def index_span(idx: Sequence[int]) -> str:

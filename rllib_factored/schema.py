@@ -14,6 +14,8 @@ import difflib
 import json
 from typing import Any, Callable, Iterable, Mapping
 
+import yaml
+
 
 def key(default: Any = None, check: Callable[[str, Any], Any] | None = None, doc: str = "",
         factory: Callable[[], Any] | None = None) -> Any:
@@ -200,11 +202,20 @@ def text(name: str, value):
 
 
 def json_object(name: str, text: str | None) -> dict:
-    """A command-line flag's JSON object (``--config '{...}'``); not given: ``{}``."""
+    """A command-line flag's JSON object (``--config '{...}'``); not given: ``{}``. A key given twice in one object
+    is an error, as in a YAML file, not the last one winning."""
     if text is None:
         return {}
+
+    def unique(pairs):
+        keys = [k for k, _ in pairs]
+        twice = sorted({k for k in keys if keys.count(k) > 1})
+        if twice:
+            raise ValueError(f"{name}: key {twice[0]!r} is given twice in one object")
+        return dict(pairs)
+
     try:
-        value = json.loads(text)
+        value = json.loads(text, object_pairs_hook=unique)
     except json.JSONDecodeError as e:
         raise ValueError(f"{name} is not valid JSON ({e.msg} at character {e.pos}): {text!r}") from None
     if not isinstance(value, dict):
@@ -217,3 +228,48 @@ def available_memory() -> int:
     import psutil
 
     return int(psutil.virtual_memory().available)
+
+
+#: The largest YAML file read (a tuned example, a graph file): PyYAML takes about 60 times a file's size in memory
+#: and minutes for tens of MB, and the largest file this project writes (a graph of SysAdmin-10) is 40 KB.
+MAX_YAML_BYTES = 16 * 2 ** 20
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """``yaml.safe_load``'s loader, but a key given twice in one mapping is an error, not the last one winning.
+    A merge key (``<<: *base``) still merges, and the mapping's own keys override what it merges."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            key = self.construct_object(key_node, deep=deep)
+            try:
+                twice = key in seen
+            except TypeError:  # an unhashable key (a list): SafeLoader's own error below names it
+                continue
+            if twice:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"key {key!r} is given twice in one mapping", key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+def load_yaml(path, what: str):
+    """A YAML file's data, read as ``yaml.safe_load`` reads it but refusing duplicate keys; ``what`` names the
+    file in every error (a missing file, one over :data:`MAX_YAML_BYTES`, invalid YAML)."""
+    from pathlib import Path
+
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{what} {str(path)!r} does not exist")
+    size = path.stat().st_size
+    if size > MAX_YAML_BYTES:
+        raise ValueError(f"{what} {str(path)!r} is {size / 2 ** 20:.0f} MB: reading it would take about "
+                         f"{60 * size / 2 ** 30:.1f} GB and minutes; the most this reads is "
+                         f"{MAX_YAML_BYTES // 2 ** 20} MB")
+    try:
+        return yaml.load(path.read_text(), Loader=_UniqueKeyLoader)
+    except yaml.YAMLError as e:
+        raise ValueError(f"{what} {str(path)!r} is not valid YAML: {' '.join(str(e).split())}") from None

@@ -141,11 +141,19 @@ def test_bad_input_names_the_key(config, spec, message):
         from_spec("bad", {"run": "PPO", "env": "rllib_factored/BitFlip-v0", "config": config, **spec})
 
 
+def test_yaml_merge_keys_merge_and_the_mappings_own_keys_override_them(tmp_path):
+    (tmp_path / "merge.yaml").write_text(
+        "base: &base\n  run: PPO\n  env: rllib_factored/BitFlip-v0\n  config: &config {lr: 0.1, gamma: 0.9}\n"
+        "other:\n  <<: *base\n  config:\n    <<: *config\n    lr: 0.2\n")
+    base, other = load_file(tmp_path / "merge.yaml")
+    assert (base.config.lr, base.config.gamma) == (0.1, 0.9) and (other.config.lr, other.config.gamma) == (0.2, 0.9)
+
+
 def test_bad_files(tmp_path):
     with pytest.raises(ValueError, match="does not exist"):
         load_file(tmp_path / "missing.yaml")
     (tmp_path / "broken.yaml").write_text("a: [1, 2\n")
-    with pytest.raises(ValueError, match="broken.yaml: not valid YAML"):
+    with pytest.raises(ValueError, match="broken.yaml. is not valid YAML"):
         load_file(tmp_path / "broken.yaml")
     (tmp_path / "norun.yaml").write_text("exp:\n  env: CartPole-v1\n")
     with pytest.raises(ValueError, match="norun.yaml: experiment 'exp': 'run' is missing"):

@@ -169,6 +169,10 @@ CLI_CASES = [
     ("a key given twice in a YAML file", "exp:\n  run: PPO\n  env: rllib_factored/BitFlip-v0\n  config:\n"
                                          "    lr: 0.1\n    lr: 0.2\n", "key 'lr' is given twice in one mapping"),
     ("an env that is not an id", "exp:\n  run: PPO\n  env: 5\n", "'env' must be an env id (a string), got 5"),
+    ("a list as a key in a YAML file", "exp:\n  run: PPO\n  env: rllib_factored/BitFlip-v0\n  config:\n"
+                                       "    ? [1, 2]\n    : 3\n", "found unhashable key"),
+    ("--config JSON with a key given twice", BITS + ["--config", '{"lr": 0.1, "lr": 0.2}'],
+     "--config: key 'lr' is given twice in one object"),
     ("a graph file that does not exist", "exp:\n  run: PPO\n  env: rllib_factored/BitFlip-v0\n  config:\n"
                                          "    rl_module: factored\n    model_config: {graph: mine.yaml}\n",
      "model_config 'graph' names the graph file 'mine.yaml', which does not exist"),
@@ -230,6 +234,14 @@ def _graph_with_numeric_names():
     from rllib_factored import FactoredGraph
 
     return FactoredGraph.from_dict(yaml.safe_load("{inputs: {1: [0], 2: [1]}, outputs: {3: [0]}, parents: {3: [1]}}"))
+
+
+def _graph_of(text: str):
+    import yaml
+
+    from rllib_factored import FactoredGraph
+
+    return lambda: FactoredGraph.from_dict(yaml.safe_load(text))
 
 
 def _hidden(sizes):
@@ -308,6 +320,14 @@ PYTHON_CASES = [
     ("a 0-D input", _zero_d_input, "expects inputs of size 2 in the last dim, got ()"),
     ("FactoredGraph.from_matrix with a name given twice", _from_matrix_duplicates,
      "input names ['a'] are given more than once"),
+    ("graph group names that differ only in type (1 and \"1\")",
+     _graph_of('{inputs: {1: [0], "1": [1]}, outputs: {o: [0]}, parents: {o: [1]}}'),
+     "FactoredGraph inputs groups 1 and '1' are one name as strings (group names are strings): rename one"),
+    ("a graph group name that is neither a string nor an int", _graph_of("{inputs: {1.5: [0]}, outputs: {o: [0]}, parents: {o: []}}"),
+     "FactoredGraph inputs group name 1.5 must be a string"),
+    ("a graph index typo of 3,000,000,000 (refused before any set over the range: not 9 GB)",
+     _graph_of("{inputs: {a: [0], b: [3000000000]}, outputs: {o: [0]}, parents: {o: [a]}}"),
+     "FactoredGraph inputs indices [1, 2, 3, 4, 5, ...] (2,999,999,999 of them) are in no group"),
 ]
 
 
@@ -385,3 +405,15 @@ def test_docs_refusals_is_rendered_from_this_table():
 
 if __name__ == "__main__":
     sys.stdout.write(render())
+
+
+def test_a_yaml_file_too_large_to_be_a_config_is_refused_before_it_is_parsed(tmp_path, capsys):
+    from rllib_factored.cli import main
+    from rllib_factored.schema import MAX_YAML_BYTES
+
+    big = tmp_path / "big.yaml"
+    big.write_text("exp:\n  run: PPO\n  env: rllib_factored/BitFlip-v0\n  config:\n" + "    # padding\n" *
+                   (MAX_YAML_BYTES // 14 + 1))
+    code = main(["train", "-f", str(big), "--storage-path", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert code == 2 and "big.yaml' is 16 MB: reading it would take about" in err and "the most this reads" in err, err
