@@ -231,13 +231,18 @@ def translate_stop(stop: Mapping, where: str, run: str = "PPO") -> dict:
         new = STOP_RENAMED.get(key, key)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ValueError(f"{where}: stop {key!r} must be a number, got {value!r}")
-        if not _reported(run, new):
-            known = sorted(STOP_KEYS | set(STOP_RENAMED))
-            hint = difflib.get_close_matches(new, sorted(_reported_keys(run)), n=1)
-            raise ValueError(f"{where}: unknown stop key {key!r}: no {run} result has it"
-                             + (f"; did you mean {hint[0]!r}?" if hint else f"; use one of {known}"))
+        check_result_key(run, new, f"{where}: unknown stop key {key!r}", sorted(STOP_KEYS | set(STOP_RENAMED)))
         out[new] = value
     return out
+
+
+def check_result_key(run: str, key: str, what: str, known: list[str] | None = None) -> None:
+    """A key the trials must report (a stop key, a scheduler's metric) that no result of ``run`` can have is an
+    error before launch, ``what`` naming it, not a run that trains forever or dies in Tune."""
+    if not _reported(run, key):
+        hint = difflib.get_close_matches(key, sorted(_reported_keys(run)), n=1)
+        raise ValueError(f"{what}: no {run} result has it"
+                         + (f"; did you mean {hint[0]!r}?" if hint else f"; use one of {known}" if known else ""))
 
 
 def _reported_keys(run: str) -> set[str]:
@@ -277,9 +282,17 @@ def _set_module(config, module, model_config, where):
         except ValueError as e:
             raise ValueError(f"{where}: {e}") from None
         return
+    graph_keys = sorted(GRAPH_KEYS & set(model_config or {}))
+    if module is None and graph_keys:  # RLlib's own module would train, and never read the graph
+        raise ValueError(f"{where}: model_config {graph_keys[0]!r} is the factored model's, and RLlib's own module "
+                         f"(no 'rl_module') takes no graph: add rl_module: factored")
     if module is not None:
         config.rl_module(rl_module_spec=RLModuleSpec(module_class=registry.load(module, where)))
     config.rl_module(model_config=dict(model_config or {}))
+
+
+#: The model_config keys that give or check a graph: only the factored model reads them.
+GRAPH_KEYS = frozenset({"graph", "value_graph", "discover", "graph_check", "graph_check_interval"})
 
 
 def _epsilon_schedule(exploration: Mapping, where: str):

@@ -484,13 +484,23 @@ def policy_graph(transition: TransitionGraph, unreached: str = "none") -> Factor
         raise ValueError(f"policy_graph: unreached must be 'none' or 'all', got {unreached!r}")
     if not isinstance(transition, TransitionGraph):
         raise ValueError(f"policy_graph needs a TransitionGraph, got {type(transition).__name__}")
-    parents, lost = {}, []
-    for a in transition.action:
-        seen = set().union(*(transition.ancestors(r) for r in transition.rewards_reached(a)))
-        if not seen:
-            lost.append(a)
-            seen = set(transition.observation) if unreached == "all" else set()
-        parents[a] = [g for g in transition.observation if g in seen]
+    # TransitionGraph.rewards_reached for every action at once, by reward: a reward is reached by the actions that
+    # read it or move one of its ancestors (RecSim-3: 9,000 actions, 90 rewards, 2,411 observation groups)
+    actions = set(transition.action)
+    movers = {g: {p for p in transition.parents[transition.next(g)] if p in actions} for g in transition.observation}
+    ancestors = {r: transition.ancestors(r) for r in transition.rewards}
+    reaches: dict[str, list[str]] = {a: [] for a in transition.action}
+    for r in transition.rewards:
+        for a in {p for p in transition.parents[r] if p in actions}.union(*(movers[g] for g in ancestors[r])):
+            reaches[a].append(r)
+    seen: dict[tuple, list[str]] = {}  # the observation groups seen, once per set of rewards reached
+    for rewards in map(tuple, reaches.values()):
+        if rewards not in seen:
+            union = set().union(*(ancestors[r] for r in rewards))
+            seen[rewards] = [g for g in transition.observation if g in union]
+    lost = [a for a in transition.action if not seen[tuple(reaches[a])]]
+    parents = {a: seen[tuple(reaches[a])] or (list(transition.observation) if unreached == "all" else [])
+               for a in transition.action}
     if lost:
         what = "sees every observation group" if unreached == "all" else "gets no parents (a learned constant)"
         shown = ", ".join(map(repr, lost[:6])) + (f" and {len(lost) - 6} more" if len(lost) > 6 else "")

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from rllib_factored import schema, upstream
 from rllib_factored.graph_source import is_discover
+from rllib_factored.classic_keys import check_result_key
 from rllib_factored.experiment import Experiment
 
 SCHEDULERS = ("asha", "median", "pbt")
@@ -35,6 +36,7 @@ NETWORK_KEYS = ("graph", "value_graph", "dense", "mode", "fcnet_hiddens", "criti
 def metric_of(experiment: Experiment, metric: str | None) -> str:
     """``--metric`` as given, else the return the experiment reports (a flat key Tune finds in every result)."""
     if metric:
+        check_result_key(experiment.run, metric, f"--metric {metric!r}")
         return metric
     return upstream.checkpoint_score_key(upstream.EVAL_EPISODE_RETURN if experiment.evaluation_interval
                                          else upstream.EPISODE_RETURN)

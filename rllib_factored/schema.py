@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import json
+import math
 from typing import Any, Callable, Iterable, Mapping
 
 import yaml
@@ -96,8 +97,9 @@ def sampled_domain(value, where: str):
             raise ValueError(f"{where}: {{choice: [...]}} needs a non-empty list of values, got {args!r}")
         return tune.choice(args)
     if (not isinstance(args, list) or len(args) != 2
-            or not all(isinstance(a, (int, float)) and not isinstance(a, bool) for a in args) or args[0] >= args[1]):
-        raise ValueError(f"{where}: {{{kind}: [low, high]}} needs two numbers, low below high, got {args!r}")
+            or not all(isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a) for a in args)
+            or args[0] >= args[1]):
+        raise ValueError(f"{where}: {{{kind}: [low, high]}} needs two finite numbers, low below high, got {args!r}")
     if kind == "loguniform" and args[0] <= 0:
         raise ValueError(f"{where}: {{loguniform: [low, high]}} needs low > 0, got {args!r}")
     if kind == "randint" and not all(isinstance(a, int) for a in args):
@@ -154,8 +156,8 @@ def non_negative_int(name: str, value):
 
 
 def positive_number(name: str, value):
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
-        raise ValueError(f"{name} must be a number > 0, got {value!r}")
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value < math.inf:
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
     return float(value)
 
 

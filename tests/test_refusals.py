@@ -64,7 +64,17 @@ CLI_CASES = [
      + config({"lr": {"loguniform": [1e-5, 1e-3]}, "seed": {"grid_search": [0, 1]}}),
      "--search-alg optuna takes no grid_search (Tune's optuna samples every trial's values): search a list with"),
     ("a sampled range whose ends are the wrong way round", DQN + config({"lr": {"loguniform": [1e-3, 1e-5]}}),
-     "config 'lr': {loguniform: [low, high]} needs two numbers, low below high, got [0.001, 1e-05]"),
+     "config 'lr': {loguniform: [low, high]} needs two finite numbers, low below high, got [0.001, 1e-05]"),
+    ("a sampled bound that is infinite", "exp:\n  run: PPO\n  env: rllib_factored/BitFlip-v0\n  config:\n"
+                                         "    lr: {loguniform: [1.0e-5, .inf]}\n",
+     "config 'lr': {loguniform: [low, high]} needs two finite numbers, low below high, got [1e-05, inf]"),
+    ("a sampled bound that is NaN", BITS + ["--config", '{"gamma": {"uniform": [NaN, 0.99]}}'],
+     "config 'gamma': {uniform: [low, high]} needs two finite numbers, low below high, got [nan, 0.99]"),
+    ("an infinite learning rate", "exp:\n  run: PPO\n  env: rllib_factored/BitFlip-v0\n  config:\n    lr: .inf\n",
+     "config 'lr' must be a finite number > 0, got inf"),
+    ("--scheduler with a metric no result has", BITS + ["--scheduler", "asha", "--stop-timesteps", "1000",
+                                                        "--metric", "env_runners/episode_return_meen"],
+     "--metric 'env_runners/episode_return_meen': no PPO result has it; did you mean 'env_runners/episode_return_mean'?"),
     ("a sampled range reaching a value the key refuses",
      DQN + config({"rl_module": "factored", "gamma": {"uniform": [0.5, 1.5]}}), "grid branch gamma=1.5: "),
     ("a sampled search inside model_config", DQN + config({"rl_module": "factored", "model_config":
@@ -110,7 +120,7 @@ CLI_CASES = [
                                                                    "model_config": {"critic": "none"}}),
      "'critic: none' but PPO's 'use_critic' is true"),
     ("a learning rate refused in one grid branch", BITS + config({"lr": {"grid_search": [0.001, -1.0]}}),
-     "grid branch lr=-1.0: config 'lr' must be a number > 0, got -1.0"),
+     "grid branch lr=-1.0: config 'lr' must be a finite number > 0, got -1.0"),
     ("a discount refused in one grid branch", BITS + config({"gamma": {"grid_search": [0.99, 1.5]}}),
      "grid branch gamma=1.5: config 'gamma' must be a number in [0, 1], got 1.5"),
     ("epochs refused in one grid branch", BITS + config({"num_epochs": {"grid_search": [1, -3]}}),
@@ -171,6 +181,12 @@ CLI_CASES = [
     ("an env that is not an id", "exp:\n  run: PPO\n  env: 5\n", "'env' must be an env id (a string), got 5"),
     ("a list as a key in a YAML file", "exp:\n  run: PPO\n  env: rllib_factored/BitFlip-v0\n  config:\n"
                                        "    ? [1, 2]\n    : 3\n", "found unhashable key"),
+    ("graph: discover on RLlib's own module (no rl_module: factored)",
+     BITS + config({"model_config": {"graph": "discover"}}),
+     "model_config 'graph' is the factored model's, and RLlib's own module (no 'rl_module') takes no graph: add "
+     "rl_module: factored"),
+    ("graph_check_interval on RLlib's own module", DQN + config({"model_config": {"graph_check_interval": 2}}),
+     "model_config 'graph_check_interval' is the factored model's"),
     ("--config JSON with a key given twice", BITS + ["--config", '{"lr": 0.1, "lr": 0.2}'],
      "--config: key 'lr' is given twice in one object"),
     ("a graph file that does not exist", "exp:\n  run: PPO\n  env: rllib_factored/BitFlip-v0\n  config:\n"
