@@ -71,6 +71,20 @@ def transition_groups(groups, transitions: Transitions) -> TransitionGraph:
     return graph.dense()
 
 
+def derived_kind(graph: FactoredGraph, groups: TransitionGraph) -> str:
+    """``"policy"`` or ``"value"``: what a graph that is not a transition graph is over ``groups``'s observation
+    (the action groups, or the reward components); any other graph is an error naming both sides. ``rllib graph
+    check`` asks it before it collects a transition, the check again against what was discovered."""
+    kinds = {"policy": list(groups.action), "value": list(groups.rewards)}
+    kind = next((k for k, outs in kinds.items() if sorted(graph.outputs) == sorted(outs)), None)
+    if list(graph.inputs) != list(groups.observation) or kind is None:
+        raise ValueError(f"check: a graph that is not a transition graph must be a policy graph (the observation "
+                         f"groups {list(groups.observation)} -> the action groups {kinds['policy']}) or a value "
+                         f"graph (-> the reward components {kinds['value']}); got {list(graph.inputs)} -> "
+                         f"{list(graph.outputs)}")
+    return kind
+
+
 # ------------------------------------------------------------------------------------------------- the fit
 @dataclass(frozen=True)
 class Discovery:
@@ -119,13 +133,7 @@ class Discovery:
         """A policy graph (observation -> action groups) or value graph (-> reward components) against the one
         derived from the discovered transition graph; each edge's ``via`` names the reward components behind it."""
         found = self.graph
-        kinds = {"policy": list(found.action), "value": list(found.rewards)}
-        kind = next((k for k, outs in kinds.items() if sorted(graph.outputs) == sorted(outs)), None)
-        if list(graph.inputs) != list(found.observation) or kind is None:
-            raise ValueError(f"check: a graph that is not a transition graph must be a policy graph (the observation "
-                             f"groups {list(found.observation)} -> the action groups {kinds['policy']}) or a value "
-                             f"graph (-> the reward components {kinds['value']}); got {list(graph.inputs)} -> "
-                             f"{list(graph.outputs)}")
+        kind = derived_kind(graph, found)
         derived = (policy_graph if kind == "policy" else value_graph)(found)
         ancestors = {r: found.ancestors(r) for r in found.rewards}
         reached = {a: found.rewards_reached(a) for a in found.action} if kind == "policy" else {}

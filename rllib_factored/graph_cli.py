@@ -104,6 +104,8 @@ def main(args) -> int:
             raise ValueError("rllib graph check needs --env (to collect and fit) or --scores (a saved discovery)")
         if not isinstance(graph, TransitionGraph) and own is None:
             own = groups_from(graph, probe, args.kind, f"graph file {str(args.graph)!r}")
+        elif not isinstance(graph, TransitionGraph):  # before a single transition, as the check would after the fit
+            discovery.derived_kind(graph, own)
     if isinstance(graph, TransitionGraph):
         graph.check_sizes(probe.inputs.shape[1], probe.targets.shape[1], f"{args.env}'s transitions")
     check_memory(args.steps, probe)

@@ -381,15 +381,17 @@ def test_rllib_graph_refuses_before_collecting(what, given, message, capsys):
     assert len(err.strip().splitlines()) == 1 and "collecting" not in out, (out, err)
 
 
-def test_rllib_graph_check_refuses_a_graph_of_other_sizes_before_collecting(tmp_path, capsys):
+@pytest.mark.parametrize("kind, message", [("transition", "rllib_factored/BitFlip-v0's transitions"),
+                                           ("policy", "a graph that is not a transition graph must be a policy graph")])
+def test_rllib_graph_check_refuses_a_graph_of_other_sizes_before_collecting(kind, message, tmp_path, capsys):
     from rllib_factored.cli import main
     from rllib_factored.envs.access import env_graph
 
-    env_graph("rllib_factored/BitFlip-v0", {"n_bits": 3}, "transition").save(tmp_path / "three.yaml")
+    env_graph("rllib_factored/BitFlip-v0", {"n_bits": 3}, kind).save(tmp_path / "three.yaml")
     code = main(["graph", "check", "--env", "rllib_factored/BitFlip-v0", "--env-config", '{"n_bits": 4}',
-                 "--graph", str(tmp_path / "three.yaml"), "--steps", "100"])
+                 "--graph", str(tmp_path / "three.yaml"), "--steps", "100", *(["--kind", kind] * (kind == "policy"))])
     out, err = capsys.readouterr()
-    assert code == 2 and "rllib_factored/BitFlip-v0's transitions" in err and "collecting" not in out, (out, err)
+    assert code == 2 and message in err and "collecting" not in out, (out, err)
 
 
 @pytest.mark.parametrize("what, call, message", PYTHON_CASES, ids=[c[0] for c in PYTHON_CASES])
