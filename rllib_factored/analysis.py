@@ -97,7 +97,11 @@ def load_results(paths: Iterable) -> pd.DataFrame:
         path = Path(path).expanduser()
         if not path.is_file():
             raise ValueError(f"Results file {str(path)!r} does not exist")
-        frame = pd.read_csv(path, dtype={"env_config": str, "mode": str, "critic": str, "variant": str})
+        try:
+            frame = pd.read_csv(path, dtype={"env_config": str, "mode": str, "critic": str, "variant": str})
+        except (OSError, EOFError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as e:
+            raise ValueError(f"Results file {str(path)!r} cannot be read as a results table ({type(e).__name__}: "
+                             f"{str(e).splitlines()[0] if str(e) else 'empty'})") from None
         missing = sorted(set(RESULT_COLUMNS) - set(frame.columns))
         if missing:
             raise ValueError(f"{path}: not a results table (no columns {missing})")

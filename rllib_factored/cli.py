@@ -39,6 +39,7 @@ from pathlib import Path
 from rllib_factored import compare, evaluate, export, graph_cli, schedulers, upstream
 from rllib_factored.benchmark import EXPERIMENTS, PRESETS, SUITES, experiments as benchmark_experiments
 from rllib_factored.experiment import Experiment, from_spec, load_file
+from rllib_factored.outputs import check_name, safe_name
 from rllib_factored.runner import check_outputs, check_resumable, mlflow_uri, run, wandb_project
 from rllib_factored.schema import json_object, non_negative_int, positive_int
 
@@ -185,7 +186,9 @@ def _experiments(args, evaluation: dict) -> list[Experiment]:
                          storage_path=args.storage_path, checkpoint_freq=args.checkpoint_freq)
     if not (args.run and args.env):
         raise ValueError("give -f FILE.yaml, or --run ALGORITHM and --env ID")
-    name = args.experiment_name or f"{args.run}_{args.env.replace('/', '_')}"
+    if args.experiment_name is not None:
+        check_name(args.experiment_name, "--experiment-name")
+    name = args.experiment_name or safe_name(f"{args.run}_{args.env}")
     config = _with_evaluation(config, evaluation, {args.run})
     return [from_spec(name, {"run": args.run, "env": args.env, "config": config}, stop=stop,
                       num_samples=args.num_samples, storage_path=args.storage_path,

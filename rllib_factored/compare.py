@@ -33,11 +33,14 @@ from rllib_factored.plots import plot_learning_curves
 def load(path: Path) -> pd.DataFrame:
     """The tidy table of one result: a Tune experiment folder or a saved ``.csv.gz``."""
     path = Path(path).expanduser()
-    return load_results([path]) if path.name.endswith(".csv.gz") else load_experiments([path])
+    if path.is_file() and not path.name.endswith((".csv.gz", ".csv")):
+        raise ValueError(f"{str(path)!r} is a file, and rllib compare reads a Tune experiment folder or a results "
+                         f"table (.csv.gz or .csv) that --save wrote")
+    return load_results([path]) if path.name.endswith((".csv.gz", ".csv")) else load_experiments([path])
 
 
 def name_of(path: Path) -> str:
-    return Path(path).name.removesuffix(".csv.gz")
+    return Path(path).name.removesuffix(".gz").removesuffix(".csv")
 
 
 def report(df: pd.DataFrame, name: str) -> str:

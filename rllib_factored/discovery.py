@@ -194,7 +194,7 @@ class Discovery:
                                  f"not {sorted(fields)}")
             return cls(**{**data, "graph": FactoredGraph.from_dict(data["graph"]),
                           "edges": pd.DataFrame(data["edges"])})
-        except (OSError, ValueError) as e:
+        except (OSError, EOFError, ValueError) as e:  # EOFError: a gzip cut short
             raise ValueError(f"discovery file {str(path)!r} cannot be read: {e}") from None
 
     def __str__(self) -> str:

@@ -26,6 +26,7 @@ import functools
 import itertools
 import json
 import pickle
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -78,7 +79,17 @@ def find_checkpoint(path) -> Path:
         folders = sorted(p for p in path.glob("checkpoint_*") if p.is_dir())
         whole = resumable.whole_checkpoints(path)
         if whole:
-            return Path(whole[-1][1])
+            chosen = Path(whole[-1][1])
+            newer = [p for p in folders if p.name > chosen.name]
+            if newer:  # the newest is cut short: say which was skipped and why, not only which one plays
+                try:
+                    resumable.check_whole(newer[-1])
+                    why = "it has no manifest"
+                except ValueError as e:
+                    why = str(e)
+                warnings.warn(f"skipped {newer[-1].name}, the newest checkpoint ({why}); using {chosen.name}, the "
+                              f"newest whole one", SkippedCheckpointWarning, stacklevel=2)
+            return chosen
         if any((p / resumable.MANIFEST).is_file() for p in folders):
             resumable.check_whole(folders[-1])  # none is whole: the newest one's missing file, named
         found = [p for p in folders if _kind(p) is not None]
@@ -90,6 +101,10 @@ def find_checkpoint(path) -> Path:
         raise ValueError(f"{str(path)!r} is not a checkpoint rllib train wrote (no rllib_checkpoint.json, "
                          f"algorithm_state.pkl or factored_mcts.pt, nor a checkpoint_* folder in it)")
     return path
+
+
+class SkippedCheckpointWarning(UserWarning):
+    """A trial folder's newest checkpoint was cut short, and an older whole one is used instead."""
 
 
 def best_checkpoint(trial_folder) -> tuple[Path, str]:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import socket
 import tempfile
 from pathlib import Path
@@ -50,12 +51,23 @@ def check_file(path, what: str) -> Path:
     return path
 
 
+#: What a folder name may not hold: Tune's own rule for its trial folders (a path separator, and what Windows, rsync
+#: and URIs reserve: ``:`` breaks ``s3://`` paths and some filesystems).
+UNSAFE = re.compile(r'[/()<>:"\\|?*\0]')
+
+
+def safe_name(name: str) -> str:
+    """``name`` with each character :data:`UNSAFE` forbids replaced by ``_``, as Tune names trial folders."""
+    return UNSAFE.sub("_", name)
+
+
 def check_name(name: str, what: str) -> str:
-    """``name`` as one folder's name inside the storage path: not empty, no path separator, not ``.`` or ``..``."""
-    if not isinstance(name, str) or not name.strip() or name in (".", "..") or "/" in name or \
-            (os.sep != "/" and os.sep in name) or "\0" in name:
-        raise ValueError(f"{what} {name!r} must be one folder's name (no '/', not '.' or '..'): it names the folder "
-                         f"the run writes inside --storage-path")
+    """``name`` as one folder's name inside the storage path: not empty, not ``.`` or ``..``, nothing
+    :data:`UNSAFE` forbids."""
+    if not isinstance(name, str) or not name.strip() or name in (".", "..") or UNSAFE.search(name) or \
+            (os.sep != "/" and os.sep in name):
+        raise ValueError(f"{what} {name!r} must be one folder's name (not empty, no '/', ':' or any of "
+                         f"( ) < > \" \\ | ? *, not '.' or '..'): it names the folder the run writes inside --storage-path")
     return name
 
 

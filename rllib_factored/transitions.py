@@ -11,6 +11,7 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Callable, Mapping
 
+import gymnasium as gym
 import numpy as np
 
 from rllib_factored.envs.access import make_env_as_rllib
@@ -82,7 +83,12 @@ class Transitions:
         (``info["executed_action"]``, as the RDDL env reports under max-nondef-actions) as what ran."""
         if int(n) < 1:
             raise ValueError(f"Transitions.collect needs n >= 1 transitions, got {n!r}")
+        name = env if isinstance(env, str) else getattr(env, "__name__", repr(env))
         env = make_env_as_rllib(env, env_config)
+        if not isinstance(env.observation_space, gym.spaces.Box):
+            env.close()
+            raise ValueError(f"{name}: transitions are logged over a Box observation, and its space is "
+                             f"{env.observation_space} (gymnasium.wrappers.FlattenObservation makes it one)")
         codec = getattr(env, "codec", None)
         rows = {f.name: [] for f in dataclasses.fields(cls)}
         try:
@@ -95,7 +101,7 @@ class Transitions:
                 if isinstance(info, Mapping) and "executed_action" in info:  # the env repaired it (a constraint)
                     action = codec.encode(info["executed_action"]) if codec else info["executed_action"]
                 for name, value in (("obs", obs), ("next_obs", next_obs), ("done", float(terminated)),
-                                    ("action", codec.decode(action) if codec else np.ravel(action)),
+                                    ("action", codec.decode(action) if codec else flat_action(action)),
                                     ("rewards", cls.reward_components(reward, info))):
                     rows[name].append(np.asarray(value, dtype=np.float32).ravel() if name != "done" else value)
                 obs = env.reset()[0] if terminated or truncated else next_obs
@@ -121,3 +127,11 @@ class Transitions:
             if missing:
                 raise ValueError(f"{path}: not a Transitions file (no {missing})")
             return cls(**{f.name: data[f.name] for f in dataclasses.fields(cls)})
+
+
+def flat_action(action) -> np.ndarray:
+    """An action as one row of floats: a composite ``Tuple((MultiDiscrete, Box))`` one as its parts side by side,
+    in the order of the env's action groups."""
+    if isinstance(action, tuple):
+        return np.concatenate([np.ravel(np.asarray(part, np.float32)) for part in action])
+    return np.ravel(action)

@@ -22,3 +22,23 @@ class Lights(gym.Env):
 
 if "Lights-v0" not in gym.registry:
     gym.register("Lights-v0", entry_point="lights_env:Lights", max_episode_steps=50)
+
+
+class DictLights(Lights):
+    """The same lights, observed as a Dict: not a Box, which the graph tools log transitions over."""
+
+    def __init__(self):
+        super().__init__()
+        self.observation_space = gym.spaces.Dict({"lights": gym.spaces.Box(0, 1, (2,), np.float32)})
+
+    def reset(self, seed=None, options=None):
+        obs, info = super().reset(seed=seed)
+        return {"lights": obs}, info
+
+    def step(self, action):
+        obs, *rest = super().step(action)
+        return {"lights": obs}, *rest
+
+
+if "DictLights-v0" not in gym.registry:
+    gym.register("DictLights-v0", entry_point="lights_env:DictLights", max_episode_steps=50)

@@ -11,7 +11,7 @@ from ray.rllib.algorithms.ppo import PPOConfig
 
 from rllib_factored import resumable, with_factored_model
 from rllib_factored.cli import main
-from rllib_factored.evaluate import evaluate, find_checkpoint, transitions
+from rllib_factored.evaluate import SkippedCheckpointWarning, evaluate, find_checkpoint, transitions
 from rllib_factored.factored_mcts import FactoredMCTS
 from rllib_factored.fast_dqn import FastDQNConfig
 
@@ -137,7 +137,9 @@ def test_the_command_prints_returns_and_refuses_what_is_not_a_checkpoint(ray_ses
         shutil.copytree(checkpoint, trial / f"checkpoint_{i:06d}")
         resumable.write_manifest(trial / f"checkpoint_{i:06d}", {"training_iteration": i + 1})
     (trial / "checkpoint_000001" / "algorithm_state.pkl").write_bytes(b"cut")
-    assert find_checkpoint(trial) == trial / "checkpoint_000000"
+    with pytest.warns(SkippedCheckpointWarning, match=r"skipped checkpoint_000001, the newest checkpoint \(.*"
+                                                      r"algorithm_state.pkl has 3 bytes of .*using checkpoint_000000"):
+        assert find_checkpoint(trial) == trial / "checkpoint_000000"
     with pytest.raises(ValueError, match=r"checkpoint_000001' is not whole: algorithm_state.pkl has 3 bytes of"):
         find_checkpoint(trial / "checkpoint_000001")
     # a file cut short, without a manifest to say so (RLlib's own algo.save()), and a checkpoint without its weights

@@ -206,7 +206,10 @@ CLI_CASES = [
     ("env_config as a list", "exp:\n  run: PPO\n  env: rllib_factored/BitFlip-v0\n  config:\n    env_config: [1]\n",
      "'env_config' must be a mapping, got [1]"),
     ("an experiment name that would write outside the storage path", BITS + ["--experiment-name", "../../x"],
-     "experiment name '../../x' must be one folder's name (no '/', not '.' or '..')"),
+     "--experiment-name '../../x' must be one folder's name (not empty, no '/', ':'"),
+    ("an empty --experiment-name", BITS + ["--experiment-name", ""], "--experiment-name '' must be one folder's name"),
+    ("an --experiment-name with a colon", BITS + ["--experiment-name", "pkg:Env"],
+     "--experiment-name 'pkg:Env' must be one folder's name (not empty, no '/', ':'"),
     ("a storage path below a regular file", BITS + ["--storage-path", "/etc/hostname/results"],
      "--storage-path '/etc/hostname/results' cannot be made: '/etc/hostname' is a file"),
     ("a storage path on a file system that cannot be written", BITS + ["--storage-path", "/proc/results"],
@@ -238,6 +241,9 @@ GRAPH_CASES = [
     ("--fit-steps 0", GRAPH + ["--fit-steps", "0"], "--fit-steps must be a positive int, got 0"),
     ("more --steps than memory holds", GRAPH[:-1] + ["1000000000000"],
      "--steps 1,000,000,000,000: 1,000,000,000,000 transitions of"),
+    ("an observation space that is not a Box (a Dict)", ["graph", "discover", "--env", "lights_env:DictLights-v0",
+                                                          "--steps", "100"],
+     "lights_env:DictLights-v0: transitions are logged over a Box observation, and its space is Dict("),
     ("check --screen against a saved discovery",
      ["graph", "check", "--env", "rllib_factored/BitFlip-v0", "--scores", "found.json.gz", "--screen"],
      "--screen fits its own models on new transitions: it does not read --scores"),
@@ -435,3 +441,33 @@ def test_a_yaml_file_too_large_to_be_a_config_is_refused_before_it_is_parsed(tmp
     code = main(["train", "-f", str(big), "--storage-path", str(tmp_path)])
     err = capsys.readouterr().err
     assert code == 2 and "big.yaml' is 16 MB: reading it would take about" in err and "the most this reads" in err, err
+
+
+def test_damaged_results_and_discovery_files_are_named_in_one_line(tmp_path, capsys):
+    """rllib compare and rllib graph check --scores on files that are not what they say: random bytes, empty, cut
+    short, another kind of file; each gets one line naming the file, no traceback."""
+    import gzip
+
+    from rllib_factored.cli import main
+
+    saved = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "dqn-bitflip-local.csv.gz"
+    (tmp_path / "random.csv.gz").write_bytes(np.random.default_rng(0).bytes(2000))
+    with gzip.open(tmp_path / "empty.csv.gz", "wb"):
+        pass
+    (tmp_path / "short.csv.gz").write_bytes(saved.read_bytes()[:500])
+    (tmp_path / "notes.txt").write_text("a results folder?")
+    (tmp_path / "found.json.gz").write_bytes(gzip.compress(b'{"graph": {"inputs": ')[:30])
+    cases = [(["compare", str(tmp_path / "random.csv.gz")], "cannot be read as a results table (BadGzipFile"),
+             (["compare", str(tmp_path / "empty.csv.gz")], "cannot be read as a results table (EmptyDataError"),
+             (["compare", str(tmp_path / "short.csv.gz")], "cannot be read as a results table (EOFError"),
+             (["compare", str(tmp_path / "notes.txt")], "is a file, and rllib compare reads a Tune experiment folder"),
+             (["graph", "check", "--scores", str(tmp_path / "found.json.gz"), "--graph", str(tmp_path / "g.yaml")],
+              "found.json.gz' cannot be read")]
+    from rllib_factored.envs.access import env_graph
+
+    env_graph("rllib_factored/BitFlip-v0", {"n_bits": 2}, "transition").save(tmp_path / "g.yaml")
+    for given, message in cases:
+        code = main(given)
+        err = capsys.readouterr().err
+        assert code == 2 and message in err and str(tmp_path) in err and "Traceback" not in err, (given, err)
+        assert len(err.strip().splitlines()) == 1, err
