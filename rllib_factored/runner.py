@@ -27,7 +27,7 @@ import ray
 from ray import tune
 from ray.tune import Callback
 
-from rllib_factored import compare, upstream
+from rllib_factored import compare, schedulers, upstream
 from rllib_factored.analysis import EVAL_RETURN, RETURN, save_results, shown
 from rllib_factored.discover_in_run import GRAPH_FILE as DISCOVERED_GRAPH
 from rllib_factored.experiment import Experiment
@@ -335,6 +335,13 @@ def train(experiment: Experiment, resume: bool = False, save: Path | None = None
         print(f"{experiment.name}: {len(results)} trial(s), {len(errors)} failed; results in {path}", flush=True)
     for r in errors:
         print(f"  failed: {r.path}: {error_cause(r.error)}", file=sys.stderr)
+    if experiment.scheduler is not None and not left_out:  # ended short of the budget: the scheduler stopped it
+        key, limit = schedulers.budget(experiment)
+        for m in sorted((r.metrics or {} for r in results if r.error is None and (r.metrics or {}).get(key, limit) < limit),
+                        key=lambda m: m.get("training_iteration", 0)):
+            print(f"  stopped early by {type(experiment.scheduler).__name__}: {m.get('trial_id', '?')} at iteration "
+                  f"{m.get('training_iteration', '?')} ({int(m.get('num_env_steps_sampled_lifetime', 0)):,} env steps)",
+                  flush=True)
     restarted = restarted_trials(results)
     if restarted:
         print(f"{experiment.name}: {len(restarted)} trial(s) failed and were restarted from their last checkpoint: "

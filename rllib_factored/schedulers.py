@@ -50,16 +50,16 @@ def scheduler(name: str, experiment: Experiment, metric: str | None = None, mode
         raise ValueError(f"--scheduler {name!r}: the schedulers are {list(SCHEDULERS)}")
     if mode not in ("max", "min"):
         raise ValueError(f"--mode {mode!r}: max or min")
-    time_attr, budget = _time(experiment)
+    time_attr, limit = budget(experiment)
     metric = metric_of(experiment, metric)
     if name == "asha":
-        return ASHAScheduler(time_attr=time_attr, metric=metric, mode=mode, max_t=budget,
-                             grace_period=max(budget // 10, 1))
+        return ASHAScheduler(time_attr=time_attr, metric=metric, mode=mode, max_t=limit,
+                             grace_period=max(limit // 10, 1))
     if name == "median":
-        return MedianStoppingRule(time_attr=time_attr, metric=metric, mode=mode, grace_period=max(budget // 10, 1),
+        return MedianStoppingRule(time_attr=time_attr, metric=metric, mode=mode, grace_period=max(limit // 10, 1),
                                   min_samples_required=2)
     return PopulationBasedTraining(time_attr=time_attr, metric=metric, mode=mode,
-                                   perturbation_interval=max(budget // 5, 1),
+                                   perturbation_interval=max(limit // 5, 1),
                                    hyperparam_mutations=mutations(experiment))
 
 
@@ -91,7 +91,8 @@ def search_alg(name: str, experiment: Experiment, metric: str | None = None, mod
     return HyperOptSearch(metric=metric_of(experiment, metric), mode=mode, random_state_seed=0)
 
 
-def _time(experiment: Experiment) -> tuple[str, int]:
+def budget(experiment: Experiment) -> tuple[str, int]:
+    """The result key a scheduler schedules by, and the budget in it the trials stop at."""
     for key in ("num_env_steps_sampled_lifetime", "training_iteration"):
         if isinstance(experiment.stop.get(key), (int, float)):
             return key, int(experiment.stop[key])

@@ -337,6 +337,8 @@ def test_asha_stops_trials_early_and_the_run_reports_them(tmp_path):
             steps.append(last["num_env_steps_sampled_lifetime"])
     assert len(steps) == 4 and min(steps) < 1200 and max(steps) == 1200, steps  # some stopped at a rung
     assert "4 trial(s), 0 failed" in out.stdout and "interrupted" not in out.stderr
+    early = re.findall(r"stopped early by AsyncHyperBandScheduler: \w+ at iteration \d+ \(([\d,]+) env steps\)", out.stdout)
+    assert sorted(int(s.replace(",", "")) for s in early) == sorted(s for s in steps if s < 1200), out.stdout
 
 
 def test_pbt_copies_a_better_trials_weights_into_a_worse_one(tmp_path):

@@ -7,7 +7,8 @@
 through :func:`rllib_factored.envs.rddl.try_instance` (made through the registry, the transition and policy graphs
 built, 200 random steps with finite rewards whose components sum to the reward): one CSV row per instance, its
 outcome (``ok`` or the error's type and message) and what was read (the graph's source: the grounded CPFs, or the
-lifted ones where pyRDDLGym's grounder cannot ground the domain). ``--resume`` skips the instances the CSV has.
+lifted ones where pyRDDLGym's grounder cannot ground the domain). Each instance runs in a process of its own, held
+to 8 GB and 30 minutes. ``--resume`` skips the instances the CSV has.
 ``report`` prints "N of M run end to end", per domain, and each failure's cause.
 """
 
@@ -15,6 +16,10 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
+import resource
+import subprocess
+import sys
 import time
 import warnings
 from pathlib import Path
@@ -23,6 +28,8 @@ FIELDS = ["domain", "instance", "outcome", "graph", "observations", "actions", "
           "policy_parents", "seconds"]
 DEFAULT_CSV = Path(__file__).resolve().parents[1] / "results" / "rddl-domains.csv"
 YEARS = ("ippc2011", "ippc2014", "ippc2018", "ippc2023")
+MEMORY = 8 * 2 ** 30  # bytes of address space an instance's process may take
+SECONDS = 1800  # and seconds of wall time
 
 
 def ippc_domains() -> list[str]:
@@ -40,20 +47,43 @@ def instances(domain: str) -> list[str]:
 
 
 def run_one(domain: str, instance: str) -> dict:
+    """One instance through ``try_instance`` in a process of its own, held to :data:`MEMORY` and :data:`SECONDS`
+    (RecSim's larger instances ground into more than this machine's 24 GB): what it ran out of is its outcome."""
+    start = time.perf_counter()
+    row = {"domain": domain, "instance": instance}
+    limit = lambda: resource.setrlimit(resource.RLIMIT_AS, (MEMORY, MEMORY))  # noqa: E731
+    try:
+        done = subprocess.run([sys.executable, __file__, "one", domain, instance], capture_output=True, text=True,
+                              timeout=SECONDS, preexec_fn=limit)
+        lines = done.stdout.strip().splitlines()
+        row.update(json.loads(lines[-1]) if done.returncode == 0 and lines else
+                   {"outcome": _cause(done.stderr) or f"exit {done.returncode}"})
+    except subprocess.TimeoutExpired:
+        row["outcome"] = f"timeout: over {SECONDS} s"
+    row["seconds"] = round(time.perf_counter() - start, 2)
+    return row
+
+
+def _cause(stderr: str) -> str:
+    last = [line for line in stderr.strip().splitlines() if line and not line.startswith(" ")]
+    cause = last[-1][:200] if last else ""
+    return f"over {MEMORY // 2 ** 30} GB: {cause}" if cause.startswith("MemoryError") or "bad_alloc" in cause else cause
+
+
+def main_one(args) -> None:
+    """The child of :func:`run_one`: one instance, its row's outcome as one JSON line."""
     import rllib_factored  # noqa: F401  (registers the envs)
     from rllib_factored.envs.rddl import try_instance
 
-    start = time.perf_counter()
-    row = {"domain": domain, "instance": instance}
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            found = try_instance(domain, instance)
-        row.update(outcome="ok", **{**found, "density": round(found["density"], 4)})
+            found = try_instance(args.domain, args.instance)
+        print(json.dumps({"outcome": "ok", **found, "density": round(found["density"], 4)}))
+    except MemoryError:
+        print(json.dumps({"outcome": f"over {MEMORY // 2 ** 30} GB"}))
     except Exception as e:  # the study records every failure's cause; it stops on none
-        row["outcome"] = f"{type(e).__name__}: {str(e).splitlines()[0][:200]}"
-    row["seconds"] = round(time.perf_counter() - start, 2)
-    return row
+        print(json.dumps({"outcome": f"{type(e).__name__}: {str(e).splitlines()[0][:200] if str(e) else ''}"}))
 
 
 def main_run(args) -> None:
@@ -104,8 +134,11 @@ def main() -> None:
     run.add_argument("--out", type=Path, default=DEFAULT_CSV)
     run.add_argument("--resume", action="store_true", help="skip the instances the CSV already has")
     commands.add_parser("report").add_argument("--csv", type=Path, default=DEFAULT_CSV)
+    one = commands.add_parser("one", help="one instance, in the process run starts for it")
+    one.add_argument("domain")
+    one.add_argument("instance")
     args = parser.parse_args()
-    {"run": main_run, "report": main_report}[args.command](args)
+    {"run": main_run, "report": main_report, "one": main_one}[args.command](args)
 
 
 if __name__ == "__main__":
