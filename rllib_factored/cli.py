@@ -39,7 +39,7 @@ from pathlib import Path
 from rllib_factored import compare, evaluate, export, graph_cli, schedulers, upstream
 from rllib_factored.benchmark import EXPERIMENTS, PRESETS, SUITES, experiments as benchmark_experiments
 from rllib_factored.experiment import Experiment, from_spec, load_file
-from rllib_factored.outputs import check_name, safe_name
+from rllib_factored.outputs import check_name, check_ray_address, safe_name
 from rllib_factored.runner import check_outputs, check_resumable, mlflow_uri, run, wandb_project
 from rllib_factored.schema import json_object, non_negative_int, positive_int
 
@@ -89,6 +89,7 @@ def main(argv: list[str] | None = None) -> int:
             if args.max_concurrent_trials is not None:
                 experiment.max_concurrent_trials = positive_int("--max-concurrent-trials", args.max_concurrent_trials)
         non_negative_int("--max-failures", args.max_failures)
+        check_ray_address(args.address)
         check_outputs(experiments, args.save)
         for experiment in experiments:
             experiment.check()
@@ -112,6 +113,7 @@ def _evaluate(args) -> int:
             print(why, flush=True)
         checkpoint = evaluate.check_readable(best if args.best else args.checkpoint)
         positive_int("--episodes", args.episodes)  # before Ray starts, as the other refusals
+        check_ray_address(args.address)
         ray.init(address=args.address, include_dashboard=False, log_to_driver=False)
         try:
             episodes = evaluate.evaluate(checkpoint, episodes=args.episodes, explore=args.explore,

@@ -28,7 +28,7 @@ from rllib_factored.envs.access import env_graph
 from rllib_factored.graph import TransitionGraph, policy_graph
 from rllib_factored.graph_source import graph_of_kind, is_discover
 from rllib_factored.model_config import KIND_OF_KEY, DiscoverSettings
-from rllib_factored.transitions import Transitions
+from rllib_factored.transitions import Transitions, check_memory
 
 #: The files a discovering trial writes to its folder.
 GRAPH_FILE, SCORES_FILE = "discovered_graph.yaml", "discovery.json.gz"
@@ -65,8 +65,10 @@ def most_graph(env, env_config) -> TransitionGraph:
 
 def placeholder(model_config: Mapping, env, env_config) -> dict:
     """model_config as the driver checks it: every discovered graph at its most (:func:`most_graph`)."""
-    DiscoverSettings.read(model_config.get("discover"))
-    return with_graphs(model_config, most_graph(env, env_config))
+    settings = DiscoverSettings.read(model_config.get("discover"))
+    probe = Transitions.collect(env, 1, env_config)
+    check_memory(settings.steps, probe, "model_config 'discover' 'steps'")
+    return with_graphs(model_config, transition_groups(groups_of(env, env_config), probe))
 
 
 def discover_from(data: Transitions, env, env_config, settings: DiscoverSettings, seed: int) -> Discovery:

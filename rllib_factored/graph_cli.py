@@ -36,8 +36,8 @@ from rllib_factored.graph_screen import screen_graph
 from rllib_factored.model_config import discovery_steps, error_rate
 from rllib_factored.plots import draw_graph
 from rllib_factored.outputs import check_file
-from rllib_factored.schema import available_memory, json_object, positive_int
-from rllib_factored.transitions import Transitions
+from rllib_factored.schema import json_object, positive_int
+from rllib_factored.transitions import Transitions, check_memory
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -108,7 +108,7 @@ def main(args) -> int:
             discovery.derived_kind(graph, own)
     if isinstance(graph, TransitionGraph):
         graph.check_sizes(probe.inputs.shape[1], probe.targets.shape[1], f"{args.env}'s transitions")
-    check_memory(args.steps, probe)
+    check_memory(args.steps, probe, "--steps")
     say = lambda line: print(f"  {line}", flush=True)
     data = _collect(args, env_config, say)
     if graph is not None and args.screen:
@@ -171,18 +171,6 @@ def groups_from(graph: FactoredGraph, probe: Transitions, kind: str | None, wher
     outputs = {name: list(idx) for name, idx in graph.outputs.items()}
     observation = {name: list(idx) for name, idx in graph.inputs.items()}
     return {"observation": observation, **({"action": outputs} if kind == "policy" else {"rewards": list(outputs)})}
-
-
-def check_memory(steps: int, probe: Transitions, copies: int = 4) -> None:
-    """``--steps`` transitions, held about ``copies`` times over (the rows, their inputs and targets, the fit's
-    tensors), must fit in the memory this machine has available: a ValueError naming --steps otherwise."""
-    row = sum(getattr(probe, name).nbytes for name in ("obs", "action", "next_obs", "rewards", "done"))
-    need = steps * row * copies
-    free = available_memory()
-    if need > free:
-        raise ValueError(f"--steps {steps:,}: {steps:,} transitions of {row} bytes need about {need / 2**30:.1f} GiB "
-                         f"to collect and fit, and this machine has {free / 2**30:.1f} GiB available; ask for at most "
-                         f"{free // (row * copies):,}")
 
 
 def _collect(args, env_config, say):

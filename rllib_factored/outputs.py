@@ -134,3 +134,22 @@ def _writable(folder: Path) -> bool:
             return True
     except OSError:
         return False
+
+
+def check_ray_address(address: str | None, seconds: float = 10.0) -> None:
+    """A Ray address given as ``host:port`` (``--address``, else ``RAY_ADDRESS``; ``ray://`` too) must have
+    something listening, within ``seconds``: ``ray.init`` would retry for minutes, deaf to SIGTERM. ``auto``,
+    ``local`` and no address are Ray's own to resolve."""
+    address = address or os.environ.get("RAY_ADDRESS")
+    if not address or address in ("auto", "local"):
+        return
+    where = address.removeprefix("ray://")
+    host, _, port = where.rpartition(":")
+    if not host or not port.isdigit():
+        raise ValueError(f"--address {address!r}: expected host:port (or ray://host:port, auto)")
+    try:
+        socket.create_connection((host, int(port)), timeout=seconds).close()
+    except OSError as e:
+        raise ValueError(f"--address {address!r}: nothing listens there ({e.strerror or type(e).__name__}, "
+                         f"within {seconds:.0f} s): start a cluster (ray start --head) or give its address") from None
+

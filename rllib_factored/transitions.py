@@ -14,6 +14,7 @@ from typing import Callable, Mapping
 import gymnasium as gym
 import numpy as np
 
+from rllib_factored import schema
 from rllib_factored.envs.access import make_env_as_rllib
 
 #: Where a long collection or fit says how far it has come.
@@ -135,3 +136,16 @@ def flat_action(action) -> np.ndarray:
     if isinstance(action, tuple):
         return np.concatenate([np.ravel(np.asarray(part, np.float32)) for part in action])
     return np.ravel(action)
+
+
+def check_memory(steps: int, probe: "Transitions", what: str, copies: int = 4) -> None:
+    """``--steps`` transitions, held about ``copies`` times over (the rows, their inputs and targets, the fit's
+    tensors), must fit in the memory this machine has available: a ValueError naming ``what`` (the flag or key that
+    asked for them) otherwise, before a transition is collected."""
+    row = sum(getattr(probe, name).nbytes for name in ("obs", "action", "next_obs", "rewards", "done"))
+    need = steps * row * copies
+    free = schema.available_memory()
+    if need > free:
+        raise ValueError(f"{what} {steps:,}: {steps:,} transitions of {row} bytes need about {need / 2**30:.1f} GiB "
+                         f"to collect and fit, and this machine has {free / 2**30:.1f} GiB available; ask for at most "
+                         f"{free // (row * copies):,}")

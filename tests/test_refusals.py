@@ -54,6 +54,10 @@ CLI_CASES = [
      "or graph: discover (the trial finds it from its own first transitions)"),
     ("graph: discover with too few steps", BITS + factored(graph="discover", discover={"steps": 10}),
      "model_config 'discover' 'steps' must be at least 50"),
+    ("graph: discover with more steps than memory holds",
+     "exp:\n  run: PPO\n  env: rllib_factored/BitFlip-v0\n  config:\n    rl_module: factored\n"
+     "    model_config: {graph: discover, discover: {steps: 1000000000000}}\n",
+     "model_config 'discover' 'steps' 1,000,000,000,000: 1,000,000,000,000 transitions of"),
     ("graph: discover with a misspelled setting", BITS + factored(graph="discover", discover={"step": 500}),
      "model_config 'discover': unknown key(s) ['step']; did you mean 'steps'?"),
     ("graph: discover with a policy other than random", BITS + factored(graph="discover", discover={"policy": "ppo"}),
@@ -187,6 +191,8 @@ CLI_CASES = [
      "rl_module: factored"),
     ("graph_check_interval on RLlib's own module", DQN + config({"model_config": {"graph_check_interval": 2}}),
      "model_config 'graph_check_interval' is the factored model's"),
+    ("--address where no Ray listens (ray.init would retry for minutes)", BITS + ["--address", "127.0.0.1:1"],
+     "--address '127.0.0.1:1': nothing listens there (Connection refused, within 10 s)"),
     ("--config JSON with a key given twice", BITS + ["--config", '{"lr": 0.1, "lr": 0.2}'],
      "--config: key 'lr' is given twice in one object"),
     ("a graph file that does not exist", "exp:\n  run: PPO\n  env: rllib_factored/BitFlip-v0\n  config:\n"
