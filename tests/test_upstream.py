@@ -220,3 +220,26 @@ def test_checkpoint_scores_are_copied_flat_from_nested_and_flat_results():
     assert upstream.with_checkpoint_scores({"env_runners": {"episode_return_mean": 2.0}}, metrics)[key] == 2.0
     assert upstream.with_checkpoint_scores({upstream.EPISODE_RETURN: 3.0}, metrics)[key] == 3.0  # FactoredMCTS's
     assert key not in upstream.with_checkpoint_scores({"env_runners": {}}, metrics)
+
+
+@pytest.mark.slow
+def test_rllibs_episode_recording_writes_the_factored_modules_episodes(ray_session, tmp_path):
+    """``output_write_episodes=True`` serialises episodes with msgpack_numpy, which RLlib imports and does not
+    require (the env runner died without it): an install dependency here. Read back, the episodes are whole."""
+    import pandas as pd
+    from ray.rllib.algorithms.ppo import PPOConfig
+
+    from rllib_factored import with_factored_model
+
+    config = (PPOConfig().environment("rllib_factored/BitFlip-v0", env_config={"n_bits": 2})
+              .env_runners(num_env_runners=0, batch_mode="complete_episodes")
+              .training(train_batch_size=200, minibatch_size=100, num_epochs=1)
+              .offline_data(output=str(tmp_path), output_write_episodes=True, output_max_rows_per_file=50)
+              .debugging(seed=0))
+    algo = with_factored_model(config, fcnet_hiddens=[8]).build_algo()
+    try:
+        algo.train()
+    finally:
+        algo.stop()
+    files = list(tmp_path.rglob("*.parquet"))
+    assert files and sum(len(pd.read_parquet(f)) for f in files) >= 50
