@@ -8,7 +8,7 @@
     rllib benchmark SUITE|EXPERIMENT --preset smoke|local|long|paper [--sizes N ...] [--storage-path DIR]
                 [--address ADDR] [--resume] [--save DIR]
     rllib compare RESULTS [RESULTS ...] [--plot FILE.png] [--plots DIR] [--save DIR]   (rllib_factored.compare)
-    rllib export CHECKPOINT [--onnx policy.onnx] [--pt2 policy.pt2]                    (rllib_factored.export)
+    rllib export CHECKPOINT [--onnx policy.onnx] [--pt2 policy.pt2] [--policy ID]      (rllib_factored.export)
     rllib graph discover --env ID --steps N [--out graph.yaml] | check --env ID --graph graph.yaml --steps N
                                                                                    (rllib_factored.graph_cli)
 
@@ -50,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
         return _evaluate(args)
     if args.command == "export":
         try:
-            for path in export.export(args.checkpoint, onnx=args.onnx, pt2=args.pt2):
+            for path in export.export(args.checkpoint, onnx=args.onnx, pt2=args.pt2, policy=args.policy):
                 print(f"wrote {path}", flush=True)
         except ValueError as e:
             print(f"rllib: error: {e}", file=sys.stderr)
@@ -303,6 +303,7 @@ def _parser() -> argparse.ArgumentParser:
     ex.add_argument("checkpoint", help="a checkpoint_* folder, or a trial folder (its latest checkpoint)")
     ex.add_argument("--onnx", type=Path, help="write it here as ONNX (pip install 'rllib-factored[export]')")
     ex.add_argument("--pt2", type=Path, help="write it here as a torch.export program (torch.export.load)")
+    ex.add_argument("--policy", help="the policy to export, of a multi-agent checkpoint's (a module per policy)")
     compare.add_arguments(commands.add_parser(
         "compare", help="factored vs ordinary: final returns, sample efficiency, model loss, plots",
         description=compare.__doc__.split("\n\n")[0]))

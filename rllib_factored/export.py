@@ -1,6 +1,6 @@
 """``rllib export``: a trained factored policy as a file that runs without RLlib or this library.
 
-    rllib export CHECKPOINT [--onnx policy.onnx] [--pt2 policy.pt2]
+    rllib export CHECKPOINT [--onnx policy.onnx] [--pt2 policy.pt2] [--policy ID]
 
 It takes the checkpoint's module (the learner's weights, which ``rllib evaluate`` plays) and writes the network
 that acts, for a batch of observations of any size:
@@ -14,6 +14,7 @@ that acts, for a batch of observations of any size:
 for onnx and onnxscript, onnxruntime to run it), ``--pt2`` is torch.export's ExportedProgram (``torch.export.load``).
 The observations are the module's inputs: what the env-to-module connectors give it. ``ant.yaml``'s MeanStdFilter
 normalises them first, and its statistics are in the checkpoint's ``env_runner`` state, not in the file.
+A multi-agent checkpoint holds a module per policy: ``--policy ID`` exports one (a command per policy).
 TorchScript is not offered: torch 2.13 deprecates ``torch.jit.script`` for ``torch.export``.
 """
 
@@ -26,8 +27,9 @@ import torch
 from rllib_factored import evaluate
 from rllib_factored.outputs import check_file
 
-#: The module of a single-agent new-stack checkpoint, as the learner saved it.
-MODULE = Path("learner_group") / "learner" / "rl_module" / "default_policy"
+#: A new-stack checkpoint's modules, as the learner saved them: ``default_policy`` single-agent, else one per policy.
+MODULES = Path("learner_group") / "learner" / "rl_module"
+MODULE = MODULES / "default_policy"
 
 
 class ActingNetwork(torch.nn.Module):
@@ -47,27 +49,35 @@ class ActingNetwork(torch.nn.Module):
         return (values.greedy(q) if values is not None else q.argmax(-1)), q
 
 
-def load_module(checkpoint):
+def load_module(checkpoint, policy: str | None = None):
     """The factored module of a checkpoint ``rllib train`` wrote (a ``checkpoint_*`` or a trial folder), in eval
-    mode; a ValueError says why a checkpoint has none to export."""
+    mode: its only one, or of a multi-agent checkpoint the ``policy`` named; a ValueError says why a checkpoint has
+    none to export."""
     from ray.rllib.core.rl_module.rl_module import RLModule
 
     from rllib_factored import registry
 
     path = evaluate.check_readable(checkpoint)
-    if not (path / MODULE).is_dir():
+    policies = sorted(p.name for p in (path / MODULES).iterdir() if p.is_dir()) if (path / MODULES).is_dir() else []
+    if not policies:
         kind = "FactoredMCTS's search" if (path / "factored_mcts.pt").is_file() else "an old-stack policy"
         raise ValueError(f"checkpoint {str(path)!r} holds {kind}, not a new-stack module at {MODULE}: rllib export "
                          f"writes PPO's, DQN's and FastDQN's factored modules")
-    module = RLModule.from_checkpoint(path / MODULE)
+    if policy is None and policies != ["default_policy"]:
+        raise ValueError(f"checkpoint {str(path)!r} holds a multi-agent module, a module per policy {policies}: "
+                         f"give --policy ID to export one")
+    if policy is not None and policy not in policies:
+        raise ValueError(f"--policy {policy!r}: checkpoint {str(path)!r} holds the policies {policies}")
+    module = RLModule.from_checkpoint(path / MODULES / (policy or "default_policy"))
     if not registry.is_factored_module(type(module)):
         raise ValueError(f"checkpoint {str(path)!r} holds RLlib's own {type(module).__name__}, not a factored "
                          f"module; RLlib's modules export with torch.onnx.export(module, ...) themselves")
     return module.eval()
 
 
-def export(checkpoint, onnx: Path | None = None, pt2: Path | None = None) -> list[Path]:
-    """Writes the checkpoint's acting network to the files asked for; returns them."""
+def export(checkpoint, onnx: Path | None = None, pt2: Path | None = None, policy: str | None = None) -> list[Path]:
+    """Writes the checkpoint's acting network (of ``policy``, in a multi-agent checkpoint) to the files asked for;
+    returns them."""
     if onnx is None and pt2 is None:
         raise ValueError("rllib export needs --onnx FILE or --pt2 FILE (or both)")
     for flag, path in (("--onnx", onnx), ("--pt2", pt2)):
@@ -80,7 +90,7 @@ def export(checkpoint, onnx: Path | None = None, pt2: Path | None = None) -> lis
         except ImportError:
             raise ValueError("rllib export --onnx needs onnx and onnxscript: pip install 'rllib-factored[export]'") \
                 from None
-    network = ActingNetwork(load_module(checkpoint))
+    network = ActingNetwork(load_module(checkpoint, policy))
     obs = torch.as_tensor(network.module.observation_space.sample(), dtype=torch.float32).reshape(1, -1)
     example = obs.repeat(2, 1)  # a batch of 2: the exporter treats a size-1 dim as fixed
     batch = torch.export.Dim("batch")

@@ -69,6 +69,18 @@ def test_a_graph_per_policy_trains_checkpoints_and_restores(ray_session, tmp_pat
         restored.train()  # and it goes on training
     finally:
         restored.stop()
+    # rllib export: a policy at a time, each exported network acting as its policy did
+    from rllib_factored.export import export
+
+    with pytest.raises(ValueError, match=r"holds a multi-agent module, a module per policy \['large', 'small'\]: give "
+                                         r"--policy ID"):
+        export(checkpoint, pt2=tmp_path / "p.pt2")
+    with pytest.raises(ValueError, match=r"--policy 'medium': checkpoint .* holds the policies \['large', 'small'\]"):
+        export(checkpoint, pt2=tmp_path / "p.pt2", policy="medium")
+    for agent in SIZES:
+        (path,) = export(checkpoint, pt2=tmp_path / f"{agent}.pt2", policy=agent)
+        program = torch.export.load(str(path)).module()
+        torch.testing.assert_close(program(torch.as_tensor(obs[agent])), before[agent])
 
 
 def test_a_partial_state_is_still_refused():
