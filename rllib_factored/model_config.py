@@ -135,6 +135,8 @@ class FactoredModelConfig:
     graph_check: GraphCheckSettings | None = schema.key(None, _graph_check, "with `graph_check_interval`: "
                                                         "`{transitions: 5000, alpha: 0.01, fit_steps: 3000}`, what a "
                                                         "check fits")
+    policy: str | None = schema.key(None, schema.text, "the policy this module acts for, in a multi-agent config "
+                                    "(`with_factored_model` sets it from `graph={policy: graph}`): its errors name it")
 
     @classmethod
     def from_model_config(cls, model_config: Mapping | None, algorithm: str = "") -> "FactoredModelConfig":

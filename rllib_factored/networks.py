@@ -78,7 +78,8 @@ def action_dist_cls(space: gym.Space):
 
 def policy_network(config: FactoredModelConfig, obs_space: gym.Space, action_space: gym.Space) -> FactoredMLP:
     layout = action_layout(action_space)
-    graph = config.policy_graph().check_sizes(observation_size(obs_space), len(layout), "for the env's spaces")
+    spaces = "for the env's spaces" + (f" of policy {config.policy!r}" if config.policy else "")
+    graph = config.policy_graph().check_sizes(observation_size(obs_space), len(layout), spaces)
     return FactoredMLP(graph.expand_outputs(layout), config.fcnet_hiddens, config.mode, config.fcnet_activation)
 
 

@@ -47,6 +47,11 @@ def with_factored_model(config, **model_config):
     per_policy = per_policy_graphs(config, model_config)
     if per_policy is not None:
         return _with_module_per_policy(config, model, model_config, per_policy)
+    if config.is_multi_agent and "graph" not in model_config or isinstance(model_config.get("graph"), str) and \
+            config.is_multi_agent and not is_graph_file(model_config["graph"]):
+        raise ValueError(f"with_factored_model: the config is multi-agent (policies {sorted(config.policies)}), and a "
+                         f"multi-agent env's graph kinds are not resolved: give graph={{policy: graph}}, a graph "
+                         f"(a dict, a FactoredGraph or a graph file) per policy")
     resolved = resolve_model_config(model_config, config.env, config.env_config, model is registry.Q)
     if model is registry.Q:
         _set_factored_q_settings(config)
@@ -115,6 +120,7 @@ def _with_module_per_policy(config, model, model_config: Mapping, graphs: dict):
                 raise ValueError(f"{where} is the graph kind {value!r}: a multi-agent env's kinds are not resolved, "
                                  f"give the policy's graph (a dict, a FactoredGraph or a graph file)")
             resolved[key] = resolve_graph(value, KIND_OF_KEY[key], where).to_dict()
+        resolved["policy"] = str(policy)
         specs[policy] = RLModuleSpec(module_class=registry.load(model.module), model_config=resolved)
     if model.learner is not None:
         use_learner(config, registry.load(model.learner))

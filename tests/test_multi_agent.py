@@ -103,3 +103,14 @@ def test_a_graph_mapping_must_name_the_configs_policies():
         rllib_factored.with_factored_model(config(), graph={"small": GRAPHS["small"].to_dict()})
     with pytest.raises(ValueError, match="is the graph kind 'policy': a multi-agent env's kinds are not resolved"):
         rllib_factored.with_factored_model(config(), graph={"small": "policy", "large": "policy"})
+    # one graph kind for a multi-agent config points to the mapping; a graph of the wrong policy's sizes names it
+    with pytest.raises(ValueError, match=r"the config is multi-agent \(policies \['large', 'small'\]\).*give "
+                                         r"graph=\{policy: graph\}"):
+        rllib_factored.with_factored_model(config(), graph="policy")
+    swapped = rllib_factored.with_factored_model(config(), graph={"small": GRAPHS["large"].to_dict(),
+                                                                  "large": GRAPHS["small"].to_dict()})
+    spec = swapped.rl_module_spec.rl_module_specs["large"]
+    spec.observation_space, spec.action_space = (TwoBitFlips().observation_spaces["large"],
+                                                 TwoBitFlips().action_spaces["large"])
+    with pytest.raises(ValueError, match="has 6 inputs but for the env's spaces of policy 'large' there are 10"):
+        spec.build()
