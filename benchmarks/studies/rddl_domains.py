@@ -57,17 +57,23 @@ def run_one(domain: str, instance: str) -> dict:
                               timeout=SECONDS, preexec_fn=limit)
         lines = done.stdout.strip().splitlines()
         row.update(json.loads(lines[-1]) if done.returncode == 0 and lines else
-                   {"outcome": _cause(done.stderr) or f"exit {done.returncode}"})
+                   {"outcome": _cause(done.stderr, done.returncode)})
     except subprocess.TimeoutExpired:
         row["outcome"] = f"timeout: over {SECONDS} s"
     row["seconds"] = round(time.perf_counter() - start, 2)
     return row
 
 
-def _cause(stderr: str) -> str:
-    last = [line for line in stderr.strip().splitlines() if line and not line.startswith(" ")]
-    cause = last[-1][:200] if last else ""
-    return f"over {MEMORY // 2 ** 30} GB: {cause}" if cause.startswith("MemoryError") or "bad_alloc" in cause else cause
+def _cause(stderr: str, returncode: int) -> str:
+    """Why the child died: out of its memory (a MemoryError, or an allocation that aborts it), a fatal error, a
+    signal, or its last line."""
+    lines = [line.strip() for line in stderr.splitlines() if line.strip()]
+    if any(m in line for line in lines for m in ("MemoryError", "bad_alloc", "Cannot allocate memory")):
+        return f"over {MEMORY // 2 ** 30} GB (a MemoryError or a failed allocation)"
+    fatal = [line for line in lines if line.startswith("Fatal Python error")]
+    if fatal:
+        return fatal[0][:200]
+    return f"killed by signal {-returncode}" if returncode < 0 else (lines[-1][:200] if lines else f"exit {returncode}")
 
 
 def main_one(args) -> None:
