@@ -30,6 +30,11 @@ from rllib_factored.wiring import check_model_builds
 
 EXPERIMENT_KEYS = {"run", "env", "stop", "config", "checkpoint_freq", "checkpoint_at_end", "keep_checkpoints_num",
                    "num_samples", "storage_path"}
+#: The driver's memory per trial: a Tune ``Trial`` holding a PPO config, 12.7 KB, measured by
+#: ``python benchmarks/timings/tune_trial_memory.py`` (more once it has results: this is the least).
+TRIAL_BYTES = 13 * 1024
+
+
 @dataclass
 class Experiment:
     """One named experiment of a tuned-example file, translated."""
@@ -133,12 +138,22 @@ class Experiment:
         env; returns the number of trials checked. A mistake is a ValueError naming the experiment and the grid
         branch, not a trial failure."""
         where = f"experiment {self.name!r}"
+        need, free = self.n_trials * TRIAL_BYTES, schema.available_memory()
+        if need > free / 2:  # Tune keeps every trial, and snapshots them all every 10 s
+            raise ValueError(f"{where}: {self.n_trials:,} trials (num_samples {self.num_samples:,} times the grid's "
+                             f"points) need about {need / 2 ** 30:.1f} GiB of Tune's trial state on the driver "
+                             f"({TRIAL_BYTES // 1024} KB each), and this machine has {free / 2 ** 30:.1f} GiB "
+                             f"available: run at most {int(free / 2 / TRIAL_BYTES):,}")
         spaces: dict[str, tuple] = {}
         try:
             trials = self.trials()
         except ValueError as e:
             raise ValueError(f"{where}: {e}") from None
+        checked = set()
         for branch, config in trials:
+            if branch in checked:  # num_samples copies of one branch: checked once
+                continue
+            checked.add(branch)
             try:
                 if not hasattr(config, "enable_rl_module_and_learner"):  # a dict config: its trainer checks it
                     self.trainable.check_config(config)

@@ -193,6 +193,9 @@ CLI_CASES = [
      "model_config 'graph_check_interval' is the factored model's"),
     ("--address where no Ray listens (ray.init would retry for minutes)", BITS + ["--address", "127.0.0.1:1"],
      "--address '127.0.0.1:1': nothing listens there (Connection refused, within 10 s)"),
+    ("--num-samples in the hundreds of millions", BITS + ["--num-samples", "100000000"],
+     "100,000,000 trials (num_samples 100,000,000 times the grid's points) need about 1239.8 GiB of Tune's trial "
+     "state on the driver"),
     ("--config JSON with a key given twice", BITS + ["--config", '{"lr": 0.1, "lr": 0.2}'],
      "--config: key 'lr' is given twice in one object"),
     ("a graph file that does not exist", "exp:\n  run: PPO\n  env: rllib_factored/BitFlip-v0\n  config:\n"
