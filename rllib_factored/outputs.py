@@ -13,6 +13,7 @@ import json
 import os
 import re
 import socket
+import sys
 import tempfile
 from pathlib import Path
 
@@ -102,8 +103,12 @@ class RunLock:
 
     def __exit__(self, *exc):
         if self._held:
-            self.path.unlink(missing_ok=True)
             self._held = False
+            try:
+                self.path.unlink(missing_ok=True)
+            except OSError as e:  # the storage went read-only mid-run: the run's own error is the one to show
+                print(f"rllib: warning: {self.what}: could not remove the lock {str(self.path)!r} ({e.strerror}); "
+                      f"the next run takes it over once this process is gone", file=sys.stderr)
 
 
 def _holder(path: Path) -> dict | None:

@@ -328,9 +328,10 @@ def train(experiment: Experiment, resume: bool = False, save: Path | None = None
         upstream.rewrite_progress_csv(r.path)
     left_out = unfinished(results, interruption, experiment.scheduler is not None)
     errors = [r for r in results if r.error and (r.metrics or {}).get("trial_id", "") not in left_out]
-    if left_out:
+    if left_out:  # without a signal, Tune stopped them itself (its storage unwritable, say): not an interruption
+        how = "interrupted" if interruption is not None and interruption.poll() else "stopped by Tune (no signal came)"
         print(f"{experiment.name}: {len(results)} trial(s): {len(results) - len(left_out) - len(errors)} finished, "
-              f"{len(errors)} failed, {len(left_out)} interrupted; results in {path}", flush=True)
+              f"{len(errors)} failed, {len(left_out)} {how}; results in {path}", flush=True)
     else:
         print(f"{experiment.name}: {len(results)} trial(s), {len(errors)} failed; results in {path}", flush=True)
     for r in errors:

@@ -272,3 +272,18 @@ def test_the_command_tells_a_sigint_tune_handled_from_a_stop_without_one():
         finally:
             signal.signal(signal.SIGINT, previous)
         assert heard.poll() == signal.SIGINT and heard.exit_status() == 130
+
+
+def test_a_lock_that_cannot_be_removed_is_a_warning_not_a_traceback(tmp_path, monkeypatch, capsys):
+    """Storage gone read-only mid-run: releasing the run's lock fails, and the command's own error stays the one
+    shown (a PermissionError at the lock's release used to end it in a traceback)."""
+    from rllib_factored.outputs import LOCK, RunLock
+
+    with RunLock(tmp_path / "run", "experiment 'x'"):
+        def refuse(self, missing_ok=False):
+            raise PermissionError(13, "Read-only file system")
+
+        monkeypatch.setattr(Path, "unlink", refuse)
+    monkeypatch.undo()
+    assert "experiment 'x': could not remove the lock" in capsys.readouterr().err
+    assert (tmp_path / "run" / LOCK).is_file()  # left, and a later run takes it over: its pid is this live one's
