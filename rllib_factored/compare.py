@@ -27,6 +27,7 @@ import pandas as pd
 
 from rllib_factored.analysis import (final_returns, learning_curves, load_experiments, load_results,
                                      sample_efficiency, save_results, stopped_at)
+from rllib_factored import seed_stats
 from rllib_factored.plots import plot_learning_curves
 
 
@@ -59,6 +60,7 @@ def report(df: pd.DataFrame, name: str) -> str:
         if {"factored", "ordinary"} <= set(by):
             f, o = by["factored"], by["ordinary"]
             lines.append(f"  {_group(f)}: factored {_mean(f, '.2f', '.2f')} vs ordinary {_mean(o, '.2f', '.2f')}")
+    lines += seed_statistics(df)
     curves = learning_curves(df)
     efficiency = sample_efficiency(curves)
     if len(efficiency):
@@ -81,6 +83,32 @@ def report(df: pd.DataFrame, name: str) -> str:
         lines += [f"  {_group(r):<32} {r['variant']:<9} {_mean(r, '.4g', '.2g')}"
                   for _, r in final_returns(df, "model_loss").iterrows()]
     return "\n".join(lines)
+
+
+def seed_statistics(df: pd.DataFrame) -> list[str]:
+    """The report's lines of :mod:`rllib_factored.seed_stats` over the trials' final returns: each variant's IQM and
+    its 95% stratified-bootstrap interval over seeds, and per task (an env config and setting) the probability that
+    a factored run beats a run of each other variant, then averaged over the tasks that have both."""
+    last = df.sort_values("env_steps").groupby("trial").tail(1)
+    last = last.assign(setting=last["setting"] if "setting" in last else "-")
+    lines = ["seed statistics (interquartile mean [95% stratified-bootstrap interval] over seeds; P(factored > "
+             "other) over pairs of runs):"]
+    improvement: dict[str, list[float]] = {}
+    for key, task in last.groupby(["env_config", "setting", "mode", "critic"], sort=True):
+        runs = {v: g["episode_return"].to_numpy(float) for v, g in task.groupby("variant")}
+        head = {"env_config": key[0], "setting": key[1]}
+        for variant, scores in runs.items():
+            point, low, high = seed_stats.iqm_interval([scores])
+            lines.append(f"  {_group(head):<32} {variant:<9} IQM {point:9.3f} [{low:.3f}, {high:.3f}]  "
+                         f"({_seeds({'count': len(scores)})})")
+        for other in sorted(set(runs) - {"factored"}) if "factored" in runs else []:
+            p = seed_stats.probability_of_improvement([runs["factored"]], [runs[other]])
+            improvement.setdefault(other, []).append(p)
+            lines.append(f"  {_group(head)}: P(factored > {other}) = {p:.2f}")
+    for other, ps in improvement.items():
+        if len(ps) > 1:
+            lines.append(f"  across {len(ps)} tasks: P(factored > {other}) = {sum(ps) / len(ps):.2f}")
+    return lines if len(lines) > 1 else []
 
 
 def _group(row) -> str:

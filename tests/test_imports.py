@@ -22,7 +22,7 @@ LAYERS = [
     ("algorithms", {"rl_modules", "catalog_models", "learners", "fast_dqn", "factored_mcts", "discovery",
                     "graph_screen", "discover_in_run", "graph_check_in_run"}),
     ("driver", {"trial", "schedulers", "wiring", "classic_keys", "experiment", "benchmark"}),
-    ("results", {"analysis", "plots", "compare", "evaluate", "export", "reference"}),
+    ("results", {"seed_stats", "analysis", "plots", "compare", "evaluate", "export", "reference"}),
     ("commands", {"runner", "graph_cli", "cli"}),
     ("package", {""}),
 ]
