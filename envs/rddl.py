@@ -140,7 +140,14 @@ class RDDLEnv(FactoredEnv, gym.Env):
         executed = discrete if real is None else real if discrete is None else (discrete, real)
         rddl_action = self._rddl_action(discrete, real)
         state = self._state
-        obs, reward, terminated, truncated, _ = self._env.step(rddl_action)
+        from pyRDDLGym.core.debug.exception import RDDLValueOutOfRangeError
+
+        try:
+            obs, reward, terminated, truncated, _ = self._env.step(rddl_action)
+        except RDDLValueOutOfRangeError as e:  # CooperativeRecon_ippc2018's instances 4-20: a Bernoulli p over 1
+            raise ValueError(f"RDDL {self.domain} instance {self.instance}: pyRDDLGym's simulator cannot take this "
+                             f"step ({e}): the file's own values leave their range for this action, a limitation of "
+                             f"the instance as pyRDDLGym simulates it, not of this wrapper") from None
         self._state = obs
         components = self._reward_components(state, rddl_action, float(reward))
         info = {"reward_components": components, "executed_action": executed}

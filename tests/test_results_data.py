@@ -61,6 +61,8 @@ QUOTED = {
     "rddl-dqn-game-of-life-local": ("## Beyond the paper: planning domains (RDDL)", 1),
     "rddl-dqn-game-of-life-ordinary-local": ("## Beyond the paper: planning domains (RDDL)", 1),
     "rddl-dqn-large-local": ("## Beyond the paper: planning domains (RDDL)", 1),
+    "rddl-dqn-wildfire-local": ("## Beyond the paper: planning domains (RDDL)", 1),
+    "rddl-dqn-wildfire-ordinary-local": ("## Beyond the paper: planning domains (RDDL)", 1),
 }
 
 # curves file -> the (env steps, decimals) at which its QUOTED section quotes every trial's return as if
@@ -166,3 +168,11 @@ def test_the_graph_recovery_table_results_md_shows_is_the_committed_rows():
 
 def test_the_graph_screen_table_results_md_shows_is_the_committed_rows():
     assert not report_rows_missing_from_results_md("graph_screen.py", "| env", 4)  # the four largest instances
+
+
+def test_the_every_ippc_domain_table_and_count_results_md_shows_are_the_committed_rows():
+    assert not report_rows_missing_from_results_md("rddl_domains.py", "| domain", 31)  # a row per domain
+    out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "studies" / "rddl_domains.py"), "report"],
+                         capture_output=True, text=True, timeout=120, cwd=ROOT)
+    count = out.stdout.splitlines()[0]  # "N of M instances run end to end (31 domains); at instance 1: ..."
+    assert re.match(r"\d+ of \d+ instances run end to end", count) and count in section("### Every IPPC domain")
