@@ -70,6 +70,24 @@ def settled(trial: Path, quiet_s: float = 3.0, limit_s: float = 60.0) -> None:
         time.sleep(0.2)
 
 
+def alive_in_group(group: int, limit_s: float) -> list[int]:
+    """The live (not zombie) processes of a process group, once they are all gone or ``limit_s`` has passed."""
+    deadline = time.monotonic() + limit_s
+    while True:
+        alive = []
+        for entry in Path("/proc").iterdir():
+            if entry.name.isdigit():
+                try:
+                    fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+                except OSError:
+                    continue
+                if int(fields[2]) == group and fields[0] != "Z":
+                    alive.append(int(entry.name))
+        if not alive or time.monotonic() > deadline:
+            return alive
+        time.sleep(2)
+
+
 def resume(storage: Path):
     out = subprocess.run([*args(storage), "--resume"], capture_output=True, text=True, timeout=300)
     iterations = [int(line.split(" iter ")[1].split()[0]) for line in out.stdout.splitlines() if " iter " in line]
@@ -114,7 +132,8 @@ def test_after_sigkill_resume_goes_on_from_the_newest_whole_checkpoint_not_tunes
     """Tune's experiment state is a snapshot taken every 10 s or more (here: only at the start): after a SIGKILL it
     names an older checkpoint than the trial wrote, or none. The newest checkpoint is also cut short here, as a copy
     to storage cut off half-way leaves it: the newest whole one before it wins."""
-    status, _, _, _, _ = start_and_signal(tmp_path, 8, signal.SIGKILL, env={"TUNE_GLOBAL_CHECKPOINT_S": "100000"})
+    status, _, _, _, driver = start_and_signal(tmp_path, 8, signal.SIGKILL,
+                                               env={"TUNE_GLOBAL_CHECKPOINT_S": "100000"})
     assert status == -signal.SIGKILL
     trial = trial_dir(tmp_path)
     settled(trial)  # the trial's actor outlives its driver a moment, and may still write a checkpoint
@@ -129,6 +148,9 @@ def test_after_sigkill_resume_goes_on_from_the_newest_whole_checkpoint_not_tunes
            f"the run's saved state named none" in resumed.stdout
     # the checkpoints written after the resume come after every folder there was, not over one of them
     assert (trial / f"checkpoint_{newest - 1:06d}" / biggest.relative_to(folder)).stat().st_size == 100
+    # the killed driver's Ray (its session: its process group) ends without it: its agents notice their raylet is
+    # gone, within about a minute (60 s measured here; by now the resume has taken longer)
+    assert not alive_in_group(driver, limit_s=120), "the killed driver's Ray processes outlived it"
 
 
 def test_a_manifest_names_what_is_missing_or_cut_short(tmp_path):
