@@ -171,6 +171,26 @@ def learning_curves(df: pd.DataFrame, points: int = 50, value: str = "episode_re
     return pd.concat(rows, ignore_index=True)
 
 
+def mean_peak(df: pd.DataFrame, variant: str) -> tuple[float, float]:
+    """``(env steps, mean return)`` where a variant's mean over seeds is highest, over the reports at which every
+    one of its seeds reported (a statement like "peaks at 54.9 at 19,400" comes from here, not from reading a plot)."""
+    runs = df[df["variant"] == variant]
+    by_step = runs.groupby("env_steps")["episode_return"].agg(["mean", "count"])
+    whole = by_step[by_step["count"] == runs["seed"].nunique()]
+    return float(whole["mean"].idxmax()), float(whole["mean"].max())
+
+
+def rising_seeds(df: pd.DataFrame, variant: str, last_steps: float) -> list:
+    """The seeds of a variant whose return still rises at the end: a least-squares slope above zero over their
+    reports in the last ``last_steps`` env steps."""
+    out = []
+    for seed, run in df[df["variant"] == variant].groupby("seed"):
+        tail = run[run["env_steps"] >= run["env_steps"].max() - last_steps]
+        if len(tail) > 1 and np.polyfit(tail["env_steps"], tail["episode_return"], 1)[0] > 0:
+            out.append(seed)
+    return out
+
+
 def sample_efficiency(curves: pd.DataFrame) -> pd.DataFrame:
     """Per experiment: the fraction of the ordinary NN's budget at which the factored NN's mean curve first
     reaches the ordinary NN's final mean return (the paper's "achieves the final score in x% of the time").

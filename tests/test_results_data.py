@@ -176,3 +176,21 @@ def test_the_every_ippc_domain_table_and_count_results_md_shows_are_the_committe
                          capture_output=True, text=True, timeout=120, cwd=ROOT)
     count = out.stdout.splitlines()[0]  # "N of M instances run end to end (31 domains); at instance 1: ..."
     assert re.match(r"\d+ of \d+ instances run end to end", count) and count in section("### Every IPPC domain")
+
+
+def test_the_peaks_and_trends_results_md_states_come_from_the_curves():
+    """A peak or a "still rising" is computed (analysis.mean_peak, rising_seeds), not read off a plot: the 50,000-step
+    Multi-CartPole-4 and 8,000-step Multi-CartPole-8 runs, as RESULTS.md states them."""
+    from rllib_factored.analysis import mean_peak, rising_seeds
+
+    four = load_results([RESULTS / "mcts-cartpole-long.csv.gz"])
+    steps, value = mean_peak(four, "factored")
+    assert f"the mean peaks at {value:.1f} at {steps:,.0f}" in section("## Summary")
+    assert f"The factored mean return peaks at {steps:,.0f} steps ({value:.1f})" in \
+        section("### At ten times the budget: 50,000 steps").replace("\n", " ")
+    eight = load_results([RESULTS / "mcts-cartpole-8-long.csv.gz"])
+    steps, value = mean_peak(eight, "factored")
+    rising = rising_seeds(eight, "factored", 2000)
+    text = section("### At ten times the budget: 8,000 steps").replace("\n", " ")
+    assert f"over the last 2,000 steps only {len(rising)} of 5 seeds rises (seed {rising[0]})" in text
+    assert f"the mean peaks at {value:.1f} at {steps:,.0f}" in text
