@@ -194,3 +194,33 @@ def test_the_peaks_and_trends_results_md_states_come_from_the_curves():
     text = section("### At ten times the budget: 8,000 steps").replace("\n", " ")
     assert f"over the last 2,000 steps only {len(rising)} of 5 seeds rises (seed {rising[0]})" in text
     assert f"the mean peaks at {value:.1f} at {steps:,.0f}" in text
+
+
+#: curves files of fewer seeds than the suites' 5, on purpose (RESULTS.md says why)
+SEEDS = {"dqn-bitflip-large-seed0-20k": 1}
+
+
+def budget_and_seed_problems(df, seeds: int) -> list[str]:
+    """What makes a curves file unfit to quote: a variant with other than ``seeds`` seeds, or a trial that ended
+    short of the file's budget (before 98% of the steps its longest trial reached)."""
+    last = df.sort_values("env_steps").groupby("trial").tail(1)
+    problems = [f"{key}: {n} seeds" for key, n in
+                last.groupby(["env_config", "setting", "variant", "mode", "critic"])["seed"].nunique().items()
+                if n != seeds]
+    budget = last["env_steps"].max()
+    problems += [f"trial {r.trial} ended at {r.env_steps:,.0f} of {budget:,.0f} steps"
+                 for r in last.itertuples() if r.env_steps < 0.98 * budget]
+    return problems
+
+
+@pytest.mark.parametrize("name", curves_files())
+def test_every_curves_file_has_its_seeds_and_every_trial_reached_its_budget(name):
+    assert not budget_and_seed_problems(load_results([RESULTS / f"{name}.csv.gz"]), SEEDS.get(name, 5))
+
+
+def test_the_seed_and_budget_check_fails_on_a_trial_cut_short_and_a_seed_missing():
+    df = load_results([RESULTS / "dqn-bitflip-local.csv.gz"])
+    trial = df["trial"].iloc[0]
+    cut = df[(df["trial"] != trial) | (df["env_steps"] <= df["env_steps"].max() / 2)]
+    assert any(f"trial {trial} ended at" in p for p in budget_and_seed_problems(cut, 5))
+    assert any(p.endswith(": 4 seeds") for p in budget_and_seed_problems(df[df["trial"] != trial], 5))
