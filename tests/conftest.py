@@ -44,8 +44,9 @@ def ray_session():
     ray.shutdown()
 
 
-def _process_table() -> dict[int, tuple[int, int]]:
-    """pid -> (parent pid, process group) of every process, from /proc."""
+def _process_table(live: bool = False) -> dict[int, tuple[int, int]]:
+    """pid -> (parent pid, process group) of every process, from /proc; ``live``: leaving out zombies (an exited
+    process its parent, here often an init that does not reap, has not waited for)."""
     table = {}
     for entry in Path("/proc").iterdir():
         if entry.name.isdigit():
@@ -53,8 +54,18 @@ def _process_table() -> dict[int, tuple[int, int]]:
                 fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
             except OSError:
                 continue
-            table[int(entry.name)] = (int(fields[1]), int(fields[2]))
+            if not (live and fields[0] == "Z"):
+                table[int(entry.name)] = (int(fields[1]), int(fields[2]))
     return table
+
+
+def left_in_group(group: int, limit_s: float) -> list[int]:
+    """The live processes of a process group, once none is left or ``limit_s`` has passed."""
+    deadline = time.monotonic() + limit_s
+    while (left := [p for p, (_, g) in _process_table(live=True).items() if g == group]) and \
+            time.monotonic() < deadline:
+        time.sleep(0.5)
+    return left
 
 
 class RayNodes:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from conftest import _process_table
+from conftest import left_in_group
 from nan_env import NaNAt
 from ray import tune
 
@@ -70,24 +70,6 @@ def settled(trial: Path, quiet_s: float = 3.0, limit_s: float = 60.0) -> None:
         time.sleep(0.2)
 
 
-def alive_in_group(group: int, limit_s: float) -> list[int]:
-    """The live (not zombie) processes of a process group, once they are all gone or ``limit_s`` has passed."""
-    deadline = time.monotonic() + limit_s
-    while True:
-        alive = []
-        for entry in Path("/proc").iterdir():
-            if entry.name.isdigit():
-                try:
-                    fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
-                except OSError:
-                    continue
-                if int(fields[2]) == group and fields[0] != "Z":
-                    alive.append(int(entry.name))
-        if not alive or time.monotonic() > deadline:
-            return alive
-        time.sleep(2)
-
-
 def resume(storage: Path):
     out = subprocess.run([*args(storage), "--resume"], capture_output=True, text=True, timeout=300)
     iterations = [int(line.split(" iter ")[1].split()[0]) for line in out.stdout.splitlines() if " iter " in line]
@@ -118,9 +100,7 @@ def test_sigterm_to_the_process_group_ends_the_command_and_ray_with_it(tmp_path)
     status, out, err, seconds, pid = start_and_signal(tmp_path, 4, signal.SIGTERM, group=True)
     assert status == 143 and "rllib: interrupted by SIGTERM" in err, err[-3000:]
     assert seconds < 30
-    deadline = time.monotonic() + 20  # they are signalled; on a loaded machine dying takes them a few seconds
-    while (left := [p for p, (_, group) in _process_table().items() if group == pid]) and time.monotonic() < deadline:
-        time.sleep(0.5)
+    left = left_in_group(pid, limit_s=20)  # they are signalled; on a loaded machine dying takes them a few seconds
     assert not left, f"processes of the run's group still there 20 s after the command ended: {left}"
     settled(trial_dir(tmp_path))  # Ray's workers keep groups of their own, and may outlive the node a moment
     newest = newest_whole(trial_dir(tmp_path))
@@ -150,7 +130,7 @@ def test_after_sigkill_resume_goes_on_from_the_newest_whole_checkpoint_not_tunes
     assert (trial / f"checkpoint_{newest - 1:06d}" / biggest.relative_to(folder)).stat().st_size == 100
     # the killed driver's Ray (its session: its process group) ends without it: its agents notice their raylet is
     # gone, within about a minute (60 s measured here; by now the resume has taken longer)
-    assert not alive_in_group(driver, limit_s=120), "the killed driver's Ray processes outlived it"
+    assert not left_in_group(driver, limit_s=120), "the killed driver's Ray processes outlived it"
 
 
 def test_a_manifest_names_what_is_missing_or_cut_short(tmp_path):
