@@ -109,17 +109,21 @@ class RDDLEnv(FactoredEnv, gym.Env):
             low, high = low + lo, high + hi
         self.observation_space = spaces.Box(np.array(low, np.float32), np.array(high, np.float32), dtype=np.float32)
         self.action_names, self.action_space, self._starts = _action_space(env.action_space, self._kinds)
+        self._discrete = [n for n in self.action_names if self._kinds[n] != "real"]
+        self._real = [n for n in self.action_names if self._kinds[n] == "real"]
+        self._box = self.action_space[1] if isinstance(self.action_space, spaces.Tuple) else self.action_space
+        from pyRDDLGym.core.debug.exception import RDDLValueOutOfRangeError
+
+        self._out_of_range = RDDLValueOutOfRangeError  # what the simulator raises on a file's own bad value
         noop = env.sampler.grounded_noop_actions
-        discrete = [n for n in self.action_names if self._kinds[n] != "real"]
-        self._default = (np.array([int(noop[n]) - s for n, s in zip(discrete, self._starts)], np.int64)
-                         if discrete else None)
-        real_noop = np.array([float(noop[n]) for n in self.action_names if self._kinds[n] == "real"], np.float32)
+        self._default = (np.array([int(noop[n]) - s for n, s in zip(self._discrete, self._starts)], np.int64)
+                         if self._discrete else None)
+        parts = ([self._default.copy()] if self._discrete else []) + \
+            ([np.array([float(noop[n]) for n in self._real], np.float32)] if self._real else [])
         #: every action fluent at its RDDL default (the IPPC's "noop" policy), in this env's action space
-        self.noop_action = (real_noop if self._default is None else self._default.copy() if not len(real_noop)
-                            else (self._default.copy(), real_noop))
+        self.noop_action = parts[0] if len(parts) == 1 else tuple(parts)
         limit = int(env.max_allowed_actions)
-        mixed = isinstance(self.action_space, spaces.Tuple)
-        if limit < len(self.action_names) and (self._default is None or mixed):
+        if limit < len(self.action_names) and self._real:
             raise ValueError(f"RDDL domain {domain!r}: max-nondef-actions {limit} over {len(self.action_names)} "
                              f"action fluents, some of them real; this wrapper limits only discrete actions")
         self.action_constraint = (ActionConstraint(self._default, limit)
@@ -140,11 +144,9 @@ class RDDLEnv(FactoredEnv, gym.Env):
         executed = discrete if real is None else real if discrete is None else (discrete, real)
         rddl_action = self._rddl_action(discrete, real)
         state = self._state
-        from pyRDDLGym.core.debug.exception import RDDLValueOutOfRangeError
-
         try:
             obs, reward, terminated, truncated, _ = self._env.step(rddl_action)
-        except RDDLValueOutOfRangeError as e:  # CooperativeRecon_ippc2018's instances 4-20: a Bernoulli p over 1
+        except self._out_of_range as e:  # CooperativeRecon_ippc2018's instances 4-20: a Bernoulli p over 1
             raise ValueError(f"RDDL {self.domain} instance {self.instance}: pyRDDLGym's simulator cannot take this "
                              f"step ({e}): the file's own values leave their range for this action, a limitation of "
                              f"the instance as pyRDDLGym simulates it, not of this wrapper") from None
@@ -170,21 +172,18 @@ class RDDLEnv(FactoredEnv, gym.Env):
 
     def _parts(self, action):
         """``(discrete components, real components)`` of an action in this env's space (either may be None)."""
-        if isinstance(self.action_space, spaces.Tuple):
+        if self._discrete and self._real:
             return np.asarray(action[0], np.int64), np.asarray(action[1], np.float64)
-        if self._starts is None:
+        if self._real:
             return None, np.asarray(action, np.float64)
         return np.asarray(action, np.int64), None
 
     def _rddl_action(self, discrete, real) -> dict:
         out = {}
         if real is not None:
-            box = self.action_space[1] if isinstance(self.action_space, spaces.Tuple) else self.action_space
-            names = [n for n in self.action_names if self._kinds[n] == "real"]
-            out.update({n: float(v) for n, v in zip(names, np.clip(real, box.low, box.high))})
+            out.update({n: float(v) for n, v in zip(self._real, np.clip(real, self._box.low, self._box.high))})
         if discrete is not None:
-            names = [n for n in self.action_names if self._kinds[n] != "real"]
-            for n, v, s in zip(names, discrete, self._starts):
+            for n, v, s in zip(self._discrete, discrete, self._starts):
                 kind = self._kinds[n]  # an enumerated action: pyRDDLGym takes its value's index
                 out[n] = bool(v) if kind == "bool" else int(v) if isinstance(kind, tuple) else int(v + s)
         return out
@@ -405,11 +404,11 @@ def _action_space(space: spaces.Dict, kinds: dict):
     names = [n for n, _ in discrete] + [n for n, _ in real]
     multi = spaces.MultiDiscrete([int(s.n) for _, s in discrete]) if discrete else None
     starts = np.array([int(s.start) for _, s in discrete]) if discrete else None
-    if real:
-        low, high = zip(*(_bounds(n, s, "real") for n, s in real))
-        box = spaces.Box(np.array(low, np.float32).reshape(-1), np.array(high, np.float32).reshape(-1),
-                         dtype=np.float32)
-    return names, (box if multi is None else multi if not real else spaces.Tuple((multi, box))), starts
+    if not real:
+        return names, multi, starts
+    low, high = zip(*(_bounds(n, s, "real") for n, s in real))
+    box = spaces.Box(np.array(low, np.float32).reshape(-1), np.array(high, np.float32).reshape(-1), dtype=np.float32)
+    return names, box if multi is None else spaces.Tuple((multi, box)), starts
 
 
 def try_instance(domain: str, instance, steps: int = 200, seed: int = 0) -> dict:

@@ -221,8 +221,12 @@ def sample_efficiency(curves: pd.DataFrame) -> pd.DataFrame:
 def final_returns(df: pd.DataFrame, value: str = "episode_return") -> pd.DataFrame:
     """Each trial's last reported ``value`` (the return unless told), then mean, std and count over seeds, per
     experiment and variant."""
-    last = _with_setting(df).dropna(subset=[value]).sort_values("env_steps").groupby("trial").tail(1)
-    return last.groupby(list(VARIANT_KEYS))[value].agg(["mean", "std", "count"]).reset_index()
+    return last_reports(df, value).groupby(list(VARIANT_KEYS))[value].agg(["mean", "std", "count"]).reset_index()
+
+
+def last_reports(df: pd.DataFrame, value: str = "episode_return") -> pd.DataFrame:
+    """Each trial's last report of ``value``: the rows :func:`final_returns` and the seed statistics start from."""
+    return _with_setting(df).dropna(subset=[value]).sort_values("env_steps").groupby("trial").tail(1)
 
 
 def _with_setting(df: pd.DataFrame) -> pd.DataFrame:

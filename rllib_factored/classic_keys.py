@@ -273,6 +273,10 @@ def _refuse_factored_q_conflicts(config, settings: Mapping, where: str) -> None:
                              f"components) needs {needed!r}: drop the key or set it so")
 
 
+#: The model_config keys that give or check a graph: only the factored model reads them.
+GRAPH_KEYS = frozenset({"graph", "value_graph", "discover", "graph_check", "graph_check_interval"})
+
+
 def _set_module(config, module, model_config, where):
     """``rl_module: factored``: the factored model, as :func:`with_factored_model` gives it; another RLModule
     class (``package.module:Class``) is set with model_config as it is."""
@@ -290,9 +294,6 @@ def _set_module(config, module, model_config, where):
         config.rl_module(rl_module_spec=RLModuleSpec(module_class=registry.load(module, where)))
     config.rl_module(model_config=dict(model_config or {}))
 
-
-#: The model_config keys that give or check a graph: only the factored model reads them.
-GRAPH_KEYS = frozenset({"graph", "value_graph", "discover", "graph_check", "graph_check_interval"})
 
 
 def _epsilon_schedule(exploration: Mapping, where: str):

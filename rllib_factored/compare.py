@@ -25,9 +25,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from rllib_factored.analysis import (final_returns, learning_curves, load_experiments, load_results,
-                                     sample_efficiency, save_results, stopped_at)
 from rllib_factored import seed_stats
+from rllib_factored.analysis import (final_returns, last_reports, learning_curves, load_experiments, load_results,
+                                     sample_efficiency, save_results, stopped_at)
 from rllib_factored.plots import plot_learning_curves
 
 
@@ -89,8 +89,7 @@ def seed_statistics(df: pd.DataFrame) -> list[str]:
     """The report's lines of :mod:`rllib_factored.seed_stats` over the trials' final returns: each variant's IQM and
     its 95% stratified-bootstrap interval over seeds, and per task (an env config and setting) the probability that
     a factored run beats a run of each other variant, then averaged over the tasks that have both."""
-    last = df.sort_values("env_steps").groupby("trial").tail(1)
-    last = last.assign(setting=last["setting"] if "setting" in last else "-")
+    last = last_reports(df)
     lines = ["seed statistics (interquartile mean [95% stratified-bootstrap interval] over seeds; P(factored > "
              "other) over pairs of runs):"]
     improvement: dict[str, list[float]] = {}

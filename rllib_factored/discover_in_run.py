@@ -58,9 +58,10 @@ def with_graphs(model_config: Mapping, transition: TransitionGraph) -> dict:
     return out
 
 
-def most_graph(env, env_config) -> TransitionGraph:
-    """Every edge discovery could find: the dense graph over the env's groups (one per entry where it has none)."""
-    return transition_groups(groups_of(env, env_config), Transitions.collect(env, 1, env_config))
+def most_graph(env, env_config, probe: Transitions | None = None) -> TransitionGraph:
+    """Every edge discovery could find: the dense graph over the env's groups (one per entry where it has none),
+    sized by ``probe`` (one transition of the env; collected here if not given)."""
+    return transition_groups(groups_of(env, env_config), probe or Transitions.collect(env, 1, env_config))
 
 
 def placeholder(model_config: Mapping, env, env_config) -> dict:
@@ -68,7 +69,7 @@ def placeholder(model_config: Mapping, env, env_config) -> dict:
     settings = DiscoverSettings.read(model_config.get("discover"))
     probe = Transitions.collect(env, 1, env_config)
     check_memory(settings.steps, probe, "model_config 'discover' 'steps'")
-    return with_graphs(model_config, transition_groups(groups_of(env, env_config), probe))
+    return with_graphs(model_config, most_graph(env, env_config, probe))
 
 
 def discover_from(data: Transitions, env, env_config, settings: DiscoverSettings, seed: int) -> Discovery:

@@ -413,7 +413,7 @@ def _as_strings(side: str, groups: Mapping) -> dict:
     out, given = {}, {}
     for name, value in groups.items():
         if not isinstance(name, (str, int)) or isinstance(name, bool):
-            raise ValueError(f"FactoredGraph {side} group name {name!r} must be a string")
+            raise ValueError(f"FactoredGraph {side} group name {name!r} must be a string (an int is read as one)")
         if str(name) in out:
             raise ValueError(f"FactoredGraph {side} groups {given[str(name)]!r} and {name!r} are one name as strings "
                              f"(group names are strings): rename one")
@@ -437,7 +437,8 @@ def _check_partition(side: str, groups: Mapping[str, tuple[int, ...]]) -> None:
         gaps = [(a + 1, b) for a, b in zip([-1, *held], held) if b > a + 1]
         shown = [j for lo, hi in gaps for j in range(lo, min(hi, lo + 6))][:6]
         count = sum(hi - lo for lo, hi in gaps)
-        listed = f"{shown}" if count == len(shown) else f"{shown[:-1] + ['...']} ({count:,} of them)".replace("'", "")
+        listed = ", ".join(map(str, shown))
+        listed = f"[{listed}]" if count == len(shown) else f"[{listed}, ...] ({count:,} of them)"
         raise ValueError(f"FactoredGraph {side} indices {listed} are in no group "
                          f"(the groups must cover 0..{top} exactly once)")
 

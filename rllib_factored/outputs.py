@@ -68,7 +68,8 @@ def check_name(name: str, what: str) -> str:
     if not isinstance(name, str) or not name.strip() or name in (".", "..") or UNSAFE.search(name) or \
             (os.sep != "/" and os.sep in name):
         raise ValueError(f"{what} {name!r} must be one folder's name (not empty, no '/', ':' or any of "
-                         f"( ) < > \" \\ | ? *, not '.' or '..'): it names the folder the run writes inside --storage-path")
+                         f"( ) < > \" \\ | ? *, not '.' or '..'): it names the folder the run writes inside "
+                         f"--storage-path")
     return name
 
 

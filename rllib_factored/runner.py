@@ -338,8 +338,8 @@ def train(experiment: Experiment, resume: bool = False, save: Path | None = None
         print(f"  failed: {r.path}: {error_cause(r.error)}", file=sys.stderr)
     if experiment.scheduler is not None and not left_out:  # ended short of the budget: the scheduler stopped it
         key, limit = schedulers.budget(experiment)
-        for m in sorted((r.metrics or {} for r in results if r.error is None and (r.metrics or {}).get(key, limit) < limit),
-                        key=lambda m: m.get("training_iteration", 0)):
+        short = [r.metrics or {} for r in results if r.error is None and (r.metrics or {}).get(key, limit) < limit]
+        for m in sorted(short, key=lambda m: m.get("training_iteration", 0)):
             print(f"  stopped early by {type(experiment.scheduler).__name__}: {m.get('trial_id', '?')} at iteration "
                   f"{m.get('training_iteration', '?')} ({int(m.get('num_env_steps_sampled_lifetime', 0)):,} env steps)",
                   flush=True)

@@ -47,8 +47,8 @@ def with_factored_model(config, **model_config):
     per_policy = per_policy_graphs(config, model_config)
     if per_policy is not None:
         return _with_module_per_policy(config, model, model_config, per_policy)
-    if config.is_multi_agent and "graph" not in model_config or isinstance(model_config.get("graph"), str) and \
-            config.is_multi_agent and not is_graph_file(model_config["graph"]):
+    graph = model_config.get("graph")
+    if config.is_multi_agent and (graph is None or isinstance(graph, str) and not is_graph_file(graph)):
         raise ValueError(f"with_factored_model: the config is multi-agent (policies {sorted(config.policies)}), and a "
                          f"multi-agent env's graph kinds are not resolved: give graph={{policy: graph}}, a graph "
                          f"(a dict, a FactoredGraph or a graph file) per policy")

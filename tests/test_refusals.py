@@ -358,7 +358,7 @@ PYTHON_CASES = [
      "FactoredGraph inputs group name 1.5 must be a string"),
     ("a graph index typo of 3,000,000,000 (refused before any set over the range: not 9 GB)",
      _graph_of("{inputs: {a: [0], b: [3000000000]}, outputs: {o: [0]}, parents: {o: [a]}}"),
-     "FactoredGraph inputs indices [1, 2, 3, 4, 5, ...] (2,999,999,999 of them) are in no group"),
+     "FactoredGraph inputs indices [1, 2, 3, 4, 5, 6, ...] (2,999,999,999 of them) are in no group"),
 ]
 
 

@@ -170,12 +170,19 @@ def test_the_graph_screen_table_results_md_shows_is_the_committed_rows():
     assert not report_rows_missing_from_results_md("graph_screen.py", "| env", 4)  # the four largest instances
 
 
-def test_the_every_ippc_domain_table_and_count_results_md_shows_are_the_committed_rows():
-    assert not report_rows_missing_from_results_md("rddl_domains.py", "| domain", 31)  # a row per domain
-    out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "studies" / "rddl_domains.py"), "report"],
-                         capture_output=True, text=True, timeout=120, cwd=ROOT)
-    count = out.stdout.splitlines()[0]  # "N of M instances run end to end (31 domains); at instance 1: ..."
-    assert re.match(r"\d+ of \d+ instances run end to end", count) and count in section("### Every IPPC domain")
+def test_the_every_ippc_domain_table_and_count_results_md_shows_are_the_committed_rows(capsys):
+    """The study's report, in this process: its count line and a row per domain, each in RESULTS.md as printed."""
+    import argparse
+
+    sys.path.insert(0, str(ROOT / "benchmarks" / "studies"))
+    import rddl_domains
+
+    rddl_domains.main_report(argparse.Namespace(csv=rddl_domains.DEFAULT_CSV))
+    count, *lines = capsys.readouterr().out.splitlines()  # "N of M instances run end to end (31 domains); ..."
+    rows = [line for line in lines if line.startswith("| ") and not line.startswith("| domain")]
+    text = section("### Every IPPC domain")
+    assert re.match(r"\d+ of \d+ instances run end to end", count) and count in text
+    assert len(rows) == 31 and not [row for row in rows if row not in text]
 
 
 def test_the_peaks_and_trends_results_md_states_come_from_the_curves():
