@@ -129,11 +129,15 @@ class RDDLEnv(FactoredEnv, gym.Env):
         self.action_constraint = (ActionConstraint(self._default, limit)
                                   if self._default is not None and limit < len(self.action_names) else None)
         self._state = None
+        #: the true model's own draws (:meth:`simulate`), apart from the episode's: seeded by ``reset(seed=)``
+        self._model_rng = np.random.default_rng(0)
 
     # ------------------------------------------------------------------ gymnasium
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
         obs, _ = self._env.reset(seed=None if seed is None else int(seed))
+        if seed is not None:
+            self._model_rng = np.random.default_rng([int(seed), 1])
         self._state = obs
         return self._flat(obs), {}
 
@@ -157,6 +161,61 @@ class RDDLEnv(FactoredEnv, gym.Env):
 
     def close(self):
         self._env.close()
+
+    # ------------------------------------------------------------------ the true model
+    def simulate(self, obs: np.ndarray, actions: np.ndarray):
+        """The true dynamics as a batched model (``rllib_factored.uct.Model``): pyRDDLGym's simulator stepped once
+        from each row's state with each row's discrete action (B observations ``(B, n_obs)``, B joint actions of
+        the ``MultiDiscrete`` ``(B, n_components)``) -> one sampled next observation each, the reward, and the
+        terminal condition. Its draws are this env's model generator's, not the episode's, and the episode goes on
+        as before the call. The action is taken as it is, unrepaired: a search expands valid joint actions only."""
+        if self._real:
+            raise ValueError(f"RDDL {self.domain}: simulate takes discrete actions; this domain has real ones")
+        sampler = self._env.sampler
+        saved = sampler.subs, sampler.state, sampler.rng
+        sampler.rng = self._model_rng
+        next_obs = np.zeros((len(obs), self.observation_space.shape[0]), np.float32)
+        rewards, dones = np.zeros(len(obs)), np.zeros(len(obs), bool)
+        try:
+            for i, (row, action) in enumerate(zip(np.asarray(obs), np.asarray(actions, np.int64))):
+                subs = sampler.subs = dict(saved[0])  # the non-fluents as they are, the state the row's
+                for var, (columns, enum) in self._lifted_columns.items():
+                    values = row[columns].argmax(-1) if enum else row[columns]
+                    subs[var] = values.astype(saved[0][var].dtype).reshape(np.shape(saved[0][var]))
+                _, rewards[i], dones[i] = sampler.step(self._sim_actions(action))
+                for var, (columns, enum) in self._lifted_columns.items():
+                    values = np.asarray(subs[var]).reshape(-1)
+                    if enum:
+                        next_obs[i, np.take_along_axis(columns, values[:, None].astype(np.int64), 1)[:, 0]] = 1.0
+                    else:
+                        next_obs[i, columns] = values
+        finally:
+            sampler.subs, sampler.state, sampler.rng = saved
+        return next_obs, rewards, dones
+
+    @functools.cached_property
+    def _lifted_columns(self) -> dict[str, tuple[np.ndarray, bool]]:
+        """Each lifted state fluent's observation columns in its value array's order (a row of one-hot columns per
+        object of an enumerated fluent), and whether it is enumerated."""
+        model, subs = self._env.model, self._env.sampler.subs
+        out = {}
+        for var in model.state_fluents:
+            names = [n for n, _ in model.ground_var_with_values(var, subs[var])]
+            enum = isinstance(self._kinds[names[0]], tuple)
+            columns = np.array([self.state_columns[n] if enum else self.state_columns[n][0] for n in names])
+            out[var] = (columns, enum)
+        return out
+
+    def _sim_actions(self, action: np.ndarray) -> dict:
+        """A discrete joint action as pyRDDLGym's simulator takes it (lifted tensors), once per joint action."""
+        key = action.tobytes()
+        if key not in self._sim_action_memo:
+            self._sim_action_memo[key] = self._env.sampler.prepare_actions_for_sim(self._rddl_action(action, None))
+        return self._sim_action_memo[key]
+
+    @functools.cached_property
+    def _sim_action_memo(self) -> dict:
+        return {}
 
     # ------------------------------------------------------------------ helpers
     def _flat(self, obs) -> np.ndarray:

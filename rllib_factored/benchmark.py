@@ -69,6 +69,9 @@ EXPERIMENTS = {
     "rddl-dqn-wildfire": ("rddl_dqn.yaml", "rddl-dqn-wildfire", None, None),
     "rddl-dqn-wildfire-ordinary": ("rddl_dqn.yaml", "rddl-dqn-wildfire-ordinary", None, None),
     "rddl-ppo": ("rddl_ppo.yaml", "rddl-ppo", None, None),
+    # beyond the paper: Factored MCTS on the RDDL domains, learned (factored, ordinary) and true model
+    "rddl-mcts": ("rddl_mcts.yaml", "rddl-mcts", None, None),
+    "rddl-mcts-true": ("rddl_mcts.yaml", "rddl-mcts-true", None, None),
     # beyond the paper: `graph: discover`, the figure's experiment at one size with the graph found in the trial
     "discover-dqn-bitflip-8": ("bitflip_dqn.yaml", "bitflip-dqn", [8], "n_bits"),
     "discover-ppo-multi-cartpole-4": ("multi_cartpole_ppo_table9.yaml", "multi-cartpole-ppo", [4], "num_cartpoles"),
@@ -92,6 +95,7 @@ SUITES = {
     "dqn-branching": ["dqn-bitflip-branching", "dqn-multi-cartpole-branching", "dqn-bitflip-large-branching",
                       "dqn-multi-cartpole-16-branching"],
     "discover": list(DISCOVER_STEPS),
+    "rddl-planning": ["rddl-mcts", "rddl-mcts-true"],
 }
 SUITES["discrete"] = SUITES["mcts"] + SUITES["dqn"] + SUITES["ppo-discrete"]
 SUITES["all"] = SUITES["discrete"] + SUITES["ppo-robots"]
@@ -102,12 +106,16 @@ PRESETS = {
     "local": ({"FactoredMCTS": 5000, "FastDQN": 20000, "PPO": 200000, "mcts-taxi": 15000, "mcts-cartpole-8": 800,
                "dqn-bitflip-large": None, "dqn-bitflip-large-ordinary": None, "dqn-multi-cartpole-16": None,
                "dqn-bitflip-large-branching": None, "dqn-multi-cartpole-16-branching": None,
-               **dict.fromkeys(SUITES["rddl"])}, 5),
+               **dict.fromkeys(SUITES["rddl"] + SUITES["rddl-planning"])}, 5),
     "paper": (None, 5),
 }
 # local, but PPO long enough to decide Fig. 5a-c, and Factored MCTS at ten times the local budget (the search in
 # waves is 12-27x faster than the search of the local budgets: benchmarks/RESULTS-mcts-search.md)
 PRESETS["long"] = ({**PRESETS["local"][0], "PPO": 1_000_000, "FactoredMCTS": 50_000, "mcts-cartpole-8": 8_000}, 5)
+# experiments whose seeds this machine's budget cuts below a preset's (local, long): a learned model's search costs
+# about 0.09 s a real step on the RDDL domains, the true model's up to 0.6 s (benchmarks/RESULTS.md, "Planning with
+# a learned model on RDDL domains")
+FEWER_SEEDS = {"rddl-mcts": 3, "rddl-mcts-true": 2}
 # preset -> checkpoint every this many iterations (the latest two kept), so that --resume goes on with a cut-off
 # trial from its last checkpoint instead of from its first iteration: a long PPO trial is up to an hour here
 CHECKPOINT_EVERY = {"long": 5}
@@ -144,7 +152,8 @@ def experiments(suite: str, preset: str, storage_path: str | None = None, sizes:
     for name in names:
         filename, experiment, figure_sizes, size_key = EXPERIMENTS[name]
         (spec,) = [e for e in load_file(EXAMPLES / filename) if e.name == experiment]
-        narrowing: dict = {**(overrides or {}), "seed": {"grid_search": list(range(seeds))}}
+        kept = min(seeds, FEWER_SEEDS.get(name, seeds)) if preset in ("local", "long") else seeds
+        narrowing: dict = {**(overrides or {}), "seed": {"grid_search": list(range(kept))}}
         folder = name  # narrowed runs get a folder per choice of sizes, so that they never overwrite each other
         if figure_sizes:
             chosen = sorted(sizes) if sizes else figure_sizes[:1] if preset == "smoke" else figure_sizes

@@ -8,7 +8,9 @@ transitions' target scale so that it compares across iterations and trials. ``de
 NN; ``graph`` takes a transition graph other than the env's (one discovered from data, say), or ``discover``:
 the random warmup then lasts ``discover.steps`` (where longer than ``warmup_steps``), the graph is discovered from
 its transitions (rllib_factored.discover_in_run; nothing else is collected) and the model is built with it; the
-graph is written to the trial folder and carried in every checkpoint.
+graph is written to the trial folder and carried in every checkpoint. ``model: simulator`` searches with the env's own
+dynamics instead (its ``simulate``, as the RDDL domains' simulator gives it): no warmup and no learning, the
+ceiling of a learned model under the same search settings.
 
     rllib train -f tuned_examples/mcts_cartpole.yaml          # run: FactoredMCTS
 """
@@ -38,7 +40,7 @@ from rllib_factored.model_config import DiscoverSettings, GraphCheckSettings
 from rllib_factored.nn import MODES
 from rllib_factored.transition_model import TransitionModel, transition_row
 from rllib_factored.transitions import Transitions
-from rllib_factored.uct import SearchModel, search
+from rllib_factored.uct import SearchModel, search, simulator
 
 
 #: More children per node than this and a search step no longer fits in memory or time: the root's expansion and
@@ -76,8 +78,13 @@ class MCTSConfig:
     discover: DiscoverSettings | None = schema.key(None, _discover_settings, "with `graph: discover`: `{steps: "
                                                    "5000, alpha: 0.01, fit_steps: 3000, policy: random}`; the random "
                                                    "warmup lasts `steps` where longer than `warmup_steps`")
+    model: str = schema.key("learned", schema.one_of("learned", "simulator"), "the search's model: `learned`, the "
+                            "Factored NN (or with `dense: true` the ordinary NN) fit to the real steps; `simulator`, "
+                            "the true model: the env's own `simulate` (RDDL domains, Multi-CartPole), with no warmup and no learning")
     rollouts: int = schema.key(50, schema.positive_int, "UCT rollouts per real step (Table 1: \"MCTS rollouts\")")
     search_depth: int = schema.key(2, schema.positive_int, "the depth of a rollout (the tables' \"horizon\")")
+    leaf_steps: int = schema.key(0, schema.non_negative_int, "uniformly random joint actions the model steps from "
+                                 "each leaf, their discounted rewards the leaf's value (0: no value past the leaf)")
     gamma: float = schema.key(0.9, schema.discount, "the search's discount")
     ucb_constant: float = schema.key(6.4, schema.positive_number, "UCB1's exploration constant")
     batch_size: int = schema.key(64, schema.positive_int, "the model's minibatch")
@@ -98,11 +105,21 @@ class MCTSConfig:
                                            "(`graph/missing_edges`; 0: never)")
     graph_check: GraphCheckSettings | None = schema.key(None, _graph_check_settings, "with `graph_check_interval`: "
                                                         "`{transitions: 5000, alpha: 0.01, fit_steps: 3000}`")
+    metrics_num_episodes_for_smoothing: int = schema.key(100, schema.positive_int, "the last this many episodes "
+                                                         "make `episode_return_mean`, as RLlib's key of that name")
     seed: int = schema.key(0, schema.non_negative_int, "seeds the env, the search and torch")
+
+    #: the keys that shape or feed a learned model, which ``model: simulator`` has none of
+    LEARNED_ONLY = ("graph", "discover", "dense", "graph_check_interval", "graph_check")
 
     @classmethod
     def from_dict(cls, config: dict) -> "MCTSConfig":
         cfg = schema.read(cls, config, "FactoredMCTS config")
+        if cfg.model == "simulator":
+            given = [k for k in cls.LEARNED_ONLY if k in config and config[k] not in (None, False, 0)]
+            if given:
+                raise ValueError(f"FactoredMCTS config {given[0]!r} shapes a learned model, and 'model' is "
+                                 f"simulator (the env's own dynamics): leave {given[0]!r} out, or use model: learned")
         if cfg.discover is not None and not is_discover(cfg.graph):
             raise ValueError("FactoredMCTS config 'discover' says how graph: discover finds the graph, and 'graph' "
                              f"is {cfg.graph!r}: give graph: discover, or leave 'discover' out")
@@ -115,7 +132,10 @@ class MCTSConfig:
 
     @property
     def warmup(self) -> int:
-        """Random steps before the search: ``warmup_steps``, or the discovery's where it is longer."""
+        """Random steps before the search: ``warmup_steps``, or the discovery's where it is longer; none for the
+        true model."""
+        if self.model == "simulator":
+            return 0
         return max(self.warmup_steps, self.discovers.steps) if self.discovers else self.warmup_steps
 
 
@@ -135,6 +155,10 @@ class FactoredMCTS(tune.Trainable):
             env.close()
             raise ValueError(f"FactoredMCTS searches discrete actions; {cfg.env} has {space}")
         codec = JointActionCodec(nvec, getattr(env.unwrapped, "action_constraint", None))  # valid children only
+        if cfg.model == "simulator" and not callable(getattr(env.unwrapped, "simulate", None)):
+            env.close()
+            raise ValueError(f"FactoredMCTS config 'model' is simulator, and {cfg.env} has no simulate(obs, "
+                             f"actions) (its own dynamics as a batched model): use model: learned")
         if codec.size > MAX_CHILDREN:
             env.close()
             raise ValueError(f"FactoredMCTS expands every joint action of a node: {cfg.env} has {codec.size:,} "
@@ -165,10 +189,13 @@ class FactoredMCTS(tune.Trainable):
         self.joint_actions = codec.table().astype(np.float32)  # row j: joint action j
         self.n_obs = self.env.observation_space.shape[0]
         self._children = torch.as_tensor(self.joint_actions)
-        self.search_model = SearchModel(expand=self.expand, step=self.predict)
+        self.learns = self.cfg.model == "learned"
+        # the simulator is looked up at each call: a restored episode brings its own env
+        self.search_model = (SearchModel(expand=self.expand, step=self.predict) if self.learns else
+                             simulator(lambda obs, actions: self.env.unwrapped.simulate(obs, actions), codec.table()))
         self.model = self.found = None  # with graph: discover, built once the warmup's transitions give the graph
         self._discovery_report = {}
-        if not self.cfg.discovers:
+        if self.learns and not self.cfg.discovers:
             self._build(graph)
         width_in, width_out = graph.n_inputs, graph.n_outputs
         self.train_data = _Buffer(self.cfg.buffer_size, width_in, width_out)
@@ -214,11 +241,11 @@ class FactoredMCTS(tune.Trainable):
                 joint = self.plan(self.obs)
                 search_time, searched = search_time + time.perf_counter() - start, searched + 1
             self._act(joint)
-            if self.model is None and self.steps >= self.cfg.warmup:  # graph: discover, and the warmup is over
+            if self.learns and self.model is None and self.steps >= self.cfg.warmup:  # discover, warmup over
                 self._discover()
         if self.model is not None and len(self.train_data) >= self.cfg.batch_size:
             self._fit()
-        recent = self.returns[-100:]
+        recent = self.returns[-self.cfg.metrics_num_episodes_for_smoothing:]
         report_once, self._discovery_report = self._discovery_report, {}
         every = self.cfg.graph_check_interval
         if every and self.model is not None and (self.iteration + 1) % every == 0:
@@ -238,9 +265,9 @@ class FactoredMCTS(tune.Trainable):
         return check_metrics(self.graph, data, None, settings, self.cfg.seed)
 
     def plan(self, obs: np.ndarray) -> int:
-        """The joint action the search picks at ``obs`` with the learned model."""
+        """The joint action the search picks at ``obs`` with its model."""
         joint, _ = search(obs, self.search_model, len(self.joint_actions), self.cfg.rollouts, self.cfg.search_depth,
-                          self.cfg.gamma, self.cfg.ucb_constant, self.rng)
+                          self.cfg.gamma, self.cfg.ucb_constant, self.rng, self.cfg.leaf_steps)
         return joint
 
     def env_action(self, joint: int):

@@ -1,7 +1,9 @@
 """UCT tree search (Kocsis & Szepesvári 2006) over a joint discrete action, with a model of the environment.
 
 Selection is UCB1: Q(a) + c * sqrt(ln N / N(a)), untried actions first. A rollout's return is the discounted sum
-of the model's rewards to the search depth or a predicted termination.
+of the model's rewards to the search depth or a predicted termination, plus, where ``leaf_steps`` is set, the
+discounted rewards of that many uniformly random joint actions from the leaf (a value at the leaf, as UCT's random
+default policy gives; the leaf steps of a wave run in one batched model call a step).
 
 The search asks its :class:`SearchModel` for as little as it uses, in as few calls as it can:
 
@@ -62,7 +64,7 @@ class Node:
 
 
 def search(obs: np.ndarray, model: SearchModel, n_actions: int, rollouts: int, depth: int, gamma: float,
-           ucb_constant: float, rng: np.random.Generator) -> tuple[int, Node]:
+           ucb_constant: float, rng: np.random.Generator, leaf_steps: int = 0) -> tuple[int, Node]:
     """The joint action (an index among the ``n_actions``) to take from ``obs``: the root's most visited, then
     best valued; and the root."""
     root = Node(obs, n_actions)
@@ -74,8 +76,8 @@ def search(obs: np.ndarray, model: SearchModel, n_actions: int, rollouts: int, d
             paths = [_rollout(root, model, depth, ucb_constant, rng)]
         else:  # one child of each fresh node, where no later rollout will come back to it: the wave is the rest
             paths = _descend(root, _untried(root, wave, rng), model, depth, ucb_constant, rng, one_child=wave == left)
-        for path in paths:
-            ret = 0.0
+        leaves = _leaf_values(paths, model, n_actions, depth, leaf_steps, gamma, rng)
+        for path, ret in zip(paths, leaves):
             for parent, action in reversed(path):
                 reward = parent.rewards[action] if parent.rewards is not None else parent.known[action][1]
                 ret = reward + gamma * ret
@@ -84,6 +86,28 @@ def search(obs: np.ndarray, model: SearchModel, n_actions: int, rollouts: int, d
                 parent.w[action] += ret
         left -= wave
     return int(_random_argmax(np.where(root.n == root.n.max(), root.w / np.maximum(root.n, 1), -np.inf), rng)), root
+
+
+def _leaf_values(paths: list[list], model: SearchModel, n_actions: int, depth: int, steps: int, gamma: float,
+                 rng) -> np.ndarray:
+    """Each path's value past its leaf: the discounted rewards of ``steps`` random joint actions from the leaf's
+    next state, for the paths that reached the search depth without a predicted termination (0 for the others)."""
+    values = np.zeros(len(paths))
+    if not steps:
+        return values
+    ends = [(k, path[-1]) for k, path in enumerate(paths) if len(path) == depth]
+    ends = [(k, node.outcome(action)) for k, (node, action) in ends]
+    ends = [(k, outcome[0]) for k, outcome in ends if not outcome[2]]
+    if not ends:
+        return values
+    rows, obs = np.array([k for k, _ in ends]), np.stack([next_obs for _, next_obs in ends])
+    live, discount = np.ones(len(rows), bool), 1.0
+    for _ in range(steps):
+        obs, rewards, dones = model.step(obs, rng.integers(n_actions, size=len(obs)))
+        values[rows] += discount * np.where(live, rewards, 0.0)
+        live &= ~np.asarray(dones, bool)
+        discount *= gamma
+    return values
 
 
 def _rollout(root: Node, model: SearchModel, depth: int, c: float, rng) -> list:
