@@ -42,16 +42,17 @@ def with_env(env, env_config: Mapping | None, read):
 
 def env_graph(env, env_config: Mapping | None, kind: str) -> FactoredGraph:
     """The ``kind`` graph of the env RLlib would build for ``env`` (an id, registered or gymnasium's, or a class)."""
+    return with_env(env, env_config, lambda made: made_env_graph(made, kind, env))
 
-    def graph(made):
-        source = made if hasattr(made, "factored_graph") else made.unwrapped
-        if not hasattr(source, "factored_graph"):
-            raise ValueError(f"env {env_label(env)} has no factored graphs (no factored_graph method): give "
-                             f"model_config 'graph' as a graph dict or file instead, or graph: discover (the trial "
-                             f"finds it from its own first transitions)")
-        return source.factored_graph(kind)
 
-    return with_env(env, env_config, graph)
+def made_env_graph(made, kind: str, env) -> FactoredGraph:
+    """The ``kind`` graph of a made env (``env`` names it in the error where it has no graphs)."""
+    source = made if hasattr(made, "factored_graph") else made.unwrapped
+    if not hasattr(source, "factored_graph"):
+        raise ValueError(f"env {env_label(env)} has no factored graphs (no factored_graph method): give 'graph' as "
+                         f"a graph dict or file instead, or graph: discover (the trial finds it from its own first "
+                         f"transitions)")
+    return source.factored_graph(kind)
 
 
 def env_spaces(env, env_config: Mapping | None) -> tuple[gym.Space, gym.Space]:

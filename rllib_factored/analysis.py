@@ -25,9 +25,12 @@ import pandas as pd
 from rllib_factored import registry, upstream
 from rllib_factored.envs.bitflip import optimal_return
 from rllib_factored.graph_source import is_discover
+from rllib_factored.nn import DEFAULT_MODE
 
 STEPS, RETURN, LOSS, TIME = ("num_env_steps_sampled_lifetime", upstream.EPISODE_RETURN, "model_loss_held_out",
                              "time_total_s")
+#: FactoredMCTS's mean search time per searched real step (the search's cost: rollouts / it is simulations a second)
+SEARCH_TIME = "search_time_per_step_s"
 #: The greedy evaluation's mean return (``--eval-interval``: RLlib's evaluation env runners, explore off)
 EVAL_RETURN = upstream.EVAL_EPISODE_RETURN
 #: DQN's learner metric, the largest Q value of a train batch: where a diverging Q shows
@@ -41,7 +44,8 @@ NOT_SETTINGS = {"seed", "dense", "mode", "critic", "env_config", "action_nvec", 
 def load_experiments(paths: Iterable) -> pd.DataFrame:
     """Columns: experiment, trial, variant, mode, critic, env_config, seed, env_steps, episode_return, model_loss,
     time_s (the trial's wall time so far), q_max (DQN's largest Q value in a train batch; NaN for the others),
-    eval_return (the greedy evaluation's mean return, where the run evaluated: ``--eval-interval``; else NaN)."""
+    eval_return (the greedy evaluation's mean return, where the run evaluated: ``--eval-interval``; else NaN),
+    search_time_s (FactoredMCTS's search time per searched step in the iteration; NaN for the others)."""
     from ray.tune import ExperimentAnalysis
 
     frames = []
@@ -59,14 +63,15 @@ def load_experiments(paths: Iterable) -> pd.DataFrame:
             variant, model_config = trial_variant(config)
             frames.append(pd.DataFrame({
                 "experiment": path.name, "trial": Path(trial).name, "variant": variant,
-                "mode": model_config.get("mode", "masked"), "critic": model_config.get("critic", "-"),
+                "mode": model_config.get("mode", DEFAULT_MODE), "critic": model_config.get("critic", "-"),
                 "env_config": describe_env_config(config.get("env_config") or {}), "setting": settings[trial],
                 "seed": config.get("seed"),
                 "env_steps": progress[STEPS].to_numpy(float), "episode_return": progress[RETURN].to_numpy(float),
                 "model_loss": progress[LOSS].to_numpy(float) if LOSS in progress else np.nan,
                 "time_s": progress[TIME].to_numpy(float) if TIME in progress else np.nan,
                 "q_max": progress[Q_MAX].to_numpy(float) if Q_MAX in progress else np.nan,
-                "eval_return": progress[EVAL_RETURN].to_numpy(float) if EVAL_RETURN in progress else np.nan}))
+                "eval_return": progress[EVAL_RETURN].to_numpy(float) if EVAL_RETURN in progress else np.nan,
+                "search_time_s": progress[SEARCH_TIME].to_numpy(float) if SEARCH_TIME in progress else np.nan}))
     if not frames:
         raise ValueError(f"No trial results with {STEPS!r} and {RETURN!r} under {list(map(str, paths))}")
     return pd.concat(frames, ignore_index=True)
@@ -76,7 +81,7 @@ def load_experiments(paths: Iterable) -> pd.DataFrame:
 RESULT_COLUMNS = ("experiment", "trial", "variant", "mode", "critic", "env_config", "seed", "env_steps",
                   "episode_return", "model_loss", "time_s")
 #: Columns a table saved before they existed lacks; read back as NaN (``setting``: as "-").
-OPTIONAL_COLUMNS = ("q_max", "setting", "eval_return")
+OPTIONAL_COLUMNS = ("q_max", "setting", "eval_return", "search_time_s")
 
 
 def save_results(df: pd.DataFrame, path) -> Path:

@@ -171,3 +171,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plot", type=Path, help="one figure of every result's curves (a .png path)")
     parser.add_argument("--plots", type=Path, help="a figure per result in this folder")
     parser.add_argument("--save", type=Path, help="write each result's curves here as <name>.csv.gz")
+
+
+HELP = "factored vs ordinary: final returns, sample efficiency, model loss, plots"
+
+
+def run(args) -> int:
+    print(main(args.results, plot=args.plot, plots_dir=args.plots, save=args.save, steps=args.steps), flush=True)
+    return 0

@@ -104,3 +104,20 @@ def export(checkpoint, onnx: Path | None = None, pt2: Path | None = None, policy
                           dynamic_shapes=({0: batch},), dynamo=True, verbose=False)
         written.append(Path(onnx))
     return written
+
+
+HELP = "write a checkpoint's acting network as ONNX or a torch.export program"
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("checkpoint", help="a checkpoint_* folder, or a trial folder (its latest checkpoint)")
+    parser.add_argument("--onnx", type=Path, help="write it here as ONNX (pip install 'rllib-factored[export]')")
+    parser.add_argument("--pt2", type=Path, help="write it here as a torch.export program (torch.export.load)")
+    parser.add_argument("--policy", help="the policy to export, of a multi-agent checkpoint's (a module per policy)")
+
+
+def run(args) -> int:
+    """``rllib export``: PPO's policy network, DQN's greedy action."""
+    for path in export(args.checkpoint, onnx=args.onnx, pt2=args.pt2, policy=args.policy):
+        print(f"wrote {path}", flush=True)
+    return 0

@@ -32,12 +32,12 @@ from ray import tune
 from rllib_factored import schema
 from rllib_factored.discover_in_run import discover_from, most_graph, report, save_discovery, saved_discovery
 from rllib_factored.envs import make_env
+from rllib_factored.envs.access import made_env_graph
 from rllib_factored.envs.joint_action import JointActionCodec
 from rllib_factored.graph import FactoredGraph
 from rllib_factored.graph_check_in_run import check_metrics
 from rllib_factored.graph_source import is_discover, resolve_graph
-from rllib_factored.model_config import DiscoverSettings, GraphCheckSettings
-from rllib_factored.nn import MODES
+from rllib_factored.model_config import DiscoverSettings, GraphCheckSettings, NetworkKeys
 from rllib_factored.transition_model import TransitionModel, transition_row
 from rllib_factored.transitions import Transitions
 from rllib_factored.uct import SearchModel, search, simulator
@@ -55,17 +55,10 @@ def _optional_graph(name: str, value):
     return value if value is None or is_discover(value) else resolve_graph(value, "transition", name)
 
 
-def _discover_settings(name: str, value) -> DiscoverSettings:
-    return DiscoverSettings.read(schema.mapping(name, value))
-
-
-def _graph_check_settings(name: str, value) -> GraphCheckSettings:
-    return GraphCheckSettings.read(schema.mapping(name, value))
-
-
 @dataclass(frozen=True)
-class MCTSConfig:
-    """FactoredMCTS's keys (Tables 1 and 2 name most of them), checked by :func:`rllib_factored.schema.read`."""
+class MCTSConfig(NetworkKeys):
+    """FactoredMCTS's keys (Tables 1 and 2 name most of them), checked by :func:`rllib_factored.schema.read`; the
+    network's are a module's own (:class:`~rllib_factored.model_config.NetworkKeys`)."""
 
     RENAMED = {"horizon": ("search_depth", "the depth of a UCT rollout; the episode limit is env_config "
                                            "max_episode_steps")}
@@ -75,9 +68,6 @@ class MCTSConfig:
     graph: Any = schema.key(None, _optional_graph, "the transition graph, as a dict or a graph file "
                             "(default: the env's `transition` kind), e.g. one that `rllib graph discover` wrote; "
                             "`discover`: found from the warmup's transitions")
-    discover: DiscoverSettings | None = schema.key(None, _discover_settings, "with `graph: discover`: `{steps: "
-                                                   "5000, alpha: 0.01, fit_steps: 3000, policy: random}`; the random "
-                                                   "warmup lasts `steps` where longer than `warmup_steps`")
     model: str = schema.key("learned", schema.one_of("learned", "simulator"), "the search's model: `learned`, the "
                             "Factored NN (or with `dense: true` the ordinary NN) fit to the real steps; `simulator`, "
                             "the true model: the env's own `simulate` (RDDL domains, Multi-CartPole), with no warmup and no learning")
@@ -91,20 +81,13 @@ class MCTSConfig:
     lr: float = schema.key(0.0005, schema.positive_number, "the model's Adam step size")
     warmup_steps: int = schema.key(100, schema.non_negative_int, "random actions before the search starts; "
                                    "the held-out loss is in units frozen from these")
-    fcnet_hiddens: tuple = schema.key((100, 100), schema.sizes, "the model's hidden sizes")
+    fcnet_hiddens: tuple = schema.key((100, 100), schema.sizes, "the model's hidden sizes (Table 1's)")
     buffer_size: int = schema.key(1_000_000, schema.positive_int, "the replay's capacity")
-    dense: bool = schema.key(False, schema.boolean, "the ordinary NN: the transition graph made dense")
-    mode: str = schema.key("masked", schema.one_of(*MODES), "the Factored NN's mode")
     env_steps_per_iteration: int = schema.key(200, schema.positive_int, "real steps per iteration (not in the "
                                               "paper's tables)")
     updates_per_iteration: int = schema.key(200, schema.non_negative_int, "model updates per iteration (not in "
                                             "the paper's tables)")
     held_out_every: int = schema.key(10, schema.positive_int, "every n-th transition goes to the held-out set")
-    graph_check_interval: int = schema.key(0, schema.non_negative_int, "every this many iterations the model's "
-                                           "graph is checked against the buffer's latest transitions "
-                                           "(`graph/missing_edges`; 0: never)")
-    graph_check: GraphCheckSettings | None = schema.key(None, _graph_check_settings, "with `graph_check_interval`: "
-                                                        "`{transitions: 5000, alpha: 0.01, fit_steps: 3000}`")
     metrics_num_episodes_for_smoothing: int = schema.key(100, schema.positive_int, "the last this many episodes "
                                                          "make `episode_return_mean`, as RLlib's key of that name")
     seed: int = schema.key(0, schema.non_negative_int, "seeds the env, the search and torch")
@@ -164,8 +147,9 @@ class FactoredMCTS(tune.Trainable):
             raise ValueError(f"FactoredMCTS expands every joint action of a node: {cfg.env} has {codec.size:,} "
                              f"({' x '.join(map(str, nvec))}), over the {MAX_CHILDREN:,} a search can "
                              f"enumerate. Use factored DQN or PPO, whose cost grows with the components' sizes")
-        graph = (env.unwrapped.factored_graph("transition") if cfg.graph is None else
-                 most_graph(cfg.env, cfg.env_config) if cfg.discovers else cfg.graph)  # discover: its most
+        graph = (most_graph(cfg.env, cfg.env_config) if cfg.discovers else  # discover: the most it can find
+                 resolve_graph(cfg.graph, "transition", "FactoredMCTS config 'graph'",
+                               lambda kind: made_env_graph(env, kind, cfg.env), cfg.env))  # as PPO's and DQN's
         graph.check_sizes(env.observation_space.shape[0] + len(nvec), graph.n_outputs,
                           f"for {cfg.env}'s obs and action")
         lacking = graph.without_identity()

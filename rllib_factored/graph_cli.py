@@ -40,6 +40,9 @@ from rllib_factored.schema import json_object, positive_int
 from rllib_factored.transitions import Transitions, check_memory
 
 
+HELP = "discover a transition graph from an env's transitions, or check one against them"
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     commands = parser.add_subparsers(dest="graph_command", required=True)
     for name, help_text in (("discover", "find the transition graph the data supports"),
@@ -75,7 +78,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                                   "names the missing edges of the outputs it flags, tests none of the graph's own")
 
 
-def main(args) -> int:
+def run(args) -> int:
     """Runs ``rllib graph``; a mistake in the arguments is a ValueError, which the caller prints."""
     env_config = json_object("--env-config", args.env_config)
     discovery_steps("--steps", args.steps)  # the rules model_config's discover key has

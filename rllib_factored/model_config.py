@@ -22,7 +22,7 @@ from rllib_factored import schema, upstream
 from rllib_factored.envs.joint_action import ActionConstraint, JointActionCodec
 from rllib_factored.graph import FactoredGraph
 from rllib_factored.graph_source import as_graph
-from rllib_factored.nn import ACTIVATIONS, MODES
+from rllib_factored.nn import ACTIVATIONS, DEFAULT_MODE, MODES
 
 CRITICS = ("ordinary", "factored", "none")
 #: The graph kind each graph key of model_config needs.
@@ -62,9 +62,8 @@ class DiscoverSettings:
     (:mod:`rllib_factored.discover_in_run`)."""
 
     steps: int = schema.key(5000, discovery_steps, "random-policy transitions collected before training (they count "
-                            "in the trial's env steps); 5,000 recover every non-termination edge of "
-                            "Multi-CartPole-4 and BitFlip-8, Multi-CartPole-8 needs 20,000 (benchmarks/RESULTS.md, "
-                            "\"Graphs from data\")")
+                            "in the trial's env steps; how many a graph needs: benchmarks/RESULTS.md, \"Graphs "
+                            "from data\")")
     alpha: float = schema.key(0.01, error_rate, "the family-wise error rate of the edge tests")
     fit_steps: int = schema.key(3000, schema.positive_int, "the most gradient steps of the discovery's fit")
     policy: str = schema.key("random", schema.one_of("random"), "the policy that collects them")
@@ -96,7 +95,31 @@ def _graph_check(name: str, value) -> GraphCheckSettings:
 
 
 @dataclass(frozen=True)
-class FactoredModelConfig:
+class NetworkKeys:
+    """The keys of the Factored NN and of how its graph gets in, shared by a module's model_config
+    (:class:`FactoredModelConfig`) and FactoredMCTS's config (:class:`rllib_factored.factored_mcts.MCTSConfig`)."""
+
+    dense: bool = schema.key(False, schema.boolean, "every output sees every input: the ordinary-NN baseline, "
+                             "the same class (a DQN Q over a MultiDiscrete action: action branching, a Q head "
+                             "per component over the whole state; FactoredMCTS: the transition graph made dense)")
+    mode: str = schema.key(DEFAULT_MODE, schema.one_of(*MODES), "`masked` (the paper's), `independent`, `shared` "
+                           "(the graph's declared sharing classes)")
+    fcnet_hiddens: tuple[int, ...] = schema.key((256, 256), schema.sizes, "hidden sizes, as in RLlib's "
+                                                "DefaultModelConfig")
+    discover: DiscoverSettings | None = schema.key(None, _discover, "with `graph: discover`: `{steps: 5000, alpha: "
+                                                   "0.01, fit_steps: 3000, policy: random}`, how the trial finds its "
+                                                   "graph before it trains (FactoredMCTS: its random warmup lasts "
+                                                   "`steps` where longer than `warmup_steps`)")
+    graph_check_interval: int = schema.key(0, schema.non_negative_int, "every this many iterations the trial checks "
+                                           "its graph against its recent transitions and reports `graph/missing_edges` "
+                                           "(0: never)")
+    graph_check: GraphCheckSettings | None = schema.key(None, _graph_check, "with `graph_check_interval`: "
+                                                        "`{transitions: 5000, alpha: 0.01, fit_steps: 3000}`, what a "
+                                                        "check fits")
+
+
+@dataclass(frozen=True)
+class FactoredModelConfig(NetworkKeys):
     graph: Any = schema.key(None, _graph, "the policy graph (PPO) or the Q-function's graph over action "
                             "components (DQN), as a `FactoredGraph` dict; `with_factored_model` and `rllib train` "
                             "accept a graph kind of the env (`\"policy\"`) or a graph file (`graph.yaml`: its "
@@ -105,13 +128,6 @@ class FactoredModelConfig:
     value_graph: Any = schema.key(None, _graph, "PPO's factored critic: observation -> one value per reward "
                                   "component (a graph dict; kind `\"value\"` by default where the critic is "
                                   "factored)")
-    dense: bool = schema.key(False, schema.boolean, "every output sees every input: the ordinary-NN baseline, "
-                             "the same module (a DQN Q over a MultiDiscrete action: action branching, a Q head "
-                             "per component over the whole state)")
-    mode: str = schema.key("masked", schema.one_of(*MODES), "`masked` (the paper's), `independent`, `shared` "
-                           "(the graph's declared sharing classes)")
-    fcnet_hiddens: tuple[int, ...] = schema.key((256, 256), schema.sizes, "hidden sizes, as in RLlib's "
-                                                "DefaultModelConfig")
     fcnet_activation: str = schema.key("tanh", schema.one_of(*ACTIVATIONS), "activation, as in RLlib's "
                                        "DefaultModelConfig")
     critic: str = schema.key("ordinary", schema.one_of(*CRITICS), "PPO: `ordinary` (an MLP on the whole "
@@ -125,16 +141,6 @@ class FactoredModelConfig:
                                                             "components off their `default` values (RDDL's "
                                                             "max-nondef-actions; resolved from the env's "
                                                             "`action_constraint`)")
-    discover: DiscoverSettings | None = schema.key(None, _discover, "with `graph: discover`: `{steps: 5000, alpha: "
-                                                   "0.01, fit_steps: 3000, policy: random}`, how the trial finds its "
-                                                   "graph before it trains")
-
-    graph_check_interval: int = schema.key(0, schema.non_negative_int, "every this many iterations the trial checks "
-                                           "its graph against its recent transitions and reports `graph/missing_edges` "
-                                           "(0: never)")
-    graph_check: GraphCheckSettings | None = schema.key(None, _graph_check, "with `graph_check_interval`: "
-                                                        "`{transitions: 5000, alpha: 0.01, fit_steps: 3000}`, what a "
-                                                        "check fits")
     policy: str | None = schema.key(None, schema.text, "the policy this module acts for, in a multi-agent config "
                                     "(`with_factored_model` sets it from `graph={policy: graph}`): its errors name it")
 

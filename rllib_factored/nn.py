@@ -40,6 +40,9 @@ ACTIVATIONS: dict[str, Callable[[torch.Tensor], torch.Tensor]] = {
 }
 
 
+#: The Factored NN's mode where none is given: the paper's (:class:`MaskedMLP`)
+DEFAULT_MODE = "masked"
+
 class BlockLinear(nn.Module):
     """``G`` linear maps in one ``baddbmm``: ``(G, n_in, N) -> (G, n_out, N)``, samples in the last dim.
 
@@ -91,7 +94,7 @@ class FactoredMLP(nn.Module):
 
     mode: str = ""
 
-    def __new__(cls, graph=None, hidden_sizes: Sequence[int] = (64, 64), mode: str = "masked", *args, **kwargs):
+    def __new__(cls, graph=None, hidden_sizes: Sequence[int] = (64, 64), mode: str = DEFAULT_MODE, *args, **kwargs):
         if cls is FactoredMLP:
             if mode not in _BY_MODE:
                 raise ValueError(f"FactoredMLP mode {mode!r} is not one of {list(MODES)}")

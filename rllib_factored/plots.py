@@ -11,6 +11,7 @@ from __future__ import annotations
 import pandas as pd
 
 from rllib_factored.graph import FactoredGraph, index_span
+from rllib_factored.nn import DEFAULT_MODE
 
 
 def plot_learning_curves(curves: pd.DataFrame, path=None, ylabel: str = "episode return"):
@@ -28,7 +29,7 @@ def plot_learning_curves(curves: pd.DataFrame, path=None, ylabel: str = "episode
         experiment, env_config, setting, mode, critic = key
         rest = [env_config] if env_config else []
         rest += [setting] if setting != "-" else []
-        rest += [f"mode: {mode}"] if mode != "masked" else []
+        rest += [f"mode: {mode}"] if mode != DEFAULT_MODE else []
         rest += [f"critic: {critic}"] if critic != "-" else []
         ax.set_title("\n".join([experiment, *rest]), fontsize=9)
         ax.set_xlabel("env steps")

@@ -23,12 +23,12 @@ from torch import nn
 
 from rllib_factored.envs.access import env_graph
 from rllib_factored.graph import TransitionGraph
-from rllib_factored.nn import BlockRows, FactoredMLP
+from rllib_factored.nn import DEFAULT_MODE, BlockRows, FactoredMLP
 from rllib_factored.transitions import Transitions
 
 
 class TransitionModel(nn.Module):
-    def __init__(self, graph: TransitionGraph, hidden_sizes=(100, 100), mode: str = "masked"):
+    def __init__(self, graph: TransitionGraph, hidden_sizes=(100, 100), mode: str = DEFAULT_MODE):
         super().__init__()
         if not isinstance(graph, TransitionGraph):
             raise ValueError(f"A transition model needs a TransitionGraph (rllib_factored.graph.transition_graph), "

@@ -23,7 +23,7 @@ from rllib_factored.discover_in_run import placeholder, wanted_keys
 from rllib_factored.graph_source import DISCOVER, is_discover, is_graph_file, resolve_graph
 from rllib_factored.model_config import KIND_OF_KEY, FactoredModelConfig
 from rllib_factored.networks import FactoredQ, critic_network, policy_network
-from rllib_factored.nn import MODES, FactoredMLP
+from rllib_factored.nn import DEFAULT_MODE, MODES, FactoredMLP
 
 def with_factored_model(config, **model_config):
     """Gives ``config`` (an AlgorithmConfig whose ``environment(...)`` is set) the factored model; returns it.
@@ -259,7 +259,7 @@ def check_model_builds(config, obs_space, action_space) -> None:
                              f"spaces ({type(e).__name__}: {str(e).strip().splitlines()[0] if str(e).strip() else ''})"
                              ) from None
         if factored and not (getattr(config, "num_gpus_per_learner", 0) or 0):
-            check_fits_memory(module, learner_batch(config), config.model_config.get("mode", "masked"))
+            check_fits_memory(module, learner_batch(config), config.model_config.get("mode", DEFAULT_MODE))
         return
     model = registry.model_named(config.model.get("custom_model"))
     if model is None:

@@ -23,7 +23,7 @@ LAYERS = [
                     "graph_screen", "discover_in_run", "graph_check_in_run"}),
     ("driver", {"trial", "schedulers", "wiring", "classic_keys", "experiment", "benchmark"}),
     ("results", {"seed_stats", "analysis", "plots", "compare", "evaluate", "export", "reference"}),
-    ("commands", {"runner", "graph_cli", "cli"}),
+    ("commands", {"runner", "graph_cli", "train_cli", "benchmark_cli", "evaluate_cli", "cli"}),
     ("package", {""}),
 ]
 

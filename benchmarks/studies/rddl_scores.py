@@ -7,7 +7,7 @@
 
 ``baselines`` plays the random policy (uniform over each action component, repaired by the env to its
 max-nondef-actions as any invalid action is) and the noop policy (every component at its default) on each instance
-of the rddl suite (tuned_examples/rddl_dqn.yaml and rddl_ppo.yaml), ``--episodes`` episodes per seed, and adds one row
+of the rddl and rddl-planning suites (tuned_examples/rddl_dqn.yaml, rddl_ppo.yaml and rddl_mcts.yaml), ``--episodes`` episodes per seed, and adds one row
 per (instance, policy, seed) for each instance the file does not have yet. ``report`` prints, per instance and variant, the final training return (mean ± std over seeds) and
 the IPPC score max(0, (R - max(R_random, R_noop)) / (R_best - max(R_random, R_noop))), where R_best is the best
 variant's mean in the run: 1 for the best, 0 for the better of the two trivial policies or worse (as the
@@ -28,13 +28,13 @@ SUITE = [RESULTS / "rddl-dqn-local.csv.gz", RESULTS / "rddl-dqn-ordinary-local.c
 
 
 def instances() -> list[dict]:
-    """The env_configs of the rddl suite's experiments (rllib_factored.benchmark: one source of truth), without the
+    """The env_configs of the rddl and rddl-planning suites' experiments (rllib_factored.benchmark: one source of truth), without the
     ordinary NN's ``joint_action`` (the baselines play the env's own action)."""
     from rllib_factored.benchmark import EXAMPLES, EXPERIMENTS, SUITES
     from rllib_factored.experiment import load_file
 
     found = []
-    for name in SUITES["rddl"]:
+    for name in SUITES["rddl"] + SUITES["rddl-planning"]:
         file, experiment_name, _, _ = EXPERIMENTS[name]
         (experiment,) = [e for e in load_file(EXAMPLES / file) if e.name == experiment_name]
         config = experiment.config if isinstance(experiment.config, dict) else experiment.config.to_dict()
