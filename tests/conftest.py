@@ -7,6 +7,7 @@ import os
 import shutil
 import signal
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -22,6 +23,18 @@ import torch
 # suite's total is CPU-bound either way (README): the time moves to the Ray trainings beside it.
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 torch.set_num_threads(int(os.environ["OMP_NUM_THREADS"]))
+
+REPO = Path(__file__).resolve().parents[1]
+EXAMPLES = REPO / "tuned_examples"
+RESULTS = REPO / "benchmarks" / "results"
+#: the rllib command, by the interpreter under test (a fresh virtualenv's, or the base one's)
+RLLIB = [sys.executable, "-m", "rllib_factored.cli"]
+
+
+def rllib(*args, cwd=None, env=None, timeout: float = 900) -> subprocess.CompletedProcess:
+    """``rllib ARGS`` in its own process, for the end-to-end tests (the others call ``rllib_factored.cli.main``)."""
+    return subprocess.run([*RLLIB, *args], capture_output=True, text=True, timeout=timeout, cwd=cwd,
+                          env=None if env is None else {**os.environ, **env})
 
 
 @pytest.fixture(autouse=True, scope="session")

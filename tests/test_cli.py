@@ -1,7 +1,6 @@
 """The ``rllib`` console script, run as a user runs it."""
 
 import json
-import os
 import re
 import signal
 import subprocess
@@ -9,16 +8,10 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from conftest import RayNodes
+from conftest import EXAMPLES, RayNodes, rllib
 
 pytestmark = pytest.mark.slow
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "tuned_examples"
-
-
-def rllib(*args, cwd=None, env=None):
-    return subprocess.run(["rllib", *args], capture_output=True, text=True, timeout=600, cwd=cwd,
-                          env=None if env is None else {**os.environ, **env})
 
 
 def tensorboard_scalars(trial: Path) -> dict[str, list[float]]:

@@ -8,14 +8,13 @@ for `ip netns`, as CI has.
 import json
 import os
 import subprocess
-import sys
 import time
 
 import pytest
+from conftest import RLLIB
 
 pytestmark = [pytest.mark.slow, pytest.mark.cluster]
 
-RLLIB = [sys.executable, "-m", "rllib_factored.cli"]  # the rllib command, by the interpreter under test
 SUBNET = "10.213.47"
 
 

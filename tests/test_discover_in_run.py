@@ -17,6 +17,7 @@ from rllib_factored.envs.access import env_graph
 from rllib_factored.graph import FactoredGraph, policy_graph
 from rllib_factored.model_config import DiscoverSettings
 from rllib_factored.transitions import Transitions
+from conftest import rllib
 
 STEPS = 2000  # BitFlip-4's graph from this many random transitions: every edge the policy graph needs
 
@@ -38,10 +39,6 @@ with torch.no_grad():
 print(json.dumps({"graph": module.model_config["graph"], "actions": np.asarray(actions).tolist()}))
 algo.stop()
 """
-
-
-def rllib(*args):
-    return subprocess.run(["rllib", *args], capture_output=True, text=True, timeout=900)
 
 
 def write(tmp_path, experiments: dict) -> str:

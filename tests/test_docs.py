@@ -3,11 +3,10 @@
 import re
 import subprocess
 import sys
-from pathlib import Path
 
 from rllib_factored.reference import reference
+from conftest import REPO
 
-REPO = Path(__file__).resolve().parents[1]
 
 
 def test_docs_reference_is_generated_from_the_code():

@@ -15,8 +15,8 @@ from rllib_factored.experiment import from_spec, load_file
 from rllib_factored.rl_modules import FactoredDQNModule, FactoredPPOModule
 from rllib_factored.wiring import with_factored_model
 from rllib_factored.envs.access import env_graph
+from conftest import EXAMPLES
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "tuned_examples"
 
 
 def build(config, run="PPO", env="rllib_factored/MultiCartPole-v0", **spec):

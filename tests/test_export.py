@@ -1,7 +1,6 @@
 """``rllib export``: a trained factored module's acting network as ONNX and as a torch.export program, each giving
 the module's own outputs (rllib_factored.export)."""
 
-import subprocess
 
 import numpy as np
 import onnxruntime as ort
@@ -10,6 +9,7 @@ import torch
 import yaml
 
 from rllib_factored.export import load_module
+from conftest import rllib
 
 pytestmark = pytest.mark.slow
 
@@ -30,10 +30,6 @@ EXPERIMENTS = {
                                    "num_steps_sampled_before_learning_starts": 50,
                                    "model_config": {"fcnet_hiddens": [8]}}},
 }
-
-
-def rllib(*args):
-    return subprocess.run(["rllib", *args], capture_output=True, text=True, timeout=900)
 
 
 def test_an_exported_policy_gives_the_modules_outputs(tmp_path):

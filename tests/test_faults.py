@@ -70,8 +70,36 @@ def settled(trial: Path, quiet_s: float = 3.0, limit_s: float = 60.0) -> None:
         time.sleep(0.2)
 
 
+def run_while_it_progresses(command: list[str], stall_s: float = 300.0) -> subprocess.CompletedProcess:
+    """Runs ``command`` to its end as long as it keeps printing: a run that prints no line for ``stall_s`` seconds
+    is stuck and is stopped (its process group), a slow one on a busy machine is waited for."""
+    import threading
+
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    lines, errors, last = [], [], [time.monotonic()]
+
+    def read(stream, into):
+        for line in stream:
+            into.append(line)
+            last[0] = time.monotonic()
+
+    readers = [threading.Thread(target=read, args=(proc.stdout, lines), daemon=True),
+               threading.Thread(target=read, args=(proc.stderr, errors), daemon=True)]
+    for reader in readers:
+        reader.start()
+    while proc.poll() is None:
+        if time.monotonic() - last[0] > stall_s:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+            raise AssertionError(f"{command[:3]} printed nothing for {stall_s:.0f} s: stuck\n{''.join(errors)[-3000:]}")
+        time.sleep(0.5)
+    for reader in readers:
+        reader.join(timeout=30)
+    return subprocess.CompletedProcess(command, proc.returncode, "".join(lines), "".join(errors))
+
+
 def resume(storage: Path):
-    out = subprocess.run([*args(storage), "--resume"], capture_output=True, text=True, timeout=300)
+    out = run_while_it_progresses([*args(storage), "--resume"])
     iterations = [int(line.split(" iter ")[1].split()[0]) for line in out.stdout.splitlines() if " iter " in line]
     return out, iterations
 

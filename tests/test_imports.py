@@ -10,8 +10,8 @@ from __future__ import annotations
 import ast
 import sys
 from pathlib import Path
+from conftest import REPO
 
-REPO = Path(__file__).resolve().parents[1]
 LAYERS = [
     ("foundation", {"schema", "upstream", "registry", "resumable", "finite", "outputs"}),
     ("graphs", {"graph", "graph_source"}),

@@ -9,9 +9,9 @@ import pytest
 
 from rllib_factored.analysis import best_return, seed_line
 from rllib_factored.envs.bitflip import optimal_return
+from conftest import RESULTS
 
 SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "studies" / "large_actions.py"
-RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "results"
 
 
 @pytest.fixture(scope="module")

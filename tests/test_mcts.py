@@ -4,7 +4,6 @@ import dataclasses
 import json
 import subprocess
 import warnings
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -21,8 +20,8 @@ from rllib_factored.graph import transition_graph
 from rllib_factored.nn import MODES
 from rllib_factored.transition_model import TransitionModel, random_transitions
 from rllib_factored.uct import Node, SearchModel, search, simulator
+from conftest import EXAMPLES
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "tuned_examples"
 
 
 def episode_return(env, policy, seed):

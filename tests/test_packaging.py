@@ -9,10 +9,10 @@ import venv
 from pathlib import Path
 
 import pytest
+from conftest import REPO
 
 pytestmark = pytest.mark.slow
 
-REPO = Path(__file__).resolve().parents[1]
 YAMLS = len(list((REPO / "tuned_examples").glob("*.yaml")))  # every one of them installed as package data
 CHECK = ("import importlib.util, rllib_factored.envs as e, gymnasium as gym; "
          "assert importlib.util.find_spec('envs') is None, 'a top-level envs package is installed'; "

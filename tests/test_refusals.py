@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from conftest import EXAMPLES
 
 BITS = ["--run", "PPO", "--env", "rllib_factored/BitFlip-v0"]
 MCTS = ["--run", "FactoredMCTS", "--env", "rllib_factored/MultiCartPole-v0"]
 DQN = ["--run", "FastDQN", "--env", "rllib_factored/BitFlip-v0"]
-EXAMPLES = Path(__file__).resolve().parents[1] / "tuned_examples"
 
 
 def config(value) -> list[str]:

@@ -5,16 +5,14 @@ figure, fails here."""
 import re
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
 from rllib_factored.analysis import final_returns, learning_curves, load_results, sample_efficiency, stopped_at
 from rllib_factored.benchmark import PRESETS
 from rllib_factored.cli import main
+from conftest import REPO, RESULTS
 
-ROOT = Path(__file__).resolve().parents[1]
-RESULTS = ROOT / "benchmarks" / "results"
 
 # curves file -> (the heading of the RESULTS.md section that quotes its final returns, the decimals it quotes)
 QUOTED = {
@@ -91,7 +89,7 @@ LOCAL_PPO_BUDGET = PRESETS["local"][0]["PPO"]
 
 
 def section(heading: str) -> str:
-    text = (ROOT / "benchmarks" / "RESULTS.md").read_text()
+    text = (REPO / "benchmarks" / "RESULTS.md").read_text()
     start = text.index(heading)
     end = text.find("\n## ", start + len(heading))
     return text[start:end if end > 0 else None]
@@ -150,11 +148,11 @@ def test_compare_refuses_a_budget_past_the_trials_end(capsys):
 
 def report_rows_missing_from_results_md(script: str, header: str, n_rows: int) -> list[str]:
     """The table rows ``benchmarks/studies/SCRIPT report`` prints (at least ``n_rows``) that RESULTS.md lacks."""
-    out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "studies" / script), "report"],
-                         capture_output=True, text=True, timeout=120, cwd=ROOT)
+    out = subprocess.run([sys.executable, str(REPO / "benchmarks" / "studies" / script), "report"],
+                         capture_output=True, text=True, timeout=120, cwd=REPO)
     rows = [line for line in out.stdout.splitlines() if line.startswith("| ") and not line.startswith(header)]
     assert out.returncode == 0 and len(rows) >= n_rows, out.stderr[-2000:]
-    text = (ROOT / "benchmarks" / "RESULTS.md").read_text()
+    text = (REPO / "benchmarks" / "RESULTS.md").read_text()
     return [row for row in rows if row not in text]
 
 
@@ -174,7 +172,7 @@ def test_the_every_ippc_domain_table_and_count_results_md_shows_are_the_committe
     """The study's report, in this process: its count line and a row per domain, each in RESULTS.md as printed."""
     import argparse
 
-    sys.path.insert(0, str(ROOT / "benchmarks" / "studies"))
+    sys.path.insert(0, str(REPO / "benchmarks" / "studies"))
     import rddl_domains
 
     rddl_domains.main_report(argparse.Namespace(csv=rddl_domains.DEFAULT_CSV))

@@ -2,8 +2,6 @@
 
 import re
 import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 
@@ -12,11 +10,10 @@ from rllib_factored.analysis import learning_curves, load_experiments, load_resu
 from rllib_factored.cli import main
 from rllib_factored.experiment import load_file
 from rllib_factored.factored_mcts import MCTSConfig
+from conftest import REPO, RLLIB
 
 pytestmark = pytest.mark.slow
 
-ROOT = Path(__file__).resolve().parents[1]
-RLLIB = [sys.executable, "-m", "rllib_factored.cli"]  # the rllib command, by the interpreter under test
 
 
 @pytest.mark.parametrize("preset", sorted(suite.PRESETS))
@@ -150,7 +147,7 @@ def test_smoke_dqn_suite_runs_and_reads_back(tmp_path, capsys):
     folders = os.pathsep.join(str(tmp_path / name) for name in ("dqn-bitflip-smoke", "dqn-multi-cartpole-smoke"))
     os.environ["RLLIB_FACTORED_RESULTS"] = folders
     try:
-        nb = run_notebook(ROOT / "analysis" / "results.ipynb", tmp_path)
+        nb = run_notebook(REPO / "analysis" / "results.ipynb", tmp_path)
     finally:
         del os.environ["RLLIB_FACTORED_RESULTS"]
     assert len(images(nb)) == 1
@@ -163,7 +160,7 @@ def test_cluster_launcher_config_passes_rays_schema():
     import yaml
     from ray.autoscaler._private.util import fillout_defaults, validate_config
 
-    config = yaml.safe_load((ROOT / "benchmarks" / "cluster" / "aws.yaml").read_text())
+    config = yaml.safe_load((REPO / "benchmarks" / "cluster" / "aws.yaml").read_text())
     validate_config(fillout_defaults(config))  # Ray's launcher defaults merged in, then its schema check
     assert config["provider"]["type"] == "aws" and config["head_node_type"] in config["available_node_types"]
     assert "pip install -q -e ~/rllib-factored" in config["setup_commands"][0]
