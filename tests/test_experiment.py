@@ -206,6 +206,12 @@ MCTS_TABLES = {  # Tables 1 and 2: rollouts, gamma, UCB constant, batch size, lr
     "mcts-taxi": (200, 0.9, 6.4, 16, 5e-4, 5, 10000, 1_000_000),
 }
 
+#: Beyond the paper: Factored MCTS on the RDDL domains, one search for the three models (rllib_factored/factored_mcts.py
+#: model key): Table 1's search with a value past the leaf, 3 seeds of each learned model, 2 of the true model
+RDDL_MCTS = {"rddl-mcts": ("learned", (False, True), 3), "rddl-mcts-true": ("simulator", (False,), 2)}
+RDDL_MCTS_DOMAINS = {"SysAdmin_MDP_ippc2011", "GameOfLife_MDP_ippc2011", "Traffic_MDP_ippc2014",
+                     "AcademicAdvising_MDP_ippc2014", "Elevators_MDP_ippc2011", "Wildfire_MDP_ippc2014"}
+
 
 def all_experiments():
     return [e for path in sorted(glob.glob(str(EXAMPLES / "*.yaml"))) for e in load_file(path)]
@@ -216,7 +222,8 @@ def test_every_experiment_the_benchmarks_run_is_a_tuned_example_whose_table_is_c
 
     by_file = {(Path(path).name, e.name) for path in sorted(glob.glob(str(EXAMPLES / "*.yaml"))) for e in load_file(path)}
     assert {(file, name) for file, name, _, _ in EXPERIMENTS.values()} <= by_file  # the suites' names resolve
-    unchecked = {name for _, name in by_file} - {*PPO_TABLES, *DQN_TABLE, *MCTS_TABLES, *LARGE_DQN, *BRANCHING, *RDDL, *RDDL_PPO}
+    unchecked = {name for _, name in by_file} - {*PPO_TABLES, *DQN_TABLE, *MCTS_TABLES, *LARGE_DQN, *BRANCHING, *RDDL, *RDDL_PPO,
+                                                *RDDL_MCTS}
     assert not unchecked, f"tuned examples whose appendix values no test checks: {sorted(unchecked)}"
 
 
@@ -232,7 +239,18 @@ def test_mcts_tuned_examples_carry_tables_1_and_2(experiment):
         assert {t.env_config["num_cartpoles"] for t in trials} == {2, 4}
 
 
-@pytest.mark.parametrize("experiment", [e for e in all_experiments() if e.name not in MCTS_TABLES],
+@pytest.mark.parametrize("experiment", [e for e in all_experiments() if e.name in RDDL_MCTS], ids=lambda e: e.name)
+def test_the_rddl_planning_examples_give_the_three_models_one_search(experiment):
+    model, dense, seeds = RDDL_MCTS[experiment.name]
+    trials = experiment.trial_configs()
+    for t in trials:
+        assert (t.model, t.rollouts, t.search_depth, t.leaf_steps, t.gamma, t.ucb_constant) == (model, 50, 2, 5, 0.9, 6.4)
+        assert t.metrics_num_episodes_for_smoothing == 10 and t.env_config["instance"] == "1"
+    assert {t.env_config["domain"] for t in trials} == RDDL_MCTS_DOMAINS
+    assert {(t.dense, t.seed) for t in trials} == {(d, s) for d in dense for s in range(seeds)}
+
+
+@pytest.mark.parametrize("experiment", [e for e in all_experiments() if e.name not in MCTS_TABLES | RDDL_MCTS.keys()],
                          ids=lambda e: e.name)
 def test_tuned_example_trials_carry_the_tables_values(experiment):
     trials = experiment.trial_configs()
