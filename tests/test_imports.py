@@ -8,6 +8,7 @@ counts, top-level or inside a function, so a lazy import cannot hide a circle. `
 from __future__ import annotations
 
 import ast
+import re
 import sys
 from pathlib import Path
 from conftest import REPO
@@ -16,14 +17,13 @@ LAYERS = [
     ("foundation", {"schema", "upstream", "registry", "resumable", "finite", "outputs"}),
     ("graphs", {"graph", "graph_source"}),
     ("networks", {"nn"}),
-    ("envs", {"envs", "envs.access", "envs.base", "envs.bitflip", "envs.joint_action", "envs.multi_cartpole",
-              "envs.rddl", "envs.rddl_graph", "envs.robots", "envs.simple_taxi"}),
+    ("envs", {"envs"}),  # and every module of envs/: a new env is a file and its registry line, no edit here
     ("models", {"model_config", "networks", "transitions", "transition_model", "uct"}),
     ("algorithms", {"rl_modules", "catalog_models", "learners", "fast_dqn", "factored_mcts", "discovery",
                     "graph_screen", "discover_in_run", "graph_check_in_run"}),
     ("driver", {"trial", "schedulers", "wiring", "classic_keys", "experiment", "benchmark"}),
     ("results", {"seed_stats", "analysis", "plots", "compare", "evaluate", "export", "reference"}),
-    ("commands", {"runner", "graph_cli", "train_cli", "benchmark_cli", "evaluate_cli", "cli"}),
+    ("commands", {"runner", "train_cli", "benchmark_cli", "evaluate_cli", "graph_cli", "cli"}),
     ("package", {""}),
 ]
 
@@ -101,8 +101,9 @@ def circles(graph: dict[str, set[str]]) -> list[list[str]]:
 
 
 def layer_of(name: str) -> int:
+    key = "envs" if name.startswith("envs.") else name
     for k, (_, members) in enumerate(LAYERS):
-        if name in members:
+        if key in members:
             return k
     raise KeyError(name)
 
@@ -120,8 +121,29 @@ def longest_function(paths) -> tuple[int, str]:
     return best
 
 
+def has_layer(name: str) -> bool:
+    try:
+        return layer_of(name) >= 0
+    except KeyError:
+        return False
+
+
 def test_every_module_has_a_layer():
-    assert not [name for name in module_files() if not any(name in members for _, members in LAYERS)]
+    assert not [name for name in module_files() if not has_layer(name)]
+
+
+def guide_layers(guide: Path = REPO / "docs" / "guide.md") -> dict[str, set[str]]:
+    """The layers as the guide's table "How the library is laid out" lists them: layer -> its modules."""
+    text = guide.read_text().split("## How the library is laid out", 1)[1]
+    rows = [line.split("|")[1:3] for line in text.splitlines() if line.startswith("| ") and "`" in line]
+    return {layer.strip(): {m.strip("`/") for m in re.findall(r"`[\w/]+`", modules)} for layer, modules in rows}
+
+
+def test_the_guides_table_lists_the_layers_as_they_are():
+    listed = guide_layers()
+    assert list(listed) == [name for name, _ in LAYERS if name != "package"]
+    assert {name: members for name, members in listed.items()} == {name: set(members) for name, members in LAYERS
+                                                                   if name != "package"}
 
 
 def test_no_import_circles():
