@@ -11,9 +11,9 @@ from typing import Mapping
 
 import gymnasium as gym
 
-from rllib_factored import upstream
+from rllib_factored.core import upstream
 from rllib_factored.envs import ENV_SPECS, env_error, make_env
-from rllib_factored.graph import FactoredGraph
+from rllib_factored.graphs.graph import FactoredGraph
 
 
 def make_env_as_rllib(env, env_config: Mapping | None):

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from rllib_factored.graph import FactoredGraph, value_graph
+from rllib_factored.graphs.graph import FactoredGraph, value_graph
 
 
 class FactoredEnv:
@@ -11,7 +11,7 @@ class FactoredEnv:
     ``policy``      observation -> action components (PPO's policy, DQN's decomposed Q).
     ``transition``  observation ‖ action -> next observation ‖ reward components ‖ done (MCTS's model).
     ``value``       observation -> one value per reward component (PPO's factored critic), derived from
-                    ``transition`` by :func:`rllib_factored.graph.value_graph`.
+                    ``transition`` by :func:`rllib_factored.graphs.graph.value_graph`.
     """
 
     graph_kinds: tuple[str, ...] = ("policy", "transition", "value")

@@ -13,7 +13,7 @@ import numpy as np
 from gymnasium import spaces
 
 from rllib_factored.envs.base import FactoredEnv
-from rllib_factored.graph import FactoredGraph, transition_graph
+from rllib_factored.graphs.graph import FactoredGraph, transition_graph
 
 
 class BitFlipEnv(FactoredEnv, gym.Env):

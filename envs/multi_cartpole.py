@@ -16,7 +16,7 @@ from gymnasium import spaces
 from gymnasium.envs.classic_control.cartpole import CartPoleEnv
 
 from rllib_factored.envs.base import FactoredEnv
-from rllib_factored.graph import FactoredGraph, transition_graph
+from rllib_factored.graphs.graph import FactoredGraph, transition_graph
 
 _PHYSICS = ("gravity", "masscart", "masspole", "total_mass", "length", "polemass_length", "force_mag", "tau",
             "kinematics_integrator", "theta_threshold_radians", "x_threshold")
@@ -103,7 +103,7 @@ class MultiCartPoleEnv(FactoredEnv, gym.Env):
             self._painter = None
 
     def simulate(self, obs: np.ndarray, actions: np.ndarray):
-        """The true dynamics as a batched model (``rllib_factored.uct.Model``): B observations and component
+        """The true dynamics as a batched model (``rllib_factored.algorithms.uct.Model``): B observations and component
         actions -> next observations, rewards, terminations, by this env's own rules. A cartpole counts as
         fallen when its observation is past the thresholds."""
         b, d = len(obs), self.num_cartpoles

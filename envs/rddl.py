@@ -42,7 +42,7 @@ from gymnasium import spaces
 from rllib_factored.envs import rddl_graph
 from rllib_factored.envs.base import FactoredEnv
 from rllib_factored.envs.joint_action import ActionConstraint
-from rllib_factored.graph import FactoredGraph, TransitionGraph, policy_graph, transition_graph
+from rllib_factored.graphs.graph import FactoredGraph, TransitionGraph, policy_graph, transition_graph
 
 #: This project's own instances, with the concurrency limit raised (their joint actions grow exponentially).
 INSTANCES = Path(__file__).resolve().parent / "rddl_instances"
@@ -164,7 +164,7 @@ class RDDLEnv(FactoredEnv, gym.Env):
 
     # ------------------------------------------------------------------ the true model
     def simulate(self, obs: np.ndarray, actions: np.ndarray):
-        """The true dynamics as a batched model (``rllib_factored.uct.Model``): pyRDDLGym's simulator stepped once
+        """The true dynamics as a batched model (``rllib_factored.algorithms.uct.Model``): pyRDDLGym's simulator stepped once
         from each row's state with each row's discrete action (B observations ``(B, n_obs)``, B joint actions of
         the ``MultiDiscrete`` ``(B, n_components)``) -> one sampled next observation each, the reward, and the
         terminal condition. Its draws are this env's model generator's, not the episode's, and the episode goes on

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from pybullet_envs_gymnasium.gym_locomotion_envs import AntBulletEnv, HalfCheetahBulletEnv, HumanoidBulletEnv
 
 from rllib_factored.envs.base import FactoredEnv
-from rllib_factored.graph import FactoredGraph
+from rllib_factored.graphs.graph import FactoredGraph
 
 N_GLOBAL = 8
 

@@ -17,7 +17,7 @@ from gymnasium import spaces
 from gymnasium.envs.toy_text.taxi import TaxiEnv
 
 from rllib_factored.envs.base import FactoredEnv
-from rllib_factored.graph import FactoredGraph, transition_graph
+from rllib_factored.graphs.graph import FactoredGraph, transition_graph
 
 IN_TAXI = 4
 

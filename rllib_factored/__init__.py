@@ -3,17 +3,21 @@
 Importing the package registers the paper's environments with gymnasium and RLlib (``rllib_factored.envs``),
 the old stack's models with RLlib's ModelCatalog and this library's trainers with Tune by name (``FastDQN``,
 ``FactoredMCTS``: ``tune.Tuner("FactoredMCTS", ...)``, going on from a trial's newest whole checkpoint:
-:mod:`rllib_factored.resumable`), as :mod:`rllib_factored.registry` lists them, in this
+:mod:`rllib_factored.core.resumable`), as :mod:`rllib_factored.core.registry` lists them, in this
 process and again after every ``ray.init()``.
 """
 
 from ray.rllib.models import ModelCatalog
 from ray.tune import register_trainable
 
-from rllib_factored import envs, registry, trial, upstream
-from rllib_factored.graph import FactoredGraph, TransitionGraph, transition_graph, value_graph
-from rllib_factored.nn import FactoredMLP
-from rllib_factored.wiring import with_factored_model
+from rllib_factored import envs
+
+from rllib_factored.core import registry, upstream
+
+from rllib_factored.run import trial
+from rllib_factored.graphs.graph import FactoredGraph, TransitionGraph, transition_graph, value_graph
+from rllib_factored.models.nn import FactoredMLP
+from rllib_factored.run.wiring import with_factored_model
 
 
 def register_with_ray() -> None:

@@ -28,11 +28,11 @@ REPO = Path(__file__).resolve().parents[1]
 EXAMPLES = REPO / "tuned_examples"
 RESULTS = REPO / "benchmarks" / "results"
 #: the rllib command, by the interpreter under test (a fresh virtualenv's, or the base one's)
-RLLIB = [sys.executable, "-m", "rllib_factored.cli"]
+RLLIB = [sys.executable, "-m", "rllib_factored.commands.cli"]
 
 
 def rllib(*args, cwd=None, env=None, timeout: float = 900) -> subprocess.CompletedProcess:
-    """``rllib ARGS`` in its own process, for the end-to-end tests (the others call ``rllib_factored.cli.main``)."""
+    """``rllib ARGS`` in its own process, for the end-to-end tests (the others call ``rllib_factored.commands.cli.main``)."""
     return subprocess.run([*RLLIB, *args], capture_output=True, text=True, timeout=timeout, cwd=cwd,
                           env=None if env is None else {**os.environ, **env})
 

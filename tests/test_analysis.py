@@ -10,12 +10,12 @@ from ray import tune
 
 from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
-from rllib_factored.analysis import (final_returns, learning_curves, load_experiments, load_results,
+from rllib_factored.results.analysis import (final_returns, learning_curves, load_experiments, load_results,
                                      sample_efficiency, save_results, stopped_at,
                                      trial_variant)
-from rllib_factored.cli import main
-from rllib_factored.plots import plot_learning_curves
-from rllib_factored.rl_modules import FactoredDQNModule, FactoredPPOModule
+from rllib_factored.commands.cli import main
+from rllib_factored.results.plots import plot_learning_curves
+from rllib_factored.algorithms.rl_modules import FactoredDQNModule, FactoredPPOModule
 
 pytestmark = pytest.mark.slow
 
@@ -89,7 +89,7 @@ def test_a_trial_is_labelled_by_the_network_it_trained():
 
 
 def test_a_grid_over_a_setting_is_reported_per_setting_and_seeds_count_only_the_seed():
-    from rllib_factored.analysis import trial_settings
+    from rllib_factored.results.analysis import trial_settings
 
     model = {"_model_config": {"dense": False, "fcnet_hiddens": [64]}}
     configs = {"a": {"lr": 0.001, "seed": 0, **model}, "b": {"lr": 0.01, "seed": 0, **model},
@@ -104,7 +104,7 @@ def test_a_grid_over_a_setting_is_reported_per_setting_and_seeds_count_only_the_
 
 
 def test_a_grid_over_graphs_names_a_resolved_graph_as_one_value_and_derived_keys_are_no_setting():
-    from rllib_factored.analysis import trial_settings
+    from rllib_factored.results.analysis import trial_settings
 
     graph = {"inputs": {"x": [0], "y": [1]}, "outputs": {"a": [0], "b": [1]}, "parents": {"a": ["x"], "b": ["x", "y"]}}
     configs = {"given": {"seed": 0, "_model_config": {"graph": graph, "action_nvec": [2, 2]}},
@@ -178,7 +178,7 @@ def test_stopped_at_keeps_each_trial_up_to_its_first_report_at_or_past_the_budge
 
 
 def test_the_report_of_one_seed_prints_no_spread():
-    from rllib_factored.compare import report
+    from rllib_factored.results.compare import report
 
     df = load_results([Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "ppo-bitflip-2-local.csv.gz"])
     one = df[df["seed"] == df["seed"].min()]

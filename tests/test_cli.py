@@ -105,7 +105,7 @@ def test_resume_goes_on_with_an_interrupted_run(tmp_path, capsys):
         assert len(pd.read_csv(trial / "progress.csv")) == len(rows)
         # restored trials reseed their env runners (tests/test_resume.py): the hook is in every trial's config
         assert "reseed_after_restore" in str(json.loads((trial / "params.json").read_text())["callbacks_on_checkpoint_loaded"])
-    from rllib_factored.cli import main
+    from rllib_factored.commands.cli import main
 
     capsys.readouterr()  # a wrong --storage-path: refused before Ray starts (in this process)
     assert main([*args[:3], "--storage-path", str(tmp_path / "elsewhere"), "--resume"]) == 2
@@ -202,9 +202,9 @@ def test_attaches_to_an_existing_cluster_by_address_and_by_ray_address(tmp_path,
 
 def test_a_failed_trial_exits_1_and_says_why_in_one_line(tmp_path, capsys):
     """A trial that fails while training (after every check on the driver passed) is a failed command."""
-    from rllib_factored import cli
-    from rllib_factored.experiment import Experiment
-    from rllib_factored.factored_mcts import FactoredMCTS
+    from rllib_factored.commands import cli
+    from rllib_factored.run.experiment import Experiment
+    from rllib_factored.algorithms.factored_mcts import FactoredMCTS
 
     class Exploding(FactoredMCTS):
         def step(self):
@@ -290,7 +290,7 @@ def test_mlflow_and_wandb_log_each_trial_with_its_return_curve(tmp_path):
 
 
 def test_wandb_without_an_api_key_or_offline_mode_is_refused_before_ray_starts(tmp_path, monkeypatch, capsys):
-    from rllib_factored.cli import main
+    from rllib_factored.commands.cli import main
 
     for var in ("WANDB_MODE", "WANDB_API_KEY"):
         monkeypatch.delenv(var, raising=False)

@@ -1,5 +1,5 @@
 """``graph: discover``: a trial finds its graph from its own first transitions, trains with it, writes it to its
-folder, and its checkpoint restores with it and collects nothing (rllib_factored.discover_in_run)."""
+folder, and its checkpoint restores with it and collects nothing (rllib_factored.discovery.discover_in_run)."""
 
 import json
 import subprocess
@@ -12,11 +12,11 @@ import torch
 import yaml
 
 import rllib_factored  # noqa: F401  (registers the envs)
-from rllib_factored.discover_in_run import GRAPH_FILE, SCORES_FILE, discover_from, save_discovery, saved_discovery
+from rllib_factored.discovery.discover_in_run import GRAPH_FILE, SCORES_FILE, discover_from, save_discovery, saved_discovery
 from rllib_factored.envs.access import env_graph
-from rllib_factored.graph import FactoredGraph, policy_graph
-from rllib_factored.model_config import DiscoverSettings
-from rllib_factored.transitions import Transitions
+from rllib_factored.graphs.graph import FactoredGraph, policy_graph
+from rllib_factored.models.model_config import DiscoverSettings
+from rllib_factored.models.transitions import Transitions
 from conftest import rllib
 
 STEPS = 2000  # BitFlip-4's graph from this many random transitions: every edge the policy graph needs
@@ -26,7 +26,7 @@ STEPS = 2000  # BitFlip-4's graph from this many random transitions: every edge 
 RESTORE = """
 import json, sys
 import numpy as np, torch
-import rllib_factored.transitions as transitions
+import rllib_factored.models.transitions as transitions
 def refuse(*args, **kwargs):
     raise AssertionError("a restore collected transitions")
 transitions.Transitions.collect = refuse
@@ -127,8 +127,8 @@ MCTS_BITS = {"env": "rllib_factored/BitFlip-v0", "env_config": {"n_bits": 4}, "g
 @pytest.mark.slow
 def test_factored_mcts_discovers_from_its_warmup_collects_nothing_more_and_its_checkpoint_carries_the_graph(
         tmp_path, monkeypatch):
-    from rllib_factored import transitions
-    from rllib_factored.factored_mcts import FactoredMCTS
+    from rllib_factored.models import transitions
+    from rllib_factored.algorithms.factored_mcts import FactoredMCTS
 
     collected = []
     collect = transitions.Transitions.collect.__func__
@@ -156,7 +156,7 @@ def test_factored_mcts_discovers_from_its_warmup_collects_nothing_more_and_its_c
 
 
 def test_factored_mcts_refuses_discover_settings_without_graph_discover():
-    from rllib_factored.factored_mcts import MCTSConfig
+    from rllib_factored.algorithms.factored_mcts import MCTSConfig
 
     with pytest.raises(ValueError, match="'discover' says how graph: discover finds the graph, and 'graph' is None"):
         MCTSConfig.from_dict({"discover": {"steps": 500}})

@@ -1,4 +1,4 @@
-"""Graph discovery and checking (rllib_factored.discovery) on a system whose graph is known, the derived policy
+"""Graph discovery and checking (rllib_factored.discovery.discovery) on a system whose graph is known, the derived policy
 graph, graph files, and ``rllib graph``."""
 
 import dataclasses
@@ -13,14 +13,14 @@ import torch
 import yaml
 
 import rllib_factored  # noqa: F401  (registers the envs)
-from rllib_factored.cli import main
-from rllib_factored.discovery import Discovery, check_graph, discover, edges_of, recovery
+from rllib_factored.commands.cli import main
+from rllib_factored.discovery.discovery import Discovery, check_graph, discover, edges_of, recovery
 from rllib_factored.envs.access import env_graph
-from rllib_factored.graph import (FactoredGraph, TransitionGraph, UnreachedActionWarning, policy_graph, transition_graph,
+from rllib_factored.graphs.graph import (FactoredGraph, TransitionGraph, UnreachedActionWarning, policy_graph, transition_graph,
                                   value_graph)
-from rllib_factored.nn import FactoredMLP
-from rllib_factored.plots import draw_graph
-from rllib_factored.transitions import Transitions
+from rllib_factored.models.nn import FactoredMLP
+from rllib_factored.results.plots import draw_graph
+from rllib_factored.models.transitions import Transitions
 
 OBS = {f"x{i}": [i] for i in range(6)}
 ACT = {"a0": [0], "a1": [1]}
@@ -361,7 +361,7 @@ def _yaml(tmp_path, config: dict, run: str = "FastDQN", env: str = "rllib_factor
 
 
 def test_a_tuned_example_reads_a_graph_file_relative_to_itself(tmp_path):
-    from rllib_factored.experiment import load_file
+    from rllib_factored.run.experiment import load_file
 
     (tmp_path / "graphs").mkdir()
     env_graph("rllib_factored/BitFlip-v0", {"n_bits": 3}, "transition").save(tmp_path / "graphs" / "bits.yaml")
@@ -389,7 +389,7 @@ def test_a_tuned_example_reads_a_graph_file_relative_to_itself(tmp_path):
     ("mcts, no transition graph", r"graph file '.*policy.yaml' holds no transition graph"),
 ])
 def test_a_bad_graph_file_is_named_before_training(tmp_path, case, match):
-    from rllib_factored.experiment import load_file
+    from rllib_factored.run.experiment import load_file
 
     env_graph("rllib_factored/BitFlip-v0", {"n_bits": 4}, "transition").save(tmp_path / "bits4.yaml")
     env_graph("rllib_factored/MultiCartPole-v0", {"num_cartpoles": 2}, "policy").save(tmp_path / "policy.yaml")
@@ -423,7 +423,7 @@ def test_rllib_train_trains_with_a_graph_file(tmp_path):
 
 
 def test_candidate_models_are_seeded_without_touching_the_callers_rng():
-    from rllib_factored.discovery import CandidateModels
+    from rllib_factored.discovery.discovery import CandidateModels
 
     torch.manual_seed(123)
     expected = torch.rand(3)

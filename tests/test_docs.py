@@ -4,14 +4,14 @@ import re
 import subprocess
 import sys
 
-from rllib_factored.reference import reference
+from rllib_factored.commands.reference import reference
 from conftest import REPO
 
 
 
 def test_docs_reference_is_generated_from_the_code():
     assert (REPO / "docs" / "reference.md").read_text() == reference(), (
-        "docs/reference.md is out of date: python -m rllib_factored.reference > docs/reference.md")
+        "docs/reference.md is out of date: python -m rllib_factored.commands.reference > docs/reference.md")
 
 
 def test_the_readmes_python_blocks_run(tmp_path):

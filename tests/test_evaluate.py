@@ -9,11 +9,13 @@ import numpy as np
 import pytest
 from ray.rllib.algorithms.ppo import PPOConfig
 
-from rllib_factored import resumable, with_factored_model
-from rllib_factored.cli import main
-from rllib_factored.evaluate import SkippedCheckpointWarning, evaluate, find_checkpoint, transitions
-from rllib_factored.factored_mcts import FactoredMCTS
-from rllib_factored.fast_dqn import FastDQNConfig
+from rllib_factored import with_factored_model
+
+from rllib_factored.core import resumable
+from rllib_factored.commands.cli import main
+from rllib_factored.results.evaluate import SkippedCheckpointWarning, evaluate, find_checkpoint, transitions
+from rllib_factored.algorithms.factored_mcts import FactoredMCTS
+from rllib_factored.algorithms.fast_dqn import FastDQNConfig
 
 pytestmark = pytest.mark.slow
 

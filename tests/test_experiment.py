@@ -10,10 +10,10 @@ from ray.rllib.evaluation.postprocessing import Postprocessing, compute_advantag
 from ray.rllib.policy.sample_batch import SampleBatch
 from ray.rllib.utils.postprocessing.value_predictions import compute_value_targets
 
-from rllib_factored.classic_keys import mean_std_filter
-from rllib_factored.experiment import from_spec, load_file
-from rllib_factored.rl_modules import FactoredDQNModule, FactoredPPOModule
-from rllib_factored.wiring import with_factored_model
+from rllib_factored.run.classic_keys import mean_std_filter
+from rllib_factored.run.experiment import from_spec, load_file
+from rllib_factored.algorithms.rl_modules import FactoredDQNModule, FactoredPPOModule
+from rllib_factored.run.wiring import with_factored_model
 from rllib_factored.envs.access import env_graph
 from conftest import EXAMPLES
 
@@ -206,7 +206,7 @@ MCTS_TABLES = {  # Tables 1 and 2: rollouts, gamma, UCB constant, batch size, lr
     "mcts-taxi": (200, 0.9, 6.4, 16, 5e-4, 5, 10000, 1_000_000),
 }
 
-#: Beyond the paper: Factored MCTS on the RDDL domains, one search for the three models (rllib_factored/factored_mcts.py
+#: Beyond the paper: Factored MCTS on the RDDL domains, one search for the three models (rllib_factored/algorithms/factored_mcts.py
 #: model key): Table 1's search with a value past the leaf, 3 seeds of each learned model, 2 of the true model
 RDDL_MCTS = {"rddl-mcts": ("learned", (False, True), 3), "rddl-mcts-true": ("simulator", (False,), 2)}
 RDDL_MCTS_DOMAINS = {"SysAdmin_MDP_ippc2011", "GameOfLife_MDP_ippc2011", "Traffic_MDP_ippc2014",
@@ -218,7 +218,7 @@ def all_experiments():
 
 
 def test_every_experiment_the_benchmarks_run_is_a_tuned_example_whose_table_is_checked_here():
-    from rllib_factored.benchmark import EXPERIMENTS
+    from rllib_factored.run.benchmark import EXPERIMENTS
 
     by_file = {(Path(path).name, e.name) for path in sorted(glob.glob(str(EXAMPLES / "*.yaml"))) for e in load_file(path)}
     assert {(file, name) for file, name, _, _ in EXPERIMENTS.values()} <= by_file  # the suites' names resolve
@@ -353,7 +353,7 @@ def test_a_sampled_search_is_checked_at_its_ends_and_handed_to_tune_as_its_distr
     from ray.tune.search.hyperopt import HyperOptSearch
     from ray.tune.search.sample import Float
 
-    from rllib_factored import schedulers
+    from rllib_factored.run import schedulers
 
     spec = {"run": "FastDQN", "env": "rllib_factored/BitFlip-v0",
             "config": {"rl_module": "factored", "lr": {"loguniform": [1e-5, 1e-3]}, "gamma": {"choice": [0.9, 0.99]}}}

@@ -1,5 +1,5 @@
 """``rllib export``: a trained factored module's acting network as ONNX and as a torch.export program, each giving
-the module's own outputs (rllib_factored.export)."""
+the module's own outputs (rllib_factored.results.export)."""
 
 
 import numpy as np
@@ -8,7 +8,7 @@ import pytest
 import torch
 import yaml
 
-from rllib_factored.export import load_module
+from rllib_factored.results.export import load_module
 from conftest import rllib
 
 pytestmark = pytest.mark.slow

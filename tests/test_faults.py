@@ -19,7 +19,7 @@ from conftest import left_in_group
 from nan_env import NaNAt
 from ray import tune
 
-from rllib_factored import finite, registry, resumable, upstream
+from rllib_factored.core import finite, registry, resumable, upstream
 
 pytestmark = pytest.mark.slow
 
@@ -228,7 +228,7 @@ def test_a_loss_gone_to_inf_stops_the_trial_naming_the_loss_term(ray_session):
 def test_a_nan_trial_fails_the_command_with_exit_1_and_its_cause_in_one_line(tmp_path):
     """Through ``rllib train``'s own path: the checks are in every new-stack trial's config."""
     script = ("import sys; from ray import tune; from nan_env import NaNAt; tune.register_env('nan-at', NaNAt); "
-              "from rllib_factored.cli import main; sys.exit(main(sys.argv[1:]))")
+              "from rllib_factored.commands.cli import main; sys.exit(main(sys.argv[1:]))")
     out = subprocess.run(
         ["python", "-c", script, "train", "--run", "PPO", "--env", "nan-at", "--storage-path", str(tmp_path),
          "--config", json.dumps({"env_config": {"at": 5, "where": "reward"}, "train_batch_size": 100,
@@ -242,7 +242,7 @@ def test_a_nan_trial_fails_the_command_with_exit_1_and_its_cause_in_one_line(tmp
 
 
 def test_a_second_run_into_the_same_folder_is_refused_while_the_first_holds_it(tmp_path, capsys):
-    from rllib_factored.cli import main
+    from rllib_factored.commands.cli import main
 
     first = subprocess.Popen(args(tmp_path), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     for line in first.stdout:
@@ -271,7 +271,7 @@ class _RunsCode:
 def test_the_mcts_weights_file_loads_without_running_what_it_holds(tmp_path):
     import torch
 
-    from rllib_factored.factored_mcts import FactoredMCTS
+    from rllib_factored.algorithms.factored_mcts import FactoredMCTS
 
     trainer = FactoredMCTS(config={"env": "rllib_factored/MultiCartPole-v0", "env_config": {"num_cartpoles": 2},
                                    "warmup_steps": 0})
@@ -290,7 +290,7 @@ def test_the_mcts_weights_file_loads_without_running_what_it_holds(tmp_path):
 def test_the_command_tells_a_sigint_tune_handled_from_a_stop_without_one():
     """Tune handles SIGINT itself; the command still hears it (set_wakeup_fd), so that trials Tune stopped on its
     own (storage gone read-only, say) are a failed run (exit 1), not an interruption (130)."""
-    from rllib_factored.runner import Interruption
+    from rllib_factored.run.runner import Interruption
 
     with Interruption() as quiet:
         assert quiet.poll() is None
@@ -307,7 +307,7 @@ def test_the_command_tells_a_sigint_tune_handled_from_a_stop_without_one():
 def test_a_lock_that_cannot_be_removed_is_a_warning_not_a_traceback(tmp_path, monkeypatch, capsys):
     """Storage gone read-only mid-run: releasing the run's lock fails, and the command's own error stays the one
     shown (a PermissionError at the lock's release used to end it in a traceback)."""
-    from rllib_factored.outputs import LOCK, RunLock
+    from rllib_factored.core.outputs import LOCK, RunLock
 
     with RunLock(tmp_path / "run", "experiment 'x'"):
         def refuse(self, missing_ok=False):

@@ -8,8 +8,8 @@ import yaml
 
 from rllib_factored import FactoredGraph, transition_graph, value_graph
 from rllib_factored.envs.multi_cartpole import MultiCartPoleEnv
-from rllib_factored.graph import TransitionGraph
-from rllib_factored.plots import draw_graph
+from rllib_factored.graphs.graph import TransitionGraph
+from rllib_factored.results.plots import draw_graph
 
 TWO_CARTS = {"inputs": {"cart0": [0, 1, 2, 3], "cart1": [4, 5, 6, 7]},
              "outputs": {"push0": [0], "push1": [1]},

@@ -1,5 +1,5 @@
 """``graph_check_interval``: a trial checks its model's graph against its own recent transitions and reports the
-edges the data shows that the graph lacks (rllib_factored.graph_check_in_run)."""
+edges the data shows that the graph lacks (rllib_factored.discovery.graph_check_in_run)."""
 
 import json
 import subprocess
@@ -10,7 +10,7 @@ import yaml
 
 import rllib_factored  # noqa: F401  (registers the envs)
 from rllib_factored.envs.access import env_graph
-from rllib_factored.factored_mcts import FactoredMCTS
+from rllib_factored.algorithms.factored_mcts import FactoredMCTS
 
 CARTPOLES = {"num_cartpoles": 2}
 #: random actions only (a warmup longer than the run), 2,000 transitions an iteration, a check every iteration

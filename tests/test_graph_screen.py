@@ -1,4 +1,4 @@
-"""The graph screen (rllib_factored.graph_screen): one test per output, on the synthetic system of test_discovery
+"""The graph screen (rllib_factored.discovery.graph_screen): one test per output, on the synthetic system of test_discovery
 whose graph is known; and the models it fits, input by input."""
 
 import dataclasses
@@ -6,8 +6,8 @@ import dataclasses
 import pytest
 import torch
 
-from rllib_factored.discovery import CandidateModels, _with_decoys, transition_groups
-from rllib_factored.graph_screen import screen_graph
+from rllib_factored.discovery.discovery import CandidateModels, _with_decoys, transition_groups
+from rllib_factored.discovery.graph_screen import screen_graph
 from test_discovery import TRUTH, synthetic
 
 

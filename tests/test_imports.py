@@ -13,28 +13,20 @@ import sys
 from pathlib import Path
 from conftest import REPO
 
-LAYERS = [
-    ("foundation", {"schema", "upstream", "registry", "resumable", "finite", "outputs"}),
-    ("graphs", {"graph", "graph_source"}),
-    ("networks", {"nn"}),
-    ("envs", {"envs"}),  # and every module of envs/: a new env is a file and its registry line, no edit here
-    ("models", {"model_config", "networks", "transitions", "transition_model", "uct"}),
-    ("algorithms", {"rl_modules", "catalog_models", "learners", "fast_dqn", "factored_mcts", "discovery",
-                    "graph_screen", "discover_in_run", "graph_check_in_run"}),
-    ("driver", {"trial", "schedulers", "wiring", "classic_keys", "experiment", "benchmark"}),
-    ("results", {"seed_stats", "analysis", "plots", "compare", "evaluate", "export", "reference"}),
-    ("commands", {"runner", "train_cli", "benchmark_cli", "evaluate_cli", "graph_cli", "cli"}),
-    ("package", {""}),
+LAYERS = [  # the folders of rllib_factored/ (and the repo's envs/), lowest first
+    "core", "graphs", "envs", "models", "discovery", "algorithms", "results", "run", "commands",
 ]
 
 
 def module_files(repo: Path = REPO) -> dict[str, Path]:
-    """Module name (without ``rllib_factored.``; ``envs.x`` for the repo's envs/) -> file."""
+    """Module name (without ``rllib_factored.``: ``models.nn``; ``envs.x`` for the repo's envs/) -> file."""
     files = {}
-    for folder, prefix in ((repo / "rllib_factored", ""), (repo / "envs", "envs.")):
-        for path in sorted(folder.glob("*.py")):
-            name = prefix + path.stem if path.stem != "__init__" else prefix.rstrip(".")
-            files[name] = path
+    for root, prefix in ((repo / "rllib_factored", ""), (repo / "envs", "envs.")):
+        for path in sorted(root.rglob("*.py")):
+            parts = [*path.relative_to(root).parent.parts, path.stem]
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+            files[(prefix + ".".join(parts)).rstrip(".")] = path
     return files
 
 
@@ -64,7 +56,7 @@ def import_graph(repo: Path = REPO) -> dict[str, set[str]]:
     files = module_files(repo)
     graph = {}
     for name, path in files.items():
-        parents = {name.rpartition(".")[0] if "." in name else "", ""} - {name}
+        parents = {name.rsplit(".", k)[0] for k in range(1, name.count(".") + 1)} | {""}
         graph[name] = imports(path, set(files)) - parents - {name}
     return graph
 
@@ -101,11 +93,13 @@ def circles(graph: dict[str, set[str]]) -> list[list[str]]:
 
 
 def layer_of(name: str) -> int:
-    key = "envs" if name.startswith("envs.") else name
-    for k, (_, members) in enumerate(LAYERS):
-        if key in members:
-            return k
-    raise KeyError(name)
+    """A module's layer: its folder's place in LAYERS; the package's own ``__init__`` is above them all."""
+    if name == "":
+        return len(LAYERS)
+    folder = name.split(".")[0]
+    if folder not in LAYERS or (name not in LAYERS and "." not in name):
+        raise KeyError(name)  # a module outside the folders
+    return LAYERS.index(folder)
 
 
 def upward(graph: dict[str, set[str]]) -> list[tuple[str, str]]:
@@ -132,18 +126,17 @@ def test_every_module_has_a_layer():
     assert not [name for name in module_files() if not has_layer(name)]
 
 
-def guide_layers(guide: Path = REPO / "docs" / "guide.md") -> dict[str, set[str]]:
-    """The layers as the guide's table "How the library is laid out" lists them: layer -> its modules."""
+def guide_layers(guide: Path = REPO / "docs" / "guide.md") -> list[str]:
+    """The folders as the guide's table "How the library is laid out" lists them, in its order."""
     text = guide.read_text().split("## How the library is laid out", 1)[1]
-    rows = [line.split("|")[1:3] for line in text.splitlines() if line.startswith("| ") and "`" in line]
-    return {layer.strip(): {m.strip("`/") for m in re.findall(r"`[\w/]+`", modules)} for layer, modules in rows}
+    return [re.findall(r"`([\w]+)/`", line.split("|")[1])[0] for line in text.splitlines()
+            if line.startswith("| `") and "/`" in line.split("|")[1]]
 
 
 def test_the_guides_table_lists_the_layers_as_they_are():
-    listed = guide_layers()
-    assert list(listed) == [name for name, _ in LAYERS if name != "package"]
-    assert {name: members for name, members in listed.items()} == {name: set(members) for name, members in LAYERS
-                                                                   if name != "package"}
+    assert guide_layers() == LAYERS
+    folders = sorted(p.name for p in (REPO / "rllib_factored").iterdir() if (p / "__init__.py").is_file())
+    assert sorted(set(LAYERS) - {"envs"}) == folders
 
 
 def test_no_import_circles():
@@ -155,15 +148,17 @@ def test_no_import_runs_from_a_lower_layer_up():
 
 
 def test_the_check_sees_a_circle_and_an_upward_import():
-    graph = {"schema": {"cli"}, "cli": {"schema"}}
-    assert circles(graph) == [["cli", "schema"]] and upward(graph) == [("schema", "cli")]
+    graph = {"core.schema": {"commands.cli"}, "commands.cli": {"core.schema"}}
+    assert circles(graph) == [["commands.cli", "core.schema"]] and upward(graph) == [("core.schema", "commands.cli")]
 
 
 if __name__ == "__main__":
     repo = Path(sys.argv[1]) if len(sys.argv) > 1 else REPO
     files, graph = module_files(repo), import_graph(repo)
     sizes = sorted(((len(p.read_text().splitlines()), p.name) for p in files.values()), reverse=True)
-    print(f"{len(files)} files, {sum(n for n, _ in sizes)} lines; longest file {sizes[0][1]} ({sizes[0][0]} lines); "
+    folders = sorted({name.split(".")[0] for name in files if "." in name})
+    print(f"{len(folders)} folders ({', '.join(folders)}), {len(files)} files, {sum(n for n, _ in sizes)} lines; "
+          f"longest file {sizes[0][1]} ({sizes[0][0]} lines); "
           f"longest function {longest_function(files.values())[1]} ({longest_function(files.values())[0]} lines)")
     print(f"circles: {circles(graph)}")
     try:

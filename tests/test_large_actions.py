@@ -15,9 +15,9 @@ from ray.rllib.core.columns import Columns
 from rllib_factored import with_factored_model
 from rllib_factored.envs import make_env
 from rllib_factored.envs.joint_action import JointActionCodec
-from rllib_factored.fast_dqn import FastDQNConfig
-from rllib_factored.networks import ComponentValues, component_epsilon
-from rllib_factored.rl_modules import FactoredDQNModule
+from rllib_factored.algorithms.fast_dqn import FastDQNConfig
+from rllib_factored.models.networks import ComponentValues, component_epsilon
+from rllib_factored.algorithms.rl_modules import FactoredDQNModule
 from test_rl_modules import build, jacobian_support
 
 

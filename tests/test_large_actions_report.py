@@ -1,5 +1,5 @@
 """The large-action study's report: the per-seed lines that RESULTS.md's large-action section quotes
-(rllib_factored.analysis, BitFlip's optimum), and its plot (benchmarks/studies/large_actions.py)."""
+(rllib_factored.results.analysis, BitFlip's optimum), and its plot (benchmarks/studies/large_actions.py)."""
 
 import importlib.util
 from pathlib import Path
@@ -7,7 +7,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from rllib_factored.analysis import best_return, seed_line
+from rllib_factored.results.analysis import best_return, seed_line
 from rllib_factored.envs.bitflip import optimal_return
 from conftest import RESULTS
 

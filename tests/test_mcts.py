@@ -15,11 +15,11 @@ from hypothesis import strategies as st
 import rllib_factored  # noqa: F401
 from rllib_factored.envs.joint_action import JointActionCodec
 from rllib_factored.envs.multi_cartpole import MultiCartPoleEnv
-from rllib_factored.factored_mcts import FactoredMCTS, MCTSConfig
-from rllib_factored.graph import transition_graph
-from rllib_factored.nn import MODES
-from rllib_factored.transition_model import TransitionModel, random_transitions
-from rllib_factored.uct import Node, SearchModel, search, simulator
+from rllib_factored.algorithms.factored_mcts import FactoredMCTS, MCTSConfig
+from rllib_factored.graphs.graph import transition_graph
+from rllib_factored.models.nn import MODES
+from rllib_factored.models.transition_model import TransitionModel, random_transitions
+from rllib_factored.algorithms.uct import Node, SearchModel, search, simulator
 from conftest import EXAMPLES
 
 

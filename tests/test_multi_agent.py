@@ -13,8 +13,8 @@ from two_bitflips import SIZES, TwoBitFlips
 
 import rllib_factored
 from rllib_factored.envs.access import env_graph
-from rllib_factored.graph import FactoredGraph
-from rllib_factored.rl_modules import FactoredPPOModule
+from rllib_factored.graphs.graph import FactoredGraph
+from rllib_factored.algorithms.rl_modules import FactoredPPOModule
 
 pytestmark = pytest.mark.slow
 GRAPHS = {agent: env_graph("rllib_factored/BitFlip-v0", {"n_bits": n}, "policy") for agent, n in SIZES.items()}
@@ -70,7 +70,7 @@ def test_a_graph_per_policy_trains_checkpoints_and_restores(ray_session, tmp_pat
     finally:
         restored.stop()
     # rllib export: a policy at a time, each exported network acting as its policy did
-    from rllib_factored.export import export
+    from rllib_factored.results.export import export
 
     with pytest.raises(ValueError, match=r"holds a multi-agent module, a module per policy \['large', 'small'\]: give "
                                          r"--policy ID"):

@@ -9,7 +9,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from rllib_factored import FactoredGraph, FactoredMLP
-from rllib_factored.nn import MODES, BlockLinear, IndependentMLP, MaskedMLP, SharedMLP
+from rllib_factored.models.nn import MODES, BlockLinear, IndependentMLP, MaskedMLP, SharedMLP
 from rllib_factored.envs.multi_cartpole import MultiCartPoleEnv
 from rllib_factored.envs.robots import HUMANOID
 

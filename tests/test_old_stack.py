@@ -7,8 +7,8 @@ from ray.rllib.algorithms.dqn import DQNConfig
 from ray.rllib.algorithms.ppo import PPOConfig
 
 from rllib_factored import with_factored_model
-from rllib_factored.catalog_models import FactoredPolicyModel, FactoredQModel
-from rllib_factored.fast_dqn import FastDQNConfig
+from rllib_factored.algorithms.catalog_models import FactoredPolicyModel, FactoredQModel
+from rllib_factored.algorithms.fast_dqn import FastDQNConfig
 
 OLD = dict(enable_rl_module_and_learner=False, enable_env_runner_and_connector_v2=False)
 BITS = ("rllib_factored/BitFlip-v0", {"n_bits": 4, "joint_action": True})

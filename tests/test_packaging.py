@@ -16,7 +16,7 @@ pytestmark = pytest.mark.slow
 YAMLS = len(list((REPO / "tuned_examples").glob("*.yaml")))  # every one of them installed as package data
 CHECK = ("import importlib.util, rllib_factored.envs as e, gymnasium as gym; "
          "assert importlib.util.find_spec('envs') is None, 'a top-level envs package is installed'; "
-         "from rllib_factored.benchmark import EXAMPLES, experiments; "
+         "from rllib_factored.run.benchmark import EXAMPLES, experiments; "
          f"assert len(list(EXAMPLES.glob('*.yaml'))) == {YAMLS}; "
          "assert len(experiments('all', 'smoke')) == 14; "
          "print(e.__file__); gym.make('rllib_factored/BitFlip-v0').reset(seed=0)")

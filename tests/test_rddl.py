@@ -18,8 +18,8 @@ import rllib_factored  # noqa: F401  (registers the envs)
 from rllib_factored.envs import make_env
 from rllib_factored.envs.joint_action import ActionConstraint, JointActionCodec
 from rllib_factored.envs.rddl import try_instance
-from rllib_factored.graph import FactoredGraph, UnreachedActionWarning
-from rllib_factored.networks import ComponentValues
+from rllib_factored.graphs.graph import FactoredGraph, UnreachedActionWarning
+from rllib_factored.models.networks import ComponentValues
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 SYSADMIN = {"domain": "SysAdmin_MDP_ippc2011", "instance": 1}
@@ -148,7 +148,7 @@ def test_the_dqn_modules_acting_keeps_to_the_constraint(instance, dense):
     from ray.rllib.core.columns import Columns
 
     from rllib_factored import with_factored_model
-    from rllib_factored.fast_dqn import FastDQNConfig
+    from rllib_factored.algorithms.fast_dqn import FastDQNConfig
 
     env_config = {"domain": "SysAdmin_MDP_ippc2011", "instance": instance}
     env = make_env("rllib_factored/RDDL-v0", env_config)
@@ -168,7 +168,7 @@ def test_the_dqn_modules_acting_keeps_to_the_constraint(instance, dense):
 
 
 def test_factored_mcts_expands_only_the_valid_joint_actions():
-    from rllib_factored.factored_mcts import FactoredMCTS, MCTSConfig
+    from rllib_factored.algorithms.factored_mcts import FactoredMCTS, MCTSConfig
 
     cfg = MCTSConfig.from_dict({"env": "rllib_factored/RDDL-v0",
                                 "env_config": {"domain": "SysAdmin_MDP_ippc2011", "instance": "1-half"}})
@@ -193,7 +193,7 @@ def test_the_transition_model_learns_a_fluent_the_file_overwrites():
     """PowerGen's ``prevProd'(?p) = curProd(?p)``: the file's graph has no edge from prevProd to its next value, so
     the model learns that value as a level (from the action) rather than as a change (which would read prevProd).
     Learned as a change it was no better than the mean (relative error 1.02); as a level, 0.004."""
-    from rllib_factored.transition_model import TransitionModel, random_transitions
+    from rllib_factored.models.transition_model import TransitionModel, random_transitions
 
     graph, x, y = random_transitions("rllib_factored/RDDL-v0", 1500, seed=0, domain="PowerGen_ippc2023", instance="1")
     overwritten = [graph.inputs[g][0] for g in ("prevProd___p1", "prevProd___p2")]
@@ -356,7 +356,7 @@ def test_factored_dqn_on_wildfire_gives_an_action_that_reaches_no_reward_a_const
     from ray.rllib.core.columns import Columns
 
     from rllib_factored import with_factored_model
-    from rllib_factored.fast_dqn import FastDQNConfig
+    from rllib_factored.algorithms.fast_dqn import FastDQNConfig
 
     env_config = {"domain": "Wildfire_MDP_ippc2014", "instance": "1"}
     env = make_env("rllib_factored/RDDL-v0", env_config)
@@ -379,7 +379,7 @@ def test_factored_dqn_on_wildfire_gives_an_action_that_reaches_no_reward_a_const
 def test_the_policy_graph_is_what_each_action_reaches_action_by_action(domain):
     """policy_graph works by reward (RecSim-3's 9,000 actions in 4 s); it gives what rewards_reached and
     ancestors give for each action on its own."""
-    from rllib_factored.graph import policy_graph
+    from rllib_factored.graphs.graph import policy_graph
 
     transition = rddl(domain=domain, instance=1).factored_graph("transition")
     policy = policy_graph(transition)

@@ -2,7 +2,7 @@
 
 The table below is the list; ``docs/refusals.md`` is rendered from it (``python tests/test_refusals.py >
 docs/refusals.md``, and a test checks it is current), so the docs cannot drift from what is tested.
-Command-line cases run ``rllib train`` in this process (``rllib_factored.cli.main``): each must exit 2 with the
+Command-line cases run ``rllib train`` in this process (``rllib_factored.commands.cli.main``): each must exit 2 with the
 message on stderr and no traceback, and none starts Ray. Python cases call the library directly.
 """
 
@@ -308,8 +308,8 @@ def _own_dqn_learner():
 
 
 def _check_policy_graph_without_groups():
-    from rllib_factored.discovery import check_graph
-    from rllib_factored.transitions import Transitions
+    from rllib_factored.discovery.discovery import check_graph
+    from rllib_factored.models.transitions import Transitions
     from rllib_factored.envs.access import env_graph
 
     env, config = "rllib_factored/BitFlip-v0", {"n_bits": 2}
@@ -317,8 +317,8 @@ def _check_policy_graph_without_groups():
 
 
 def _discover_an_unknown_output():
-    from rllib_factored.discovery import discover
-    from rllib_factored.transitions import Transitions
+    from rllib_factored.discovery.discovery import discover
+    from rllib_factored.models.transitions import Transitions
     from rllib_factored.envs.access import env_graph
 
     env, config = "rllib_factored/BitFlip-v0", {"n_bits": 2}
@@ -326,8 +326,8 @@ def _discover_an_unknown_output():
 
 
 def _screen_a_policy_graph():
-    from rllib_factored.graph_screen import screen_graph
-    from rllib_factored.transitions import Transitions
+    from rllib_factored.discovery.graph_screen import screen_graph
+    from rllib_factored.models.transitions import Transitions
     from rllib_factored.envs.access import env_graph
 
     env, config = "rllib_factored/BitFlip-v0", {"n_bits": 2}
@@ -343,7 +343,7 @@ PYTHON_CASES = [
      "is checked against a discovered transition graph, whose groups must be given (groups=: the env's "
      "transition graph)"),
     ("a DQN learner class of the user's that is not the factored one", _own_dqn_learner,
-     "learner_class 'MyLearner': the factored DQN module trains with rllib_factored.learners.FactoredDQNLearner"),
+     "learner_class 'MyLearner': the factored DQN module trains with rllib_factored.algorithms.learners.FactoredDQNLearner"),
     ("FactoredMLP hidden sizes [2.7]", _hidden([2.7]), "hidden_sizes must be a list of positive ints, got [2.7]"),
     ("FactoredMLP hidden sizes \"64\"", _hidden("64"), "hidden_sizes must be a list of positive ints, got '64'"),
     ("FactoredMLP hidden sizes [True]", _hidden([True]), "hidden_sizes must be a list of positive ints, got [True]"),
@@ -364,7 +364,7 @@ PYTHON_CASES = [
 
 @pytest.mark.parametrize("what, given, message", CLI_CASES, ids=[c[0] for c in CLI_CASES])
 def test_rllib_train_refuses_before_training(what, given, message, tmp_path, capsys):
-    from rllib_factored.cli import main
+    from rllib_factored.commands.cli import main
 
     if isinstance(given, str):
         (tmp_path / "bad.yaml").write_text(given)
@@ -379,7 +379,7 @@ def test_rllib_train_refuses_before_training(what, given, message, tmp_path, cap
 
 @pytest.mark.parametrize("what, given, message", EXPORT_CASES, ids=[c[0] for c in EXPORT_CASES])
 def test_rllib_export_refuses_before_exporting(what, given, message, tmp_path, capsys):
-    from rllib_factored.cli import main
+    from rllib_factored.commands.cli import main
 
     code = main(given)
     assert code == 2 and message in capsys.readouterr().err
@@ -388,7 +388,7 @@ def test_rllib_export_refuses_before_exporting(what, given, message, tmp_path, c
 
 @pytest.mark.parametrize("what, given, message", GRAPH_CASES, ids=[c[0] for c in GRAPH_CASES])
 def test_rllib_graph_refuses_before_collecting(what, given, message, capsys):
-    from rllib_factored.cli import main
+    from rllib_factored.commands.cli import main
 
     code = main(given)
     out, err = capsys.readouterr()
@@ -399,7 +399,7 @@ def test_rllib_graph_refuses_before_collecting(what, given, message, capsys):
 @pytest.mark.parametrize("kind, message", [("transition", "rllib_factored/BitFlip-v0's transitions"),
                                            ("policy", "a graph that is not a transition graph must be a policy graph")])
 def test_rllib_graph_check_refuses_a_graph_of_other_sizes_before_collecting(kind, message, tmp_path, capsys):
-    from rllib_factored.cli import main
+    from rllib_factored.commands.cli import main
     from rllib_factored.envs.access import env_graph
 
     env_graph("rllib_factored/BitFlip-v0", {"n_bits": 3}, kind).save(tmp_path / "three.yaml")
@@ -441,8 +441,8 @@ if __name__ == "__main__":
 
 
 def test_a_yaml_file_too_large_to_be_a_config_is_refused_before_it_is_parsed(tmp_path, capsys):
-    from rllib_factored.cli import main
-    from rllib_factored.schema import MAX_YAML_BYTES
+    from rllib_factored.commands.cli import main
+    from rllib_factored.core.schema import MAX_YAML_BYTES
 
     big = tmp_path / "big.yaml"
     big.write_text("exp:\n  run: PPO\n  env: rllib_factored/BitFlip-v0\n  config:\n" + "    # padding\n" *
@@ -457,7 +457,7 @@ def test_damaged_results_and_discovery_files_are_named_in_one_line(tmp_path, cap
     short, another kind of file; each gets one line naming the file, no traceback."""
     import gzip
 
-    from rllib_factored.cli import main
+    from rllib_factored.commands.cli import main
 
     saved = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "dqn-bitflip-local.csv.gz"
     (tmp_path / "random.csv.gz").write_bytes(np.random.default_rng(0).bytes(2000))

@@ -8,9 +8,9 @@ import sys
 
 import pytest
 
-from rllib_factored.analysis import final_returns, learning_curves, load_results, sample_efficiency, stopped_at
-from rllib_factored.benchmark import PRESETS
-from rllib_factored.cli import main
+from rllib_factored.results.analysis import final_returns, learning_curves, load_results, sample_efficiency, stopped_at
+from rllib_factored.run.benchmark import PRESETS
+from rllib_factored.commands.cli import main
 from conftest import REPO, RESULTS
 
 
@@ -186,7 +186,7 @@ def test_the_every_ippc_domain_table_and_count_results_md_shows_are_the_committe
 def test_the_peaks_and_trends_results_md_states_come_from_the_curves():
     """A peak or a "still rising" is computed (analysis.mean_peak, rising_seeds), not read off a plot: the 50,000-step
     Multi-CartPole-4 and 8,000-step Multi-CartPole-8 runs, as RESULTS.md states them."""
-    from rllib_factored.analysis import mean_peak, rising_seeds
+    from rllib_factored.results.analysis import mean_peak, rising_seeds
 
     four = load_results([RESULTS / "mcts-cartpole-long.csv.gz"])
     steps, value = mean_peak(four, "factored")

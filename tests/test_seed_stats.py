@@ -1,11 +1,11 @@
-"""Seed statistics (rllib_factored.seed_stats), against cases computed by hand, and in rllib compare's report."""
+"""Seed statistics (rllib_factored.results.seed_stats), against cases computed by hand, and in rllib compare's report."""
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from rllib_factored import seed_stats
-from rllib_factored.compare import report
+from rllib_factored.results import seed_stats
+from rllib_factored.results.compare import report
 
 
 def test_the_interquartile_mean_is_the_mean_of_the_middle_half():

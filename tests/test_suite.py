@@ -5,11 +5,11 @@ import subprocess
 
 import pytest
 
-from rllib_factored import benchmark as suite
-from rllib_factored.analysis import learning_curves, load_experiments, load_results, sample_efficiency
-from rllib_factored.cli import main
-from rllib_factored.experiment import load_file
-from rllib_factored.factored_mcts import MCTSConfig
+from rllib_factored.run import benchmark as suite
+from rllib_factored.results.analysis import learning_curves, load_experiments, load_results, sample_efficiency
+from rllib_factored.commands.cli import main
+from rllib_factored.run.experiment import load_file
+from rllib_factored.algorithms.factored_mcts import MCTSConfig
 from conftest import REPO, RLLIB
 
 pytestmark = pytest.mark.slow

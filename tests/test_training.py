@@ -9,8 +9,8 @@ from ray.rllib.algorithms.ppo import PPOConfig
 from ray.rllib.core.rl_module.rl_module import RLModule
 
 from rllib_factored import with_factored_model
-from rllib_factored.fast_dqn import FastDQNConfig
-from rllib_factored.rl_modules import FactoredPPOModule
+from rllib_factored.algorithms.fast_dqn import FastDQNConfig
+from rllib_factored.algorithms.rl_modules import FactoredPPOModule
 
 
 pytestmark = [pytest.mark.slow, pytest.mark.usefixtures("ray_session")]

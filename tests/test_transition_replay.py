@@ -4,7 +4,7 @@ import numpy as np
 from ray.rllib.core.columns import Columns
 from ray.rllib.env.single_agent_episode import SingleAgentEpisode
 
-from rllib_factored.fast_dqn import TransitionReplay
+from rllib_factored.algorithms.fast_dqn import TransitionReplay
 
 
 def episode(start, length, terminated):

@@ -1,4 +1,4 @@
-"""Pins the Ray / RLlib / Tune behaviour that rllib_factored.upstream relies on: a Ray upgrade that changes one
+"""Pins the Ray / RLlib / Tune behaviour that rllib_factored.core.upstream relies on: a Ray upgrade that changes one
 fails here, by name. (ray-project/ray#60491, the old-stack DQN crash that ``old_stack_replay_buffer`` works
 around, is pinned in tests/test_old_stack.py, which needs a Ray session.)"""
 
@@ -14,8 +14,8 @@ from ray.tune.registry import register_env
 from ray.tune.search.variant_generator import generate_variants
 
 import rllib_factored
-from rllib_factored import upstream
-from rllib_factored.rl_modules import FactoredPPOModule
+from rllib_factored.core import upstream
+from rllib_factored.algorithms.rl_modules import FactoredPPOModule
 
 
 def test_post_init_hooks_run_after_every_ray_init():
@@ -120,7 +120,7 @@ def test_a_trial_goes_on_from_a_checkpoint_set_on_it_and_numbers_the_next_after_
 
 def _fast_dqn(n_bits=4):
     from rllib_factored import with_factored_model
-    from rllib_factored.fast_dqn import FastDQNConfig
+    from rllib_factored.algorithms.fast_dqn import FastDQNConfig
 
     config = (FastDQNConfig().environment("rllib_factored/BitFlip-v0", env_config={"n_bits": n_bits})
               .env_runners(num_env_runners=0).training(dueling=False, num_steps_sampled_before_learning_starts=32)

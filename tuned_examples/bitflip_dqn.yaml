@@ -1,6 +1,6 @@
 # Appendix B, Table 3: Factored DQN on BitFlip with 2, 4 and 8 bits (paper Fig. 4a, 7a-c). Values as in the
 # table, in its own (RLlib 0.8) key names, which `rllib train` translates; where the table is silent, RLlib's
-# default stands. FastDQN is RLlib's DQN with a flat transition replay (rllib_factored/fast_dqn.py).
+# default stands. FastDQN is RLlib's DQN with a flat transition replay (rllib_factored/algorithms/fast_dqn.py).
 # A Tune grid: bits x the factored Q (sum over bits) vs the ordinary NN (one Q per joint action) x 5 seeds.
 bitflip-dqn:
   run: FastDQN

@@ -1,6 +1,6 @@
 # Beyond the paper: factored DQN on BitFlip with 16, 32 and 64 bits (benchmarks/studies/large_actions.py reports it).
 # The env's own MultiDiscrete([2] * n) action, no joint_action wrapper: no joint action is ever enumerated
-# (2^64 could not be), a step costs O(n) (rllib_factored/learners.py). Appendix B, Table 3's values where it has
+# (2^64 could not be), a step costs O(n) (rllib_factored/algorithms/learners.py). Appendix B, Table 3's values where it has
 # them; what it does not give is marked. The ordinary NN cannot be built past 2^16 joint actions: its contrast
 # is the second experiment, at 8, 12 and 16 bits on the joint action.
 bitflip-dqn-large:

@@ -1,5 +1,5 @@
 # Appendix B, Table 1: Factored MCTS on Multi-CartPole with 2, 4 and 8 cartpoles (paper Fig. 3a-b). Values as in
-# the table; keys are FactoredMCTS's own (rllib_factored/factored_mcts.py). Where the table is silent the
+# the table; keys are FactoredMCTS's own (rllib_factored/algorithms/factored_mcts.py). Where the table is silent the
 # trainer's default stands, and a comment says so. Rollouts differ by size, so each size is its own experiment.
 # Each is a Tune grid: the factored transition model vs the ordinary NN (dense graph), 5 seeds each.
 mcts-cartpole:

@@ -1,5 +1,5 @@
 # Appendix B, Table 2: Factored MCTS on the simplified Taxi (paper Fig. 3c: passenger aboard, near the goal).
-# Values as in the table; keys are FactoredMCTS's own (rllib_factored/factored_mcts.py). Where the table is
+# Values as in the table; keys are FactoredMCTS's own (rllib_factored/algorithms/factored_mcts.py). Where the table is
 # silent the trainer's default stands, and a comment says so. A Tune grid: the factored transition model vs the
 # ordinary NN (dense graph), 5 seeds each.
 mcts-taxi:

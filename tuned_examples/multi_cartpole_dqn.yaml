@@ -1,6 +1,6 @@
 # Appendix B, Table 3: Factored DQN on Multi-CartPole with 2, 4 and 8 cartpoles (paper Fig. 4b-c, 7d-f). Values
 # as in the table, in its own (RLlib 0.8) key names, which `rllib train` translates; where the table is silent,
-# RLlib's default stands. FastDQN is RLlib's DQN with a flat transition replay (rllib_factored/fast_dqn.py).
+# RLlib's default stands. FastDQN is RLlib's DQN with a flat transition replay (rllib_factored/algorithms/fast_dqn.py).
 # A Tune grid: cartpoles x the factored Q (sum over cartpoles) vs the ordinary NN (one Q per joint action) x 5 seeds.
 multi-cartpole-dqn:
   run: FastDQN

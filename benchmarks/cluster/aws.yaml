@@ -3,7 +3,7 @@
 #   ray up benchmarks/cluster/aws.yaml                       # from the repository root: it uploads the checkout
 #   ray exec benchmarks/cluster/aws.yaml \
 #       'cd ~/rllib-factored && rllib benchmark all --preset paper --address auto --storage-path ~/results'
-#   ray rsync-down benchmarks/cluster/aws.yaml ~/results ./results     # then rllib_factored.analysis on ./results
+#   ray rsync-down benchmarks/cluster/aws.yaml ~/results ./results     # then rllib_factored.results.analysis on ./results
 #   ray down benchmarks/cluster/aws.yaml
 #
 # Tune puts one trial per CPU bundle (PPO: 1 + num_env_runners CPUs), so workers scale with the sweep's size.

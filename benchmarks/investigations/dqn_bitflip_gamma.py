@@ -21,9 +21,9 @@ import torch
 from ray.rllib.core.columns import Columns
 from ray.rllib.algorithms.dqn.default_dqn_rl_module import QF_PREDS
 
-from rllib_factored.analysis import STEPS
-from rllib_factored.experiment import load_file
-from rllib_factored.nn import MODES
+from rllib_factored.results.analysis import STEPS
+from rllib_factored.run.experiment import load_file
+from rllib_factored.models.nn import MODES
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "tuned_examples" / "bitflip_dqn.yaml"
 
@@ -59,7 +59,7 @@ def main():
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     parser.add_argument("--steps", type=int, default=20000)
     parser.add_argument("--ordinary", action="store_true", help="the ordinary NN (dense graph) instead")
-    parser.add_argument("--mode", choices=MODES, default="masked", help="the Factored NN's form (rllib_factored.nn)")
+    parser.add_argument("--mode", choices=MODES, default="masked", help="the Factored NN's form (rllib_factored.models.nn)")
     parser.add_argument("--lr", type=float, help="the learning rate (default: Table 3's)")
     args = parser.parse_args()
     ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)

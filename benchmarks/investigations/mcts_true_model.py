@@ -16,7 +16,7 @@ import numpy as np
 
 import rllib_factored  # noqa: F401
 from rllib_factored.envs.joint_action import JointActionCodec
-from rllib_factored.uct import search, simulator
+from rllib_factored.algorithms.uct import search, simulator
 
 
 def main():

@@ -22,7 +22,7 @@ import torch
 import torch.nn.functional as F
 
 import rllib_factored  # noqa: F401  (registers the envs)
-from rllib_factored.transitions import Transitions
+from rllib_factored.models.transitions import Transitions
 
 X_LIMIT, THETA_LIMIT, TAU = 2.4, 12 * 2 * np.pi / 360, 0.02  # gymnasium CartPole-v1's
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from rllib_factored.analysis import final_returns, load_results, stopped_at
+from rllib_factored.results.analysis import final_returns, load_results, stopped_at
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 #: the variants as this table names them (the CSVs' ``factored`` is the hand-written graph here)
@@ -76,9 +76,9 @@ def table() -> pd.DataFrame:
 def graphs_found(setting: str, found: str) -> str | None:
     """The setting's discoveries against the env's own transition graph: the mean precision and recall of the
     next-state and reward edges, and of the policy graph's edges (what a DQN or PPO trial trains with)."""
-    from rllib_factored.discovery import Discovery, edges_of, recovery
+    from rllib_factored.discovery.discovery import Discovery, edges_of, recovery
     from rllib_factored.envs.access import env_graph
-    from rllib_factored.graph import policy_graph
+    from rllib_factored.graphs.graph import policy_graph
 
     files = sorted(DISCOVERIES.glob(f"{found}-seed*.json.gz"))
     if not files:

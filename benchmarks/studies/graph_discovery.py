@@ -6,7 +6,7 @@
     python benchmarks/studies/graph_discovery.py redecide [--csv benchmarks/results/graph-recovery.csv]
 
 ``recover`` collects N transitions of a random policy per (env, N, seed), runs
-:func:`rllib_factored.discovery.discover` with its defaults over the env's own groups, and appends one row to the
+:func:`rllib_factored.discovery.discovery.discover` with its defaults over the env's own groups, and appends one row to the
 CSV: edge precision and recall against the env's hand-written graph (identity edges left out), the same with the
 ``done`` edges left out too, the edges found and missed, and the wall time of the discovery (the first rows' include
 the collection's second or so). Each discovery is saved under ``results/discoveries/`` and read back from there.
@@ -48,8 +48,8 @@ def discovered(env_name: str, n: int, seed: int):
     benchmark's, or wrong_graph.py's, which learns with the same seeds' graphs and checks graphs against them) and
     decided again by the current rule, with no refit (saved back where that changed it)."""
     import rllib_factored  # noqa: F401  (registers the envs)
-    from rllib_factored.discovery import Discovery, discover
-    from rllib_factored.transitions import Transitions
+    from rllib_factored.discovery.discovery import Discovery, discover
+    from rllib_factored.models.transitions import Transitions
     from rllib_factored.envs.access import env_graph
 
     env, config = ENVS[env_name]
@@ -70,7 +70,7 @@ def discovered(env_name: str, n: int, seed: int):
 
 
 def recover(env_name: str, n: int, seed: int) -> dict:
-    from rllib_factored.discovery import edges_of, recovery
+    from rllib_factored.discovery.discovery import edges_of, recovery
     from rllib_factored.envs.access import env_graph
 
     env, config = ENVS[env_name]

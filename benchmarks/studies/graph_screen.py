@@ -6,9 +6,9 @@
     python benchmarks/studies/graph_screen.py cost [--envs ...] [--steps 5]
 
 ``run`` collects N transitions of a random policy per (env, N, seed) and screens the env's own transition graph (the
-one read from its RDDL file) with :func:`rllib_factored.graph_screen.screen_graph`'s defaults; one row per run: the
+one read from its RDDL file) with :func:`rllib_factored.discovery.graph_screen.screen_graph`'s defaults; one row per run: the
 outputs screened and flagged, the edges named missing, the models fit and the screen's wall time. The edge-by-edge
-check of the same transitions (:func:`rllib_factored.discovery.check_graph`, what ``rllib graph check`` does without
+check of the same transitions (:func:`rllib_factored.discovery.discovery.check_graph`, what ``rllib graph check`` does without
 ``--screen``) is read from graph_discovery.py's saved discovery where there is one (its wall time from that run), or,
 with ``--full``, fit in the same process after the screen: its missing edges and wall time beside the screen's.
 ``--resume`` skips the (env, N, seed) rows the CSV has. ``report`` prints the table of RESULTS.md. ``cost`` times one
@@ -42,10 +42,10 @@ DECOYS_FULL = 6  # check_graph's default decoys
 
 def screen(env_name: str, n: int, seed: int, full: bool) -> dict:
     import rllib_factored  # noqa: F401  (registers the envs)
-    from rllib_factored.discovery import Discovery, check_graph
+    from rllib_factored.discovery.discovery import Discovery, check_graph
     from rllib_factored.envs.access import env_graph
-    from rllib_factored.graph_screen import screen_graph
-    from rllib_factored.transitions import Transitions
+    from rllib_factored.discovery.graph_screen import screen_graph
+    from rllib_factored.models.transitions import Transitions
 
     env, config = ENVS[env_name]
     data = Transitions.collect(env, n, config, seed=seed)
@@ -76,10 +76,10 @@ def step_seconds(env_name: str, steps: int) -> dict:
     import torch
 
     import rllib_factored  # noqa: F401  (registers the envs)
-    from rllib_factored import discovery
+    from rllib_factored.discovery import discovery
     from rllib_factored.envs.access import env_graph
-    from rllib_factored.graph_screen import screen_models
-    from rllib_factored.transitions import Transitions
+    from rllib_factored.discovery.graph_screen import screen_models
+    from rllib_factored.models.transitions import Transitions
 
     env, config = ENVS[env_name]
     data = Transitions.collect(env, 300, config, seed=0)

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rllib_factored.analysis import best_return, env_setting, seed_line
+from rllib_factored.results.analysis import best_return, env_setting, seed_line
 from rllib_factored.envs.bitflip import optimal_return
 
 BATCH = 128
@@ -34,7 +34,7 @@ BATCH = 128
 
 def _algo(n_bits: int, joint: bool, dense: bool):
     from rllib_factored import with_factored_model
-    from rllib_factored.fast_dqn import FastDQNConfig
+    from rllib_factored.algorithms.fast_dqn import FastDQNConfig
 
     config = (FastDQNConfig().environment("rllib_factored/BitFlip-v0",
                                           env_config={"n_bits": n_bits, "joint_action": joint})
@@ -125,8 +125,8 @@ def plot(paths: list[Path], out: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from rllib_factored.analysis import learning_curves
-    from rllib_factored.compare import load, name_of
+    from rllib_factored.results.analysis import learning_curves
+    from rllib_factored.results.compare import load, name_of
 
     frames = {name_of(path): load(path) for path in paths}
     sizes = sorted({n for df in frames.values() for n in (env_setting(c, "n_bits") for c in df["env_config"].unique()) if n is not None})
@@ -158,8 +158,8 @@ def plot(paths: list[Path], out: Path) -> None:
 
 
 def report(paths: list[Path], save: Path | None) -> None:
-    from rllib_factored.analysis import final_returns, learning_curves, save_results
-    from rllib_factored.compare import load, name_of
+    from rllib_factored.results.analysis import final_returns, learning_curves, save_results
+    from rllib_factored.results.compare import load, name_of
 
     for path in paths:
         df = load(path)

@@ -40,8 +40,8 @@ print_summary=False
 
 
 def instances() -> list[dict]:
-    """The rddl-planning suite's instances (tuned_examples/rddl_mcts.yaml, through rllib_factored.benchmark)."""
-    from rllib_factored.benchmark import experiments
+    """The rddl-planning suite's instances (tuned_examples/rddl_mcts.yaml, through rllib_factored.run.benchmark)."""
+    from rllib_factored.run.benchmark import experiments
 
     (experiment,) = experiments("rddl-mcts", "local")
     return list(experiment.config["env_config"]["grid_search"])
@@ -62,7 +62,7 @@ def replan(domain: str, instance: str, seed: int, episodes: int, seconds: float,
 
 
 def main() -> None:
-    from rllib_factored.analysis import describe_env_config as label
+    from rllib_factored.results.analysis import describe_env_config as label
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--episodes", type=int, default=3)

@@ -48,7 +48,7 @@ def main_settings(args) -> None:
 
     import rllib_factored  # noqa: F401  (registers the envs)
     from rllib_factored.envs.joint_action import JointActionCodec
-    from rllib_factored.uct import search, simulator
+    from rllib_factored.algorithms.uct import search, simulator
 
     env = gym.make("rllib_factored/RDDL-v0", domain=args.domain, instance=args.instance).unwrapped
     table = JointActionCodec(tuple(env.action_space.nvec), env.action_constraint).table()
@@ -71,7 +71,7 @@ def main_settings(args) -> None:
 
 def _at(df, steps: int):
     """Each variant's return (mean, std, seeds) and held-out loss at ``steps`` env steps, per instance."""
-    from rllib_factored.analysis import final_returns, stopped_at
+    from rllib_factored.results.analysis import final_returns, stopped_at
 
     cut = stopped_at(df, steps)
     returns = final_returns(cut)
@@ -81,7 +81,7 @@ def _at(df, steps: int):
 
 def _rollouts() -> int:
     """The suite's rollouts a real step (tuned_examples/rddl_mcts.yaml, the one home of the search settings)."""
-    from rllib_factored.benchmark import experiments
+    from rllib_factored.run.benchmark import experiments
 
     (experiment,) = experiments("rddl-mcts", "local")
     return int(experiment.config["rollouts"])
@@ -90,7 +90,7 @@ def _rollouts() -> int:
 def main_report(args) -> None:
     import pandas as pd
 
-    from rllib_factored.analysis import final_returns, load_results
+    from rllib_factored.results.analysis import final_returns, load_results
 
     mcts = load_results([p for p in MCTS if p.is_file()])
     dqn = load_results([p for p in DQN if p.is_file()])

@@ -28,10 +28,10 @@ SUITE = [RESULTS / "rddl-dqn-local.csv.gz", RESULTS / "rddl-dqn-ordinary-local.c
 
 
 def instances() -> list[dict]:
-    """The env_configs of the rddl and rddl-planning suites' experiments (rllib_factored.benchmark: one source of truth), without the
+    """The env_configs of the rddl and rddl-planning suites' experiments (rllib_factored.run.benchmark: one source of truth), without the
     ordinary NN's ``joint_action`` (the baselines play the env's own action)."""
-    from rllib_factored.benchmark import EXAMPLES, EXPERIMENTS, SUITES
-    from rllib_factored.experiment import load_file
+    from rllib_factored.run.benchmark import EXAMPLES, EXPERIMENTS, SUITES
+    from rllib_factored.run.experiment import load_file
 
     found = []
     for name in SUITES["rddl"] + SUITES["rddl-planning"]:
@@ -69,7 +69,7 @@ def play(env_config: dict, policy: str, seed: int, episodes: int) -> float:
 
 
 def main_baselines(args) -> None:
-    from rllib_factored.analysis import describe_env_config as label
+    from rllib_factored.results.analysis import describe_env_config as label
 
     args.out.parent.mkdir(parents=True, exist_ok=True)
     done = {row["env_config"] for row in csv.DictReader(args.out.open())} if args.out.is_file() else set()
@@ -89,7 +89,7 @@ def main_baselines(args) -> None:
 def main_report(args) -> None:
     import pandas as pd
 
-    from rllib_factored.analysis import final_returns, load_results
+    from rllib_factored.results.analysis import final_returns, load_results
 
     finals = final_returns(load_results(args.results))
     baselines = pd.read_csv(args.baselines).groupby(["env_config", "policy"]).mean_return.mean().unstack()

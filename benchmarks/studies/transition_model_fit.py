@@ -3,7 +3,7 @@
     python benchmarks/studies/transition_model_fit.py [--env multi-cartpole-4] [--sizes 250 1000 4000]
                                                       [--steps 2000] [--seed 0] [--modes masked independent shared]
 
-The model is the one FactoredMCTS plans with (:class:`rllib_factored.transition_model.TransitionModel`: the next
+The model is the one FactoredMCTS plans with (:class:`rllib_factored.models.transition_model.TransitionModel`: the next
 state, the reward components and a termination logit, relu, inputs and targets standardised on the training data),
 over the env's transition graph in each Factored NN mode and over the dense graph (the ordinary NN), with the same
 hidden sizes, optimiser and number of steps (appendix Table 1: [100, 100], Adam 5e-4, batch 64). Where the env's
@@ -27,8 +27,8 @@ import dataclasses
 import torch
 
 import rllib_factored  # noqa: F401  (registers the envs)
-from rllib_factored.nn import MODES
-from rllib_factored.transition_model import TransitionModel, random_transitions
+from rllib_factored.models.nn import MODES
+from rllib_factored.models.transition_model import TransitionModel, random_transitions
 
 ENVS = {
     "multi-cartpole-4": ("rllib_factored/MultiCartPole-v0", {"num_cartpoles": 4}),

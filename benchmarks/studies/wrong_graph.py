@@ -11,7 +11,7 @@ over the 8 flips) and Factored MCTS on Multi-CartPole-4 (``tuned_examples/mcts_c
 
   hand        the env's own graph                 dense       the ordinary NN (the graph made dense)
   discovered  discovered from 5,000 random-policy transitions of the same seed (DQN: the policy graph derived
-              from it by rllib_factored.graph.policy_graph): graph_discovery.py's discovery of that (env, N, seed),
+              from it by rllib_factored.graphs.graph.policy_graph): graph_discovery.py's discovery of that (env, N, seed),
               read from results/discoveries/ where that has run
   drop-P      the env's graph with a fraction P of its edges dropped (never an output's last), one corruption per
               seed (numpy's generator seeded with the seed)
@@ -78,7 +78,7 @@ def corrupt(graph, fraction: float, add: bool, rng: np.random.Generator):
 
 def graph_for(name: str, variant: str, seed: int):
     """(the graph of this variant as the experiment's graph key wants it, the edges changed)."""
-    from rllib_factored.graph_source import graph_of_kind
+    from rllib_factored.graphs.graph_source import graph_of_kind
     from rllib_factored.envs.access import env_graph
 
     spec = EXPERIMENTS[name]
@@ -103,7 +103,7 @@ def run(name: str, variant: str, seed: int) -> dict:
     import ray
 
     import rllib_factored  # noqa: F401
-    from rllib_factored.experiment import load_file
+    from rllib_factored.run.experiment import load_file
 
     spec = EXPERIMENTS[name]
     start = time.perf_counter()

@@ -23,7 +23,7 @@ from torch.utils.benchmark import Timer
 from rllib_factored import FactoredMLP
 from rllib_factored.envs.multi_cartpole import MultiCartPoleEnv
 from rllib_factored.envs.robots import HUMANOID
-from rllib_factored.nn import MODES
+from rllib_factored.models.nn import MODES
 
 GRAPHS = {"Multi-CartPole-8": MultiCartPoleEnv(8).factored_graph("policy"), "Humanoid": HUMANOID.policy_graph()}
 BATCHES = (1, 32, 1024)

@@ -1,4 +1,4 @@
-"""What the finite checks (rllib_factored.finite: every observation and reward, every loss term) cost a training.
+"""What the finite checks (rllib_factored.core.finite: every observation and reward, every loss term) cost a training.
 
 Two algorithms built alike, one with the checks, trained in turn for the same iterations; prints each one's time per
 iteration and the ratio. Timings here are noisy: read the ratio, and run it twice.
@@ -12,8 +12,8 @@ import time
 import ray
 
 import rllib_factored
-from rllib_factored.fast_dqn import FastDQNConfig
-from rllib_factored.finite import with_finite_checks
+from rllib_factored.algorithms.fast_dqn import FastDQNConfig
+from rllib_factored.core.finite import with_finite_checks
 from ray.rllib.algorithms.ppo import PPOConfig
 
 ENV = ("rllib_factored/BitFlip-v0", {"n_bits": 8})

@@ -7,7 +7,7 @@ Multi-CartPole with n cartpoles has 2^n joint actions. For each n, the factored 
 shared) and the ordinary one predict every child of one node (``TransitionModel.children``, block by block),
 timed over ``--repeats`` expansions, beside the block rows the network evaluates and the memory a search node
 holds (its arrays over all children: next observations, rewards, terminations, visit counts and values, as
-``rllib_factored.uct.Node`` keeps them). Then one search step as FactoredMCTS makes it (``--rollouts``, depth 2,
+``rllib_factored.algorithms.uct.Node`` keeps them). Then one search step as FactoredMCTS makes it (``--rollouts``, depth 2,
 Table 1's 8-cartpole setting), timed over 5 steps, with the memory its tree holds. Torch uses one thread; the
 model is untrained (its cost does not depend on its weights).
 """
@@ -22,8 +22,8 @@ import torch
 
 from rllib_factored.envs.joint_action import JointActionCodec
 from rllib_factored.envs.multi_cartpole import MultiCartPoleEnv
-from rllib_factored.transition_model import TransitionModel
-from rllib_factored.uct import Node, SearchModel, search
+from rllib_factored.models.transition_model import TransitionModel
+from rllib_factored.algorithms.uct import Node, SearchModel, search
 
 
 def node_bytes(n_children: int, n_obs: int) -> int:

@@ -6,7 +6,7 @@ of search time spent in the network, in one run.
 A FactoredMCTS trainer on Multi-CartPole fits its model on warm-up data, then searches ``--steps`` real steps
 from the same states. One simulation is one root-to-depth descent. Each model is timed with three searches:
 
-- ``waves``: the trainer's search (``rllib_factored.uct``): rollouts that try the root's untried actions run as
+- ``waves``: the trainer's search (``rllib_factored.algorithms.uct``): rollouts that try the root's untried actions run as
   one wave, one batched model call per level; where the wave is the whole search each node below the root is
   asked for the one child its path takes, else a node is expanded block by block when first needed;
 - ``every node``: the search before waves: every node expanded, block by block (each block at the distinct
@@ -29,9 +29,9 @@ import numpy as np
 import torch
 
 import rllib_factored  # noqa: F401
-from rllib_factored.factored_mcts import FactoredMCTS
-from rllib_factored.transition_model import TransitionModel
-from rllib_factored.uct import SearchModel, search
+from rllib_factored.algorithms.factored_mcts import FactoredMCTS
+from rllib_factored.models.transition_model import TransitionModel
+from rllib_factored.algorithms.uct import SearchModel, search
 
 
 def timed_search(trainer, searched, expand, args, states) -> tuple[float, float, int, int]:

@@ -40,9 +40,9 @@ from ray.rllib.algorithms.ppo import PPOConfig
 import rllib_factored  # noqa: F401  (registers the envs)
 from rllib_factored import with_factored_model
 from rllib_factored.envs import make_env
-from rllib_factored.fast_dqn import FastDQNConfig
-from rllib_factored.model_config import FactoredModelConfig
-from rllib_factored.networks import ComponentValues, FactoredQ, component_epsilon, critic_network, policy_network
+from rllib_factored.algorithms.fast_dqn import FastDQNConfig
+from rllib_factored.models.model_config import FactoredModelConfig
+from rllib_factored.models.networks import ComponentValues, FactoredQ, component_epsilon, critic_network, policy_network
 
 BITS = ("rllib_factored/BitFlip-v0", {"n_bits": 4, "joint_action": True})
 #: The Q-function variants: (dense, joint action).
@@ -80,7 +80,9 @@ def rllib_paths():
     """FastDQN as it ran before the three shortcuts: RLlib's sync_weights, apply_gradients and mode switches."""
     from ray.rllib.algorithms.dqn.torch.dqn_torch_learner import DQNTorchLearner
 
-    from rllib_factored import learners, rl_modules, upstream
+    from rllib_factored.algorithms import learners, rl_modules
+
+    from rllib_factored.core import upstream
 
     def rllib_sync(algorithm, policies, inference_only):
         algorithm.env_runner_group.sync_weights(from_worker_or_learner_group=algorithm.learner_group,

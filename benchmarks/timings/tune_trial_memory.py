@@ -1,5 +1,5 @@
 """The driver's memory per trial before it runs: a Tune ``Trial`` holding a PPO config (what
-``rllib_factored.experiment.TRIAL_BYTES`` bounds ``num_samples`` by).
+``rllib_factored.run.experiment.TRIAL_BYTES`` bounds ``num_samples`` by).
 
     python benchmarks/timings/tune_trial_memory.py [--trials 500]
 """

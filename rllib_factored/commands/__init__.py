@@ -1,0 +1,1 @@
+"""The rllib command, a module per subcommand (HELP, add_arguments, run), and the generated reference."""
