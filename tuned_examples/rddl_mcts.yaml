@@ -5,15 +5,15 @@
 #
 # The search settings were chosen on the true model (benchmarks/studies/rddl_search_settings.py, 5 episodes a
 # setting): Table 1's 50 rollouts, depth 2, gamma 0.9 and UCB constant 6.4, and a value at each leaf from 5 random
-# joint actions, without which GameOfLife-1 is no better than random (69.2 against 152.4; SysAdmin-1 278.0 and
-# 267.3). The learned models search with the same settings. IPPC episodes are 40 steps, undiscounted; the search's
+# joint actions, without which GameOfLife-1 is no better than random (69.2 against 151.4; SysAdmin-1 278.0 and
+# 306.9). The learned models search with the same settings. IPPC episodes are 40 steps, undiscounted; the search's
 # own gamma (0.9) and depth (2 + 5 random steps) only rank the actions. The reported return is the mean of the last
 # 10 episodes (400 steps), so that a budget's return is the search's, not the warmup's.
 rddl-mcts:
   run: FactoredMCTS
   env: rllib_factored/RDDL-v0
   stop:
-    timesteps_total: 2000         # this machine's budget (benchmarks/RESULTS.md, "Planning with a learned model")
+    timesteps_total: 5000         # this machine's budget (benchmarks/RESULTS.md, "Planning with a learned model")
   checkpoint_freq: 5
   config:
     env_config:
@@ -61,4 +61,4 @@ rddl-mcts-true:
     ucb_constant: 6.4
     env_steps_per_iteration: 40
     metrics_num_episodes_for_smoothing: 10
-    seed: {grid_search: [0, 1]}
+    seed: {grid_search: [0, 1, 2]}

@@ -2,7 +2,7 @@
 
     python benchmarks/studies/rddl_planning.py settings [--domain SysAdmin_MDP_ippc2011] [--instance 1]
                                                [--episodes 5] [--settings 50,2,0,0.9 50,2,5,0.9]
-    python benchmarks/studies/rddl_planning.py report [--budgets 1000 2000]
+    python benchmarks/studies/rddl_planning.py report [--budgets 1000 5000]
 
 ``settings`` chooses the search: UCT with the true model (the RDDL simulator stepped from each node's state:
 ``RDDLEnv.simulate``), one line per setting ``rollouts,depth,leaf_steps,gamma`` (UCB constant 6.4, Table 1's), the
@@ -182,7 +182,7 @@ def main() -> None:
     settings.add_argument("--settings", nargs="+", default=["50,2,0,0.9", "50,2,5,0.9"],
                           help="rollouts,depth,leaf_steps,gamma")
     report = commands.add_parser("report")
-    report.add_argument("--budgets", nargs="+", type=int, default=[1000, 2000])
+    report.add_argument("--budgets", nargs="+", type=int, default=[1000, 5000])
     args = parser.parse_args()
     main_settings(args) if args.command == "settings" else main_report(args)
 

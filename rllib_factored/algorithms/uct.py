@@ -3,7 +3,9 @@
 Selection is UCB1: Q(a) + c * sqrt(ln N / N(a)), untried actions first. A rollout's return is the discounted sum
 of the model's rewards to the search depth or a predicted termination, plus, where ``leaf_steps`` is set, the
 discounted rewards of that many uniformly random joint actions from the leaf (a value at the leaf, as UCT's random
-default policy gives; the leaf steps of a wave run in one batched model call a step).
+default policy gives). A leaf's value is drawn once, as the child it starts from is, and kept for every later visit;
+an expanded node's leaves are valued together, one batched model call a step for all its children, and a wave's
+leaves likewise.
 
 The search asks its :class:`SearchModel` for as little as it uses, in as few calls as it can:
 
@@ -48,7 +50,7 @@ def simulator(model: Model, joint_actions: np.ndarray) -> SearchModel:
 
 
 class Node:
-    __slots__ = ("obs", "visits", "n", "w", "next_obs", "rewards", "dones", "known", "children")
+    __slots__ = ("obs", "visits", "n", "w", "next_obs", "rewards", "dones", "known", "children", "leaf")
 
     def __init__(self, obs: np.ndarray, n_actions: int):
         self.obs, self.visits = obs, 0
@@ -56,6 +58,7 @@ class Node:
         self.next_obs = self.rewards = self.dones = None  # every child's, once expanded
         self.known: dict[int, tuple] = {}  # (next obs, reward, terminated) of the children asked for before that
         self.children: dict[int, Node] = {}
+        self.leaf: dict[int, float] = {}  # each action's value past the search depth, once drawn
 
     def outcome(self, action: int) -> tuple | None:
         if self.next_obs is not None:
@@ -91,22 +94,31 @@ def search(obs: np.ndarray, model: SearchModel, n_actions: int, rollouts: int, d
 def _leaf_values(paths: list[list], model: SearchModel, n_actions: int, depth: int, steps: int, gamma: float,
                  rng) -> np.ndarray:
     """Each path's value past its leaf: the discounted rewards of ``steps`` random joint actions from the leaf's
-    next state, for the paths that reached the search depth without a predicted termination (0 for the others)."""
+    next state, for the paths that reached the search depth without a predicted termination (0 for the others).
+    A leaf not valued yet is valued now, with every other leaf of its node where the node is expanded."""
     values = np.zeros(len(paths))
     if not steps:
         return values
-    ends = [(k, path[-1]) for k, path in enumerate(paths) if len(path) == depth]
-    ends = [(k, node.outcome(action)) for k, (node, action) in ends]
-    ends = [(k, outcome[0]) for k, outcome in ends if not outcome[2]]
-    if not ends:
-        return values
-    rows, obs = np.array([k for k, _ in ends]), np.stack([next_obs for _, next_obs in ends])
-    live, discount = np.ones(len(rows), bool), 1.0
-    for _ in range(steps):
-        obs, rewards, dones = model.step(obs, rng.integers(n_actions, size=len(obs)))
-        values[rows] += discount * np.where(live, rewards, 0.0)
-        live &= ~np.asarray(dones, bool)
-        discount *= gamma
+    ends = [(k, *path[-1]) for k, path in enumerate(paths) if len(path) == depth and not path[-1][0].outcome(
+        path[-1][1])[2]]
+    todo, seen = [], set()  # (node, action) pairs to value now, each once
+    for _, node, action in ends:
+        if action not in node.leaf:
+            wanted = [a for a in range(n_actions) if not node.dones[a]] if node.next_obs is not None else [action]
+            todo += [(node, a) for a in wanted if (id(node), a) not in seen]
+            seen.update((id(node), a) for a in wanted)
+    if todo:
+        obs = np.stack([node.outcome(a)[0] for node, a in todo])
+        value, live, discount = np.zeros(len(todo)), np.ones(len(todo), bool), 1.0
+        for _ in range(steps):
+            obs, rewards, dones = model.step(obs, rng.integers(n_actions, size=len(obs)))
+            value += discount * np.where(live, rewards, 0.0)
+            live &= ~np.asarray(dones, bool)
+            discount *= gamma
+        for (node, a), v in zip(todo, value):
+            node.leaf[a] = float(v)
+    for k, node, action in ends:
+        values[k] = node.leaf[action]
     return values
 
 
