@@ -9,7 +9,7 @@ import sys
 import pytest
 
 from rllib_factored.results.analysis import final_returns, learning_curves, load_results, sample_efficiency, stopped_at
-from rllib_factored.run.benchmark import PRESETS
+from rllib_factored.run.benchmark import FEWER_SEEDS, PRESETS
 from rllib_factored.commands.cli import main
 from conftest import REPO, RESULTS
 
@@ -202,7 +202,7 @@ def test_the_peaks_and_trends_results_md_states_come_from_the_curves():
 
 
 #: curves files of fewer seeds than the suites' 5, on purpose (RESULTS.md says why)
-SEEDS = {"dqn-bitflip-large-seed0-20k": 1}
+SEEDS = {"dqn-bitflip-large-seed0-20k": 1, **{f"{name}-local": n for name, n in FEWER_SEEDS.items()}}
 
 
 def budget_and_seed_problems(df, seeds: int) -> list[str]:
@@ -229,3 +229,19 @@ def test_the_seed_and_budget_check_fails_on_a_trial_cut_short_and_a_seed_missing
     cut = df[(df["trial"] != trial) | (df["env_steps"] <= df["env_steps"].max() / 2)]
     assert any(f"trial {trial} ended at" in p for p in budget_and_seed_problems(cut, 5))
     assert any(p.endswith(": 4 seeds") for p in budget_and_seed_problems(df[df["trial"] != trial], 5))
+
+
+def test_the_planning_tables_results_md_shows_are_the_committed_curves(capsys):
+    """benchmarks/studies/rddl_planning.py report, in this process: every row it prints for the six domains (the
+    learned models at each budget, the true model, DQN, JaxPlan, random and noop) is in RESULTS.md as printed."""
+    import argparse
+
+    sys.path.insert(0, str(REPO / "benchmarks" / "studies"))
+    import rddl_planning
+
+    rddl_planning.main_report(argparse.Namespace(budgets=[1000, 5000]))
+    lines = capsys.readouterr().out.splitlines()
+    rows = [line for line in lines if line.startswith("| ") and not line.startswith("| method")]
+    text = section("## Beyond the paper: planning with a learned model on RDDL domains")
+    assert sum(line.startswith("### ") for line in lines) == 6 and len(rows) >= 6 * 6
+    assert not [row for row in rows if row not in text]
