@@ -239,7 +239,7 @@ def test_the_planning_tables_results_md_shows_are_the_committed_curves(capsys):
     sys.path.insert(0, str(REPO / "benchmarks" / "studies"))
     import rddl_planning
 
-    rddl_planning.main_report(argparse.Namespace(budgets=[1000, 5000]))
+    rddl_planning.main_report(argparse.Namespace(budgets=[1000, 5000], mcts=rddl_planning.MCTS))
     lines = capsys.readouterr().out.splitlines()
     rows = [line for line in lines if line.startswith("| ") and not line.startswith("| method")]
     text = section("## Beyond the paper: planning with a learned model on RDDL domains")

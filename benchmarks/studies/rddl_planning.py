@@ -92,7 +92,7 @@ def main_report(args) -> None:
 
     from rllib_factored.results.analysis import final_returns, load_results
 
-    mcts = load_results([p for p in MCTS if p.is_file()])
+    mcts = load_results([p for p in args.mcts if p.is_file()])
     dqn = load_results([p for p in DQN if p.is_file()])
     baselines = pd.read_csv(BASELINES).groupby(["env_config", "policy"]).mean_return.mean().unstack()
     jaxplan = pd.read_csv(JAXPLAN) if JAXPLAN.is_file() else None
@@ -139,8 +139,9 @@ def main_report(args) -> None:
                 flat[policy] = float(baselines.loc[env_config, policy])
         outside = None
         if jaxplan is not None and env_config in set(jaxplan.env_config):
-            j = jaxplan[jaxplan.env_config == env_config].mean_return
-            outside = (float(j.mean()), float(j.std()) if len(j) > 1 else float("nan"), len(j))
+            j = jaxplan[jaxplan.env_config == env_config]
+            outside = (float(j.mean_return.mean()), int(j.episodes.sum()), float(j.seconds_a_step.iloc[0]),
+                       int(j.lookahead.iloc[0]))
         floor = max(flat.values()) if flat else None
         best = max([v[0] for _, by, _, _ in rows for v in by.values()] + ([outside[0]] if outside else []) +
                    list(flat.values()))
@@ -155,14 +156,14 @@ def main_report(args) -> None:
             return f"{max(0.0, (value - floor) / (best - floor)):.2f}"
 
         for method, by_budget, loss, sims in rows:
-            cells = [f"{by_budget[b][0]:.1f} ± {by_budget[b][1]:.1f} ({by_budget[b][2]})" if b in by_budget else "-"
-                     for b in args.budgets]
+            cells = [("-" if b not in by_budget else f"{by_budget[b][0]:.1f} ({by_budget[b][2]})" if by_budget[b][2] < 2
+                      else f"{by_budget[b][0]:.1f} ± {by_budget[b][1]:.1f} ({by_budget[b][2]})") for b in args.budgets]
             last = by_budget.get(args.budgets[-1])
             print(f"| {method} | " + " | ".join(cells) + f" | {'-' if loss is None else f'{loss:.3f}'} | "
                   f"{'-' if sims is None else f'{sims:,.0f}'} | {score(last[0]) if last else '-'} |")
         if outside:
-            print(f"| JaxPlan, replanning | {outside[0]:.1f} ± {outside[2]} episodes |" + " |" * (len(args.budgets) - 1)
-                  + f" - | - | {score(outside[0])} |")
+            print(f"| JaxPlan, replanning ({outside[2]:g} s a step, lookahead {outside[3]}) | {outside[0]:.1f} "
+                  f"({outside[1]} episodes) |" + " |" * (len(args.budgets) - 1) + f" - | - | {score(outside[0])} |")
         for policy, value in flat.items():
             print(f"| {policy} | {value:.1f} |" + " |" * (len(args.budgets) - 1) + f" - | - | {score(value)} |")
         if key in PUBLISHED_ANCHOR:
@@ -183,6 +184,7 @@ def main() -> None:
                           help="rollouts,depth,leaf_steps,gamma")
     report = commands.add_parser("report")
     report.add_argument("--budgets", nargs="+", type=int, default=[1000, 5000])
+    report.add_argument("--mcts", nargs="+", type=Path, default=MCTS, help="the suite's curves files")
     args = parser.parse_args()
     main_settings(args) if args.command == "settings" else main_report(args)
 
