@@ -207,8 +207,8 @@ MCTS_TABLES = {  # Tables 1 and 2: rollouts, gamma, UCB constant, batch size, lr
 }
 
 #: Beyond the paper: Factored MCTS on the RDDL domains, one search for the three models (rllib_factored/algorithms/factored_mcts.py
-#: model key): Table 1's search with a value past the leaf, 3 seeds of each model
-RDDL_MCTS = {"rddl-mcts": ("learned", (False, True), 3), "rddl-mcts-true": ("simulator", (False,), 3)}
+#: model key): Table 1's search with a value past the leaf, 3 seeds of each learned model, 2 of the true model
+RDDL_MCTS = {"rddl-mcts": ("learned", (False, True), 3), "rddl-mcts-true": ("simulator", (False,), 2)}
 RDDL_MCTS_DOMAINS = {"SysAdmin_MDP_ippc2011", "GameOfLife_MDP_ippc2011", "Traffic_MDP_ippc2014",
                      "AcademicAdvising_MDP_ippc2014", "Elevators_MDP_ippc2011", "Wildfire_MDP_ippc2014"}
 

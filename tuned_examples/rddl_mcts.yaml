@@ -61,4 +61,4 @@ rddl-mcts-true:
     ucb_constant: 6.4
     env_steps_per_iteration: 40
     metrics_num_episodes_for_smoothing: 10
-    seed: {grid_search: [0, 1, 2]}
+    seed: {grid_search: [0, 1]}   # Traffic-1's search takes 3.6 s a step with the simulator (1.6 ms a step)

@@ -113,9 +113,9 @@ PRESETS = {
 # waves is 12-27x faster than the search of the local budgets: benchmarks/RESULTS-mcts-search.md)
 PRESETS["long"] = ({**PRESETS["local"][0], "PPO": 1_000_000, "FactoredMCTS": 50_000, "mcts-cartpole-8": 8_000}, 5)
 # experiments whose seeds this machine's budget cuts below a preset's (local, long): 36 learned-model trials of 5,000
-# steps and 18 of the true model fit in about an hour and a quarter here (benchmarks/RESULTS.md, "Planning with a
-# learned model on RDDL domains")
-FEWER_SEEDS = {"rddl-mcts": 3, "rddl-mcts-true": 3}
+# steps and 12 of the true model (Traffic-1's search with the simulator: 3.6 s a step) take about an hour and a half
+# here (benchmarks/RESULTS.md, "Planning with a learned model on RDDL domains")
+FEWER_SEEDS = {"rddl-mcts": 3, "rddl-mcts-true": 2}
 # preset -> checkpoint every this many iterations (the latest two kept), so that --resume goes on with a cut-off
 # trial from its last checkpoint instead of from its first iteration: a long PPO trial is up to an hour here
 CHECKPOINT_EVERY = {"long": 5}
