@@ -202,7 +202,7 @@ def test_attaches_to_an_existing_cluster_by_address_and_by_ray_address(tmp_path,
 
 def test_a_failed_trial_exits_1_and_says_why_in_one_line(tmp_path, capsys):
     """A trial that fails while training (after every check on the driver passed) is a failed command."""
-    from rllib_factored.commands import cli
+    from rllib_factored.run import runner
     from rllib_factored.run.experiment import Experiment
     from rllib_factored.algorithms.factored_mcts import FactoredMCTS
 
@@ -217,7 +217,7 @@ def test_a_failed_trial_exits_1_and_says_why_in_one_line(tmp_path, capsys):
 
     experiment = FailingExperiment(name="fails", run="FactoredMCTS", config={"env_config": {"num_cartpoles": 2}},
                                    stop={"training_iteration": 2}, storage_path=str(tmp_path))
-    assert cli.run([experiment]) == 1
+    assert runner.run([experiment]) == 1
     err = capsys.readouterr().err
     assert "ValueError: the model diverged at step 7" in err and "ActorDiedError" not in err, err
 
