@@ -204,8 +204,7 @@ def test_the_peaks_and_trends_results_md_states_come_from_the_curves():
 
 
 #: curves files of fewer seeds than the suites' 5, on purpose (RESULTS.md says why)
-SEEDS = {"dqn-bitflip-large-seed0-20k": 1, **{f"{name}-local": n for name, n in FEWER_SEEDS.items()},
-         "rddl-mcts-local": 2}  # 2 of the suite's 3 seeds finished in the session that ran it
+SEEDS = {"dqn-bitflip-large-seed0-20k": 1, **{f"{name}-local": n for name, n in FEWER_SEEDS.items()}}
 
 
 def budget_and_seed_problems(df, seeds: int) -> list[str]:
