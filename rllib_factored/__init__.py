@@ -11,12 +11,10 @@ from ray.rllib.models import ModelCatalog
 from ray.tune import register_trainable
 
 from rllib_factored import envs
-
 from rllib_factored.core import registry, upstream
-
-from rllib_factored.run import trial
 from rllib_factored.graphs.graph import FactoredGraph, TransitionGraph, transition_graph, value_graph
 from rllib_factored.models.nn import FactoredMLP
+from rllib_factored.run import trial
 from rllib_factored.run.wiring import with_factored_model
 
 

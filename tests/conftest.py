@@ -1,5 +1,6 @@
-"""Shared fixtures: a small local Ray for a test module, and Ray nodes started with ``ray start`` that a test
-stops itself, by the processes it started (never ``ray stop``, which ends every Ray on the machine)."""
+"""Shared fixtures: one small local Ray for the tests of a pytest process, ``rllib`` in this process and in a
+process of its own, and Ray nodes started with ``ray start`` that a test stops itself, by the processes it
+started (never ``ray stop``, which ends every Ray on the machine)."""
 
 from __future__ import annotations
 
@@ -18,9 +19,7 @@ import torch
 
 # One OpenMP thread in every process of the suite: this one, the ``rllib`` commands it runs and the Ray daemons and
 # workers they start inherit it (Ray sets it for its workers only where unset). The two pytest-xdist workers'
-# trainings already fill both cores, and a torch with a thread per core beside them spins on its locks: in the full
-# suite, the in-process ``rllib graph discover`` test took 153 s with torch's default threads and 48 s with one. The
-# suite's total is CPU-bound either way (README): the time moves to the Ray trainings beside it.
+# trainings already fill both cores; a torch with a thread per core beside them spins on its locks.
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 torch.set_num_threads(int(os.environ["OMP_NUM_THREADS"]))
 
@@ -32,8 +31,8 @@ RLLIB = [sys.executable, "-m", "rllib_factored.commands.cli"]
 
 
 def rllib(*args, cwd=None, env=None, timeout: float = 900) -> subprocess.CompletedProcess:
-    """``rllib ARGS`` in its own process, for the end-to-end tests (the others call ``rllib_factored.commands.cli.main``)."""
-    return subprocess.run([*RLLIB, *args], capture_output=True, text=True, timeout=timeout, cwd=cwd,
+    """``rllib ARGS`` in its own process, as a user runs it: for the end-to-end tests in ``tests/e2e/``."""
+    return subprocess.run([*RLLIB, *map(str, args)], capture_output=True, text=True, timeout=timeout, cwd=cwd,
                           env=None if env is None else {**os.environ, **env})
 
 
@@ -49,12 +48,48 @@ def _algorithm_logdirs_in_a_temp_folder(tmp_path_factory):
     patch.undo()
 
 
-@pytest.fixture(scope="module")
+def shared_ray() -> None:
+    """This pytest process's Ray, 2 CPUs and no dashboard, started unless it runs: the tests share it (a command
+    run in this process uses it and leaves it running, ``core.outputs.ray_session``), and it ends with the
+    session. A test that ended it (``own_ray``) leaves the next one to start it again."""
+    if not ray.is_initialized():
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+
+
+@pytest.fixture
 def ray_session():
-    """Ray on this machine with 2 CPUs and no dashboard, for one test module."""
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    shared_ray()
+
+
+@pytest.fixture
+def own_ray():
+    """For a test that starts and ends Ray itself: the shared one is ended first."""
+    ray.shutdown()
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _the_shared_ray_ends_with_the_session():
     yield
     ray.shutdown()
+
+
+@pytest.fixture
+def cli(capsys):
+    """``rllib ARGS`` in this process, on the shared Ray: ``cli(*args)`` gives its exit status and what it
+    printed, as ``rllib`` does (a CompletedProcess), at none of a new process's start-up cost."""
+    from rllib_factored.commands.cli import main
+
+    def run(*args: str) -> subprocess.CompletedProcess:
+        shared_ray()
+        capsys.readouterr()
+        try:
+            code = main([str(a) for a in args])
+        except SystemExit as e:  # argparse's usage errors
+            code = e.code
+        out = capsys.readouterr()
+        return subprocess.CompletedProcess(["rllib", *args], code, out.out, out.err)
+
+    return run
 
 
 def _process_table(live: bool = False) -> dict[int, tuple[int, int]]:

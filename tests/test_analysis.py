@@ -5,17 +5,23 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-import ray
+from conftest import shared_ray
 from ray import tune
-
 from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
-from rllib_factored.results.analysis import (final_returns, learning_curves, load_experiments, load_results,
-                                     sample_efficiency, save_results, stopped_at,
-                                     trial_variant)
-from rllib_factored.commands.cli import main
-from rllib_factored.results.plots import plot_learning_curves
 from rllib_factored.algorithms.rl_modules import FactoredDQNModule, FactoredPPOModule
+from rllib_factored.commands.cli import main
+from rllib_factored.results.analysis import (
+    final_returns,
+    learning_curves,
+    load_experiments,
+    load_results,
+    sample_efficiency,
+    save_results,
+    stopped_at,
+    trial_variant,
+)
+from rllib_factored.results.plots import plot_learning_curves
 
 pytestmark = pytest.mark.slow
 
@@ -33,16 +39,13 @@ def experiments(tmp_path_factory):
             tune.report({"num_env_steps_sampled_lifetime": steps,
                          "env_runners": {"episode_return_mean": speed * steps / 1000 + 0.1 * config["seed"]}, **dqn})
 
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
-    try:
-        for name, speed in (("twice-as-fast", 2.0), ("slower", 0.5)):
-            space = {"_model_config": {"dense": tune.grid_search([False, True])}, "seed": tune.grid_search([0, 1]),
-                     "_rl_module_spec": RLModuleSpec(module_class=FactoredPPOModule),
-                     "speed": speed, "env_config": {"n_bits": 4}}
-            tune.Tuner(trainable, param_space=space, tune_config=tune.TuneConfig(reuse_actors=True),  # 2x faster
-                       run_config=tune.RunConfig(name=name, storage_path=str(root), verbose=0)).fit()
-    finally:
-        ray.shutdown()
+    shared_ray()
+    for name, speed in (("twice-as-fast", 2.0), ("slower", 0.5)):
+        space = {"_model_config": {"dense": tune.grid_search([False, True])}, "seed": tune.grid_search([0, 1]),
+                 "_rl_module_spec": RLModuleSpec(module_class=FactoredPPOModule),
+                 "speed": speed, "env_config": {"n_bits": 4}}
+        tune.Tuner(trainable, param_space=space, tune_config=tune.TuneConfig(reuse_actors=True),  # 2x faster
+                   run_config=tune.RunConfig(name=name, storage_path=str(root), verbose=0)).fit()
     return [root / "twice-as-fast", root / "slower"]
 
 

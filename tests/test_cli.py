@@ -1,14 +1,11 @@
-"""The ``rllib`` console script, run as a user runs it."""
+"""``rllib train`` and ``rllib evaluate`` as a user runs them, in this process (``cli``) on the shared Ray."""
 
 import json
 import re
-import signal
-import subprocess
 from pathlib import Path
 
-import pandas as pd
 import pytest
-from conftest import EXAMPLES, RayNodes, rllib
+from conftest import EXAMPLES
 
 pytestmark = pytest.mark.slow
 
@@ -31,12 +28,12 @@ def tensorboard_scalars(trial: Path) -> dict[str, list[float]]:
     return scalars
 
 
-def test_train_file_writes_results_and_a_checkpoint_and_prints_progress(tmp_path):
-    out = rllib("train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
-                "--stop", '{"timesteps_total": 600}', "--checkpoint-freq", "1",
-                "--config", json.dumps({"env_config": {"n_bits": 3}, "seed": 0, "model_config": {"dense": False},
-                                        "min_sample_timesteps_per_iteration": 200,
-                                        "num_steps_sampled_before_learning_starts": 100}))
+def test_train_file_writes_results_and_a_checkpoint_and_prints_progress(tmp_path, cli):
+    out = cli("train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
+              "--stop", '{"timesteps_total": 600}', "--checkpoint-freq", "1",
+              "--config", json.dumps({"env_config": {"n_bits": 3}, "seed": 0, "model_config": {"dense": False},
+                                      "min_sample_timesteps_per_iteration": 200,
+                                      "num_steps_sampled_before_learning_starts": 100}))
     assert out.returncode == 0, out.stderr[-3000:]
     progress = [line for line in out.stdout.splitlines() if " iter " in line]
     assert len(progress) == 3 and "steps       600 / 600" in progress[-1], out.stdout
@@ -56,67 +53,11 @@ def test_train_file_writes_results_and_a_checkpoint_and_prints_progress(tmp_path
     assert len(params["_model_config"]["graph"]["outputs"]) == 3 and params["_model_config"]["action_nvec"] == [2, 2, 2]
 
 
-def test_resume_goes_on_with_an_interrupted_run(tmp_path, capsys):
-    args = ["train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
-            "--stop", '{"timesteps_total": 1000}',
-            "--config", json.dumps({"env_config": {"n_bits": 3}, "seed": {"grid_search": [0, 1, 2]},
-                                    "model_config": {"dense": False}, "min_sample_timesteps_per_iteration": 100,
-                                    "num_steps_sampled_before_learning_starts": 100})]
-    first = subprocess.Popen(["rllib", *args, "--save", str(tmp_path / "saved")], stdout=subprocess.PIPE,
-                             stderr=subprocess.PIPE, text=True)
-    started, first_out = [], []
-    for line in first.stdout:  # interrupt as a user does, once the third trial (2 CPUs: after one ended) reports
-        first_out.append(line)
-        if " started" in line:
-            started.append(line.split()[0])
-        if len(started) == 3 and f"{started[2]} iter" in line:
-            first.send_signal(signal.SIGINT)
-            break
-    rest, first_err = first.communicate(timeout=300)
-    first_out = "".join(first_out) + rest
-    assert first.returncode == 130 and "rllib: interrupted by SIGINT:" in first_err and "--resume" in first_err, first_err[-2000:]
-    # the report and the saved curves are the finished trials', not an average with where the others stopped
-    left_out = int(re.search(r"bitflip-dqn: (\d) trial\(s\) did not finish; the report and saved curves leave them "
-                             r"out", first_out).group(1))
-    assert 1 <= left_out <= 2 and f"{3 - left_out} trials, seeds" in first_out, first_out[-3000:]
-    saved = pd.read_csv(tmp_path / "saved" / "bitflip-dqn.csv.gz")
-    assert saved["trial"].nunique() == 3 - left_out and saved.groupby("trial")["env_steps"].max().min() >= 1000
-    experiment = tmp_path / "bitflip-dqn"
-
-    def steps_per_trial():
-        steps = []
-        for trial in experiment.glob("FastDQN*"):
-            rows = (trial / "result.json").read_text().splitlines() if (trial / "result.json").exists() else []
-            steps.append(json.loads(rows[-1])["num_env_steps_sampled_lifetime"] if rows else 0)
-        return sorted(steps)
-
-    interrupted = steps_per_trial()
-    assert len(interrupted) == 3 and interrupted[0] < 1000 and interrupted[-1] >= 1000
-    resumed = rllib(*args, "--resume")
-    assert resumed.returncode == 0, resumed.stderr[-3000:]
-    # the progress lines count the trials that had finished: the run is past a third from its first line
-    first_line = next(line for line in resumed.stdout.splitlines() if " iter " in line)
-    assert int(re.search(r"run (\d+)%", first_line).group(1)) >= 100 * (3 - left_out) // 3, first_line
-    finished = steps_per_trial()
-    assert len(finished) == 3 and finished[0] >= 1000, resumed.stdout
-    assert "bitflip-dqn: 3 trial(s), 0 failed" in resumed.stdout and "did not finish" not in resumed.stdout
-    for trial in experiment.glob("FastDQN*"):  # Tune continues progress.csv with other fields: rewritten whole
-        rows = (trial / "result.json").read_text().splitlines()
-        assert len(pd.read_csv(trial / "progress.csv")) == len(rows)
-        # restored trials reseed their env runners (tests/test_resume.py): the hook is in every trial's config
-        assert "reseed_after_restore" in str(json.loads((trial / "params.json").read_text())["callbacks_on_checkpoint_loaded"])
-    from rllib_factored.commands.cli import main
-
-    capsys.readouterr()  # a wrong --storage-path: refused before Ray starts (in this process)
-    assert main([*args[:3], "--storage-path", str(tmp_path / "elsewhere"), "--resume"]) == 2
-    assert "no run to resume: experiment 'bitflip-dqn' has none in" in capsys.readouterr().err
-
-
-def test_train_without_a_file_with_rllibs_example_script_flags(tmp_path):
-    out = rllib("train", "--run", "PPO", "--env", "rllib_factored/BitFlip-v0", "--storage-path", str(tmp_path),
-                "--config", '{"env_config": {"n_bits": 3}, "rl_module": "factored", "train_batch_size": 200,'
-                            ' "minibatch_size": 100, "num_sgd_iter": 1, "model_config": {"fcnet_hiddens": [8]}}',
-                "--num-env-runners", "0", "--stop-iters", "2", "--stop-reward", "1000", "--as-test")
+def test_train_without_a_file_with_rllibs_example_script_flags(tmp_path, cli):
+    out = cli("train", "--run", "PPO", "--env", "rllib_factored/BitFlip-v0", "--storage-path", str(tmp_path),
+              "--config", '{"env_config": {"n_bits": 3}, "rl_module": "factored", "train_batch_size": 200,'
+                          ' "minibatch_size": 100, "num_sgd_iter": 1, "model_config": {"fcnet_hiddens": [8]}}',
+              "--num-env-runners", "0", "--stop-iters", "2", "--stop-reward", "1000", "--as-test")
     # BitFlip-3's return is at most 3: --as-test fails the run, after the two iterations --stop-iters allows
     assert out.returncode == 1, out.stderr[-3000:]
     assert "iter    2" in out.stdout and "iter    3" not in out.stdout and "PPO_rllib_factored_BitFlip-v0" in out.stdout
@@ -126,36 +67,22 @@ def test_train_without_a_file_with_rllibs_example_script_flags(tmp_path):
     assert params["num_epochs"] == 1 and params["num_env_runners"] == 0
 
     # a return the first iteration reaches: the trial stops there, and the test passes
-    out = rllib("train", "--run", "FactoredMCTS", "--env", "rllib_factored/MultiCartPole-v0", "--storage-path",
-                str(tmp_path), "--config", json.dumps({"env_config": {"num_cartpoles": 2}, "warmup_steps": 100,
-                                                       "env_steps_per_iteration": 100, "rollouts": 3}),
-                "--stop-iters", "5", "--stop-reward", "5", "--as-test")
+    out = cli("train", "--run", "FactoredMCTS", "--env", "rllib_factored/MultiCartPole-v0", "--storage-path",
+              str(tmp_path), "--config", json.dumps({"env_config": {"num_cartpoles": 2}, "warmup_steps": 100,
+                                                     "env_steps_per_iteration": 100, "rollouts": 3}),
+              "--stop-iters", "5", "--stop-reward", "5", "--as-test")
     assert out.returncode == 0, out.stderr[-3000:]
     assert "iter    1" in out.stdout and "iter    2" not in out.stdout
     assert re.search(r"--as-test: the best training return of its 1 trial\(s\), [\d.]+, reached --stop-reward 5",
                      out.stdout), out.stdout
 
 
-def test_errors_are_one_line_and_exit_2(tmp_path):
-    """The console script's side of tests/test_refusals.py (which runs its cases in this process): its exit
-    status, and the one refusal that asks Ray what it has."""
-    cases = [
-        (["train", "-f", str(tmp_path / "nope.yaml")], "does not exist"),
-        (["train", "--run", "PPO", "--env", "CartPole-v1", "--config", '{"num_env_runners": 8}', "--exact-resources"],
-         "a trial needs 9 CPU (num_env_runners=8, plus the learner), but Ray has"),
-    ]
-    for args, message in cases:
-        out = rllib(*args)
-        assert out.returncode == 2 and message in out.stderr and "Traceback" not in out.stderr, (args, out.stderr)
-        assert len([line for line in out.stderr.splitlines() if line.startswith("rllib: error: ")]) == 1, out.stderr
-
-
-def test_the_ant_example_fits_its_sampling_to_a_two_cpu_machine(tmp_path):
+def test_the_ant_example_fits_its_sampling_to_a_two_cpu_machine(tmp_path, cli):
     # ant.yaml keeps RLlib's 2 env runners (3 CPUs a trial); here Ray has 2: the trial samples its 2 envs on the
     # learner's process instead, and says so
-    out = rllib("train", "-f", str(EXAMPLES / "ant.yaml"), "--storage-path", str(tmp_path),
-                "--stop", '{"training_iteration": 1}',
-                "--config", '{"seed": 0, "train_batch_size": 256, "minibatch_size": 128, "num_epochs": 1}')
+    out = cli("train", "-f", str(EXAMPLES / "ant.yaml"), "--storage-path", str(tmp_path),
+              "--stop", '{"training_iteration": 1}',
+              "--config", '{"seed": 0, "train_batch_size": 256, "minibatch_size": 128, "num_epochs": 1}')
     assert out.returncode == 0, out.stderr[-3000:]
     assert ("a trial needs 3 CPU (num_env_runners=2, plus the learner), but Ray has 2; sampling on the learner's "
             "process instead, with the same 2 envs (num_env_runners=0, num_envs_per_env_runner=2)") in out.stdout
@@ -165,46 +92,11 @@ def test_the_ant_example_fits_its_sampling_to_a_two_cpu_machine(tmp_path):
         assert (config["num_env_runners"], config["num_envs_per_env_runner"]) == (0, 2)
 
 
-def test_attaches_to_an_existing_cluster_by_address_and_by_ray_address(tmp_path, ray_nodes):
-    import os
-    import socket
-
-    with socket.socket() as s:  # a free port on loopback for the head's GCS
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    address = f"127.0.0.1:{port}"
-    # Ray 2.60 turns 127.0.0.1 into the machine's interface address unless it runs as a one-node cluster
-    # (RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0 on Linux), and enables token auth by default: keep both explicit.
-    ray_env = {**os.environ, "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_AUTH_MODE": "token"}
-    ray_nodes.start("--head", f"--port={port}", "--num-cpus=2", "--include-dashboard=false", env=ray_env)
-    other = RayNodes()  # a second cluster, standing for a user's own: stopping ours must leave it running
-    other.start("--head", "--port=0", "--num-cpus=1", "--include-dashboard=false", env=ray_env)
-    try:
-        args = ["train", "--run", "PPO", "--env", "rllib_factored/BitFlip-v0", "--stop", '{"training_iteration": 1}',
-                "--config", '{"env_config": {"n_bits": 2}, "num_env_runners": 0, "train_batch_size": 64,'
-                            ' "minibatch_size": 64, "num_epochs": 1}']
-        by_flag = subprocess.run(["rllib", *args, "--address", address, "--storage-path", str(tmp_path / "flag")],
-                                 capture_output=True, text=True, timeout=600, env=ray_env)
-        assert by_flag.returncode == 0, by_flag.stderr[-3000:]
-        env = {**ray_env, "RAY_ADDRESS": address}
-        by_env = subprocess.run(["rllib", *args, "--storage-path", str(tmp_path / "env")], capture_output=True,
-                                text=True, timeout=600, env=env)
-        assert by_env.returncode == 0, by_env.stderr[-3000:]
-        for out in (by_flag, by_env):  # both ran on the cluster we started, not on a new local one
-            assert f"Connecting to existing Ray cluster at address: {address}" in out.stderr + out.stdout
-        theirs = other.processes()
-        ray_nodes.stop()
-        assert not ray_nodes.processes() and theirs and other.processes() == theirs
-        assert not any(Path(d).exists() for d in ray_nodes.temp_dirs) and all(Path(d).is_dir() for d in other.temp_dirs)
-    finally:
-        other.stop()
-
-
 def test_a_failed_trial_exits_1_and_says_why_in_one_line(tmp_path, capsys):
     """A trial that fails while training (after every check on the driver passed) is a failed command."""
+    from rllib_factored.algorithms.factored_mcts import FactoredMCTS
     from rllib_factored.run import runner
     from rllib_factored.run.experiment import Experiment
-    from rllib_factored.algorithms.factored_mcts import FactoredMCTS
 
     class Exploding(FactoredMCTS):
         def step(self):
@@ -222,23 +114,23 @@ def test_a_failed_trial_exits_1_and_says_why_in_one_line(tmp_path, capsys):
     assert "ValueError: the model diverged at step 7" in err and "ActorDiedError" not in err, err
 
 
-def test_a_classic_rllib_tuned_example_trains(tmp_path):
-    out = rllib("train", "-f", str(Path(__file__).resolve().parent / "classic" / "cartpole-ppo.yaml"),
-                "--stop", '{"training_iteration": 2}', "--storage-path", str(tmp_path),
-                "--config", '{"num_workers": 0, "train_batch_size": 256, "sgd_minibatch_size": 64}')
+def test_a_classic_rllib_tuned_example_trains(tmp_path, cli):
+    out = cli("train", "-f", str(Path(__file__).resolve().parent / "classic" / "cartpole-ppo.yaml"),
+              "--stop", '{"training_iteration": 2}', "--storage-path", str(tmp_path),
+              "--config", '{"num_workers": 0, "train_batch_size": 256, "sgd_minibatch_size": 64}')
     assert out.returncode == 0, out.stderr[-3000:]
     (trial,) = [p for p in (tmp_path / "cartpole-ppo").iterdir() if p.is_dir() and p.name.startswith("PPO")]
     rows = [json.loads(line) for line in (trial / "result.json").read_text().splitlines()]
     assert [r["training_iteration"] for r in rows] == [1, 2] and rows[-1]["num_env_steps_sampled_lifetime"] >= 512
 
 
-def test_eval_interval_evaluates_greedily_keep_best_keeps_the_best_and_evaluate_best_plays_it(tmp_path):
-    out = rllib("train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
-                "--stop", '{"timesteps_total": 1200}', "--eval-interval", "1", "--eval-episodes", "3",
-                "--checkpoint-freq", "1", "--keep-best", "2",
-                "--config", json.dumps({"env_config": {"n_bits": 3}, "seed": 0, "model_config": {"dense": False},
-                                        "min_sample_timesteps_per_iteration": 200,
-                                        "num_steps_sampled_before_learning_starts": 100}))
+def test_eval_interval_evaluates_greedily_keep_best_keeps_the_best_and_evaluate_best_plays_it(tmp_path, cli):
+    out = cli("train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
+              "--stop", '{"timesteps_total": 1200}', "--eval-interval", "1", "--eval-episodes", "3",
+              "--checkpoint-freq", "1", "--keep-best", "2",
+              "--config", json.dumps({"env_config": {"n_bits": 3}, "seed": 0, "model_config": {"dense": False},
+                                      "min_sample_timesteps_per_iteration": 200,
+                                      "num_steps_sampled_before_learning_starts": 100}))
     assert out.returncode == 0, out.stderr[-3000:]
     (trial,) = [p for p in (tmp_path / "bitflip-dqn").iterdir() if p.is_dir() and p.name.startswith("FastDQN")]
     results = [json.loads(line) for line in (trial / "result.json").read_text().splitlines()]
@@ -250,22 +142,23 @@ def test_eval_interval_evaluates_greedily_keep_best_keeps_the_best_and_evaluate_
             for c in trial.glob("checkpoint_*")}
     assert kept == {*best, max(score)}, (score, kept)
     assert "final greedy evaluation return (mean ± std over seeds" in out.stdout
-    played = rllib("evaluate", str(trial), "--best", "--episodes", "2")
+    played = cli("evaluate", str(trial), "--best", "--episodes", "2")
     assert played.returncode == 0, played.stderr[-3000:]
     top = max(kept, key=lambda i: (score[i], i))
     assert "by the greedy evaluation return: checkpoint_" in played.stdout
     assert f"(iteration {top}, {score[top]:.3f})" in played.stdout, played.stdout
 
 
-def test_mlflow_and_wandb_log_each_trial_with_its_return_curve(tmp_path):
+def test_mlflow_and_wandb_log_each_trial_with_its_return_curve(tmp_path, cli, monkeypatch):
     from mlflow.tracking import MlflowClient
 
-    out = rllib("train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
-                "--stop", '{"timesteps_total": 600}', "--mlflow", "--wandb",
-                "--config", json.dumps({"env_config": {"n_bits": 3}, "seed": {"grid_search": [0, 1]},
-                                        "model_config": {"dense": False}, "min_sample_timesteps_per_iteration": 200,
-                                        "num_steps_sampled_before_learning_starts": 100}),
-                env={"WANDB_MODE": "offline"})  # no network: W&B writes its runs beside the results
+    monkeypatch.setenv("WANDB_MODE", "offline")  # no network: W&B writes its runs beside the results
+
+    out = cli("train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
+              "--stop", '{"timesteps_total": 600}', "--mlflow", "--wandb",
+              "--config", json.dumps({"env_config": {"n_bits": 3}, "seed": {"grid_search": [0, 1]},
+                                      "model_config": {"dense": False}, "min_sample_timesteps_per_iteration": 200,
+                                      "num_steps_sampled_before_learning_starts": 100}))
     assert out.returncode == 0, out.stderr[-3000:]
     client = MlflowClient(f"sqlite:///{tmp_path / 'mlflow.db'}")  # --mlflow alone: a store beside the results
     runs = client.search_runs([client.get_experiment_by_name("bitflip-dqn").experiment_id])
@@ -305,10 +198,10 @@ TINY_DQN = {"env_config": {"n_bits": 3}, "seed": 0, "model_config": {"dense": Fa
             "min_sample_timesteps_per_iteration": 200, "num_steps_sampled_before_learning_starts": 100}
 
 
-def test_an_optuna_search_over_lr_samples_each_trial_within_its_range(tmp_path):
-    out = rllib("train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
-                "--stop", '{"timesteps_total": 600}', "--search-alg", "optuna", "--num-samples", "2",
-                "--config", json.dumps({**TINY_DQN, "lr": {"loguniform": [1e-5, 1e-3]}}))
+def test_an_optuna_search_over_lr_samples_each_trial_within_its_range(tmp_path, cli):
+    out = cli("train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
+              "--stop", '{"timesteps_total": 600}', "--search-alg", "optuna", "--num-samples", "2",
+              "--config", json.dumps({**TINY_DQN, "lr": {"loguniform": [1e-5, 1e-3]}}))
     assert out.returncode == 0, out.stderr[-3000:]
     trials = [p for p in (tmp_path / "bitflip-dqn").iterdir() if p.is_dir() and p.name.startswith("FastDQN")]
     rates = [json.loads((t / "params.json").read_text())["lr"] for t in trials]
@@ -318,10 +211,10 @@ def test_an_optuna_search_over_lr_samples_each_trial_within_its_range(tmp_path):
     assert "2 trial(s), 0 failed" in out.stdout
 
 
-def test_asha_stops_trials_early_and_the_run_reports_them(tmp_path):
-    out = rllib("train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
-                "--stop", '{"timesteps_total": 1200}', "--scheduler", "asha", "--max-concurrent-trials", "2",
-                "--config", json.dumps({**TINY_DQN, "lr": {"grid_search": [1e-5, 1e-4, 1e-3, 3e-2]}}))
+def test_asha_stops_trials_early_and_the_run_reports_them(tmp_path, cli):
+    out = cli("train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
+              "--stop", '{"timesteps_total": 1200}', "--scheduler", "asha", "--max-concurrent-trials", "2",
+              "--config", json.dumps({**TINY_DQN, "lr": {"grid_search": [1e-5, 1e-4, 1e-3, 3e-2]}}))
     assert out.returncode == 0, out.stderr[-3000:]
     steps = []
     for trial in (tmp_path / "bitflip-dqn").iterdir():
@@ -334,10 +227,10 @@ def test_asha_stops_trials_early_and_the_run_reports_them(tmp_path):
     assert sorted(int(s.replace(",", "")) for s in early) == sorted(s for s in steps if s < 1200), out.stdout
 
 
-def test_pbt_copies_a_better_trials_weights_into_a_worse_one(tmp_path):
-    out = rllib("train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
-                "--stop", '{"timesteps_total": 2400}', "--scheduler", "pbt",
-                "--config", json.dumps({**TINY_DQN, "lr": {"grid_search": [1e-4, 3e-2]}}))
+def test_pbt_copies_a_better_trials_weights_into_a_worse_one(tmp_path, cli):
+    out = cli("train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
+              "--stop", '{"timesteps_total": 2400}', "--scheduler", "pbt",
+              "--config", json.dumps({**TINY_DQN, "lr": {"grid_search": [1e-4, 3e-2]}}))
     assert out.returncode == 0, out.stderr[-3000:]
     exploits = (tmp_path / "bitflip-dqn" / "pbt_global.txt").read_text().splitlines()
     assert exploits, "PBT exploited no trial"

@@ -12,12 +12,17 @@ import torch
 import yaml
 
 import rllib_factored  # noqa: F401  (registers the envs)
-from rllib_factored.discovery.discover_in_run import GRAPH_FILE, SCORES_FILE, discover_from, save_discovery, saved_discovery
+from rllib_factored.discovery.discover_in_run import (
+    GRAPH_FILE,
+    SCORES_FILE,
+    discover_from,
+    save_discovery,
+    saved_discovery,
+)
 from rllib_factored.envs.access import env_graph
 from rllib_factored.graphs.graph import FactoredGraph, policy_graph
 from rllib_factored.models.model_config import DiscoverSettings
 from rllib_factored.models.transitions import Transitions
-from conftest import rllib
 
 STEPS = 2000  # BitFlip-4's graph from this many random transitions: every edge the policy graph needs
 
@@ -48,15 +53,15 @@ def write(tmp_path, experiments: dict) -> str:
 
 
 @pytest.mark.slow
-def test_a_fastdqn_trial_discovers_bitflip4s_graph_and_its_checkpoint_restores_without_collecting(tmp_path):
+def test_a_fastdqn_trial_discovers_bitflip4s_graph_and_its_checkpoint_restores_without_collecting(tmp_path, cli):
     stop = STEPS + 600
-    out = rllib("train", "-f", write(tmp_path, {"found": {
+    out = cli("train", "-f", write(tmp_path, {"found": {
         "run": "FastDQN", "env": "rllib_factored/BitFlip-v0", "stop": {"timesteps_total": stop},
         "config": {"env_config": {"n_bits": 4}, "rl_module": "factored", "dueling": False, "seed": 0,
                    "min_sample_timesteps_per_iteration": 200, "num_steps_sampled_before_learning_starts": 100,
                    "model_config": {"fcnet_hiddens": [16], "graph": "discover",
                                     "discover": {"steps": STEPS, "fit_steps": 1500}}}}}),
-                "--storage-path", str(tmp_path))
+              "--storage-path", str(tmp_path))
     assert out.returncode == 0, out.stderr[-3000:]
     (trial,) = [p for p in (tmp_path / "found").iterdir() if p.is_dir() and p.name.startswith("FastDQN")]
     line = next(line for line in out.stdout.splitlines() if "graph: discover:" in line)
@@ -82,14 +87,14 @@ def test_a_fastdqn_trial_discovers_bitflip4s_graph_and_its_checkpoint_restores_w
 
 
 @pytest.mark.slow
-def test_discover_in_a_grid_beside_a_kind_and_dense_on_an_env_with_no_graph(tmp_path):
-    out = rllib("train", "-f", write(tmp_path, {"grid": {
+def test_discover_in_a_grid_beside_a_kind_and_dense_on_an_env_with_no_graph(tmp_path, cli):
+    out = cli("train", "-f", write(tmp_path, {"grid": {
         "run": "PPO", "env": "CartPole-v1", "stop": {"timesteps_total": 1000},
         "config": {"train_batch_size": 400, "minibatch_size": 100, "num_epochs": 1, "num_env_runners": 0,
                    "rl_module": "factored", "seed": 0,
                    "model_config": {"fcnet_hiddens": [16], "graph": "discover", "dense": {"grid_search": [False, True]},
                                     "discover": {"steps": 600, "fit_steps": 200}}}}}),
-                "--storage-path", str(tmp_path))
+              "--storage-path", str(tmp_path))
     assert out.returncode == 0, out.stderr[-3000:]
     trials = sorted(p for p in (tmp_path / "grid").iterdir() if p.is_dir() and p.name.startswith("PPO"))
     assert len(trials) == 2 and all((t / GRAPH_FILE).is_file() for t in trials)
@@ -127,8 +132,8 @@ MCTS_BITS = {"env": "rllib_factored/BitFlip-v0", "env_config": {"n_bits": 4}, "g
 @pytest.mark.slow
 def test_factored_mcts_discovers_from_its_warmup_collects_nothing_more_and_its_checkpoint_carries_the_graph(
         tmp_path, monkeypatch):
-    from rllib_factored.models import transitions
     from rllib_factored.algorithms.factored_mcts import FactoredMCTS
+    from rllib_factored.models import transitions
 
     collected = []
     collect = transitions.Transitions.collect.__func__

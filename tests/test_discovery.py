@@ -4,7 +4,6 @@ graph, graph files, and ``rllib graph``."""
 import dataclasses
 import json
 import re
-import subprocess
 
 import numpy as np
 import pandas as pd
@@ -16,11 +15,17 @@ import rllib_factored  # noqa: F401  (registers the envs)
 from rllib_factored.commands.cli import main
 from rllib_factored.discovery.discovery import Discovery, check_graph, discover, edges_of, recovery
 from rllib_factored.envs.access import env_graph
-from rllib_factored.graphs.graph import (FactoredGraph, TransitionGraph, UnreachedActionWarning, policy_graph, transition_graph,
-                                  value_graph)
+from rllib_factored.graphs.graph import (
+    FactoredGraph,
+    TransitionGraph,
+    UnreachedActionWarning,
+    policy_graph,
+    transition_graph,
+    value_graph,
+)
 from rllib_factored.models.nn import FactoredMLP
-from rllib_factored.results.plots import draw_graph
 from rllib_factored.models.transitions import Transitions
+from rllib_factored.results.plots import draw_graph
 
 OBS = {f"x{i}": [i] for i in range(6)}
 ACT = {"a0": [0], "a1": [1]}
@@ -406,13 +411,13 @@ def test_a_bad_graph_file_is_named_before_training(tmp_path, case, match):
 
 
 @pytest.mark.slow
-def test_rllib_train_trains_with_a_graph_file(tmp_path):
+def test_rllib_train_trains_with_a_graph_file(tmp_path, cli, monkeypatch):
     env_graph("rllib_factored/BitFlip-v0", {"n_bits": 3}, "transition").save(tmp_path / "g.yaml")
     path = _yaml(tmp_path, {"env_config": {"n_bits": 3, "joint_action": True}, "rl_module": "factored", "seed": 0,
                             "dueling": False, "min_sample_timesteps_per_iteration": 200, "num_steps_sampled_before_learning_starts": 100,
                             "model_config": {"graph": "g.yaml"}})
-    out = subprocess.run(["rllib", "train", "-f", str(path), "--storage-path", str(tmp_path / "runs")],
-                         capture_output=True, text=True, timeout=600, cwd="/")
+    monkeypatch.chdir("/")  # the graph file is found beside the experiment file, wherever the command runs
+    out = cli("train", "-f", path, "--storage-path", tmp_path / "runs")
     assert out.returncode == 0, out.stderr[-3000:]
     (trial,) = [p for p in (tmp_path / "runs" / "exp").iterdir() if p.is_dir() and p.name.startswith("FastDQN")]
     params = json.loads((trial / "params.json").read_text())
@@ -423,7 +428,7 @@ def test_rllib_train_trains_with_a_graph_file(tmp_path):
 
 
 def test_candidate_models_are_seeded_without_touching_the_callers_rng():
-    from rllib_factored.discovery.discovery import CandidateModels
+    from rllib_factored.discovery.held_out import CandidateModels
 
     torch.manual_seed(123)
     expected = torch.rand(3)

@@ -4,9 +4,9 @@ import re
 import subprocess
 import sys
 
-from rllib_factored.commands.reference import reference
 from conftest import REPO
 
+from rllib_factored.commands.reference import reference
 
 
 def test_docs_reference_is_generated_from_the_code():

@@ -71,7 +71,7 @@ def test_every_id_is_registered_with_gymnasium_and_rllib_on_import():
     assert out.returncode == 0, out.stderr[-2000:]
 
 
-def test_rllib_registration_survives_a_ray_restart():
+def test_rllib_registration_survives_a_ray_restart(own_ray):
     import ray
 
     for _ in range(2):  # Tune's registry is per Ray session

@@ -3,19 +3,18 @@
 import json
 import re
 import shutil
-import subprocess
 
 import numpy as np
 import pytest
 from ray.rllib.algorithms.ppo import PPOConfig
 
 from rllib_factored import with_factored_model
-
-from rllib_factored.core import resumable
-from rllib_factored.commands.cli import main
-from rllib_factored.results.evaluate import SkippedCheckpointWarning, evaluate, find_checkpoint, transitions
 from rllib_factored.algorithms.factored_mcts import FactoredMCTS
 from rllib_factored.algorithms.fast_dqn import FastDQNConfig
+from rllib_factored.commands.cli import main
+from rllib_factored.core import resumable
+from rllib_factored.results.checkpoints import SkippedCheckpointWarning, find_checkpoint
+from rllib_factored.results.evaluate import evaluate, transitions
 
 pytestmark = pytest.mark.slow
 
@@ -35,7 +34,7 @@ def ppo_checkpoint(path, old_stack=False, iterations=4):
     return path
 
 
-def test_a_ppo_checkpoint_plays_greedy_and_exploring_episodes(ray_session, tmp_path, capsys):
+def test_a_ppo_checkpoint_plays_greedy_and_exploring_episodes(ray_session, tmp_path, capsys, cli):
     checkpoint = ppo_checkpoint(tmp_path / "trial" / "checkpoint_000003")
     assert find_checkpoint(tmp_path / "trial") == checkpoint  # a trial folder: its latest checkpoint
     greedy = evaluate(checkpoint, episodes=4, seed=3)
@@ -59,9 +58,8 @@ def test_a_ppo_checkpoint_plays_greedy_and_exploring_episodes(ray_session, tmp_p
     np.testing.assert_array_equal(data.next_obs[inner], data.obs[inner + 1])  # one step leads to the next
     assert np.array_equal(transitions(checkpoint, 300, seed=3).action, data.action)
     # rllib graph discover collects with it (--policy CHECKPOINT)
-    out = subprocess.run(["rllib", "graph", "discover", "--env", CARTS[0], "--env-config", json.dumps(CARTS[1]),
-                          "--policy", str(tmp_path / "trial"), "--steps", "300", "--fit-steps", "200"],
-                         capture_output=True, text=True, timeout=600)
+    out = cli("graph", "discover", "--env", CARTS[0], "--env-config", json.dumps(CARTS[1]),
+              "--policy", tmp_path / "trial", "--steps", "300", "--fit-steps", "200")
     assert out.returncode == 0, out.stderr[-3000:]
     assert f"transitions of {checkpoint}'s policy" in out.stdout and "collected 300 / 300" in out.stdout
     assert "next_cart0 <- cart0" in out.stdout, out.stdout
@@ -117,10 +115,9 @@ def test_video_writes_an_mp4_per_episode_with_a_frame_per_step(ray_session, tmp_
         assert frames[0].shape[1] == 2 * 300  # Multi-CartPole-2: two CartPole drawings side by side
 
 
-def test_the_command_prints_returns_and_refuses_what_is_not_a_checkpoint(ray_session, tmp_path, capsys):
+def test_the_command_prints_returns_and_refuses_what_is_not_a_checkpoint(ray_session, tmp_path, capsys, cli, monkeypatch):
     checkpoint = ppo_checkpoint(tmp_path / "ppo", iterations=1)
-    out = subprocess.run(["rllib", "evaluate", str(checkpoint), "--episodes", "3", "--seed", "1"],
-                         capture_output=True, text=True, timeout=600)
+    out = cli("evaluate", checkpoint, "--episodes", "3", "--seed", "1")
     assert out.returncode == 0, out.stderr[-3000:]
     assert "(greedy, seed 1):" in out.stdout
     assert re.search(r"3 episodes: return \d+\.\d+ ± \d+\.\d+ .*length \d+\.\d ± ", out.stdout), out.stdout
@@ -156,6 +153,6 @@ def test_the_command_prints_returns_and_refuses_what_is_not_a_checkpoint(ray_ses
     with pytest.raises(ValueError, match="holds no module weights .*: evaluating it would play freshly initialised"):
         evaluate(broken, episodes=1)
     # a relative path, from where the user stands (RLlib itself wants a URI)
-    here = subprocess.run(["rllib", "evaluate", ".", "--episodes", "1"], capture_output=True, text=True, timeout=600,
-                          cwd=trial)
+    monkeypatch.chdir(trial)
+    here = cli("evaluate", ".", "--episodes", "1")
     assert here.returncode == 0 and f"{trial / 'checkpoint_000000'} (greedy, seed 0):" in here.stdout, here.stderr[-2000:]

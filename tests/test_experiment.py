@@ -6,17 +6,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import EXAMPLES
 from ray.rllib.evaluation.postprocessing import Postprocessing, compute_advantages
 from ray.rllib.policy.sample_batch import SampleBatch
 from ray.rllib.utils.postprocessing.value_predictions import compute_value_targets
 
+from rllib_factored.algorithms.rl_modules import FactoredDQNModule, FactoredPPOModule
+from rllib_factored.envs.access import env_graph
 from rllib_factored.run.classic_keys import mean_std_filter
 from rllib_factored.run.experiment import from_spec, load_file
-from rllib_factored.algorithms.rl_modules import FactoredDQNModule, FactoredPPOModule
 from rllib_factored.run.wiring import with_factored_model
-from rllib_factored.envs.access import env_graph
-from conftest import EXAMPLES
-
 
 
 def build(config, run="PPO", env="rllib_factored/MultiCartPole-v0", **spec):
@@ -200,6 +199,14 @@ RDDL_PPO = {"rddl-ppo": {("PowerGen_ippc2023", "1"), ("Traffic_MDP_ippc2014", "1
 BRANCHING = {"bitflip-dqn-branching": ("n_bits", {2, 4, 8}), "multi-cartpole-dqn-branching": ("num_cartpoles", {2, 4, 8}),
              "bitflip-dqn-large-branching": ("n_bits", {16, 32, 64}),
              "multi-cartpole-16-dqn-branching": ("num_cartpoles", {16})}
+#: Beyond the paper, at Table 3's values: the ablation, every variant on the env's MultiDiscrete action, by size, with
+#: its variants as (dense, mode, exploration)
+ABLATION = {"bitflip-dqn-ablation": ("n_bits", {8, 16}, {(d, "masked", e) for d in (False, True)
+                                                         for e in ("per_component", "joint")}),
+            "bitflip-dqn-ablation-shared": ("n_bits", {8, 16}, {(False, "shared", "per_component")}),
+            "multi-cartpole-dqn-ablation": ("num_cartpoles", {4, 8}, {(d, "masked", e) for d in (False, True)
+                                                                      for e in ("per_component", "joint")}),
+            "multi-cartpole-dqn-ablation-shared": ("num_cartpoles", {4, 8}, {(False, "shared", "per_component")})}
 MCTS_TABLES = {  # Tables 1 and 2: rollouts, gamma, UCB constant, batch size, lr, horizon, warm-up steps, buffer size
     "mcts-cartpole": (50, 0.9, 6.4, 64, 5e-4, 2, 100, 1_000_000),
     "mcts-cartpole-8": (200, 0.9, 6.4, 64, 5e-4, 2, 100, 1_000_000),
@@ -223,7 +230,7 @@ def test_every_experiment_the_benchmarks_run_is_a_tuned_example_whose_table_is_c
     by_file = {(Path(path).name, e.name) for path in sorted(glob.glob(str(EXAMPLES / "*.yaml"))) for e in load_file(path)}
     assert {(file, name) for file, name, _, _ in EXPERIMENTS.values()} <= by_file  # the suites' names resolve
     unchecked = {name for _, name in by_file} - {*PPO_TABLES, *DQN_TABLE, *MCTS_TABLES, *LARGE_DQN, *BRANCHING, *RDDL, *RDDL_PPO,
-                                                *RDDL_MCTS}
+                                                *RDDL_MCTS, *ABLATION}
     assert not unchecked, f"tuned examples whose appendix values no test checks: {sorted(unchecked)}"
 
 
@@ -278,7 +285,7 @@ def test_tuned_example_trials_carry_the_tables_values(experiment):
             assert t._model_config["fcnet_hiddens"] == [64, 64, 64]
             # the ordinary NN needs the joint action; the large factored runs and branching take the env's
             # MultiDiscrete one
-            multi_discrete = experiment.name in BRANCHING or (experiment.name in LARGE_DQN and not dense)
+            multi_discrete = experiment.name in {*BRANCHING, *ABLATION} or (experiment.name in LARGE_DQN and not dense)
             if experiment.name not in RDDL:
                 assert t.env_config.get("joint_action", False) is not multi_discrete
         assert t._model_config["graph"] == env_graph(t.env, t.env_config, "policy").to_dict()
@@ -291,6 +298,11 @@ def test_tuned_example_trials_carry_the_tables_values(experiment):
                 for t in trials for env in [tuple(sorted(t.env_config.items()))]}
         assert envs == RDDL[experiment.name]
         assert {d for d, _ in seeds_per_variant} == ({True} if experiment.name.endswith("-ordinary") else {False, True})
+    elif experiment.name in ABLATION:
+        size_key, sizes, variants = ABLATION[experiment.name]
+        assert {(t._model_config.get("dense", False), t._model_config.get("mode", "masked"),
+                 t._model_config.get("exploration", "per_component")) for t in trials} == variants
+        assert {dict(env)[size_key] for _, env in seeds_per_variant} == sizes
     elif experiment.name in BRANCHING:
         size_key, sizes = BRANCHING[experiment.name]
         assert {d for d, _ in seeds_per_variant} == {True}

@@ -9,7 +9,6 @@ import torch
 import yaml
 
 from rllib_factored.results.export import load_module
-from conftest import rllib
 
 pytestmark = pytest.mark.slow
 
@@ -32,14 +31,14 @@ EXPERIMENTS = {
 }
 
 
-def test_an_exported_policy_gives_the_modules_outputs(tmp_path):
+def test_an_exported_policy_gives_the_modules_outputs(tmp_path, cli):
     (tmp_path / "tiny.yaml").write_text(yaml.safe_dump(EXPERIMENTS))
-    out = rllib("train", "-f", str(tmp_path / "tiny.yaml"), "--storage-path", str(tmp_path))
+    out = cli("train", "-f", str(tmp_path / "tiny.yaml"), "--storage-path", str(tmp_path))
     assert out.returncode == 0, out.stderr[-3000:]
     for name in EXPERIMENTS:
         (trial,) = [p for p in (tmp_path / name).iterdir() if p.is_dir() and (p / "params.json").is_file()]
         onnx, pt2 = tmp_path / f"{name}.onnx", tmp_path / f"{name}.pt2"
-        done = rllib("export", str(trial), "--onnx", str(onnx), "--pt2", str(pt2))
+        done = cli("export", str(trial), "--onnx", str(onnx), "--pt2", str(pt2))
         assert done.returncode == 0 and f"wrote {onnx}" in done.stdout, done.stderr[-3000:]
         module = load_module(trial)
         space = module.observation_space

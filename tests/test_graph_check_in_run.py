@@ -2,15 +2,14 @@
 edges the data shows that the graph lacks (rllib_factored.discovery.graph_check_in_run)."""
 
 import json
-import subprocess
 
 import numpy as np
 import pytest
 import yaml
 
 import rllib_factored  # noqa: F401  (registers the envs)
-from rllib_factored.envs.access import env_graph
 from rllib_factored.algorithms.factored_mcts import FactoredMCTS
+from rllib_factored.envs.access import env_graph
 
 CARTPOLES = {"num_cartpoles": 2}
 #: random actions only (a warmup longer than the run), 2,000 transitions an iteration, a check every iteration
@@ -43,7 +42,7 @@ def test_a_check_is_reported_every_k_iterations_only():
 
 
 @pytest.mark.slow
-def test_a_fastdqn_trial_with_a_dropped_edge_warns_in_one_line_and_reports_it_in_its_results(tmp_path):
+def test_a_fastdqn_trial_with_a_dropped_edge_warns_in_one_line_and_reports_it_in_its_results(tmp_path, cli):
     """Multi-CartPole-2's factored Q without push0 <- cart0: the replay's transitions show it."""
     q = env_graph("rllib_factored/MultiCartPole-v0", CARTPOLES, "policy").to_dict()
     q["parents"]["push0"] = []
@@ -55,8 +54,7 @@ def test_a_fastdqn_trial_with_a_dropped_edge_warns_in_one_line_and_reports_it_in
                    "num_steps_sampled_before_learning_starts": 100,
                    "model_config": {"fcnet_hiddens": [16], "graph": q, "graph_check_interval": 2,
                                     "graph_check": {"transitions": 2000, "fit_steps": 1500}}}}}))
-    out = subprocess.run(["rllib", "train", "-f", str(path), "--storage-path", str(tmp_path)], capture_output=True,
-                         text=True, timeout=900)
+    out = cli("train", "-f", path, "--storage-path", tmp_path)
     assert out.returncode == 0, out.stderr[-3000:]
     warnings = [line for line in out.stdout.splitlines() if "WARNING graph check" in line]
     assert len(warnings) == 1 and "push0 <- cart0" in warnings[0], out.stdout

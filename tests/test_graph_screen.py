@@ -5,10 +5,11 @@ import dataclasses
 
 import pytest
 import torch
-
-from rllib_factored.discovery.discovery import CandidateModels, _with_decoys, transition_groups
-from rllib_factored.discovery.graph_screen import screen_graph
 from test_discovery import TRUTH, synthetic
+
+from rllib_factored.discovery.discovery import transition_groups
+from rllib_factored.discovery.held_out import CandidateModels, with_decoys
+from rllib_factored.discovery.graph_screen import screen_graph
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +56,7 @@ def test_a_model_reads_each_column_from_the_block_its_mask_names(data):
     it does not read."""
     dense = transition_groups(TRUTH, data)
     n = dense.n_inputs
-    wide, wide_data = _with_decoys(dense, data, [range(n)], seed=0)
+    wide, wide_data = with_decoys(dense, data, [range(n)], seed=0)
     reads_copy = torch.zeros(1, 2 * n)
     reads_copy[0, 1:n], reads_copy[0, n] = 1.0, 1.0     # column 0 from the copy, the rest from the real block
     net = CandidateModels(wide, (8,), 0, {o: reads_copy for o in dense.outputs}, copies=1)

@@ -11,6 +11,7 @@ import ast
 import re
 import sys
 from pathlib import Path
+
 from conftest import REPO
 
 LAYERS = [  # the folders of rllib_factored/ (and the repo's envs/), lowest first
@@ -126,17 +127,21 @@ def test_every_module_has_a_layer():
     assert not [name for name in module_files() if not has_layer(name)]
 
 
-def guide_layers(guide: Path = REPO / "docs" / "guide.md") -> list[str]:
-    """The folders as the guide's table "How the library is laid out" lists them, in its order."""
+def guide_table(guide: Path = REPO / "docs" / "guide.md") -> dict[str, list[str]]:
+    """Folder -> its modules, as the guide's table "How the library is laid out" lists them, in its order."""
     text = guide.read_text().split("## How the library is laid out", 1)[1]
-    return [re.findall(r"`([\w]+)/`", line.split("|")[1])[0] for line in text.splitlines()
-            if line.startswith("| `") and "/`" in line.split("|")[1]]
+    rows = [line.split("|") for line in text.splitlines() if line.startswith("| `") and "/`" in line.split("|")[1]]
+    return {re.findall(r"`(\w+)/`", row[1])[0]: re.findall(r"`(\w+)`", row[2]) for row in rows}
 
 
-def test_the_guides_table_lists_the_layers_as_they_are():
-    assert guide_layers() == LAYERS
+def test_the_guides_table_lists_the_layers_and_their_modules_as_they_are():
+    table = guide_table()
+    assert list(table) == LAYERS
     folders = sorted(p.name for p in (REPO / "rllib_factored").iterdir() if (p / "__init__.py").is_file())
     assert sorted(set(LAYERS) - {"envs"}) == folders
+    for folder in folders:  # every module of a folder, in its row (envs/: its files are named in their own docs)
+        modules = sorted(p.stem for p in (REPO / "rllib_factored" / folder).glob("*.py") if p.stem != "__init__")
+        assert sorted(table[folder]) == modules, folder
 
 
 def test_no_import_circles():

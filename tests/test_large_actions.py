@@ -11,14 +11,14 @@ import pytest
 import torch
 from gymnasium.utils.env_checker import check_env
 from ray.rllib.core.columns import Columns
+from test_rl_modules import build, jacobian_support
 
 from rllib_factored import with_factored_model
+from rllib_factored.algorithms.fast_dqn import FastDQNConfig
+from rllib_factored.algorithms.rl_modules import FactoredDQNModule
 from rllib_factored.envs import make_env
 from rllib_factored.envs.joint_action import JointActionCodec
-from rllib_factored.algorithms.fast_dqn import FastDQNConfig
 from rllib_factored.models.networks import ComponentValues, component_epsilon
-from rllib_factored.algorithms.rl_modules import FactoredDQNModule
-from test_rl_modules import build, jacobian_support
 
 
 def test_component_values_read_greedy_actions_maxima_and_joint_q_without_enumerating():
@@ -50,6 +50,25 @@ def test_per_component_exploration_samples_at_that_rate():
     assert explored.shape == (20000, 6) and explored.dtype == torch.long
     whole = (explored == greedy).all(1).float().mean().item()
     assert whole == pytest.approx(1 - 0.4 * (1 - 2 ** -6), abs=0.015)
+    # per component: the exploring rows are spread, about one bit off in four; most leave several bits greedy
+    off = (explored != greedy).sum(1)
+    assert (off[off > 0] < 6).float().mean().item() > 0.99
+
+
+def test_joint_exploration_draws_the_whole_action_at_the_joint_epsilon():
+    module, env = build(FactoredDQNModule, "rllib_factored/BitFlip-v0", {"n_bits": 6}, epsilon=[[0, 0.4]],
+                        exploration="joint")
+    torch.manual_seed(0)
+    obs = torch.as_tensor(np.stack([env.reset(seed=0)[0]] * 20000))
+    greedy = module.forward_inference({Columns.OBS: obs})[Columns.ACTIONS]
+    explored = module.forward_exploration({Columns.OBS: obs}, t=0)[Columns.ACTIONS]
+    assert (explored == greedy).all(1).float().mean().item() == pytest.approx(1 - 0.4 * (1 - 2 ** -6), abs=0.015)
+    # the whole action at once: a row that explores is a uniformly random joint action (each of the 64 about
+    # as often), where per-component exploration leaves most of its bits greedy
+    off = (explored != greedy).sum(1).float()
+    assert off.mean().item() == pytest.approx(0.4 * 3, abs=0.06)  # 40% of rows explore, 3 of 6 bits off each
+    codes = (explored[(explored != greedy).any(1)] * 2 ** torch.arange(6)).sum(1)
+    assert torch.bincount(codes, minlength=64).float().std().item() < 0.2 * len(codes) / 64
 
 
 @pytest.mark.parametrize("mode", ["masked", "shared"])

@@ -6,10 +6,10 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-
-from rllib_factored.results.analysis import best_return, seed_line
-from rllib_factored.envs.bitflip import optimal_return
 from conftest import RESULTS
+
+from rllib_factored.envs.bitflip import optimal_return
+from rllib_factored.results.analysis import best_return, seed_line
 
 SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "studies" / "large_actions.py"
 

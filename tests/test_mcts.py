@@ -2,26 +2,24 @@
 
 import dataclasses
 import json
-import subprocess
 import warnings
 
 import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from conftest import EXAMPLES
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import rllib_factored  # noqa: F401
+from rllib_factored.algorithms.factored_mcts import FactoredMCTS, MCTSConfig
+from rllib_factored.algorithms.uct import Node, SearchModel, search, simulator
 from rllib_factored.envs.joint_action import JointActionCodec
 from rllib_factored.envs.multi_cartpole import MultiCartPoleEnv
-from rllib_factored.algorithms.factored_mcts import FactoredMCTS, MCTSConfig
 from rllib_factored.graphs.graph import transition_graph
 from rllib_factored.models.nn import MODES
 from rllib_factored.models.transition_model import TransitionModel, random_transitions
-from rllib_factored.algorithms.uct import Node, SearchModel, search, simulator
-from conftest import EXAMPLES
-
 
 
 def episode_return(env, policy, seed):
@@ -225,13 +223,12 @@ def test_a_run_interrupted_and_resumed_is_the_uninterrupted_run(tmp_path):
     whole.stop(), resumed.stop()
 
 
-def test_rllib_train_runs_factored_mcts_from_a_tuned_example(tmp_path):
-    out = subprocess.run(["rllib", "train", "-f", str(EXAMPLES / "mcts_cartpole.yaml"), "--storage-path", str(tmp_path),
-                          "--stop", '{"training_iteration": 2}',
-                          "--config", json.dumps({"env_config": {"num_cartpoles": 2}, "seed": 0, "dense": False,
-                                                  "env_steps_per_iteration": 50, "updates_per_iteration": 10,
-                                                  "warmup_steps": 50, "rollouts": 5})],
-                         capture_output=True, text=True, timeout=600)
+def test_rllib_train_runs_factored_mcts_from_a_tuned_example(tmp_path, cli):
+    out = cli("train", "-f", EXAMPLES / "mcts_cartpole.yaml", "--storage-path", tmp_path,
+              "--stop", '{"training_iteration": 2}',
+              "--config", json.dumps({"env_config": {"num_cartpoles": 2}, "seed": 0, "dense": False,
+                                      "env_steps_per_iteration": 50, "updates_per_iteration": 10,
+                                      "warmup_steps": 50, "rollouts": 5}))
     assert out.returncode == 0, out.stderr[-3000:]
     # the file's two experiments (2-4 and 8 cartpoles, whose rollouts differ), narrowed to one trial each
     assert len([line for line in out.stdout.splitlines() if " iter " in line]) == 4

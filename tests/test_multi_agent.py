@@ -12,9 +12,9 @@ from ray.tune.registry import register_env
 from two_bitflips import SIZES, TwoBitFlips
 
 import rllib_factored
+from rllib_factored.algorithms.rl_modules import FactoredPPOModule
 from rllib_factored.envs.access import env_graph
 from rllib_factored.graphs.graph import FactoredGraph
-from rllib_factored.algorithms.rl_modules import FactoredPPOModule
 
 pytestmark = pytest.mark.slow
 GRAPHS = {agent: env_graph("rllib_factored/BitFlip-v0", {"n_bits": n}, "policy") for agent, n in SIZES.items()}

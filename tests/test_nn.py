@@ -3,15 +3,15 @@
 import numpy as np
 import pytest
 import torch
+import torch.nn.functional as F
 from hypothesis import given, settings
 from hypothesis import strategies as st
-import torch.nn.functional as F
 from torch import nn
 
 from rllib_factored import FactoredGraph, FactoredMLP
-from rllib_factored.models.nn import MODES, BlockLinear, IndependentMLP, MaskedMLP, SharedMLP
 from rllib_factored.envs.multi_cartpole import MultiCartPoleEnv
 from rllib_factored.envs.robots import HUMANOID
+from rllib_factored.models.nn import MODES, BlockLinear, IndependentMLP, MaskedMLP, SharedMLP
 
 
 def dependencies(net: FactoredMLP, x: torch.Tensor) -> np.ndarray:

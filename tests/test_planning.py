@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import rllib_factored  # noqa: F401  (registers the envs)
-from rllib_factored.envs.joint_action import JointActionCodec
 from rllib_factored.algorithms.factored_mcts import FactoredMCTS, MCTSConfig
 from rllib_factored.algorithms.uct import search, simulator
+from rllib_factored.envs.joint_action import JointActionCodec
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 SYSADMIN = {"domain": "SysAdmin_MDP_ippc2011", "instance": 1}

@@ -287,10 +287,10 @@ def test_a_mixed_action_is_one_tuple_and_the_factored_policy_has_a_head_of_each_
     distribution over a categorical head per discrete component and a Gaussian per real one, each head reading
     only its parents."""
     from gymnasium import spaces
+    from ray.rllib.algorithms.ppo import PPOConfig
     from ray.rllib.core.columns import Columns
 
     from rllib_factored import with_factored_model
-    from ray.rllib.algorithms.ppo import PPOConfig
 
     env_config = {"domain": "MarsRover_ippc2023", "instance": "1"}
     env = rddl(**env_config)

@@ -309,8 +309,8 @@ def _own_dqn_learner():
 
 def _check_policy_graph_without_groups():
     from rllib_factored.discovery.discovery import check_graph
-    from rllib_factored.models.transitions import Transitions
     from rllib_factored.envs.access import env_graph
+    from rllib_factored.models.transitions import Transitions
 
     env, config = "rllib_factored/BitFlip-v0", {"n_bits": 2}
     check_graph(env_graph(env, config, "policy"), Transitions.collect(env, 60, config))
@@ -318,8 +318,8 @@ def _check_policy_graph_without_groups():
 
 def _discover_an_unknown_output():
     from rllib_factored.discovery.discovery import discover
-    from rllib_factored.models.transitions import Transitions
     from rllib_factored.envs.access import env_graph
+    from rllib_factored.models.transitions import Transitions
 
     env, config = "rllib_factored/BitFlip-v0", {"n_bits": 2}
     discover(Transitions.collect(env, 60, config), env_graph(env, config, "transition"), outputs=["next_bit9"])
@@ -327,8 +327,8 @@ def _discover_an_unknown_output():
 
 def _screen_a_policy_graph():
     from rllib_factored.discovery.graph_screen import screen_graph
-    from rllib_factored.models.transitions import Transitions
     from rllib_factored.envs.access import env_graph
+    from rllib_factored.models.transitions import Transitions
 
     env, config = "rllib_factored/BitFlip-v0", {"n_bits": 2}
     screen_graph(env_graph(env, config, "policy"), Transitions.collect(env, 60, config))

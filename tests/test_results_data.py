@@ -7,12 +7,11 @@ import subprocess
 import sys
 
 import pytest
-
-from rllib_factored.results.analysis import final_returns, learning_curves, load_results, sample_efficiency, stopped_at
-from rllib_factored.run.benchmark import FEWER_SEEDS, PRESETS
-from rllib_factored.commands.cli import main
 from conftest import REPO, RESULTS
 
+from rllib_factored.commands.cli import main
+from rllib_factored.results.analysis import final_returns, learning_curves, load_results, sample_efficiency, stopped_at
+from rllib_factored.run.benchmark import FEWER_SEEDS, PRESETS
 
 # curves file -> (the heading of the RESULTS.md section that quotes its final returns, the decimals it quotes)
 QUOTED = {

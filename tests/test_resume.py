@@ -11,8 +11,8 @@ import pytest
 from ray.rllib.algorithms.ppo import PPOConfig
 
 import rllib_factored
-from rllib_factored.core import upstream
 from rllib_factored.algorithms.fast_dqn import FastDQNConfig
+from rllib_factored.core import upstream
 
 pytestmark = pytest.mark.slow
 

@@ -14,8 +14,8 @@ from ray.rllib.core.rl_module.rl_module import RLModule, RLModuleSpec
 
 import rllib_factored  # noqa: F401
 from rllib_factored import with_factored_model
-from rllib_factored.envs import make_env
 from rllib_factored.algorithms.rl_modules import FactoredDQNModule, FactoredPPOModule
+from rllib_factored.envs import make_env
 
 CARTS = {"env_id": "rllib_factored/MultiCartPole-v0", "env_config": {"num_cartpoles": 3}}
 

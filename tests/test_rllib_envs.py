@@ -1,17 +1,9 @@
 """The envs run inside RLlib's remote env runners by id: the ids resolve in the Ray worker, not just here."""
 
 import pytest
-import ray
 from ray.rllib.algorithms.ppo import PPOConfig
 
 import rllib_factored  # noqa: F401
-
-
-@pytest.fixture(scope="module")
-def ray_session():
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
-    yield
-    ray.shutdown()
 
 
 @pytest.mark.parametrize("env_config, actions", [({"n_bits": 3}, "MultiDiscrete"),

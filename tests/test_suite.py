@@ -1,16 +1,13 @@
 """The benchmark suite: every suite and preset builds from the tuned examples; a smoke suite runs end to end."""
 
-import re
-import subprocess
 
 import pytest
+from conftest import REPO
 
-from rllib_factored.run import benchmark as suite
-from rllib_factored.results.analysis import learning_curves, load_experiments, load_results, sample_efficiency
-from rllib_factored.commands.cli import main
-from rllib_factored.run.experiment import load_file
 from rllib_factored.algorithms.factored_mcts import MCTSConfig
-from conftest import REPO, RLLIB
+from rllib_factored.commands.cli import main
+from rllib_factored.run import benchmark as suite
+from rllib_factored.run.experiment import load_file
 
 pytestmark = pytest.mark.slow
 
@@ -92,68 +89,6 @@ def test_unknown_suite_or_preset():
         suite.experiments("dq", "smoke")
     with pytest.raises(ValueError, match="Unknown preset 'huge'"):
         suite.experiments("dqn", "huge")
-
-
-def test_smoke_dqn_suite_runs_and_reads_back(tmp_path, capsys):
-    # the first of the suite's two experiments, then the suite with --resume: it keeps the finished experiment and
-    # runs the one not started (as after a suite cut short between its experiments)
-    data = tmp_path / "data"
-    out = subprocess.run(["rllib", "benchmark", "dqn-bitflip", "--preset", "smoke", "--storage-path", str(tmp_path),
-                          "--save", str(data)], capture_output=True, text=True, timeout=900)
-    assert out.returncode == 0, out.stderr[-3000:]
-    before = sorted(p.name for p in (tmp_path / "dqn-bitflip-smoke").glob("FastDQN*"))
-    assert len(before) == 4 and not (tmp_path / "dqn-multi-cartpole-smoke").exists()
-    resumed = subprocess.run([*RLLIB, "benchmark", "dqn", "--preset", "smoke", "--storage-path", str(tmp_path),
-                              "--save", str(data), "--resume"], capture_output=True, text=True, timeout=900)
-    assert resumed.returncode == 0, resumed.stderr[-3000:]
-    assert sorted(p.name for p in (tmp_path / "dqn-bitflip-smoke").glob("FastDQN*")) == before
-    for name, run in (("dqn-bitflip-smoke", out), ("dqn-multi-cartpole-smoke", resumed)):
-        assert f"{name}: 4 trial(s), 0 failed; results in {tmp_path / name}" in run.stdout
-        assert f"{name}: curves saved in {data / name}.csv.gz" in run.stdout
-    df = load_experiments([tmp_path / "dqn-bitflip-smoke", tmp_path / "dqn-multi-cartpole-smoke"])
-    saved = load_results(sorted(data.glob("*.csv.gz")))  # --save: the same curves, as data
-    assert len(saved) == len(df) and saved["episode_return"].sum() == pytest.approx(df["episode_return"].sum(), rel=1e-5)
-    assert set(df["variant"]) == {"factored", "ordinary"} and set(df["seed"]) == {0, 1}
-    assert df["trial"].nunique() == 8 and df.groupby("trial")["env_steps"].max().min() >= 400
-    efficiency = sample_efficiency(learning_curves(df))
-    assert set(efficiency["experiment"]) == {"dqn-bitflip-smoke", "dqn-multi-cartpole-smoke"}
-    # the report that benchmarks/RESULTS.md is written from (rllib compare; run in this process)
-    capsys.readouterr()
-    assert main(["compare", str(tmp_path / "dqn-bitflip-smoke"), "--plots", str(tmp_path / "plots")]) == 0
-    report = capsys.readouterr().out
-    assert "4 trials, seeds [0, 1], env steps per trial" in report
-    assert len(re.findall(r"n_bits=2 +factored +-?\d", report)) == 1
-    assert len(re.findall(r"n_bits=2 +ordinary +-?\d", report)) == 1
-    assert (tmp_path / "plots" / "dqn-bitflip-smoke.png").stat().st_size > 10_000
-    # the suite's own output ended with the same report for the experiment it ran
-    assert out.stdout.count("final return (mean ± std over seeds):") == 1
-    assert re.search(r"n_bits=2: factored -?\d+\.\d\d ± \d+\.\d\d vs ordinary -?\d+\.\d\d ± \d+\.\d\d", out.stdout)
-    # rllib compare: both results in one figure, and their tables
-    assert main(["compare", str(tmp_path / "dqn-bitflip-smoke"), str(tmp_path / "dqn-multi-cartpole-smoke"),
-                 "--plot", str(tmp_path / "both.png")]) == 0
-    both = capsys.readouterr().out
-    assert "## dqn-bitflip-smoke" in both and "## dqn-multi-cartpole-smoke" in both
-    assert "sample efficiency (factored reaches the ordinary NN's final mean return):" in both
-    assert (tmp_path / "both.png").stat().st_size > 10_000
-    # rllib compare as a command, with its exit status
-    missing = subprocess.run([*RLLIB, "compare", str(tmp_path / "nowhere")],
-                             capture_output=True, text=True, timeout=300)
-    assert missing.returncode == 2 and "nowhere' does not exist" in missing.stderr
-    # the results notebook, run on these smoke results (as a user points it at a suite's folders)
-    import os
-
-    from test_notebooks import images, run_notebook
-
-    folders = os.pathsep.join(str(tmp_path / name) for name in ("dqn-bitflip-smoke", "dqn-multi-cartpole-smoke"))
-    os.environ["RLLIB_FACTORED_RESULTS"] = folders
-    try:
-        nb = run_notebook(REPO / "analysis" / "results.ipynb", tmp_path)
-    finally:
-        del os.environ["RLLIB_FACTORED_RESULTS"]
-    assert len(images(nb)) == 1
-    tables = [o["data"]["text/plain"] for cell in nb.cells for o in cell.get("outputs", []) if "data" in o
-              and "text/plain" in o["data"]]
-    assert any("fraction" in t and "dqn-bitflip-smoke" in t for t in tables)
 
 
 def test_cluster_launcher_config_passes_rays_schema():

@@ -12,7 +12,6 @@ from rllib_factored import with_factored_model
 from rllib_factored.algorithms.fast_dqn import FastDQNConfig
 from rllib_factored.algorithms.rl_modules import FactoredPPOModule
 
-
 pytestmark = [pytest.mark.slow, pytest.mark.usefixtures("ray_session")]
 
 

@@ -14,11 +14,11 @@ from ray.tune.registry import register_env
 from ray.tune.search.variant_generator import generate_variants
 
 import rllib_factored
-from rllib_factored.core import upstream
 from rllib_factored.algorithms.rl_modules import FactoredPPOModule
+from rllib_factored.core import upstream
 
 
-def test_post_init_hooks_run_after_every_ray_init():
+def test_post_init_hooks_run_after_every_ray_init(own_ray):
     calls = []
 
     def hook():

@@ -18,12 +18,12 @@ from pathlib import Path
 import numpy as np
 import ray
 import torch
-from ray.rllib.core.columns import Columns
 from ray.rllib.algorithms.dqn.default_dqn_rl_module import QF_PREDS
+from ray.rllib.core.columns import Columns
 
+from rllib_factored.models.nn import MODES
 from rllib_factored.results.analysis import STEPS
 from rllib_factored.run.experiment import load_file
-from rllib_factored.models.nn import MODES
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "tuned_examples" / "bitflip_dqn.yaml"
 

@@ -15,8 +15,8 @@ import gymnasium as gym
 import numpy as np
 
 import rllib_factored  # noqa: F401
-from rllib_factored.envs.joint_action import JointActionCodec
 from rllib_factored.algorithms.uct import search, simulator
+from rllib_factored.envs.joint_action import JointActionCodec
 
 
 def main():

@@ -49,8 +49,8 @@ def discovered(env_name: str, n: int, seed: int):
     decided again by the current rule, with no refit (saved back where that changed it)."""
     import rllib_factored  # noqa: F401  (registers the envs)
     from rllib_factored.discovery.discovery import Discovery, discover
-    from rllib_factored.models.transitions import Transitions
     from rllib_factored.envs.access import env_graph
+    from rllib_factored.models.transitions import Transitions
 
     env, config = ENVS[env_name]
     data = Transitions.collect(env, n, config, seed=seed)

@@ -22,7 +22,8 @@ import argparse
 import os
 from pathlib import Path
 
-from graph_discovery import DISCOVERIES, ENVS as RECOVERY_ENVS, each_new_row
+from graph_discovery import DISCOVERIES, each_new_row
+from graph_discovery import ENVS as RECOVERY_ENVS
 
 #: The RDDL suite's other instances: each discrete domain's largest official one, and this project's "1-half" files
 #: (instance 1 with max-nondef-actions raised to 5: more actions at once in the random data).
@@ -43,8 +44,8 @@ DECOYS_FULL = 6  # check_graph's default decoys
 def screen(env_name: str, n: int, seed: int, full: bool) -> dict:
     import rllib_factored  # noqa: F401  (registers the envs)
     from rllib_factored.discovery.discovery import Discovery, check_graph
-    from rllib_factored.envs.access import env_graph
     from rllib_factored.discovery.graph_screen import screen_graph
+    from rllib_factored.envs.access import env_graph
     from rllib_factored.models.transitions import Transitions
 
     env, config = ENVS[env_name]
@@ -76,9 +77,9 @@ def step_seconds(env_name: str, steps: int) -> dict:
     import torch
 
     import rllib_factored  # noqa: F401  (registers the envs)
-    from rllib_factored.discovery import discovery
-    from rllib_factored.envs.access import env_graph
+    from rllib_factored.discovery import discovery, held_out
     from rllib_factored.discovery.graph_screen import screen_models
+    from rllib_factored.envs.access import env_graph
     from rllib_factored.models.transitions import Transitions
 
     env, config = ENVS[env_name]
@@ -87,9 +88,9 @@ def step_seconds(env_name: str, steps: int) -> dict:
     dense = discovery.transition_groups(graph, data)
     wide, _, sees = screen_models(graph, dense, data, 3, seed=0)
     copied = [list(dense.inputs[g]) for g in discovery._spread(dense, DECOYS_FULL)]
-    full, _ = discovery._with_decoys(dense, data, copied, 0)
-    nets = {"screen": (discovery.CandidateModels(wide, (32, 32), 0, sees, copies=3), wide.n_inputs),
-            "full": (discovery.CandidateModels(full, (32, 32), 0), full.n_inputs)}
+    full, _ = held_out.with_decoys(dense, data, copied, 0)
+    nets = {"screen": (held_out.CandidateModels(wide, (32, 32), 0, sees, copies=3), wide.n_inputs),
+            "full": (held_out.CandidateModels(full, (32, 32), 0), full.n_inputs)}
     row = {"env": env_name}
     for name, (net, width) in nets.items():
         optimizer, x = torch.optim.Adam(net.parameters(), lr=3e-3), torch.randn(256, width)

@@ -26,8 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from rllib_factored.results.analysis import best_return, env_setting, seed_line
 from rllib_factored.envs.bitflip import optimal_return
+from rllib_factored.results.analysis import best_return, env_setting, seed_line
 
 BATCH = 128
 

@@ -41,10 +41,9 @@ print_summary=False
 
 def instances() -> list[dict]:
     """The rddl-planning suite's instances (tuned_examples/rddl_mcts.yaml, through rllib_factored.run.benchmark)."""
-    from rllib_factored.run.benchmark import experiments
+    from rllib_factored.run.benchmark import env_configs
 
-    (experiment,) = experiments("rddl-mcts", "local")
-    return list(experiment.config["env_config"]["grid_search"])
+    return env_configs("rddl-mcts")
 
 
 def replan(domain: str, instance: str, seed: int, episodes: int, seconds: float, lookahead: int) -> float:

@@ -47,8 +47,8 @@ def main_settings(args) -> None:
     import gymnasium as gym
 
     import rllib_factored  # noqa: F401  (registers the envs)
-    from rllib_factored.envs.joint_action import JointActionCodec
     from rllib_factored.algorithms.uct import search, simulator
+    from rllib_factored.envs.joint_action import JointActionCodec
 
     env = gym.make("rllib_factored/RDDL-v0", domain=args.domain, instance=args.instance).unwrapped
     table = JointActionCodec(tuple(env.action_space.nvec), env.action_constraint).table()

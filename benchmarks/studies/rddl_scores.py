@@ -28,20 +28,14 @@ SUITE = [RESULTS / "rddl-dqn-local.csv.gz", RESULTS / "rddl-dqn-ordinary-local.c
 
 
 def instances() -> list[dict]:
-    """The env_configs of the rddl and rddl-planning suites' experiments (rllib_factored.run.benchmark: one source of truth), without the
-    ordinary NN's ``joint_action`` (the baselines play the env's own action)."""
-    from rllib_factored.run.benchmark import EXAMPLES, EXPERIMENTS, SUITES
-    from rllib_factored.run.experiment import load_file
+    """The env_configs of the rddl and rddl-planning suites' experiments, without the ordinary NN's
+    ``joint_action`` (the baselines play the env's own action)."""
+    from rllib_factored.run.benchmark import env_configs
 
     found = []
-    for name in SUITES["rddl"] + SUITES["rddl-planning"]:
-        file, experiment_name, _, _ = EXPERIMENTS[name]
-        (experiment,) = [e for e in load_file(EXAMPLES / file) if e.name == experiment_name]
-        config = experiment.config if isinstance(experiment.config, dict) else experiment.config.to_dict()
-        env_config = config["env_config"]
-        for c in env_config["grid_search"] if "grid_search" in env_config else [env_config]:
-            c = {k: v for k, v in c.items() if k != "joint_action"}
-            found += [c] if c not in found else []
+    for c in env_configs("rddl", "rddl-planning"):
+        c = {k: v for k, v in c.items() if k != "joint_action"}
+        found += [c] if c not in found else []
     return found
 
 

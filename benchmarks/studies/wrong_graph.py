@@ -78,8 +78,8 @@ def corrupt(graph, fraction: float, add: bool, rng: np.random.Generator):
 
 def graph_for(name: str, variant: str, seed: int):
     """(the graph of this variant as the experiment's graph key wants it, the edges changed)."""
-    from rllib_factored.graphs.graph_source import graph_of_kind
     from rllib_factored.envs.access import env_graph
+    from rllib_factored.graphs.graph_source import graph_of_kind
 
     spec = EXPERIMENTS[name]
     own = env_graph(spec["env"], spec["env_config"], spec["kind"])

@@ -10,11 +10,11 @@ import argparse
 import time
 
 import ray
+from ray.rllib.algorithms.ppo import PPOConfig
 
 import rllib_factored
 from rllib_factored.algorithms.fast_dqn import FastDQNConfig
 from rllib_factored.core.finite import with_finite_checks
-from ray.rllib.algorithms.ppo import PPOConfig
 
 ENV = ("rllib_factored/BitFlip-v0", {"n_bits": 8})
 

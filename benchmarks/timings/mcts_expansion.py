@@ -20,10 +20,10 @@ import time
 import numpy as np
 import torch
 
+from rllib_factored.algorithms.uct import Node, SearchModel, search
 from rllib_factored.envs.joint_action import JointActionCodec
 from rllib_factored.envs.multi_cartpole import MultiCartPoleEnv
 from rllib_factored.models.transition_model import TransitionModel
-from rllib_factored.algorithms.uct import Node, SearchModel, search
 
 
 def node_bytes(n_children: int, n_obs: int) -> int:

@@ -30,8 +30,8 @@ import torch
 
 import rllib_factored  # noqa: F401
 from rllib_factored.algorithms.factored_mcts import FactoredMCTS
-from rllib_factored.models.transition_model import TransitionModel
 from rllib_factored.algorithms.uct import SearchModel, search
+from rllib_factored.models.transition_model import TransitionModel
 
 
 def timed_search(trainer, searched, expand, args, states) -> tuple[float, float, int, int]:

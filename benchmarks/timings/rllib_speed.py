@@ -39,8 +39,8 @@ from ray.rllib.algorithms.ppo import PPOConfig
 
 import rllib_factored  # noqa: F401  (registers the envs)
 from rllib_factored import with_factored_model
-from rllib_factored.envs import make_env
 from rllib_factored.algorithms.fast_dqn import FastDQNConfig
+from rllib_factored.envs import make_env
 from rllib_factored.models.model_config import FactoredModelConfig
 from rllib_factored.models.networks import ComponentValues, FactoredQ, component_epsilon, critic_network, policy_network
 
@@ -81,7 +81,6 @@ def rllib_paths():
     from ray.rllib.algorithms.dqn.torch.dqn_torch_learner import DQNTorchLearner
 
     from rllib_factored.algorithms import learners, rl_modules
-
     from rllib_factored.core import upstream
 
     def rllib_sync(algorithm, policies, inference_only):

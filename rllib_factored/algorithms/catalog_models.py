@@ -22,6 +22,7 @@ from torch import nn
 from rllib_factored.models.model_config import FactoredModelConfig
 from rllib_factored.models.networks import FactoredQ, critic_network, policy_network
 
+
 class FactoredPolicyModel(TorchModelV2, nn.Module):
     """Action-distribution inputs from the factored policy; ``value_function()`` from the chosen critic."""
 

@@ -29,23 +29,22 @@ import numpy as np
 import torch
 from ray import tune
 
+from rllib_factored.algorithms.uct import SearchModel, search, simulator
 from rllib_factored.core import schema
 from rllib_factored.discovery.discover_in_run import discover_from, most_graph, report, save_discovery, saved_discovery
+from rllib_factored.discovery.graph_check_in_run import check_metrics
 from rllib_factored.envs import make_env
 from rllib_factored.envs.access import made_env_graph
 from rllib_factored.envs.joint_action import JointActionCodec
 from rllib_factored.graphs.graph import FactoredGraph
-from rllib_factored.discovery.graph_check_in_run import check_metrics
 from rllib_factored.graphs.graph_source import is_discover, resolve_graph
 from rllib_factored.models.model_config import DiscoverSettings, GraphCheckSettings, NetworkKeys
 from rllib_factored.models.transition_model import TransitionModel, transition_row
 from rllib_factored.models.transitions import Transitions
-from rllib_factored.algorithms.uct import SearchModel, search, simulator
 
-
-#: More children per node than this and a search step no longer fits in memory or time: the root's expansion and
-#: every visited node's statistics are arrays over all joint actions (at 2^16, about 0.1-0.2 s and 220 MiB per step
-#: of 200 rollouts: benchmarks/RESULTS-mcts-search.md).
+#: The most children of a search node (joint actions): past it a search step no longer fits in memory or time, as
+#: the root's expansion and every visited node's statistics are arrays over all joint actions
+#: (benchmarks/RESULTS-mcts-search.md measures a step at this size).
 MAX_CHILDREN = 2 ** 16
 
 

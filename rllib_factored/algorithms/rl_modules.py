@@ -23,8 +23,15 @@ from ray.rllib.utils.schedules.scheduler import Scheduler
 from ray.rllib.utils.torch_utils import convert_to_torch_tensor
 
 from rllib_factored.models.model_config import FactoredModelConfig
-from rllib_factored.models.networks import (ComponentValues, FactoredQ, action_dist_cls, component_epsilon, critic_network,
-                                     policy_network)
+from rllib_factored.models.networks import (
+    ComponentValues,
+    FactoredQ,
+    action_dist_cls,
+    component_epsilon,
+    critic_network,
+    policy_network,
+)
+
 
 class _MatchingState:
     """A state that does not fit the module is an error, not a partial load into random weights.
@@ -98,12 +105,14 @@ class FactoredDQNModule(_MatchingState, _NoIdleModeSwitches, DefaultDQNTorchRLMo
     additive Q has no separate value stream) and ``num_atoms=1``.
 
     On a ``MultiDiscrete`` action (the env's own; no wrapper) nothing joint is built: Q outputs each component's
-    values, the greedy action is each component's argmax, and :class:`~rllib_factored.algorithms.learners.FactoredDQNLearner`
-    trains on the summed Q, so a step costs O(sum n_k) however many joint actions there are. Exploration is per
-    component, at the rate :func:`~rllib_factored.models.networks.component_epsilon` that makes the whole action greedy
-    as often as RLlib's joint epsilon-greedy would. On a joint ``Discrete(prod n_k)`` action (``env_config
-    joint_action: true``, up to 2^16 joint actions) Q outputs every joint action's value: the paper's form, and
-    the ordinary-NN baseline's (``dense``).
+    values, the greedy action is each component's argmax, and
+    :class:`~rllib_factored.algorithms.learners.FactoredDQNLearner` trains on the summed Q, so a step costs
+    O(sum n_k) however many joint actions there are. Exploration is per component, at the rate
+    :func:`~rllib_factored.models.networks.component_epsilon` that makes the whole action greedy as often as
+    RLlib's joint epsilon-greedy would, or with model_config ``exploration: joint`` the whole action at once, as
+    RLlib's epsilon-greedy explores a joint action. On a joint ``Discrete(prod n_k)`` action (``env_config joint_action:
+    true``, up to :data:`~rllib_factored.models.networks.MAX_JOINT_Q_VALUES`) Q outputs every joint action's value:
+    the paper's form, and the ordinary-NN baseline's (``dense``).
     """
 
     def setup(self):
@@ -160,6 +169,8 @@ class FactoredDQNModule(_MatchingState, _NoIdleModeSwitches, DefaultDQNTorchRLMo
         greedy = self.action_values.greedy(self.q(batch[Columns.OBS]))
         self.epsilon_schedule.update(t)
         epsilon = float(self.epsilon_schedule.get_current_value())
+        if self.factored.exploration == "joint":
+            return {Columns.ACTIONS: self.action_values.explore(greedy, epsilon, joint=True)}
         if self._component_epsilon[0] != epsilon:
             self._component_epsilon = (epsilon, component_epsilon(epsilon, self.action_values.sizes))
         return {Columns.ACTIONS: self.action_values.explore(greedy, self._component_epsilon[1])}

@@ -6,8 +6,14 @@ from __future__ import annotations
 import argparse
 import os
 
+from rllib_factored.commands.train_cli import (
+    CHECKPOINT_HELP,
+    add_run_arguments,
+    evaluation_keys,
+    run_checked,
+    with_evaluation,
+)
 from rllib_factored.run.benchmark import EXPERIMENTS, PRESETS, SUITES, experiments
-from rllib_factored.commands.train_cli import CHECKPOINT_HELP, add_run_arguments, evaluation_keys, run_checked, with_evaluation
 
 HELP = "run the paper's experiments at a budget preset"
 

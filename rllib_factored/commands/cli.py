@@ -10,8 +10,8 @@ import sys
 from rllib_factored.commands import benchmark_cli, evaluate_cli, graph_cli, train_cli
 
 #: subcommand -> its module: ``HELP`` (one line), ``add_arguments(parser)``, ``run(args) -> exit status``; the
-
 from rllib_factored.results import compare, export
+
 #: module's docstring is the subcommand's description
 COMMANDS = {"train": train_cli, "benchmark": benchmark_cli, "evaluate": evaluate_cli, "export": export,
             "compare": compare, "graph": graph_cli}

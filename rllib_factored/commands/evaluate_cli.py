@@ -6,9 +6,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from rllib_factored.results import evaluate
-from rllib_factored.core.outputs import check_ray_address
+from rllib_factored.core.outputs import check_ray_address, ray_session
 from rllib_factored.core.schema import json_object, positive_int
+from rllib_factored.results import checkpoints, evaluate
 
 HELP = "run a checkpoint's policy for some episodes and print its returns"
 
@@ -30,22 +30,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    import ray
-
     env_config = json_object("--env-config", args.env_config) if args.env_config else None
     if args.best:
-        best, why = evaluate.best_checkpoint(args.checkpoint)
+        best, why = checkpoints.best_checkpoint(args.checkpoint)
         print(why, flush=True)
-    checkpoint = evaluate.check_readable(best if args.best else args.checkpoint)
+    checkpoint = checkpoints.check_readable(best if args.best else args.checkpoint)
     positive_int("--episodes", args.episodes)  # before Ray starts, as the other refusals
     check_ray_address(args.address)
-    ray.init(address=args.address, include_dashboard=False, log_to_driver=False)
-    try:
+    with ray_session(args.address):
         episodes = evaluate.evaluate(checkpoint, episodes=args.episodes, explore=args.explore, env_config=env_config,
                                      seed=args.seed, video=args.video,
                                      progress=lambda line: print(f"  {line}", flush=True))
-    finally:
-        ray.shutdown()
     print(f"{checkpoint} ({'explore' if args.explore else 'greedy'}, seed {args.seed}):")
     print(episodes.summary(), flush=True)
     if args.video is not None:

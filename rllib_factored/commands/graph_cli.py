@@ -27,20 +27,16 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import ray
-
-from rllib_factored.discovery import discovery
-
-from rllib_factored.results import evaluate
-from rllib_factored.discovery.discover_in_run import groups_of
-from rllib_factored.graphs.graph import FactoredGraph, TransitionGraph
-from rllib_factored.discovery.graph_screen import screen_graph
-from rllib_factored.models.model_config import discovery_steps, error_rate
-from rllib_factored.results.plots import draw_graph
-from rllib_factored.core.outputs import check_file
+from rllib_factored.core.outputs import check_file, ray_session
 from rllib_factored.core.schema import json_object, positive_int
+from rllib_factored.discovery import discovery
+from rllib_factored.discovery.discover_in_run import groups_of
+from rllib_factored.discovery.graph_screen import screen_graph
+from rllib_factored.graphs.graph import FactoredGraph, TransitionGraph
+from rllib_factored.models.model_config import discovery_steps, error_rate
 from rllib_factored.models.transitions import Transitions, check_memory
-
+from rllib_factored.results import checkpoints, evaluate
+from rllib_factored.results.plots import draw_graph
 
 HELP = "discover a transition graph from an env's transitions, or check one against them"
 
@@ -184,15 +180,12 @@ def _collect(args, env_config, say):
         print(f"collecting {args.steps:,} transitions of a random policy in {args.env}", flush=True)
         return Transitions.collect(args.env, args.steps, env_config, seed=args.seed, progress=say)
     try:
-        checkpoint = evaluate.check_readable(args.policy)
+        checkpoint = checkpoints.check_readable(args.policy)
     except ValueError as e:
         raise ValueError(f"--policy is 'random' or a checkpoint, and {e}") from None
-    trained_in = evaluate.checkpoint_env(checkpoint)
+    trained_in = checkpoints.checkpoint_env(checkpoint)
     if trained_in is not None and trained_in != args.env:
         raise ValueError(f"--policy {str(checkpoint)!r} is a policy of {trained_in!r}, not of --env {args.env!r}")
     print(f"collecting {args.steps:,} transitions of {checkpoint}'s policy in {args.env}", flush=True)
-    ray.init(include_dashboard=False, log_to_driver=False)  # RLlib restores the checkpoint's algorithm on it
-    try:
+    with ray_session():  # RLlib restores the checkpoint's algorithm on it
         return evaluate.transitions(checkpoint, args.steps, env_config=env_config, seed=args.seed, progress=say)
-    finally:
-        ray.shutdown()

@@ -14,13 +14,12 @@ import importlib
 import inspect
 import re
 
-from rllib_factored.core import schema
-
-from rllib_factored.run import benchmark, classic_keys
-from rllib_factored.envs import ENV_SPECS
 from rllib_factored.algorithms.factored_mcts import MCTSConfig
+from rllib_factored.core import schema
+from rllib_factored.envs import ENV_SPECS
 from rllib_factored.models.model_config import FactoredModelConfig
 from rllib_factored.models.nn import _BY_MODE
+from rllib_factored.run import benchmark, classic_keys
 
 
 def _first_line(obj) -> str:

@@ -18,12 +18,13 @@ import argparse
 from pathlib import Path
 
 from rllib_factored.core import upstream
-
+from rllib_factored.core.outputs import check_name, check_ray_address, safe_name
+from rllib_factored.core.schema import json_object, non_negative_int, positive_int
 from rllib_factored.run import schedulers
 from rllib_factored.run.experiment import Experiment, from_spec, load_file
-from rllib_factored.core.outputs import check_name, check_ray_address, safe_name
-from rllib_factored.run.runner import check_outputs, check_resumable, mlflow_uri, run as run_experiments, wandb_project
-from rllib_factored.core.schema import json_object, non_negative_int, positive_int
+from rllib_factored.run.runner import check_outputs, check_resumable
+from rllib_factored.run.runner import run as run_experiments
+from rllib_factored.run.tracking import mlflow_uri, wandb_project
 
 HELP = "run experiments through Ray Tune"
 

@@ -9,6 +9,7 @@ is wrong with a place before any collection, fit or training; :func:`check_name`
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -159,3 +160,24 @@ def check_ray_address(address: str | None, seconds: float = 10.0) -> None:
         raise ValueError(f"--address {address!r}: nothing listens there ({e.strerror or type(e).__name__}, "
                          f"within {seconds:.0f} s): start a cluster (ray start --head) or give its address") from None
 
+
+
+@contextlib.contextmanager
+def ray_session(address: str | None = None):
+    """Ray for one command: the Ray this process already runs (a notebook's, a test session's ``ray.init()``),
+    left running after it; else a new local Ray, or the cluster at ``address`` (default ``RAY_ADDRESS``), ended
+    after it. A command given an address other than the Ray this process is connected to is refused."""
+    import ray
+
+    if ray.is_initialized():
+        wanted = address or os.environ.get("RAY_ADDRESS")
+        running = ray.get_runtime_context().gcs_address
+        if wanted and wanted not in ("auto", "local") and wanted.removeprefix("ray://") != running:
+            raise ValueError(f"--address {wanted!r}: this process is already connected to the Ray at {running}")
+        yield
+        return
+    ray.init(address=address, include_dashboard=False, log_to_driver=False)  # address None -> RAY_ADDRESS
+    try:
+        yield
+    finally:
+        ray.shutdown()

@@ -225,13 +225,6 @@ def json_object(name: str, text: str | None) -> dict:
     return value
 
 
-def available_memory() -> int:
-    """Bytes of memory this machine has available now (``psutil``'s, which Ray depends on)."""
-    import psutil
-
-    return int(psutil.virtual_memory().available)
-
-
 #: The largest YAML file read (a tuned example, a graph file): PyYAML takes about 60 times a file's size in memory
 #: and minutes for tens of MB, and the largest file this project writes (a graph of SysAdmin-10) is 40 KB.
 MAX_YAML_BYTES = 16 * 2 ** 20

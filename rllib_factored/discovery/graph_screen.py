@@ -8,7 +8,7 @@ that sees every input, and with ``decoys`` models that see its parents and a row
 parents beats the null's significantly (Bonferroni over the outputs tested, as discovery is over the edges) and by at
 least ``min_gain`` times the least active input outside its parents (no single edge under that line could pass
 discovery's rule), unless its parents already predict it exactly (held-out squared error within
-:data:`~rllib_factored.discovery.discovery.VARIANCE_FLOOR` of its variance: what more inputs gain there is the fit's
+:data:`~rllib_factored.discovery.held_out.VARIANCE_FLOOR` of its variance: what more inputs gain there is the fit's
 precision on a deterministic output, not information). Then the flagged outputs alone are fit edge by edge
 (:func:`~rllib_factored.discovery.discovery.discover`'s ``outputs``), which names the edges. The screen does not test the
 graph's own edges: it can say a graph lacks an edge, not that it has one too many.
@@ -25,8 +25,14 @@ import pandas as pd
 import torch
 from scipy import stats
 
-from rllib_factored.discovery.discovery import (VARIANCE_FLOOR, GraphCheck, _activity, _check_rule, _held_out_loglik,
-                                      _over_the_null, _with_decoys, discover, transition_groups)
+from rllib_factored.discovery.discovery import GraphCheck, check_rule, discover, transition_groups
+from rllib_factored.discovery.held_out import (
+    VARIANCE_FLOOR,
+    held_out_loglik,
+    input_activity,
+    over_the_null,
+    with_decoys,
+)
 from rllib_factored.graphs.graph import TransitionGraph
 from rllib_factored.models.transitions import Progress, Transitions
 
@@ -89,7 +95,7 @@ def screen_models(graph: TransitionGraph, dense: TransitionGraph, transitions: T
     input outside its parents what its ``2 + decoys`` models see: 0 its parents, 1 every input, 2 + j its parents and
     copy j of every other input."""
     n_in = dense.n_inputs
-    wide, data = _with_decoys(dense, transitions, [range(n_in)] * decoys, seed)
+    wide, data = with_decoys(dense, transitions, [range(n_in)] * decoys, seed)
     sees = {}
     for out in dense.outputs:
         others = [i for g in dense.inputs if g not in graph.parents[out] for i in dense.inputs[g]]
@@ -114,20 +120,20 @@ def screen_graph(graph: TransitionGraph, transitions: Transitions, *, alpha: flo
     if not isinstance(graph, TransitionGraph):
         raise ValueError(f"screen_graph: the screen checks a transition graph, got a {type(graph).__name__} (check a "
                          f"policy or value graph with check_graph)")
-    _check_rule("screen_graph", alpha, min_gain, 0.0)
+    check_rule("screen_graph", alpha, min_gain, 0.0)
     if int(decoys) < 2:
         raise ValueError(f"screen_graph: decoys must be >= 2 (the null's spread is estimated from them), got "
                          f"{decoys!r}")
     start = time.perf_counter()
     dense = transition_groups(graph, transitions)
     wide, data, sees = screen_models(graph, dense, transitions, int(decoys), seed)
-    activity = _activity(dense, transitions)
+    activity = input_activity(dense, transitions)
     outside = {out: [g for g in dense.inputs if g not in graph.parents[out]] for out in dense.outputs}
     if sees:
-        ll, residual, n_fit, n_test = _held_out_loglik(wide, data, sees, hidden_sizes, max_steps, batch_size, lr,
+        ll, residual, n_fit, n_test = held_out_loglik(wide, data, sees, hidden_sizes, max_steps, batch_size, lr,
                                                        seed, progress, copies=int(decoys))
         gain = (ll[:, :, 1:] - ll[:, :, :1]).mean(0)             # (outputs screened, 1 + decoys)
-        offset, _, z = _over_the_null(gain[:, :1], gain[:, 1:])
+        offset, _, z = over_the_null(gain[:, :1], gain[:, 1:])
     else:
         n_fit = n_test = 0
     tested = {out: o for o, out in enumerate(sees)}

@@ -28,7 +28,11 @@ CRITICS = ("ordinary", "factored", "none")
 #: The graph kind each graph key of model_config needs.
 KIND_OF_KEY = {"graph": "policy", "value_graph": "value"}
 #: The keys only PPO's module reads, and the one only DQN's does.
-PPO_KEYS, DQN_KEYS = ("critic", "value_graph", "critic_hiddens"), ("action_nvec", "action_constraint")
+PPO_KEYS, DQN_KEYS = ("critic", "value_graph", "critic_hiddens"), ("action_nvec", "action_constraint", "exploration")
+#: How a DQN over a MultiDiscrete action explores: each component on its own, at the rate that keeps the whole
+#: action greedy as often as joint epsilon-greedy does; or the whole action at once, a uniformly random joint
+#: action with the joint epsilon (what RLlib's epsilon-greedy does on the joint Discrete action).
+EXPLORATIONS = ("per_component", "joint")
 
 
 def _constraint(name: str, value) -> ActionConstraint | None:
@@ -141,6 +145,10 @@ class FactoredModelConfig(NetworkKeys):
                                                             "components off their `default` values (RDDL's "
                                                             "max-nondef-actions; resolved from the env's "
                                                             "`action_constraint`)")
+    exploration: str = schema.key("per_component", schema.one_of(*EXPLORATIONS), "DQN over a MultiDiscrete action: "
+                                  "`per_component` (each component epsilon-greedy, at the rate that keeps the whole "
+                                  "action greedy as often as joint epsilon-greedy) or `joint` (with the joint "
+                                  "epsilon, a uniformly random joint action)")
     policy: str | None = schema.key(None, schema.text, "the policy this module acts for, in a multi-agent config "
                                     "(`with_factored_model` sets it from `graph={policy: graph}`): its errors name it")
 

@@ -61,8 +61,11 @@ def _is_composite(space: gym.Space) -> bool:
 
 def action_dist_cls(space: gym.Space):
     """RLlib's own distribution for the action space (the class RLlib's catalog would pick)."""
-    from ray.rllib.core.distribution.torch.torch_distribution import (TorchCategorical, TorchDiagGaussian,
-                                                                      TorchMultiCategorical)
+    from ray.rllib.core.distribution.torch.torch_distribution import (
+        TorchCategorical,
+        TorchDiagGaussian,
+        TorchMultiCategorical,
+    )
 
     action_layout(space)  # the same errors for unsupported spaces
     if _is_composite(space):  # one head per component, combined as RLlib combines a composite action's parts
@@ -194,11 +197,13 @@ class ComponentValues(nn.Module):
         move = torch.zeros_like(gain, dtype=torch.bool).scatter(-1, top, True) & (gain > 0)
         return torch.where(move, choice, default)
 
-    def explore(self, greedy: torch.Tensor, rate: float) -> torch.Tensor:
-        """Per-component epsilon-greedy at ``rate``; under a constraint, where more than m components end off
-        their defaults, a uniformly random m of them keep their values and the others return to the default."""
+    def explore(self, greedy: torch.Tensor, rate: float, joint: bool = False) -> torch.Tensor:
+        """Per-component epsilon-greedy at ``rate`` (``joint``: each row's whole action at once, a uniformly random
+        joint action at ``rate``); under a constraint, where more than m components end off their defaults, a
+        uniformly random m of them keep their values and the others return to the default."""
         random = (torch.rand(greedy.shape, device=greedy.device) * self.nvec).long()
-        action = torch.where(torch.rand(greedy.shape, device=greedy.device) < rate, random, greedy)
+        draws = torch.rand((*greedy.shape[:-1], 1) if joint else greedy.shape, device=greedy.device)
+        action = torch.where(draws < rate, random, greedy)
         if self.constraint is None:
             return action
         off = action != self.default

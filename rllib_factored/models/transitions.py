@@ -14,8 +14,8 @@ from typing import Callable, Mapping
 import gymnasium as gym
 import numpy as np
 
-from rllib_factored.core import schema
 from rllib_factored.envs.access import make_env_as_rllib
+from rllib_factored.models.build_check import available_memory
 
 #: Where a long collection or fit says how far it has come.
 Progress = Callable[[str], None]
@@ -144,7 +144,7 @@ def check_memory(steps: int, probe: "Transitions", what: str, copies: int = 4) -
     asked for them) otherwise, before a transition is collected."""
     row = sum(getattr(probe, name).nbytes for name in ("obs", "action", "next_obs", "rewards", "done"))
     need = steps * row * copies
-    free = schema.available_memory()
+    free = available_memory()
     if need > free:
         raise ValueError(f"{what} {steps:,}: {steps:,} transitions of {row} bytes need about {need / 2**30:.1f} GiB "
                          f"to collect and fit, and this machine has {free / 2**30:.1f} GiB available; ask for at most "

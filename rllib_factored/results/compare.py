@@ -26,8 +26,16 @@ from pathlib import Path
 import pandas as pd
 
 from rllib_factored.results import seed_stats
-from rllib_factored.results.analysis import (final_returns, last_reports, learning_curves, load_experiments, load_results,
-                                     sample_efficiency, save_results, stopped_at)
+from rllib_factored.results.analysis import (
+    final_returns,
+    last_reports,
+    learning_curves,
+    load_experiments,
+    load_results,
+    sample_efficiency,
+    save_results,
+    stopped_at,
+)
 from rllib_factored.results.plots import plot_learning_curves
 
 

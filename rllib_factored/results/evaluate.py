@@ -26,17 +26,18 @@ import functools
 import itertools
 import json
 import pickle
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from rllib_factored.core import resumable, upstream
-from rllib_factored.envs.access import make_env_as_rllib, with_env
 from rllib_factored.algorithms.factored_mcts import FactoredMCTS
+from rllib_factored.core import upstream
 from rllib_factored.core.schema import positive_int
+from rllib_factored.envs.access import make_env_as_rllib, with_env
 from rllib_factored.models.transitions import Transitions
+from rllib_factored.results.checkpoints import check_module_weights, checkpoint_kind, find_checkpoint, read_pickle
+from rllib_factored.results.video import Recorder, require_video
 
 
 @dataclass
@@ -68,83 +69,6 @@ class Episodes:
         return "\n".join(lines)
 
 
-def find_checkpoint(path) -> Path:
-    """The checkpoint folder ``path`` names: itself, or a trial folder's newest whole ``checkpoint_*``
-    (:mod:`rllib_factored.core.resumable`'s manifest; the last by name where none has one, as RLlib's own
-    ``algo.save()`` writes them). A checkpoint cut short is a ValueError naming the file that is missing or short."""
-    path = Path(path).expanduser().absolute()
-    if not path.exists():
-        raise ValueError(f"checkpoint {str(path)!r} does not exist")
-    if _kind(path) is None and path.is_dir():
-        folders = sorted(p for p in path.glob("checkpoint_*") if p.is_dir())
-        whole = resumable.whole_checkpoints(path)
-        if whole:
-            chosen = Path(whole[-1][1])
-            newer = [p for p in folders if p.name > chosen.name]
-            if newer:  # the newest is cut short: say which was skipped and why, not only which one plays
-                try:
-                    resumable.check_whole(newer[-1])
-                    why = "it has no manifest"
-                except ValueError as e:
-                    why = str(e)
-                warnings.warn(f"skipped {newer[-1].name}, the newest checkpoint ({why}); using {chosen.name}, the "
-                              f"newest whole one", SkippedCheckpointWarning, stacklevel=2)
-            return chosen
-        if any((p / resumable.MANIFEST).is_file() for p in folders):
-            resumable.check_whole(folders[-1])  # none is whole: the newest one's missing file, named
-        found = [p for p in folders if _kind(p) is not None]
-        if found:
-            return found[-1]
-    if (path / resumable.MANIFEST).is_file():
-        resumable.check_whole(path)
-    if _kind(path) is None:
-        raise ValueError(f"{str(path)!r} is not a checkpoint rllib train wrote (no rllib_checkpoint.json, "
-                         f"algorithm_state.pkl or factored_mcts.pt, nor a checkpoint_* folder in it)")
-    return path
-
-
-class SkippedCheckpointWarning(UserWarning):
-    """A trial folder's newest checkpoint was cut short, and an older whole one is used instead."""
-
-
-def best_checkpoint(trial_folder) -> tuple[Path, str]:
-    """The trial folder's whole checkpoint with the best return at its iteration (its ``result.json``): the greedy
-    evaluation's where the trial evaluated (``--eval-interval``), else the training return; and a line saying
-    which and why."""
-    from rllib_factored.results.analysis import EVAL_RETURN, RETURN
-
-    folder = Path(trial_folder).expanduser().absolute()
-    whole = resumable.whole_checkpoints(folder) if folder.is_dir() else []
-    if not whole:
-        raise ValueError(f"--best: {str(folder)!r} is not a trial folder with whole checkpoints (rllib train writes "
-                         f"them; --checkpoint-freq N takes one every N iterations)")
-    try:
-        rows = [json.loads(line) for line in (folder / "result.json").read_text().splitlines() if line.strip()]
-    except (OSError, ValueError) as e:
-        raise ValueError(f"--best: {folder / 'result.json'} cannot be read ({type(e).__name__}: {e})") from None
-    by_iteration = {int(r.get("training_iteration", 0)): r for r in rows}
-    metric = EVAL_RETURN if any(upstream.metric_value(r, EVAL_RETURN) is not None for r in rows) else RETURN
-    values = {i: upstream.metric_value(by_iteration.get(i, {}), metric) for i, _, _ in whole}
-    scored = [(values[i], i, path) for i, path, _ in whole
-              if isinstance(values[i], (int, float)) and np.isfinite(values[i])]
-    if not scored:
-        raise ValueError(f"--best: no checkpoint of {str(folder)!r} is at an iteration that reported {metric}")
-    value, iteration, path = max(scored, key=lambda s: (s[0], s[1]))
-    which = "greedy evaluation return" if metric == EVAL_RETURN else "training return"
-    return Path(path), (f"the best of {len(scored)} checkpoints by the {which}: {Path(path).name} (iteration "
-                        f"{iteration}, {value:.3f})")
-
-
-def _kind(path: Path) -> str | None:
-    if (path / "factored_mcts.pt").is_file():
-        return "mcts"
-    if (path / "class_and_ctor_args.pkl").is_file():
-        return "new-stack"
-    if (path / "algorithm_state.pkl").is_file() or (path / "rllib_checkpoint.json").is_file():
-        return "old-stack"
-    return None
-
-
 def evaluate(checkpoint, episodes: int = 10, explore: bool = False, env_config: dict | None = None,
              seed: int = 0, video: Path | None = None, progress=None) -> Episodes:
     """Runs ``episodes`` episodes of the checkpoint's policy, episode k from a reset seeded ``seed + k`` (Ray must
@@ -153,7 +77,7 @@ def evaluate(checkpoint, episodes: int = 10, explore: bool = False, env_config: 
     path = find_checkpoint(checkpoint)
     recorder = None
     if video is not None:
-        _require_video()
+        require_video()
         recorder = Recorder(Path(video), episodes)
     out = Episodes()
     with contextlib.closing(played(path, explore, env_config, seed, recorder)) as source:
@@ -203,7 +127,7 @@ class Played:
 def played(path: Path, explore: bool, env_config: dict | None, seed: int, recorder: "Recorder | None"):
     """Episodes of the checkpoint's policy, one after the other, episode k from a reset seeded ``seed + k``, for
     as long as they are asked for; closing the generator stops the algorithm."""
-    kind = _kind(path)
+    kind = checkpoint_kind(path)
     if kind == "mcts":
         return _played_mcts(path, env_config, seed, recorder)
     return (_played_new_stack if kind == "new-stack" else _played_old_stack)(path, explore, env_config, seed,
@@ -237,50 +161,9 @@ def _decoder(env_id, env_config: dict):
     return lambda action: decode()(action)
 
 
-def checkpoint_env(checkpoint) -> str | None:
-    """The env id a checkpoint's algorithm trained in (None where the checkpoint does not say)."""
-    path = find_checkpoint(checkpoint)
-    if _kind(path) == "new-stack":
-        (config_dict, *_), _ = _read_pickle(path / "class_and_ctor_args.pkl")["ctor_args_and_kwargs"]
-        return config_dict.get("env")
-    params = path.parent / "params.json"
-    return json.loads(params.read_text()).get("env") if params.is_file() else None
-
-
-def _read_pickle(file: Path):
-    """A checkpoint's pickle file, or a ValueError naming it: missing, cut short, or not what RLlib wrote."""
-    try:
-        with open(file, "rb") as f:
-            return pickle.load(f)
-    except FileNotFoundError:
-        raise ValueError(f"checkpoint {str(file.parent)!r} has no {file.name}") from None
-    except (pickle.UnpicklingError, EOFError, OSError, AttributeError, ImportError, IndexError, TypeError) as e:
-        raise ValueError(f"checkpoint file {str(file)!r} cannot be read, it is cut short or broken "
-                         f"({type(e).__name__}: {e})") from None
-
-
-def _check_module_weights(path: Path) -> None:
-    """A new-stack checkpoint must hold its module's weights: RLlib restores the parts it finds, and a checkpoint
-    without ``learner_group/`` would play freshly initialised weights."""
-    if not list((path / "learner_group" / "learner" / "rl_module").glob("*/module_state.pkl")):
-        raise ValueError(f"checkpoint {str(path)!r} holds no module weights "
-                         f"(learner_group/learner/rl_module/<module>/module_state.pkl): evaluating it would play "
-                         f"freshly initialised weights")
-
-
-def check_readable(checkpoint) -> Path:
-    """The checkpoint folder, its files read far enough to know it can be played (before Ray starts): a
-    new-stack one's algorithm and its module's weights; a ValueError naming what is missing or broken."""
-    path = find_checkpoint(checkpoint)
-    if _kind(path) == "new-stack":
-        _read_pickle(path / "class_and_ctor_args.pkl")
-        _check_module_weights(path)
-    return path
-
-
 def _played_new_stack(path, explore, env_config, seed, recorder):
-    _check_module_weights(path)
-    saved = _read_pickle(path / "class_and_ctor_args.pkl")
+    check_module_weights(path)
+    saved = read_pickle(path / "class_and_ctor_args.pkl")
     algorithm_class = saved["class"]
     (config_dict, *_), _ = saved["ctor_args_and_kwargs"]
     config = algorithm_class.get_default_config().update_from_dict(config_dict)
@@ -356,49 +239,6 @@ def _play(env, act, seed: int, decode):
 
 
 def _make(env_id, env_config: dict, recorder: "Recorder | None" = None):
-    if recorder is None:
-        return make_env_as_rllib(env_id, env_config)
-    return recorder.wrap(make_env_as_rllib(env_id, {**env_config, "render_mode": "rgb_array"}))
+    return make_env_as_rllib(env_id, env_config) if recorder is None else recorder.make(env_id, env_config)
 
 
-def _require_video() -> None:
-    try:
-        import moviepy  # noqa: F401  (gymnasium's RecordVideo writes MP4s with it)
-    except ImportError:
-        raise ValueError("--video needs moviepy: pip install 'rllib-factored[video]'") from None
-
-
-@dataclass
-class Recorder:
-    """Records the first ``episodes`` episodes of an env into ``folder``, one MP4 each (RecordVideo)."""
-
-    folder: Path
-    episodes: int
-
-    def wrap(self, env):
-        from gymnasium.wrappers import RecordVideo
-
-        if env.render_mode != "rgb_array":
-            raise ValueError(f"--video: the env {env.spec.id if env.spec else type(env.unwrapped).__name__} does "
-                             f"not render rgb_array frames")
-        self.folder.mkdir(parents=True, exist_ok=True)
-        episodes = self.episodes  # not the episode the env runner starts after the last one asked for
-        return RecordVideo(env, str(self.folder), episode_trigger=lambda k: k < episodes, disable_logger=True)
-
-    def registered(self, env_id) -> str:
-        """A Tune env name whose creator makes ``env_id`` rendering and recorded (for RLlib's env runner)."""
-        from ray.tune.registry import register_env
-
-        name = f"rllib_factored/recorded/{env_id}"
-        register_env(name, _RecordedEnv(env_id, self))
-        return name
-
-
-class _RecordedEnv:
-    """A picklable env creator: ``env_id`` made as RLlib would, rendering rgb_array, recorded."""
-
-    def __init__(self, env_id, recorder: Recorder):
-        self.env_id, self.recorder = env_id, recorder
-
-    def __call__(self, env_config):
-        return _make(self.env_id, dict(env_config), self.recorder)

@@ -24,8 +24,8 @@ from pathlib import Path
 
 import torch
 
-from rllib_factored.results import evaluate
 from rllib_factored.core.outputs import check_file
+from rllib_factored.results import checkpoints
 
 #: A new-stack checkpoint's modules, as the learner saved them: ``default_policy`` single-agent, else one per policy.
 MODULES = Path("learner_group") / "learner" / "rl_module"
@@ -57,7 +57,7 @@ def load_module(checkpoint, policy: str | None = None):
 
     from rllib_factored.core import registry
 
-    path = evaluate.check_readable(checkpoint)
+    path = checkpoints.check_readable(checkpoint)
     policies = sorted(p.name for p in (path / MODULES).iterdir() if p.is_dir()) if (path / MODULES).is_dir() else []
     if not policies:
         kind = "FactoredMCTS's search" if (path / "factored_mcts.pt").is_file() else "an old-stack policy"

@@ -60,6 +60,12 @@ EXPERIMENTS = {
                                      "num_cartpoles"),
     "dqn-bitflip-large-branching": ("bitflip_dqn_large.yaml", "bitflip-dqn-large-branching", [16, 32, 64], "n_bits"),
     "dqn-multi-cartpole-16-branching": ("bitflip_dqn_large.yaml", "multi-cartpole-16-dqn-branching", None, None),
+    # what the factored Q's gain is made of: the graph, exploration and sharing, one at a time, on the env's action
+    "dqn-bitflip-ablation": ("dqn_ablation.yaml", "bitflip-dqn-ablation", [8, 16], "n_bits"),
+    "dqn-bitflip-ablation-shared": ("dqn_ablation.yaml", "bitflip-dqn-ablation-shared", [8, 16], "n_bits"),
+    "dqn-multi-cartpole-ablation": ("dqn_ablation.yaml", "multi-cartpole-dqn-ablation", [4, 8], "num_cartpoles"),
+    "dqn-multi-cartpole-ablation-shared": ("dqn_ablation.yaml", "multi-cartpole-dqn-ablation-shared", [4, 8],
+                                           "num_cartpoles"),
     # beyond the paper: IPPC planning domains (RDDL), graphs read from the files
     "rddl-dqn": ("rddl_dqn.yaml", "rddl-dqn", None, None),
     "rddl-dqn-ordinary": ("rddl_dqn.yaml", "rddl-dqn-ordinary", None, None),
@@ -96,6 +102,8 @@ SUITES = {
                       "dqn-multi-cartpole-16-branching"],
     "discover": list(DISCOVER_STEPS),
     "rddl-planning": ["rddl-mcts", "rddl-mcts-true"],
+    "dqn-ablation": ["dqn-bitflip-ablation", "dqn-bitflip-ablation-shared", "dqn-multi-cartpole-ablation",
+                     "dqn-multi-cartpole-ablation-shared"],
 }
 SUITES["discrete"] = SUITES["mcts"] + SUITES["dqn"] + SUITES["ppo-discrete"]
 SUITES["all"] = SUITES["discrete"] + SUITES["ppo-robots"]
@@ -114,8 +122,9 @@ PRESETS = {
 PRESETS["long"] = ({**PRESETS["local"][0], "PPO": 1_000_000, "FactoredMCTS": 50_000, "mcts-cartpole-8": 8_000}, 5)
 # experiments whose seeds this machine's budget cuts below a preset's (local, long): 36 learned-model trials of 5,000
 # steps and 12 of the true model (Traffic-1's search with the simulator: 3.6 s a step) take about an hour and a half
-# here (benchmarks/RESULTS.md, "Planning with a learned model on RDDL domains")
-FEWER_SEEDS = {"rddl-mcts": 3, "rddl-mcts-true": 2}
+# here (benchmarks/RESULTS.md, "Planning with a learned model on RDDL domains"); the ablation's 60 trials of 20,000
+# steps, 3 seeds each
+FEWER_SEEDS = {"rddl-mcts": 3, "rddl-mcts-true": 2, **dict.fromkeys(SUITES["dqn-ablation"], 3)}
 # preset -> checkpoint every this many iterations (the latest two kept), so that --resume goes on with a cut-off
 # trial from its last checkpoint instead of from its first iteration: a long PPO trial is up to an hour here
 CHECKPOINT_EVERY = {"long": 5}
@@ -177,3 +186,18 @@ def experiments(suite: str, preset: str, storage_path: str | None = None, sizes:
             narrowed.checkpoint_freq, narrowed.keep_checkpoints_num = every, 2
         out.append(narrowed)
     return out
+
+
+def env_configs(*suites: str) -> list[dict]:
+    """The env_configs the suites' (or experiments') tuned examples run, each once, in order: what the studies
+    that score or plan on the same instances read, so that they never keep a list of their own."""
+    found = []
+    for suite in suites:
+        for name in SUITES.get(suite, [suite]):
+            filename, experiment_name, _, _ = EXPERIMENTS[name]
+            (experiment,) = [e for e in load_file(EXAMPLES / filename) if e.name == experiment_name]
+            config = experiment.config if isinstance(experiment.config, dict) else experiment.config.to_dict()
+            env_config = config["env_config"]
+            for c in env_config["grid_search"] if "grid_search" in env_config else [env_config]:
+                found += [c] if c not in found else []
+    return found

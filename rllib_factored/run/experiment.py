@@ -17,18 +17,17 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-
 from rllib_factored.core import registry, schema
-
-
-from rllib_factored.run import trial
-from rllib_factored.run.classic_keys import check_values, translate, translate_stop, without_aliases
 from rllib_factored.envs.access import env_spaces
 from rllib_factored.graphs.graph_source import graph_path, is_graph_file
+from rllib_factored.models.build_check import available_memory
+from rllib_factored.run import trial
+from rllib_factored.run.classic_keys import check_values, translate, translate_stop, without_aliases
 from rllib_factored.run.wiring import check_model_builds
 
 EXPERIMENT_KEYS = {"run", "env", "stop", "config", "checkpoint_freq", "checkpoint_at_end", "keep_checkpoints_num",
@@ -141,7 +140,7 @@ class Experiment:
         env; returns the number of trials checked. A mistake is a ValueError naming the experiment and the grid
         branch, not a trial failure."""
         where = f"experiment {self.name!r}"
-        need, free = self.n_trials * TRIAL_BYTES, schema.available_memory()
+        need, free = self.n_trials * TRIAL_BYTES, available_memory()
         if need > free / 2:  # Tune keeps every trial, and snapshots them all every 10 s
             raise ValueError(f"{where}: {self.n_trials:,} trials (num_samples {self.num_samples:,} times the grid's "
                              f"points) need about {need / 2 ** 30:.1f} GiB of Tune's trial state on the driver "
@@ -281,3 +280,7 @@ def _deep_merge(base: dict, over: Mapping) -> dict:
     return base
 
 
+def run_path(experiment: Experiment) -> str:
+    """Where Tune writes the experiment's run: ``<storage path>/<name>``."""
+    return os.path.join(os.path.abspath(experiment.storage_path or os.path.expanduser("~/ray_results")),
+                        experiment.name)

@@ -13,9 +13,9 @@ from __future__ import annotations
 import functools
 
 from rllib_factored.core import upstream
+from rllib_factored.core.resumable import WholeCheckpoints
 from rllib_factored.discovery.discover_in_run import DiscoversGraph
 from rllib_factored.discovery.graph_check_in_run import ChecksGraph
-from rllib_factored.core.resumable import WholeCheckpoints
 
 PREFIX = "Trial_"
 

@@ -5,7 +5,7 @@ experiment ``rllib train`` runs: it picks the model by the config's class (:func
 resolves graph kinds and graph files against the config's env (:mod:`rllib_factored.graphs.graph_source`), per
 trial where the env config is searched, and sets the RLModuleSpec (new stack) or the ModelCatalog model (old
 stack). :func:`check_model_builds` builds a trial's model for its env's spaces before Ray starts, as the
-learner will.
+learner will (:mod:`rllib_factored.models.build_check`).
 """
 
 from __future__ import annotations
@@ -17,13 +17,13 @@ from ray import tune
 from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
 from rllib_factored.core import registry, schema, upstream
+from rllib_factored.discovery.discover_in_run import placeholder, wanted_keys
 from rllib_factored.envs.access import action_components, action_constraint, env_graph, env_label, with_env
 from rllib_factored.graphs.graph import FactoredGraph
-from rllib_factored.discovery.discover_in_run import placeholder, wanted_keys
 from rllib_factored.graphs.graph_source import DISCOVER, is_discover, is_graph_file, resolve_graph
+from rllib_factored.models.build_check import check_builds
 from rllib_factored.models.model_config import KIND_OF_KEY, FactoredModelConfig
-from rllib_factored.models.networks import FactoredQ, critic_network, policy_network
-from rllib_factored.models.nn import DEFAULT_MODE, MODES, FactoredMLP
+
 
 def with_factored_model(config, **model_config):
     """Gives ``config`` (an AlgorithmConfig whose ``environment(...)`` is set) the factored model; returns it.
@@ -240,58 +240,16 @@ def resolved_graph(value, kind: str, env, env_config, where: str) -> FactoredGra
 
 
 def check_model_builds(config, obs_space, action_space) -> None:
-    """Builds a trial's model for its env's spaces, as the learner will: the factored one's setup checks its keys;
-    RLlib's own module is built too (``fcnet_hiddens: [0]`` fails there, not in the trial). A factored model whose
-    training step would not fit in this machine's memory (:meth:`FactoredMLP.training_bytes` at the learner's
-    batch) is refused, with what each mode would need."""
+    """Builds a trial's model for its env's spaces before Ray starts, as the learner will
+    (:func:`~rllib_factored.models.build_check.check_builds`); a model whose graph a trial discovers is built at
+    the most its discovery can find."""
     if config.enable_rl_module_and_learner:
         spec = config.rl_module_spec
-        factored = spec is not None and registry.is_factored_module(spec.module_class)
-        if factored and wanted_keys(config.model_config):  # checked at the most the trial's discovery can find
+        if spec is not None and registry.is_factored_module(spec.module_class) and wanted_keys(config.model_config):
             config = config.copy(copy_frozen=False).rl_module(
                 model_config=placeholder(config.model_config, config.env, config.env_config))
-        try:
-            module = config.get_rl_module_spec(spaces={"default_policy": (obs_space, action_space)}).build()
-        except (IndexError, TypeError, KeyError, AssertionError, RuntimeError, NotImplementedError) as e:
-            if factored:
-                raise
-            raise ValueError(f"model_config {dict(config.model_config)}: RLlib's module cannot be built for the env's "
-                             f"spaces ({type(e).__name__}: {str(e).strip().splitlines()[0] if str(e).strip() else ''})"
-                             ) from None
-        if factored and not (getattr(config, "num_gpus_per_learner", 0) or 0):
-            check_fits_memory(module, learner_batch(config), config.model_config.get("mode", DEFAULT_MODE))
-        return
-    model = registry.model_named(config.model.get("custom_model"))
-    if model is None:
-        return
-    if wanted_keys(config.model.get("custom_model_config") or {}):
+    elif registry.model_named(config.model.get("custom_model")) is not None and \
+            wanted_keys(config.model.get("custom_model_config") or {}):
         raise ValueError("model_config graph 'discover' is for the new API stack (RLModules: PPO, DQN, FastDQN); "
                          "on the old stack, run rllib graph discover --out graph.yaml and give graph: graph.yaml")
-    factored = FactoredModelConfig.from_model_config(config.model.get("custom_model_config"), model.kind)
-    if model is registry.Q:
-        FactoredQ(factored, obs_space, factored.component_sizes(int(action_space.n)))
-    else:
-        policy_network(factored, obs_space, action_space), critic_network(factored, obs_space)
-
-
-def learner_batch(config) -> int:
-    """The rows of one gradient step: PPO's minibatch, else the learner's train batch."""
-    return int(getattr(config, "minibatch_size", None) or config.train_batch_size_per_learner)
-
-
-def check_fits_memory(module, batch: int, mode: str) -> None:
-    """The module's Factored NNs, trained at ``batch`` rows, must fit in the memory this machine has available."""
-    nets = [m for m in module.modules() if isinstance(m, FactoredMLP)]
-    need = sum(net.training_bytes(batch) for net in nets)
-    available = schema.available_memory()
-    if not nets or need <= available:
-        return
-
-    def in_mode(other: str) -> float:
-        return sum(FactoredMLP(n.graph, n.hidden_sizes, other, n.activation).training_bytes(batch) for n in nets)
-
-    others = ", ".join(f"{other!r} {in_mode(other) / 2**30:.1f} GiB" for other in MODES if other != mode)
-    raise ValueError(f"model_config mode {mode!r}: the factored model needs about {need / 2**30:.1f} GiB to train at "
-                     f"batch {batch} ({max(len(n.blocks) for n in nets):,} blocks over "
-                     f"{max(n.n_inputs for n in nets):,} inputs), and this machine has {available / 2**30:.1f} GiB "
-                     f"available; the other modes need {others}: set model_config mode, or a smaller batch")
+    check_builds(config, obs_space, action_space)
