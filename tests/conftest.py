@@ -24,6 +24,9 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 torch.set_num_threads(int(os.environ["OMP_NUM_THREADS"]))
 
 REPO = Path(__file__).resolve().parents[1]
+# The tests' own envs (tests/nan_env.py, ...) importable in Ray's workers too, which the shared Ray starts with this
+# process's environment: a trial that makes one is unpickled there.
+os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (str(REPO / "tests"), os.environ.get("PYTHONPATH")) if p)
 EXAMPLES = REPO / "tuned_examples"
 RESULTS = REPO / "benchmarks" / "results"
 #: the rllib command, by the interpreter under test (a fresh virtualenv's, or the base one's)

@@ -1,5 +1,7 @@
 """Analysis on real Tune experiment folders whose learning curves have known answers."""
 
+import json
+from importlib import metadata
 from pathlib import Path
 
 import numpy as np
@@ -64,6 +66,10 @@ def test_results_saved_as_csv_read_back_and_plot_without_the_tune_folder(experim
     df = load_experiments(experiments)
     path = save_results(df, tmp_path / "results" / "twice-as-fast.csv.gz")
     assert path.stat().st_size < 20_000  # small enough to commit, not Tune's whole folder
+    # beside it, what made it: the versions of what trains, read from the installed distributions
+    made_by = json.loads((tmp_path / "results" / "twice-as-fast.versions.json").read_text())
+    assert made_by["ray"] == metadata.version("ray") and made_by["torch"] == metadata.version("torch")
+    assert made_by["rllib-factored"] == metadata.version("rllib-factored") and made_by["python"].count(".") == 2
     back = load_results([path])
     pd.testing.assert_frame_equal(back, df.loc[:, list(back.columns)].reset_index(drop=True), check_dtype=False,
                                   rtol=1e-5)

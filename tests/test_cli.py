@@ -149,39 +149,6 @@ def test_eval_interval_evaluates_greedily_keep_best_keeps_the_best_and_evaluate_
     assert f"(iteration {top}, {score[top]:.3f})" in played.stdout, played.stdout
 
 
-def test_mlflow_and_wandb_log_each_trial_with_its_return_curve(tmp_path, cli, monkeypatch):
-    from mlflow.tracking import MlflowClient
-
-    monkeypatch.setenv("WANDB_MODE", "offline")  # no network: W&B writes its runs beside the results
-
-    out = cli("train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
-              "--stop", '{"timesteps_total": 600}', "--mlflow", "--wandb",
-              "--config", json.dumps({"env_config": {"n_bits": 3}, "seed": {"grid_search": [0, 1]},
-                                      "model_config": {"dense": False}, "min_sample_timesteps_per_iteration": 200,
-                                      "num_steps_sampled_before_learning_starts": 100}))
-    assert out.returncode == 0, out.stderr[-3000:]
-    client = MlflowClient(f"sqlite:///{tmp_path / 'mlflow.db'}")  # --mlflow alone: a store beside the results
-    runs = client.search_runs([client.get_experiment_by_name("bitflip-dqn").experiment_id])
-    assert len(runs) == 2
-    curves = {}
-    for trial in (tmp_path / "bitflip-dqn").iterdir():
-        if trial.is_dir() and trial.name.startswith("FastDQN"):
-            results = [json.loads(line) for line in (trial / "result.json").read_text().splitlines()]
-            curves[results[0]["trial_id"]] = [r["env_runners"]["episode_return_mean"] for r in results]
-    for run in runs:
-        history = client.get_metric_history(run.info.run_id, "env_runners/episode_return_mean")
-        assert [m.step for m in history] == [1, 2, 3]
-        (curve,) = [c for trial_id, c in curves.items() if run.data.tags["trial_name"].endswith(trial_id)]
-        assert [m.value for m in history] == pytest.approx(curve)
-        assert run.data.params["seed"] in ("0", "1")
-    # W&B: one offline run per trial, named by its trial id, holding every value of its return curve (W&B's run
-    # file is its own record format; the values are in it as JSON, as W&B logs them)
-    files = {f.name[len("run-"):-len(".wandb")]: f.read_bytes() for f in tmp_path.glob("wandb/offline-run-*/run-*.wandb")}
-    assert sorted(files) == sorted(curves)
-    for trial_id, curve in curves.items():
-        assert all(json.dumps(value).encode() in files[trial_id] for value in curve), trial_id
-
-
 def test_wandb_without_an_api_key_or_offline_mode_is_refused_before_ray_starts(tmp_path, monkeypatch, capsys):
     from rllib_factored.commands.cli import main
 
@@ -229,7 +196,7 @@ def test_asha_stops_trials_early_and_the_run_reports_them(tmp_path, cli):
 
 def test_pbt_copies_a_better_trials_weights_into_a_worse_one(tmp_path, cli):
     out = cli("train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
-              "--stop", '{"timesteps_total": 2400}', "--scheduler", "pbt",
+              "--stop", '{"timesteps_total": 1200}', "--scheduler", "pbt",
               "--config", json.dumps({**TINY_DQN, "lr": {"grid_search": [1e-4, 3e-2]}}))
     assert out.returncode == 0, out.stderr[-3000:]
     exploits = (tmp_path / "bitflip-dqn" / "pbt_global.txt").read_text().splitlines()

@@ -8,8 +8,8 @@ import torch
 from test_discovery import TRUTH, synthetic
 
 from rllib_factored.discovery.discovery import transition_groups
-from rllib_factored.discovery.held_out import CandidateModels, with_decoys
 from rllib_factored.discovery.graph_screen import screen_graph
+from rllib_factored.discovery.held_out import CandidateModels, with_decoys
 
 
 @pytest.fixture(scope="module")

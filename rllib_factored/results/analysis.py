@@ -16,6 +16,7 @@ with a grid over them splits by them.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Iterable
 
@@ -86,13 +87,40 @@ OPTIONAL_COLUMNS = ("q_max", "setting", "eval_return", "search_time_s")
 
 def save_results(df: pd.DataFrame, path) -> Path:
     """Writes a :func:`load_experiments` table as a compressed CSV (``.csv.gz``): the curves behind a report,
-    small enough to commit, read back by :func:`load_results` with no Tune folder present."""
+    small enough to commit, read back by :func:`load_results` with no Tune folder present; beside it, what made
+    them (:func:`versions`, ``NAME.versions.json``), since a patch release of a dependency can change a curve."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     columns = [*RESULT_COLUMNS, *(c for c in OPTIONAL_COLUMNS if c in df and df[c].notna().any()
                                   and not (c == "setting" and (df[c] == "-").all()))]
     df.loc[:, columns].to_csv(path, index=False, float_format="%.6g", compression={"method": "gzip", "mtime": 0})
+    versions_file(path).write_text(json.dumps(versions(), indent=1, sort_keys=True) + "\n")
     return path
+
+
+#: The distributions whose versions a results file records: what trains (Ray, torch), the envs, the arrays.
+RECORDED = ("ray", "torch", "gymnasium", "numpy", "pandas", "scipy", "pybullet", "pyRDDLGym", "rllib-factored")
+
+
+def versions() -> dict:
+    """What this process runs: Python, the :data:`RECORDED` distributions' versions (None where not installed) and
+    the machine, for the record beside a results file."""
+    import platform
+    from importlib import metadata
+
+    def version(name):
+        try:
+            return metadata.version(name)
+        except metadata.PackageNotFoundError:
+            return None
+
+    return {"python": platform.python_version(), "machine": platform.machine(), "system": platform.system(),
+            **{name: version(name) for name in RECORDED}}
+
+
+def versions_file(results: Path) -> Path:
+    """``NAME.versions.json`` beside ``NAME.csv.gz``."""
+    return results.with_name(results.name.removesuffix(".gz").removesuffix(".csv") + ".versions.json")
 
 
 def load_results(paths: Iterable) -> pd.DataFrame:

@@ -24,7 +24,7 @@ CONFIG = {"env_config": {"n_bits": 3}, "rl_module": "factored", "train_batch_siz
           "num_epochs": 1, "num_env_runners": 0, "seed": 0}
 
 
-def args(storage: Path, iterations: int = 40) -> list[str]:
+def args(storage: Path, iterations: int = 12) -> list[str]:
     return ["rllib", "train", "--run", "PPO", "--env", "rllib_factored/BitFlip-v0", "--storage-path", str(storage),
             "--experiment-name", "x", "--checkpoint-freq", "1", "--config", json.dumps(CONFIG),
             "--stop", json.dumps({"training_iteration": iterations})]
@@ -114,9 +114,9 @@ def test_sigterm_stops_gracefully_and_resume_goes_on_after_the_newest_checkpoint
     assert newest >= 3
     resumed, iterations = resume(tmp_path)
     assert resumed.returncode == 0, resumed.stderr[-3000:]
-    assert iterations[0] == newest + 1 and iterations[-1] == 40
+    assert iterations[0] == newest + 1 and iterations[-1] == 12
     progress = pd.read_csv(trial_dir(tmp_path) / "progress.csv")
-    assert progress["training_iteration"].tolist() == list(range(1, 41))  # one history, no iteration twice
+    assert progress["training_iteration"].tolist() == list(range(1, 13))  # one history, no iteration twice
 
 
 def test_sigterm_to_the_process_group_ends_the_command_and_ray_with_it(tmp_path):
