@@ -196,7 +196,7 @@ def test_asha_stops_trials_early_and_the_run_reports_them(tmp_path, cli):
 
 def test_pbt_copies_a_better_trials_weights_into_a_worse_one(tmp_path, cli):
     out = cli("train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
-              "--stop", '{"timesteps_total": 1200}', "--scheduler", "pbt",
+              "--stop", '{"timesteps_total": 2400}', "--scheduler", "pbt",
               "--config", json.dumps({**TINY_DQN, "lr": {"grid_search": [1e-4, 3e-2]}}))
     assert out.returncode == 0, out.stderr[-3000:]
     exploits = (tmp_path / "bitflip-dqn" / "pbt_global.txt").read_text().splitlines()

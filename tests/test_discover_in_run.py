@@ -26,23 +26,29 @@ from rllib_factored.models.transitions import Transitions
 
 STEPS = 2000  # BitFlip-4's graph from this many random transitions: every edge the policy graph needs
 
-#: In a fresh process: restore the checkpoint with collection made impossible, print the module's graph and its
-#: greedy actions on fixed observations.
+def graph_and_actions(checkpoint) -> dict:
+    """The restored module's graph and its greedy actions on fixed observations."""
+    from ray.rllib.algorithms.algorithm import Algorithm
+
+    algo = Algorithm.from_checkpoint(str(checkpoint))
+    module = algo.get_module()
+    obs = torch.as_tensor(np.random.default_rng(0).integers(0, 2, (16, 8)), dtype=torch.float32)
+    with torch.no_grad():
+        actions = module.forward_inference({"obs": obs})["actions"]
+    algo.stop()
+    return {"graph": module.model_config["graph"], "actions": np.asarray(actions).tolist()}
+
+
+#: In a fresh process: restore the checkpoint with collection made impossible (tests/ is on the PYTHONPATH the suite
+#: gives its processes: conftest).
 RESTORE = """
 import json, sys
-import numpy as np, torch
 import rllib_factored.models.transitions as transitions
 def refuse(*args, **kwargs):
     raise AssertionError("a restore collected transitions")
 transitions.Transitions.collect = refuse
-from ray.rllib.algorithms.algorithm import Algorithm
-algo = Algorithm.from_checkpoint(sys.argv[1])
-module = algo.get_module()
-obs = torch.as_tensor(np.random.default_rng(0).integers(0, 2, (16, 8)), dtype=torch.float32)
-with torch.no_grad():
-    actions = module.forward_inference({"obs": obs})["actions"]
-print(json.dumps({"graph": module.model_config["graph"], "actions": np.asarray(actions).tolist()}))
-algo.stop()
+from test_discover_in_run import graph_and_actions
+print(json.dumps(graph_and_actions(sys.argv[1])))
 """
 
 
@@ -76,14 +82,15 @@ def test_a_fastdqn_trial_discovers_bitflip4s_graph_and_its_checkpoint_restores_w
     assert results[0]["num_env_steps_sampled_lifetime"] == STEPS + 200
     assert results[-1]["num_env_steps_sampled_lifetime"] == stop and results[0]["discovery/env_steps"] == STEPS
     assert np.isfinite(results[-1]["env_runners"]["episode_return_mean"])
-    # the checkpoint restores in a fresh process with the graph it trained with, collecting nothing, and acts alike
+    # the checkpoint restores in a fresh process with the graph it trained with, collecting nothing, and acts as it
+    # does restored here
     (checkpoint,) = trial.glob("checkpoint_*")
-    restored = [subprocess.run([sys.executable, "-c", RESTORE, str(checkpoint)], capture_output=True, text=True,
-                               timeout=300) for _ in range(2)]
-    assert all(r.returncode == 0 for r in restored), restored[0].stderr[-3000:]
-    first, second = (json.loads(r.stdout.strip().splitlines()[-1]) for r in restored)
-    assert FactoredGraph.from_dict(first["graph"]) == policy_graph(found)
-    assert first["actions"] == second["actions"]
+    restored = subprocess.run([sys.executable, "-c", RESTORE, str(checkpoint)], capture_output=True, text=True,
+                              timeout=300)
+    assert restored.returncode == 0, restored.stderr[-3000:]
+    there = json.loads(restored.stdout.strip().splitlines()[-1])
+    assert FactoredGraph.from_dict(there["graph"]) == policy_graph(found)
+    assert there["actions"] == graph_and_actions(checkpoint)["actions"]
 
 
 @pytest.mark.slow

@@ -203,7 +203,16 @@ def test_the_peaks_and_trends_results_md_states_come_from_the_curves():
 
 
 #: curves files of fewer seeds than the suites' 5, on purpose (RESULTS.md says why)
-SEEDS = {"dqn-bitflip-large-seed0-20k": 1, **{f"{name}-local": n for name, n in FEWER_SEEDS.items()}}
+SEEDS = {"dqn-bitflip-large-seed0-20k": 1}
+
+
+def seeds_of(name: str) -> int:
+    """The seeds a curves file must have: ``NAME[-SIZES]-local.csv.gz`` is experiment NAME's run, which
+    ``FEWER_SEEDS`` may cut below 5."""
+    if name in SEEDS:
+        return SEEDS[name]
+    experiment = re.sub(r"(-\d+)+$", "", name.removesuffix("-local"))
+    return FEWER_SEEDS.get(experiment, 5) if name.endswith("-local") else 5
 
 
 def budget_and_seed_problems(df, seeds: int) -> list[str]:
@@ -221,7 +230,7 @@ def budget_and_seed_problems(df, seeds: int) -> list[str]:
 
 @pytest.mark.parametrize("name", curves_files())
 def test_every_curves_file_has_its_seeds_and_every_trial_reached_its_budget(name):
-    assert not budget_and_seed_problems(load_results([RESULTS / f"{name}.csv.gz"]), SEEDS.get(name, 5))
+    assert not budget_and_seed_problems(load_results([RESULTS / f"{name}.csv.gz"]), seeds_of(name))
 
 
 def test_the_seed_and_budget_check_fails_on_a_trial_cut_short_and_a_seed_missing():

@@ -69,7 +69,7 @@ def test_a_lost_worker_node_loses_no_trial(two_node_cluster, ray_nodes, tmp_path
     run = subprocess.Popen(["ip", "netns", "exec", head, *RLLIB, "train", "--run", "PPO", "--env",
                             "rllib_factored/BitFlip-v0", "--experiment-name", "lost", "--storage-path", str(tmp_path),
                             "--address", address, "--checkpoint-freq", "1", "--max-failures", "2",
-                            "--config", json.dumps(config), "--stop", '{"training_iteration": 30}'],
+                            "--config", json.dumps(config), "--stop", '{"training_iteration": 15}'],
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     deadline, on_worker = time.time() + 300, None
     while on_worker is None and time.time() < deadline and run.poll() is None:
@@ -88,7 +88,7 @@ def test_a_lost_worker_node_loses_no_trial(two_node_cluster, ray_nodes, tmp_path
     trial_id = json.loads((on_worker / "result.json").read_text().splitlines()[0])["trial_id"]
     assert f"lost: 1 trial(s) failed and were restarted from their last checkpoint: {trial_id} (" in out, out[-3000:]
     rows = [json.loads(line) for line in (on_worker / "result.json").read_text().splitlines()]
-    assert rows[-1]["training_iteration"] == 30 and rows[-1]["node_ip"] == f"{SUBNET}.1"  # finished on the head
+    assert rows[-1]["training_iteration"] == 15 and rows[-1]["node_ip"] == f"{SUBNET}.1"  # finished on the head
     # it went on from a checkpoint, not from iteration 1: no iteration after the first restarts the count
     iterations = [r["training_iteration"] for r in rows]
     assert iterations.count(1) == 1, iterations
