@@ -2,12 +2,11 @@
 
 import json
 from importlib import metadata
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import shared_ray
+from conftest import RESULTS, shared_ray
 from ray import tune
 from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
@@ -189,7 +188,7 @@ def test_stopped_at_keeps_each_trial_up_to_its_first_report_at_or_past_the_budge
 def test_the_report_of_one_seed_prints_no_spread():
     from rllib_factored.results.compare import report
 
-    df = load_results([Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "ppo-bitflip-2-local.csv.gz"])
+    df = load_results([RESULTS / "ppo-bitflip-2-local.csv.gz"])
     one = df[df["seed"] == df["seed"].min()]
     text = report(one, "one seed")
     assert "(1 seed)" in text and "nan" not in text and "±" not in text.split("over seeds):", 1)[1]

@@ -2,16 +2,15 @@
 (rllib_factored.results.analysis, BitFlip's optimum), and its plot (benchmarks/studies/large_actions.py)."""
 
 import importlib.util
-from pathlib import Path
 
 import pandas as pd
 import pytest
-from conftest import RESULTS
+from conftest import REPO, RESULTS
 
 from rllib_factored.envs.bitflip import optimal_return
 from rllib_factored.results.analysis import best_return, seed_line
 
-SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "studies" / "large_actions.py"
+SCRIPT = REPO / "benchmarks" / "studies" / "large_actions.py"
 
 
 @pytest.fixture(scope="module")

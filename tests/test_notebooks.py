@@ -1,14 +1,14 @@
 """The notebooks in analysis/ execute top to bottom (they are stored without outputs)."""
 
-from pathlib import Path
 
 import nbformat
 import pytest
+from conftest import REPO
 from nbclient import NotebookClient
 
 pytestmark = pytest.mark.slow
 
-NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "analysis").glob("*.ipynb"))
+NOTEBOOKS = sorted((REPO / "analysis").glob("*.ipynb"))
 
 
 def run_notebook(path, cwd):

@@ -12,6 +12,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from conftest import REPO
 from gymnasium.utils.env_checker import check_env
 
 import rllib_factored  # noqa: F401  (registers the envs)
@@ -24,7 +25,7 @@ from rllib_factored.models.networks import ComponentValues
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 SYSADMIN = {"domain": "SysAdmin_MDP_ippc2011", "instance": 1}
 OWN = Path(__file__).resolve().parent / "rddl"
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks" / "studies"))
+sys.path.insert(0, str(REPO / "benchmarks" / "studies"))
 from rddl_domains import ippc_domains  # noqa: E402  (the study's list of domains, one home)
 
 

@@ -10,12 +10,11 @@ from __future__ import annotations
 
 import json
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
-from conftest import EXAMPLES
+from conftest import EXAMPLES, REPO, RESULTS
 
 BITS = ["--run", "PPO", "--env", "rllib_factored/BitFlip-v0"]
 MCTS = ["--run", "FactoredMCTS", "--env", "rllib_factored/MultiCartPole-v0"]
@@ -432,7 +431,7 @@ def render() -> str:
 
 
 def test_docs_refusals_is_rendered_from_this_table():
-    path = Path(__file__).resolve().parents[1] / "docs" / "refusals.md"
+    path = REPO / "docs" / "refusals.md"
     assert path.read_text() == render(), "python tests/test_refusals.py > docs/refusals.md"
 
 
@@ -459,7 +458,7 @@ def test_damaged_results_and_discovery_files_are_named_in_one_line(tmp_path, cap
 
     from rllib_factored.commands.cli import main
 
-    saved = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "dqn-bitflip-local.csv.gz"
+    saved = RESULTS / "dqn-bitflip-local.csv.gz"
     (tmp_path / "random.csv.gz").write_bytes(np.random.default_rng(0).bytes(2000))
     with gzip.open(tmp_path / "empty.csv.gz", "wb"):
         pass
