@@ -255,3 +255,19 @@ def test_the_planning_tables_results_md_shows_are_the_committed_curves(capsys):
     text = section("## Beyond the paper: planning with a learned model on RDDL domains")
     assert sum(line.startswith("### ") for line in lines) == 6 and len(rows) >= 6 * 6
     assert not [row for row in rows if row not in text]
+
+
+def test_the_rerun_paragraph_is_the_reruns_file():
+    """RESULTS.md's "Repeatable from the same seeds": four reruns give one curve, which parts from the committed
+    seed at its second report."""
+    import pandas as pd
+
+    df = pd.read_csv(RESULTS / "dqn-bitflip-8-seed1-reruns.csv")
+    curves = {run: g.sort_values("env_steps")["episode_return"].round(3).tolist() for run, g in df.groupby("run")}
+    committed = curves.pop("committed (dqn-bitflip-local.csv.gz)")
+    (rerun,) = {tuple(c) for c in curves.values()}  # four runs, one curve
+    assert len(curves) == 4 and len(rerun) == len(committed) == 20
+    text = section("## Results as data").replace("\n", " ")
+    assert f"({rerun[1]:.3f} against {committed[1]:.3f})" in text and f"reaches {rerun[14]:.3f} at 15,000" in text
+    assert f"collapses to {rerun[16]:.3f} at 17,000 and ends at {rerun[-1]:.3f}, where the committed seed ends at " \
+           f"{committed[-1]:.3f}" in text

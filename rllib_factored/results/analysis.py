@@ -104,9 +104,12 @@ RECORDED = ("ray", "torch", "gymnasium", "numpy", "pandas", "scipy", "pybullet",
 
 def versions() -> dict:
     """What this process runs: Python, the :data:`RECORDED` distributions' versions (None where not installed) and
-    the machine, for the record beside a results file."""
+    the machine, its CPU and the kernels torch picks for it (floating-point sums round differently across CPUs), for
+    the record beside a results file."""
     import platform
     from importlib import metadata
+
+    import torch
 
     def version(name):
         try:
@@ -114,7 +117,12 @@ def versions() -> dict:
         except metadata.PackageNotFoundError:
             return None
 
+    cpuinfo = Path("/proc/cpuinfo")
+    models = [line.split(":", 1)[1].strip() for line in (cpuinfo.read_text().splitlines() if cpuinfo.is_file() else [])
+              if line.startswith("model name")]
     return {"python": platform.python_version(), "machine": platform.machine(), "system": platform.system(),
+            "cpu": models[0] if models else platform.processor() or None,
+            "torch_cpu_capability": torch.backends.cpu.get_cpu_capability(),
             **{name: version(name) for name in RECORDED}}
 
 
