@@ -49,6 +49,11 @@ QUOTED = {
     "dqn-bitflip-large-64-local": ("## Beyond the paper: large joint actions", 2),
     "dqn-multi-cartpole-16-local": ("## Beyond the paper: large joint actions", 1),
     "dqn-bitflip-branching-8-local": ("## Beyond the paper: action branching", 2),
+    "dqn-bitflip-ablation-8-local": ("## Beyond the paper: the ablation", 2),
+    "dqn-bitflip-ablation-shared-8-local": ("## Beyond the paper: the ablation", 2),
+    "dqn-multi-cartpole-ablation-4-local": ("## Beyond the paper: the ablation", 2),
+    "dqn-multi-cartpole-ablation-shared-4-local": ("## Beyond the paper: the ablation", 2),
+    "dqn-bitflip-8-factored-here": ("## Beyond the paper: the ablation", 2),
     "dqn-multi-cartpole-branching-4-8-local": ("## Beyond the paper: action branching", 1),
     "dqn-bitflip-large-branching-16-32-local": ("## Beyond the paper: action branching", 2),
     "dqn-multi-cartpole-16-branching-local": ("## Beyond the paper: action branching", 1),
@@ -161,6 +166,11 @@ def test_the_wrong_graph_tables_results_md_shows_are_the_committed_rows():
     assert not report_rows_missing_from_results_md("wrong_graph.py", "| variant", 18)  # 9 variants x 2 experiments
 
 
+def test_the_ablation_tables_results_md_shows_are_the_committed_rows():
+    """Row by row: a swapped variant, a changed seed or a deleted row fails."""
+    assert not report_rows_missing_from_results_md("dqn_ablation.py", "| variant", 2 * 7 + 2 * 6)
+
+
 def test_the_graph_recovery_table_results_md_shows_is_the_committed_rows():
     assert not report_rows_missing_from_results_md("graph_discovery.py", "| env", 16)
 
@@ -203,7 +213,7 @@ def test_the_peaks_and_trends_results_md_states_come_from_the_curves():
 
 
 #: curves files of fewer seeds than the suites' 5, on purpose (RESULTS.md says why)
-SEEDS = {"dqn-bitflip-large-seed0-20k": 1}
+SEEDS = {"dqn-bitflip-large-seed0-20k": 1, "dqn-bitflip-8-factored-here": 3}
 
 
 def seeds_of(name: str) -> int:

@@ -6,8 +6,9 @@ the action explores, one at a time.
     python benchmarks/studies/dqn_ablation.py report [--seeds 0 1 2]
 
 ``report`` prints, per env, each variant's final return (each seed's last report: the mean of RLlib's last 100
-episodes; mean ± std over seeds) and its interquartile mean with the 95% stratified-bootstrap interval
-(``rllib_factored.results.seed_stats``), then what each factor buys, as differences of final means:
+episodes; mean ± std over seeds), its median and each seed's, and its interquartile mean with the 95%
+stratified-bootstrap interval (``rllib_factored.results.seed_stats``), then what each factor buys, as differences of
+the final means and of the medians (with 3 seeds one diverging seed moves a mean by a third of its fall):
 
 - the graph: factored masked against branching (a Q head per component over the whole state), both on the env's
   MultiDiscrete action and exploring alike (per component; then both jointly);
@@ -45,6 +46,7 @@ ROWS = [("factored masked", "MultiDiscrete", "the env's", "none", "per component
         ("factored masked, joint exploration", "MultiDiscrete", "the env's", "none", "joint"),
         ("branching, joint exploration", "MultiDiscrete", "dense", "none", "joint"),
         ("factored (the paper's)", "joint Discrete", "the env's", "none", "joint (RLlib's)"),
+        ("factored (the paper's), rerun here", "joint Discrete", "the env's", "none", "joint (RLlib's)"),
         ("ordinary", "joint Discrete", "dense", "—", "joint (RLlib's)")]
 #: factor -> (what it compares, the row with it, the row without it)
 FACTORS = [("the graph, exploring per component", "factored masked", "branching"),
@@ -53,7 +55,12 @@ FACTORS = [("the graph, exploring per component", "factored masked", "branching"
            ("per-component exploration, factored", "factored masked", "factored masked, joint exploration"),
            ("per-component exploration, branching", "branching", "branching, joint exploration"),
            ("the joint action's path (factored, joint exploration)", "factored (the paper's)",
+            "factored masked, joint exploration"),
+           ("the joint action's path, rerun here", "factored (the paper's), rerun here",
             "factored masked, joint exploration")]
+#: the paper's factored runs made again on this session's machine, where a suite's file was made on another
+#: (benchmarks/RESULTS.md, "Repeatable from the same seeds")
+RERUN_HERE = {"BitFlip-8": "dqn-bitflip-8-factored-here"}
 
 
 def row_label(variant: str, mode: str, setting: str, joint_action: bool) -> str:
@@ -73,14 +80,17 @@ def finals(env: str, seeds: list[int] | None) -> dict[str, np.ndarray]:
 
     env_config, ablation, paper = ENVS[env]
     parts = []
-    for name, joint_action in [*((a, False) for a in ablation), (paper, True)]:
+    files = [*((a, False, "") for a in ablation), (paper, True, "")]
+    if env in RERUN_HERE:
+        files.append((RERUN_HERE[env], True, ", rerun here"))
+    for name, joint_action, suffix in files:
         path = RESULTS / f"{name}.csv.gz"
         if not path.is_file():
             continue
         df = load_results([path])
         df = df[df["env_config"] == env_config]
         last = last_reports(df)
-        last = last.assign(row=[row_label(v, m, s, joint_action)
+        last = last.assign(row=[row_label(v, m, s, joint_action) + suffix
                                 for v, m, s in zip(last["variant"], last["mode"], last["setting"])])
         parts.append(last)
     if not parts:
@@ -89,10 +99,11 @@ def finals(env: str, seeds: list[int] | None) -> dict[str, np.ndarray]:
 
     table = pd.concat(parts, ignore_index=True)
     if seeds is None:  # the ablation's seeds
-        ablation_rows = table[~table["row"].isin(["factored (the paper's)", "ordinary"])]
+        ablation_rows = table[~table["row"].str.startswith(("factored (the paper's)", "ordinary"))]
         seeds = sorted(ablation_rows["seed"].unique()) if len(ablation_rows) else None
     if seeds is not None:
         table = table[table["seed"].isin(seeds)]
+    table = table.sort_values("seed")
     return {row: table.loc[table["row"] == row, "episode_return"].to_numpy(float) for row, *_ in ROWS
             if (table["row"] == row).any()}
 
@@ -106,28 +117,31 @@ def report(seeds: list[int] | None) -> None:
             print(f"## {env}: no results yet\n")
             continue
         print(f"## {env} (20,000 steps)\n")
-        print("| variant | action | graph | sharing | exploration | final return | IQM [95% interval] | seeds |")
-        print("|---|---|---|---|---|---|---|---|")
+        print("| variant | action | graph | sharing | exploration | final return | median | each seed (0, 1, ...) | "
+              "IQM [95% interval] |")
+        print("|---|---|---|---|---|---|---|---|---|")
         for label, action, graph, sharing, exploration in ROWS:
             if label not in scores:
-                print(f"| {label} | {action} | {graph} | {sharing} | {exploration} | not run | | 0 |")
+                print(f"| {label} | {action} | {graph} | {sharing} | {exploration} | not run | | | |")
                 continue
             x = scores[label]
             point, low, high = iqm_interval([x])
             spread = f" ± {x.std(ddof=1):.2f}" if len(x) > 1 else ""
             print(f"| {label} | {action} | {graph} | {sharing} | {exploration} | {x.mean():.2f}{spread} | "
-                  f"{point:.2f} [{low:.2f}, {high:.2f}] | {len(x)} |")
+                  f"{np.median(x):.2f} | {', '.join(f'{v:.2f}' for v in x)} | {point:.2f} [{low:.2f}, {high:.2f}] |")
         print()
-        gain = (scores["factored (the paper's)"].mean() - scores["ordinary"].mean()
-                if {"factored (the paper's)", "ordinary"} <= scores.keys() else None)
-        print("| factor | with | without | difference of final means |" + (" share of the paper's factored "
-                                                                          "gain over ordinary |" if gain else ""))
-        print("|---|---|---|---|" + ("---|" if gain else ""))
+        both = {"factored (the paper's)", "ordinary"} <= scores.keys()
+        gain = scores["factored (the paper's)"].mean() - scores["ordinary"].mean() if both else None
+        median_gain = np.median(scores["factored (the paper's)"]) - np.median(scores["ordinary"]) if both else None
+        print("| factor | with | without | difference of means | of medians |" + (
+            " share of the paper's factored gain over ordinary (means; medians) |" if both else ""))
+        print("|---|---|---|---|---|" + ("---|" if both else ""))
         for factor, with_, without in FACTORS:
             if with_ in scores and without in scores:
                 d = scores[with_].mean() - scores[without].mean()
-                share = f" {d / gain:.0%} |" if gain else ""
-                print(f"| {factor} | {with_} | {without} | {d:+.2f} |{share}")
+                m = np.median(scores[with_]) - np.median(scores[without])
+                share = f" {d / gain:.0%}; {m / median_gain:.0%} |" if both else ""
+                print(f"| {factor} | {with_} | {without} | {d:+.2f} | {m:+.2f} |{share}")
         print()
 
 
