@@ -5,7 +5,7 @@ import re
 from pathlib import Path
 
 import pytest
-from conftest import EXAMPLES
+from conftest import EXAMPLES, rllib
 
 pytestmark = pytest.mark.slow
 
@@ -194,10 +194,12 @@ def test_asha_stops_trials_early_and_the_run_reports_them(tmp_path, cli):
     assert sorted(int(s.replace(",", "")) for s in early) == sorted(s for s in steps if s < 1200), out.stdout
 
 
-def test_pbt_copies_a_better_trials_weights_into_a_worse_one(tmp_path, cli):
-    out = cli("train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
-              "--stop", '{"timesteps_total": 2400}', "--scheduler", "pbt",
-              "--config", json.dumps({**TINY_DQN, "lr": {"grid_search": [1e-4, 3e-2]}}))
+def test_pbt_copies_a_better_trials_weights_into_a_worse_one(tmp_path):
+    # in a process of its own, on a Ray of its own: PBT exploits only while both trials run at once, which an
+    # actor another test left on the shared Ray can prevent
+    out = rllib("train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path),
+                "--stop", '{"timesteps_total": 2400}', "--scheduler", "pbt",
+                "--config", json.dumps({**TINY_DQN, "lr": {"grid_search": [1e-4, 3e-2]}}))
     assert out.returncode == 0, out.stderr[-3000:]
     exploits = (tmp_path / "bitflip-dqn" / "pbt_global.txt").read_text().splitlines()
     assert exploits, "PBT exploited no trial"
