@@ -215,9 +215,14 @@ MCTS_TABLES = {  # Tables 1 and 2: rollouts, gamma, UCB constant, batch size, lr
 
 #: Beyond the paper: Factored MCTS on the RDDL domains, one search for the three models (rllib_factored/algorithms/factored_mcts.py
 #: model key): Table 1's search with a value past the leaf, 3 seeds of each learned model, 2 of the true model
-RDDL_MCTS = {"rddl-mcts": ("learned", (False, True), 3), "rddl-mcts-true": ("simulator", (False,), 2)}
 RDDL_MCTS_DOMAINS = {"SysAdmin_MDP_ippc2011", "GameOfLife_MDP_ippc2011", "Traffic_MDP_ippc2014",
                      "AcademicAdvising_MDP_ippc2014", "Elevators_MDP_ippc2011", "Wildfire_MDP_ippc2014"}
+RDDL_MCTS = {"rddl-mcts": ("learned", (False, True), 3, RDDL_MCTS_DOMAINS),
+             "rddl-mcts-true": ("simulator", (False,), 2, RDDL_MCTS_DOMAINS),
+             "rddl-mcts-20k": ("learned", (False, True), 3, {"SysAdmin_MDP_ippc2011", "GameOfLife_MDP_ippc2011"})}
+#: what a learned model's search learns with, the same at every budget
+RDDL_MCTS_LEARNING = ("batch_size", "lr", "warmup_steps", "fcnet_hiddens", "env_steps_per_iteration",
+                      "updates_per_iteration")
 
 
 def all_experiments():
@@ -248,12 +253,16 @@ def test_mcts_tuned_examples_carry_tables_1_and_2(experiment):
 
 @pytest.mark.parametrize("experiment", [e for e in all_experiments() if e.name in RDDL_MCTS], ids=lambda e: e.name)
 def test_the_rddl_planning_examples_give_the_three_models_one_search(experiment):
-    model, dense, seeds = RDDL_MCTS[experiment.name]
+    model, dense, seeds, domains = RDDL_MCTS[experiment.name]
     trials = experiment.trial_configs()
+    (five_thousand,) = [e for e in all_experiments() if e.name == "rddl-mcts"]
+    learning = {tuple(getattr(t, key) for key in RDDL_MCTS_LEARNING) for t in five_thousand.trial_configs()}
     for t in trials:
         assert (t.model, t.rollouts, t.search_depth, t.leaf_steps, t.gamma, t.ucb_constant) == (model, 50, 2, 5, 0.9, 6.4)
         assert t.metrics_num_episodes_for_smoothing == 10 and t.env_config["instance"] == "1"
-    assert {t.env_config["domain"] for t in trials} == RDDL_MCTS_DOMAINS
+        if model == "learned":
+            assert {tuple(getattr(t, key) for key in RDDL_MCTS_LEARNING)} == learning
+    assert {t.env_config["domain"] for t in trials} == domains
     assert {(t.dense, t.seed) for t in trials} == {(d, s) for d in dense for s in range(seeds)}
 
 

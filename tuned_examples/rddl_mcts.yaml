@@ -62,3 +62,32 @@ rddl-mcts-true:
     env_steps_per_iteration: 40
     metrics_num_episodes_for_smoothing: 10
     seed: {grid_search: [0, 1]}   # Traffic-1's search takes 3.6 s a step with the simulator (1.6 ms a step)
+
+# The two learned models at four times the budget, on the two domains where issue 52 asks whether the learned model
+# reaches 0.8 of the true-model search: the same search and learning as rddl-mcts, 3 seeds (a factored trial of
+# 20,000 steps is about 13 minutes here).
+rddl-mcts-20k:
+  run: FactoredMCTS
+  env: rllib_factored/RDDL-v0
+  stop:
+    timesteps_total: 20000
+  checkpoint_freq: 5
+  config:
+    env_config:
+      grid_search:
+        - {domain: SysAdmin_MDP_ippc2011, instance: "1"}
+        - {domain: GameOfLife_MDP_ippc2011, instance: "1"}
+    rollouts: 50
+    search_depth: 2
+    leaf_steps: 5
+    gamma: 0.9
+    ucb_constant: 6.4
+    batch_size: 64
+    lr: 0.0005
+    warmup_steps: 100
+    fcnet_hiddens: [100, 100]
+    env_steps_per_iteration: 200
+    updates_per_iteration: 100
+    metrics_num_episodes_for_smoothing: 10
+    dense: {grid_search: [false, true]}   # factored, ordinary
+    seed: {grid_search: [0, 1, 2]}

@@ -78,6 +78,7 @@ EXPERIMENTS = {
     # beyond the paper: Factored MCTS on the RDDL domains, learned (factored, ordinary) and true model
     "rddl-mcts": ("rddl_mcts.yaml", "rddl-mcts", None, None),
     "rddl-mcts-true": ("rddl_mcts.yaml", "rddl-mcts-true", None, None),
+    "rddl-mcts-20k": ("rddl_mcts.yaml", "rddl-mcts-20k", None, None),
     # beyond the paper: `graph: discover`, the figure's experiment at one size with the graph found in the trial
     "discover-dqn-bitflip-8": ("bitflip_dqn.yaml", "bitflip-dqn", [8], "n_bits"),
     "discover-ppo-multi-cartpole-4": ("multi_cartpole_ppo_table9.yaml", "multi-cartpole-ppo", [4], "num_cartpoles"),
@@ -101,7 +102,7 @@ SUITES = {
     "dqn-branching": ["dqn-bitflip-branching", "dqn-multi-cartpole-branching", "dqn-bitflip-large-branching",
                       "dqn-multi-cartpole-16-branching"],
     "discover": list(DISCOVER_STEPS),
-    "rddl-planning": ["rddl-mcts", "rddl-mcts-true"],
+    "rddl-planning": ["rddl-mcts", "rddl-mcts-true", "rddl-mcts-20k"],
     "dqn-ablation": ["dqn-bitflip-ablation", "dqn-bitflip-ablation-shared", "dqn-multi-cartpole-ablation",
                      "dqn-multi-cartpole-ablation-shared"],
 }
@@ -122,9 +123,10 @@ PRESETS = {
 PRESETS["long"] = ({**PRESETS["local"][0], "PPO": 1_000_000, "FactoredMCTS": 50_000, "mcts-cartpole-8": 8_000}, 5)
 # experiments whose seeds this machine's budget cuts below a preset's (local, long): 36 learned-model trials of 5,000
 # steps and 12 of the true model (Traffic-1's search with the simulator: 3.6 s a step) take about an hour and a half
-# here (benchmarks/RESULTS.md, "Planning with a learned model on RDDL domains"); the ablation's 60 trials of 20,000
+# here (benchmarks/RESULTS.md, "Planning with a learned model on RDDL domains"), the 12 of 20,000 steps about two
+# hours more; the ablation's 60 trials of 20,000
 # steps, 3 seeds each
-FEWER_SEEDS = {"rddl-mcts": 3, "rddl-mcts-true": 2, **dict.fromkeys(SUITES["dqn-ablation"], 3)}
+FEWER_SEEDS = {"rddl-mcts": 3, "rddl-mcts-true": 2, "rddl-mcts-20k": 3, **dict.fromkeys(SUITES["dqn-ablation"], 3)}
 # preset -> checkpoint every this many iterations (the latest two kept), so that --resume goes on with a cut-off
 # trial from its last checkpoint instead of from its first iteration: a long PPO trial is up to an hour here
 CHECKPOINT_EVERY = {"long": 5}
