@@ -74,7 +74,7 @@ def run(experiments: list[Experiment], address: str | None = None, resume: bool 
                           f"unfinished and no signal came (its error is above); --resume goes on with them",
                           file=sys.stderr)
                     return 1
-                if any(r.error is not None for r in results):
+                if results.num_errors or any(r.error is not None for r in results):  # stored or not
                     return 1
                 if as_test is not None and not reached(results, as_test, experiment.name):
                     missed.append(experiment.name)
@@ -132,9 +132,11 @@ def train(experiment: Experiment, resume: bool = False, save: Path | None = None
     prints a line per iteration and, at the end, where the results are, their report, and with ``save`` the file
     its curves were saved in."""
     path = run_path(experiment)
+    progress = None  # a restored run brings back its own callbacks
     if resume and tune.Tuner.can_restore(path):
         tuner = tune.Tuner.restore(path, experiment.trainable, resume_errored=True)
     else:
+        progress = ProgressLines(experiment.stop, experiment.n_trials)
         tuner = tune.Tuner(
             experiment.trainable, param_space=experiment.param_space,
             tune_config=tune.TuneConfig(num_samples=experiment.num_samples, scheduler=experiment.scheduler,
@@ -144,22 +146,27 @@ def train(experiment: Experiment, resume: bool = False, save: Path | None = None
             run_config=tune.RunConfig(
                 name=experiment.name, storage_path=os.path.dirname(path), stop=experiment.stop, verbose=0,
                 failure_config=tune.FailureConfig(max_failures=max_failures),
-                callbacks=[ProgressLines(experiment.stop, experiment.n_trials), NewestCheckpointFirst(),
+                callbacks=[progress, NewestCheckpointFirst(),
                            *tracking(experiment)],
                 checkpoint_config=checkpoint_config(experiment)))
     results = tuner.fit()
     for r in results:  # Tune continues a restored trial's progress.csv with other fields, and repeats iterations
         upstream.rewrite_progress_csv(r.path)
-    left_out = unfinished(results, interruption, experiment.scheduler is not None)
+    lost = errors_not_stored(results, progress)
+    left_out = unfinished(results, interruption, experiment.scheduler is not None) - set(lost)
     errors = [r for r in results if r.error and (r.metrics or {}).get("trial_id", "") not in left_out]
     if left_out:  # without a signal, Tune stopped them itself (its storage unwritable, say): not an interruption
         how = "interrupted" if interruption is not None and interruption.poll() else "stopped by Tune (no signal came)"
-        print(f"{experiment.name}: {len(results)} trial(s): {len(results) - len(left_out) - len(errors)} finished, "
-              f"{len(errors)} failed, {len(left_out)} {how}; results in {path}", flush=True)
+        print(f"{experiment.name}: {len(results)} trial(s): {len(results) - len(left_out) - len(errors) - len(lost)} "
+              f"finished, {len(errors) + len(lost)} failed, {len(left_out)} {how}; results in {path}", flush=True)
     else:
-        print(f"{experiment.name}: {len(results)} trial(s), {len(errors)} failed; results in {path}", flush=True)
+        print(f"{experiment.name}: {len(results)} trial(s), {len(errors) + len(lost)} failed; results in {path}",
+              flush=True)
     for r in errors:
         print(f"  failed: {r.path}: {error_cause(r.error)}", file=sys.stderr)
+    for trial, cause in lost.items():
+        print(f"  failed: {trial}: {cause} (its error is not in the storage, which could not be written)",
+              file=sys.stderr)
     if experiment.scheduler is not None and not left_out:  # ended short of the budget: the scheduler stopped it
         key, limit = schedulers.budget(experiment)
         short = [r.metrics or {} for r in results if r.error is None and (r.metrics or {}).get(key, limit) < limit]
@@ -201,6 +208,19 @@ def restarted_trials(results) -> dict[str, str]:
         if r.error is None and error is not None and error.is_file():
             out[(r.metrics or {}).get("trial_id", Path(r.path).name)] = raised_line(error.read_text(errors="replace"))
     return out
+
+
+def errors_not_stored(results, progress: ProgressLines | None) -> dict[str, str]:
+    """Trial id -> why, for each trial that errored but whose error Tune's results do not hold: Tune reads a
+    trial's error back from the storage, so where the storage could not be written (gone read-only, say) the
+    trial looks unfailed. The driver's own record (``progress``) names them; a restored run, which has none,
+    gets them counted by Tune's trial states."""
+    stored = {(r.metrics or {}).get("trial_id") for r in results if r.error is not None}
+    lost = {trial: cause for trial, cause in (progress.failed if progress else {}).items() if trial not in stored}
+    uncounted = results.num_errors - len(stored) - len(lost)
+    if uncounted > 0:
+        lost[f"{uncounted} more trial(s)"] = "errored (Tune's trial states say so; the lines 'ID failed' above name them)"
+    return lost
 
 
 def unfinished(results, interruption: Interruption | None = None, early_stopping: bool = False) -> set[str]:
