@@ -172,3 +172,36 @@ def test_factored_mcts_refuses_discover_settings_without_graph_discover():
 
     with pytest.raises(ValueError, match="'discover' says how graph: discover finds the graph, and 'graph' is None"):
         MCTSConfig.from_dict({"discover": {"steps": 500}})
+
+
+@pytest.mark.parametrize("steps, stops_at", [(5000, 205_000), (25_000, None), (50_000, None), (30_000, 205_000)])
+def test_a_discovering_ppo_trial_is_warned_where_its_stop_falls_on_other_env_steps_than_a_given_graphs(
+        steps, stops_at):
+    """PPO samples a whole train batch an iteration: a discovery of 5,000 steps before batches of 25,000 ends the
+    trial at 205,000 env steps where the hand-written graph's ends at 200,000 (issue 53's PPO discover row)."""
+    from ray.rllib.algorithms.ppo import PPOConfig
+
+    from rllib_factored.discovery.discover_in_run import budget_overshoot
+
+    config = PPOConfig().training(train_batch_size_per_learner=25_000).rl_module(
+        model_config={"graph": "discover", "discover": {"steps": steps}})
+    said = budget_overshoot(config, {"num_env_steps_sampled_lifetime": 200_000})
+    if stops_at is None:
+        assert said is None
+    else:
+        assert f"its trials stop at {stops_at:,}, the same trials with their graph given at 200,000" in said
+        assert f"'steps' {steps:,} is not a multiple of the 25,000" in said
+    given = PPOConfig().training(train_batch_size_per_learner=25_000).rl_module(model_config={"graph": "policy"})
+    assert budget_overshoot(given, {"num_env_steps_sampled_lifetime": 200_000}) is None
+
+
+def test_the_benchmarks_discover_experiments_stop_where_their_hand_written_graphs_do():
+    """Equal budgets by construction: no discover experiment of the suite gets the warning above."""
+    from rllib_factored.discovery.discover_in_run import budget_overshoot
+    from rllib_factored.run.benchmark import DISCOVER_STEPS, experiments
+
+    for name in DISCOVER_STEPS:
+        for experiment in experiments(name, "local"):
+            for _, config in experiment.trials()[:1]:
+                if hasattr(config, "model_config"):
+                    assert budget_overshoot(config, experiment.stop) is None, name

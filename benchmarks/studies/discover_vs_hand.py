@@ -6,7 +6,8 @@
 Each discover experiment is a figure's experiment at one env size with ``graph: discover`` (rllib_factored/
 benchmark.py, ``DISCOVER_STEPS``: the random transitions it collects, counted in its budget). Its hand-written and
 dense rows are that figure's own runs, at the same budget, seeds and values, read from the curves kept in
-benchmarks/results (a longer run's curve read at the budget: ``analysis.stopped_at``). The final return is the last
+benchmarks/results (a longer run's curve read at the budget: ``analysis.stopped_at``); MCTS's hand-written row is
+the discover suite's own twin (``HAND_WRITTEN``), run beside the discovered trials at the same code. The final return is the last
 report's mean episode return; the target is discovered >= 0.9 x hand-written, and above dense.
 """
 
@@ -37,7 +38,8 @@ SETTINGS = {
     "PPO Multi-CartPole-4": ("discover-ppo-multi-cartpole-4-local",
                              [("ppo-multi-cartpole-4-long", ("factored", "ordinary"))],
                              "max_episode_steps=1000, num_cartpoles=4", 200_000),
-    "MCTS Multi-CartPole-4": ("discover-mcts-cartpole-4-local", [("mcts-cartpole-long", ("factored", "ordinary"))],
+    "MCTS Multi-CartPole-4": ("discover-mcts-cartpole-4-local", [("hand-mcts-cartpole-4-local", ("factored",)),
+                                                                 ("mcts-cartpole-long", ("ordinary",))],
                               "num_cartpoles=4", 5_000),
     "DQN Multi-CartPole-8": ("discover-dqn-multi-cartpole-8-local",
                              [("dqn-multi-cartpole-local", ("factored", "ordinary")),

@@ -8,7 +8,9 @@ of what it found (PPO's policy, DQN's Q over action components), and its value g
 
 - The collected steps count in the trial's env steps: ``num_env_steps_sampled_lifetime``, which the stop reads,
   includes them, so at the same budget a trial with a hand-written graph trains ``steps`` more (a fair
-  comparison). The algorithm's own schedules (epsilon, learning starts) count only its own steps.
+  comparison). The algorithm's own schedules (epsilon, learning starts) count only its own steps. PPO samples a
+  whole train batch an iteration, so the stop falls on the same step as a hand-written graph's only where
+  ``steps`` is a multiple of it: otherwise the driver warns, with both trials' end (:func:`budget_overshoot`).
 - The graph found is written to the trial folder (``discovered_graph.yaml``, a graph file ``model_config: {graph:
   ...}`` reads; every edge's score in ``discovery.json.gz``) and printed as one line. A trial that Tune restores
   reads it back from there, and every checkpoint carries it in its config: no checkpoint restore rediscovers.
@@ -32,6 +34,31 @@ from rllib_factored.models.transitions import Transitions, check_memory
 
 #: The files a discovering trial writes to its folder.
 GRAPH_FILE, SCORES_FILE = "discovered_graph.yaml", "discovery.json.gz"
+
+
+class UnequalBudgetWarning(UserWarning):
+    """A discovering trial will stop past (or short of) the env steps a hand-written graph's trial stops at."""
+
+
+def budget_overshoot(config, stop: Mapping) -> str | None:
+    """Where a discovering PPO trial stops at other env steps than the same trial with its graph given, the
+    sentence that says so; else None. PPO samples ``total_train_batch_size`` env steps an iteration and Tune
+    reads the stop after each, so a discovery of ``steps`` that is not a multiple of it moves the stop's
+    iteration boundary (5,000 steps and a batch of 25,000: 205,000 env steps against 200,000)."""
+    from ray.rllib.algorithms.ppo import PPOConfig
+
+    budget = stop.get("num_env_steps_sampled_lifetime", stop.get("timesteps_total"))
+    keys = wanted_keys(config.model_config or {}) if isinstance(config, PPOConfig) else []
+    if not keys or not budget:
+        return None
+    steps, batch = DiscoverSettings.read((config.model_config or {}).get("discover")).steps, config.total_train_batch_size
+    given = -(-budget // batch) * batch
+    found = steps + max(-(-(budget - steps) // batch), 0) * batch
+    if found == given:
+        return None
+    return (f"model_config 'discover' 'steps' {steps:,} is not a multiple of the {batch:,} env steps PPO samples an "
+            f"iteration: with the stop at {budget:,} env steps its trials stop at {found:,}, the same trials with "
+            f"their graph given at {given:,}; for equal budgets give 'steps' a multiple of {batch:,}")
 
 
 def wanted_keys(model_config: Mapping) -> list[str]:

@@ -84,12 +84,19 @@ EXPERIMENTS = {
     "discover-ppo-multi-cartpole-4": ("multi_cartpole_ppo_table9.yaml", "multi-cartpole-ppo", [4], "num_cartpoles"),
     "discover-mcts-cartpole-4": ("mcts_cartpole.yaml", "mcts-cartpole", [4], "num_cartpoles"),
     "discover-dqn-multi-cartpole-8": ("multi_cartpole_dqn.yaml", "multi-cartpole-dqn", [8], "num_cartpoles"),
+    "hand-mcts-cartpole-4": ("mcts_cartpole.yaml", "mcts-cartpole", [4], "num_cartpoles"),
 }
 # the discover experiments' random transitions (counted in the budget: at equal env steps a hand-written graph
 # trains on them), from the recovery benchmark (benchmarks/RESULTS.md, "Graphs from data"): BitFlip-8's every
-# edge at 1,000; Multi-CartPole-4's at 5,000, a fifth of MCTS's 5,000-step budget at 1,000; the default elsewhere
-DISCOVER_STEPS = {"discover-dqn-bitflip-8": 1000, "discover-ppo-multi-cartpole-4": 5000,
+# edge at 1,000; Multi-CartPole-4's at 5,000, for PPO one Table 9 batch, 25,000 (the same edges at 20,000), so that
+# the discovery takes the first iteration's place and the trial stops at 200,000 env steps as the hand-written
+# graph's does (5,000 stopped it at 205,000: discover_in_run.budget_overshoot); a fifth of MCTS's 5,000-step budget
+# at 1,000; the default elsewhere
+DISCOVER_STEPS = {"discover-dqn-bitflip-8": 1000, "discover-ppo-multi-cartpole-4": 25_000,
                   "discover-mcts-cartpole-4": 1000, "discover-dqn-multi-cartpole-8": 5000}
+# the hand-written graph's twin of a discover experiment, run in the discover suite at the same code, where the
+# figure's own run at that budget is not at it (MCTS: mcts-cartpole's local run predates the search in waves)
+HAND_WRITTEN = {"hand-mcts-cartpole-4": "discover-mcts-cartpole-4"}
 SUITES = {
     "mcts": ["mcts-cartpole", "mcts-cartpole-8", "mcts-taxi"],
     "dqn": ["dqn-bitflip", "dqn-multi-cartpole"],
@@ -101,7 +108,7 @@ SUITES = {
              "rddl-dqn-large", "rddl-dqn-wildfire", "rddl-dqn-wildfire-ordinary", "rddl-ppo"],
     "dqn-branching": ["dqn-bitflip-branching", "dqn-multi-cartpole-branching", "dqn-bitflip-large-branching",
                       "dqn-multi-cartpole-16-branching"],
-    "discover": list(DISCOVER_STEPS),
+    "discover": [*DISCOVER_STEPS, *HAND_WRITTEN],
     "rddl-planning": ["rddl-mcts", "rddl-mcts-true", "rddl-mcts-20k"],
     "dqn-ablation": ["dqn-bitflip-ablation", "dqn-bitflip-ablation-shared", "dqn-multi-cartpole-ablation",
                      "dqn-multi-cartpole-ablation-shared"],
@@ -170,6 +177,8 @@ def experiments(suite: str, preset: str, storage_path: str | None = None, sizes:
             chosen = sorted(sizes) if sizes else figure_sizes[:1] if preset == "smoke" else figure_sizes
             narrowing["env_config"] = {size_key: {"grid_search": chosen}}
             folder += "".join(f"-{n}" for n in chosen) if sizes else ""
+        if name in HAND_WRITTEN:
+            narrowing["dense"] = False
         if name in DISCOVER_STEPS:
             settings = {"steps": 100, "fit_steps": 100} if preset == "smoke" else {"steps": DISCOVER_STEPS[name]}
             graph_keys = {"graph": "discover", "dense": False, "discover": settings}

@@ -18,11 +18,13 @@ from __future__ import annotations
 import itertools
 import math
 import os
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
 from rllib_factored.core import registry, schema
+from rllib_factored.discovery.discover_in_run import UnequalBudgetWarning, budget_overshoot
 from rllib_factored.envs.access import env_spaces
 from rllib_factored.graphs.graph_source import graph_path, is_graph_file
 from rllib_factored.models.build_check import available_memory
@@ -151,7 +153,7 @@ class Experiment:
             trials = self.trials()
         except ValueError as e:
             raise ValueError(f"{where}: {e}") from None
-        checked = set()
+        checked, warned = set(), set()
         for branch, config in trials:
             if branch in checked:  # num_samples copies of one branch: checked once
                 continue
@@ -169,6 +171,10 @@ class Experiment:
                 if key not in spaces:
                     spaces[key] = env_spaces(config.env, config.env_config)
                 check_model_builds(config, *spaces[key])
+                overshoot = budget_overshoot(config, self.stop)
+                if overshoot and overshoot not in warned:  # once per experiment, not per seed
+                    warned.add(overshoot)
+                    warnings.warn(f"{where}: {overshoot}", UnequalBudgetWarning, stacklevel=2)
             except ValueError as e:
                 raise ValueError(f"{where}, grid branch {branch}: {e}" if len(trials) > 1 else f"{where}: {e}") \
                     from None
