@@ -38,7 +38,10 @@ def iqm_interval(tasks: Sequence, confidence: float = 0.95, seed: int = SEED) ->
     point = iqm(np.concatenate(samples))
     if sum(len(s) for s in samples) < 2 or all(len(s) < 2 for s in samples):
         return point, point, point  # one run: no spread to resample
-    result = stats.bootstrap(samples, lambda *s: stats.trim_mean(np.concatenate(s), 0.25), vectorized=False,
+    def pooled_iqm(*resampled, axis=-1):  # vectorized: every resample of every task at once, the same draws
+        return stats.trim_mean(np.concatenate(resampled, axis=axis), 0.25, axis=axis)
+
+    result = stats.bootstrap(samples, pooled_iqm, vectorized=True,
                              paired=False, confidence_level=confidence, n_resamples=RESAMPLES, method="percentile",
                              rng=np.random.default_rng(seed))
     return point, float(result.confidence_interval.low), float(result.confidence_interval.high)
