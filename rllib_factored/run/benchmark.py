@@ -79,6 +79,8 @@ EXPERIMENTS = {
     "rddl-mcts": ("rddl_mcts.yaml", "rddl-mcts", None, None),
     "rddl-mcts-true": ("rddl_mcts.yaml", "rddl-mcts-true", None, None),
     "rddl-mcts-20k": ("rddl_mcts.yaml", "rddl-mcts-20k", None, None),
+    "rddl-mcts-large": ("rddl_mcts.yaml", "rddl-mcts-large", None, None),
+    "rddl-mcts-true-large": ("rddl_mcts.yaml", "rddl-mcts-true-large", None, None),
     # beyond the paper: `graph: discover`, the figure's experiment at one size with the graph found in the trial
     "discover-dqn-bitflip-8": ("bitflip_dqn.yaml", "bitflip-dqn", [8], "n_bits"),
     "discover-ppo-multi-cartpole-4": ("multi_cartpole_ppo_table9.yaml", "multi-cartpole-ppo", [4], "num_cartpoles"),
@@ -109,7 +111,7 @@ SUITES = {
     "dqn-branching": ["dqn-bitflip-branching", "dqn-multi-cartpole-branching", "dqn-bitflip-large-branching",
                       "dqn-multi-cartpole-16-branching"],
     "discover": [*DISCOVER_STEPS, *HAND_WRITTEN],
-    "rddl-planning": ["rddl-mcts", "rddl-mcts-true", "rddl-mcts-20k"],
+    "rddl-planning": ["rddl-mcts", "rddl-mcts-true", "rddl-mcts-20k", "rddl-mcts-large", "rddl-mcts-true-large"],
     "dqn-ablation": ["dqn-bitflip-ablation", "dqn-bitflip-ablation-shared", "dqn-multi-cartpole-ablation",
                      "dqn-multi-cartpole-ablation-shared"],
 }
@@ -133,7 +135,8 @@ PRESETS["long"] = ({**PRESETS["local"][0], "PPO": 1_000_000, "FactoredMCTS": 50_
 # here (benchmarks/RESULTS.md, "Planning with a learned model on RDDL domains"), the 12 of 20,000 steps about two
 # hours more; the ablation's 60 trials of 20,000
 # steps, 3 seeds each
-FEWER_SEEDS = {"rddl-mcts": 3, "rddl-mcts-true": 2, "rddl-mcts-20k": 3, **dict.fromkeys(SUITES["dqn-ablation"], 3)}
+FEWER_SEEDS = {"rddl-mcts": 3, "rddl-mcts-true": 2, "rddl-mcts-20k": 3, "rddl-mcts-large": 3, "rddl-mcts-true-large": 2,
+               **dict.fromkeys(SUITES["dqn-ablation"], 3)}
 # preset -> checkpoint every this many iterations (the latest two kept), so that --resume goes on with a cut-off
 # trial from its last checkpoint instead of from its first iteration: a long PPO trial is up to an hour here
 CHECKPOINT_EVERY = {"long": 5}
