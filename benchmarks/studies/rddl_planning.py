@@ -3,6 +3,8 @@
     python benchmarks/studies/rddl_planning.py settings [--domain SysAdmin_MDP_ippc2011] [--instance 1]
                                                [--episodes 5] [--settings 50,2,0,0.9 50,2,5,0.9]
     python benchmarks/studies/rddl_planning.py report [--budgets 1000 5000]
+    python benchmarks/studies/rddl_planning.py report --budgets 1000 5000 20000 --mcts LONGER   # rddl-mcts-20k
+    python benchmarks/studies/rddl_planning.py report --mcts LARGE                            # SysAdmin-10
 
 ``settings`` chooses the search: UCT with the true model (the RDDL simulator stepped from each node's state:
 ``RDDLEnv.simulate``), one line per setting ``rollouts,depth,leaf_steps,gamma`` (UCB constant 6.4, Table 1's), the
@@ -29,10 +31,15 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 MCTS = [RESULTS / "rddl-mcts-local.csv.gz", RESULTS / "rddl-mcts-true-local.csv.gz"]
-DQN = [RESULTS / f"rddl-dqn{part}-local.csv.gz" for part in ("", "-game-of-life", "-wildfire")]
+#: the suite's other runs, each a report of its own (``--mcts``): the learned models at 20,000 steps on SysAdmin-1 and
+#: GameOfLife-1 (beside the same true-model runs), and SysAdmin-10 (``--budgets 1000 5000``)
+LONGER = [RESULTS / "rddl-mcts-20k-local.csv.gz", RESULTS / "rddl-mcts-true-local.csv.gz"]
+LARGE = [RESULTS / "rddl-mcts-large-local.csv.gz", RESULTS / "rddl-mcts-true-large-local.csv.gz"]
+DQN = [RESULTS / f"rddl-dqn{part}-local.csv.gz" for part in ("", "-game-of-life", "-wildfire", "-large")]
 BASELINES, JAXPLAN = RESULTS / "rddl-baselines.csv", RESULTS / "rddl-jaxplan.csv"
 #: The competitions' lower anchor, max(random, noop) over the horizon of 40, as PROST's benchmark files publish it
 #: (issue 52; not measured here). Elevators and Wildfire were not given.
@@ -70,10 +77,14 @@ def main_settings(args) -> None:
 
 
 def _at(df, steps: int):
-    """Each variant's return (mean, std, seeds) and held-out loss at ``steps`` env steps, per instance."""
+    """Each variant's return (mean, std, seeds) and held-out loss at ``steps`` env steps, per instance, over the
+    trials that ran that far (a 10,000-step DQN run has no row at 20,000)."""
     from rllib_factored.results.analysis import final_returns, stopped_at
 
-    cut = stopped_at(df, steps)
+    reached = df[df.groupby("trial").env_steps.transform("max") >= steps]
+    if reached.empty:
+        return pd.DataFrame(columns=["env_config", "variant", "mean", "std", "count"]), None
+    cut = stopped_at(reached, steps)
     returns = final_returns(cut)
     loss = final_returns(cut, value="model_loss") if cut["model_loss"].notna().any() else None
     return returns, loss
@@ -88,8 +99,6 @@ def _rollouts() -> int:
 
 
 def main_report(args) -> None:
-    import pandas as pd
-
     from rllib_factored.results.analysis import final_returns, load_results
 
     mcts = load_results([p for p in args.mcts if p.is_file()])
@@ -184,8 +193,12 @@ def main() -> None:
                           help="rollouts,depth,leaf_steps,gamma")
     report = commands.add_parser("report")
     report.add_argument("--budgets", nargs="+", type=int, default=[1000, 5000])
-    report.add_argument("--mcts", nargs="+", type=Path, default=MCTS, help="the suite's curves files")
+    report.add_argument("--mcts", nargs="+", default=["MCTS"],
+                        help="the suite's curves files, or MCTS (the default), LONGER or LARGE: this module's lists")
     args = parser.parse_args()
+    if args.command == "report":
+        named = {"MCTS": MCTS, "LONGER": LONGER, "LARGE": LARGE}
+        args.mcts = [p for name in args.mcts for p in named.get(name, [Path(name)])]
     main_settings(args) if args.command == "settings" else main_report(args)
 
 
