@@ -93,8 +93,8 @@ rddl-mcts-20k:
     seed: {grid_search: [0, 1, 2]}
 
 # A larger instance: SysAdmin-10 (50 computers, 51 valid joint actions), the same search and learning as rddl-mcts.
-# GameOfLife-10 is left out: timed here, one 200-step iteration of the factored model took 133 s (the ordinary
-# 4.8 s), so a 5,000-step trial is about an hour, and the true model's search over 40 steps ran past 300 s.
+# GameOfLife-10 is left out: one 200-step iteration of the factored model took 109.6 s there (the ordinary 5.6 s;
+# benchmarks/timings/rddl_mcts_iteration.py), so a 5,000-step trial is about 45 minutes.
 rddl-mcts-large:
   run: FactoredMCTS
   env: rllib_factored/RDDL-v0

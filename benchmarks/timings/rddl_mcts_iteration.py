@@ -1,0 +1,42 @@
+"""What a FactoredMCTS iteration costs on an RDDL instance, before a suite is given it: the seconds of each of the
+first iterations, with the learned factored model and the ordinary one, at the rddl-mcts suite's settings.
+
+    python benchmarks/timings/rddl_mcts_iteration.py --domain GameOfLife_MDP_ippc2011 --instance 10 [--iterations 2]
+
+The settings are tuned_examples/rddl_mcts.yaml's ``rddl-mcts`` (its first grid point's, the env replaced), so the
+first iteration is the random warmup and one search iteration short; the second is 200 searched real steps and
+100 model updates, what every later iteration costs. A 5,000-step trial is about 25 of them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import rllib_factored  # noqa: F401  (registers the envs)
+from rllib_factored.algorithms.factored_mcts import FactoredMCTS
+from rllib_factored.run.benchmark import experiments
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--domain", required=True)
+    parser.add_argument("--instance", required=True)
+    parser.add_argument("--iterations", type=int, default=2)
+    args = parser.parse_args()
+    (experiment,) = experiments("rddl-mcts", "local")
+    config = {k: v for k, v in experiment.config.items() if k not in ("env_config", "dense", "seed")}
+    for dense in (False, True):
+        trainer = FactoredMCTS(config={**config, "env_config": {"domain": args.domain, "instance": args.instance},
+                                       "dense": dense, "seed": 0})
+        for i in range(args.iterations):
+            start = time.perf_counter()
+            result = trainer.train()
+            print(f"{args.domain} {args.instance} {'ordinary' if dense else 'factored'}: iteration {i + 1} "
+                  f"{time.perf_counter() - start:.1f} s, {int(result['num_env_steps_sampled_lifetime']):,} env steps",
+                  flush=True)
+        trainer.stop()
+
+
+if __name__ == "__main__":
+    main()
