@@ -171,6 +171,12 @@ def test_the_ablation_tables_results_md_shows_are_the_committed_rows():
     assert not report_rows_missing_from_results_md("dqn_ablation.py", "| variant", 2 * 7 + 2 * 6)
 
 
+def test_the_summary_seed_statistics_are_the_committed_rows():
+    """Each beyond-the-paper row's IQM, interval and probability of improvement, task by task, as
+    benchmarks/studies/summary_intervals.py computes them from the curves files."""
+    assert not report_rows_missing_from_results_md("summary_intervals.py", "| Summary row", 30)
+
+
 def test_the_graph_recovery_table_results_md_shows_is_the_committed_rows():
     assert not report_rows_missing_from_results_md("graph_discovery.py", "| env", 16)
 
