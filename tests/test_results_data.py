@@ -59,6 +59,7 @@ QUOTED = {
     "dqn-multi-cartpole-16-branching-local": ("## Beyond the paper: action branching", 1),
     "rddl-mcts-local": ("## Beyond the paper: planning with a learned model on RDDL domains", 1),
     "rddl-mcts-true-local": ("## Beyond the paper: planning with a learned model on RDDL domains", 1),
+    "rddl-mcts-20k-local": ("### At 20,000 steps: SysAdmin-1 and GameOfLife-1", 1),
     "rddl-dqn-local": ("## Beyond the paper: planning domains (RDDL)", 1),
     "rddl-dqn-ordinary-local": ("## Beyond the paper: planning domains (RDDL)", 1),
     "rddl-ppo-local": ("## Beyond the paper: planning domains (RDDL)", 1),
@@ -265,12 +266,14 @@ def test_the_planning_tables_results_md_shows_are_the_committed_curves(capsys):
     sys.path.insert(0, str(REPO / "benchmarks" / "studies"))
     import rddl_planning
 
-    rddl_planning.main_report(argparse.Namespace(budgets=[1000, 5000], mcts=rddl_planning.MCTS))
-    lines = capsys.readouterr().out.splitlines()
-    rows = [line for line in lines if line.startswith("| ") and not line.startswith("| method")]
     text = section("## Beyond the paper: planning with a learned model on RDDL domains")
-    assert sum(line.startswith("### ") for line in lines) == 6 and len(rows) >= 6 * 6
-    assert not [row for row in rows if row not in text]
+    for budgets, files, domains in (([1000, 5000], rddl_planning.MCTS, 6),
+                                    ([1000, 5000, 20000], rddl_planning.LONGER, 2)):
+        rddl_planning.main_report(argparse.Namespace(budgets=budgets, mcts=files))
+        lines = capsys.readouterr().out.splitlines()
+        rows = [line for line in lines if line.startswith("| ") and not line.startswith("| method")]
+        assert sum(line.startswith("### ") for line in lines) == domains and len(rows) >= domains * 6
+        assert not [row for row in rows if row not in text]
 
 
 def test_the_rerun_paragraph_is_the_reruns_file():

@@ -65,6 +65,10 @@ ROWS = {
          ("rddl-mcts-local", RDDL.format(domain, 1), "ordinary", None, None))
         for domain in ("SysAdmin_MDP_ippc2011", "GameOfLife_MDP_ippc2011", "Traffic_MDP_ippc2014",
                        "AcademicAdvising_MDP_ippc2014", "Elevators_MDP_ippc2011", "Wildfire_MDP_ippc2014")]),
+    "Factored MCTS at 20,000 steps": ("ordinary", [
+        (f"{domain.split('_')[0]}-1", ("rddl-mcts-20k-local", RDDL.format(domain, 1), "factored", None, None),
+         ("rddl-mcts-20k-local", RDDL.format(domain, 1), "ordinary", None, None))
+        for domain in ("SysAdmin_MDP_ippc2011", "GameOfLife_MDP_ippc2011")]),
     "graph: discover inside the run, against the hand-written graph": ("hand-written", [
         ("DQN BitFlip-8", ("discover-dqn-bitflip-8-local", "n_bits=8", "discovered", None, None),
          ("dqn-bitflip-local", "n_bits=8", "factored", None, None)),
