@@ -172,6 +172,38 @@ def test_the_ablation_tables_results_md_shows_are_the_committed_rows():
     assert not report_rows_missing_from_results_md("dqn_ablation.py", "| variant", 2 * 7 + 2 * 6)
 
 
+#: the action-branching table, row by row: its label, then (curves file, env_config, variant) per column it computes
+#: (factored, branching, and ordinary where it ran), and the decimals it prints
+MC = "max_episode_steps=200, num_cartpoles={}"
+BRANCHING_ROWS = [
+    ("BitFlip-8", [("dqn-bitflip-local", "n_bits=8", "factored"), ("dqn-bitflip-branching-8-local", "n_bits=8", "branching"),
+                   ("dqn-bitflip-local", "n_bits=8", "ordinary")], 2),
+    *[(f"Multi-CartPole-{n}", [("dqn-multi-cartpole-local", MC.format(n), "factored"),
+                               ("dqn-multi-cartpole-branching-4-8-local", MC.format(n), "branching"),
+                               ("dqn-multi-cartpole-local", MC.format(n), "ordinary")], 1) for n in (4, 8)],
+    *[(f"BitFlip-{n} (50,000 steps)", [("dqn-bitflip-large-16-32-local", f"n_bits={n}", "factored"),
+                                       ("dqn-bitflip-large-branching-16-32-local", f"n_bits={n}", "branching")], 2)
+      for n in (16, 32)],
+    ("Multi-CartPole-16 (100,000 steps)", [("dqn-multi-cartpole-16-local", MC.format(16), "factored"),
+                                           ("dqn-multi-cartpole-16-branching-local", MC.format(16), "branching")], 1),
+]
+
+
+def test_the_action_branching_table_is_the_committed_curves_row_by_row():
+    """Each row's cells in their columns, computed from the curves: a value moved to another column or row fails
+    (the QUOTED check only finds each value somewhere in the section)."""
+    from rllib_factored.results.analysis import final_returns, load_results
+
+    text = section("## Beyond the paper: action branching")
+    for label, columns, decimals in BRANCHING_ROWS:
+        cells = []
+        for name, env_config, variant in columns:
+            finals = final_returns(load_results([RESULTS / f"{name}.csv.gz"]))
+            (row,) = finals[(finals.env_config == env_config) & (finals.variant == variant)].itertuples()
+            cells.append(f"{row.mean:.{decimals}f} ± {row.std:.{decimals}f}")
+        assert f"| {label} | " + " | ".join(cells) + " |" in text, (label, cells)
+
+
 def test_the_summary_seed_statistics_are_the_committed_rows():
     """Each beyond-the-paper row's IQM, interval and probability of improvement, task by task, as
     benchmarks/studies/summary_intervals.py computes them from the curves files."""
