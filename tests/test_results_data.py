@@ -19,6 +19,7 @@ QUOTED = {
     "discover-dqn-multi-cartpole-8-local": ("## Beyond the paper: `graph: discover` inside the run", 1),
     "discover-ppo-multi-cartpole-4-local": ("## Beyond the paper: `graph: discover` inside the run", 1),
     "discover-mcts-cartpole-4-local": ("## Beyond the paper: `graph: discover` inside the run", 1),
+    "hand-mcts-cartpole-4-local": ("## Beyond the paper: `graph: discover` inside the run", 1),
     "discover-dqn-bitflip-8-local": ("## Beyond the paper: `graph: discover` inside the run", 2),
     "mcts-cartpole-8-local": ("## Factored MCTS on Multi-CartPole-8", 1),
     "mcts-cartpole-long": ("### At ten times the budget: 50,000 steps", 1),
@@ -202,6 +203,25 @@ def test_the_action_branching_table_is_the_committed_curves_row_by_row():
             (row,) = finals[(finals.env_config == env_config) & (finals.variant == variant)].itertuples()
             cells.append(f"{row.mean:.{decimals}f} ± {row.std:.{decimals}f}")
         assert f"| {label} | " + " | ".join(cells) + " |" in text, (label, cells)
+
+
+def test_the_discover_table_is_the_committed_curves_row_by_row(capsys):
+    """Each setting's row: the discovered and hand-written returns in their columns and the ratio between them, as
+    benchmarks/studies/discover_vs_hand.py computes them (the hand-written MCTS row from the suite's own twin)."""
+    sys.path.insert(0, str(REPO / "benchmarks" / "studies"))
+    import discover_vs_hand
+
+    df = discover_vs_hand.table()
+    text = section("## Beyond the paper: `graph: discover` inside the run")
+    rows = {line.split(" | ")[0].removeprefix("| "): line for line in text.splitlines() if line.startswith("| ")}
+    for setting, group in df.groupby("setting", sort=False):
+        found = group.set_index("variant")
+        decimals = 2 if "BitFlip" in setting else 1
+        cells = [f"{found.loc[v, 'mean']:.{decimals}f} ± {found.loc[v, 'std']:.{decimals}f}"
+                 for v in ("discovered", "factored")]
+        (row,) = [line for label, line in rows.items() if label.startswith(f"{setting} (")]
+        assert row.split(" | ")[1:3] == cells, (setting, cells, row)
+        assert f" | {found.loc['discovered', 'of_hand']:.2f} | " in row, (setting, row)
 
 
 def test_the_summary_seed_statistics_are_the_committed_rows():
