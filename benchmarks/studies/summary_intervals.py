@@ -69,6 +69,9 @@ ROWS = {
         (f"{domain.split('_')[0]}-1", ("rddl-mcts-20k-local", RDDL.format(domain, 1), "factored", None, None),
          ("rddl-mcts-20k-local", RDDL.format(domain, 1), "ordinary", None, None))
         for domain in ("SysAdmin_MDP_ippc2011", "GameOfLife_MDP_ippc2011")]),
+    "Factored MCTS on SysAdmin-10": ("ordinary", [
+        ("SysAdmin-10", ("rddl-mcts-large-local", RDDL.format("SysAdmin_MDP_ippc2011", 10), "factored", None, None),
+         ("rddl-mcts-large-local", RDDL.format("SysAdmin_MDP_ippc2011", 10), "ordinary", None, None))]),
     "graph: discover inside the run, against the hand-written graph": ("hand-written", [
         ("DQN BitFlip-8", ("discover-dqn-bitflip-8-local", "n_bits=8", "discovered", None, None),
          ("dqn-bitflip-local", "n_bits=8", "factored", None, None)),
