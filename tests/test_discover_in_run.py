@@ -201,7 +201,7 @@ def test_the_benchmarks_discover_experiments_stop_where_their_hand_written_graph
     from rllib_factored.run.benchmark import DISCOVER_STEPS, experiments
 
     for name in DISCOVER_STEPS:
-        for experiment in experiments(name, "local"):
+        for experiment in experiments(name, "local") + experiments(name, "smoke"):
             for _, config in experiment.trials()[:1]:
                 if hasattr(config, "model_config"):
                     assert budget_overshoot(config, experiment.stop) is None, name

@@ -183,7 +183,8 @@ def experiments(suite: str, preset: str, storage_path: str | None = None, sizes:
         if name in HAND_WRITTEN:
             narrowing["dense"] = False
         if name in DISCOVER_STEPS:
-            settings = {"steps": 100, "fit_steps": 100} if preset == "smoke" else {"steps": DISCOVER_STEPS[name]}
+            smoke = SMOKE_CONFIG["PPO"]["train_batch_size"] if spec.run == "PPO" else 100  # PPO: one batch, as local
+            settings = {"steps": smoke, "fit_steps": 100} if preset == "smoke" else {"steps": DISCOVER_STEPS[name]}
             graph_keys = {"graph": "discover", "dense": False, "discover": settings}
             narrowing.update(graph_keys if spec.run == "FactoredMCTS" else {"model_config": graph_keys})
         if preset != "paper":
