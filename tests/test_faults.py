@@ -1,15 +1,19 @@
 """Faults a run meets inside one process: a nan or inf from the env or the loss, a checkpoint cut off half-way, a
 crafted weights file, a lock that cannot be removed. Signals and killed processes: ``e2e/test_signals.py``."""
 
+import contextlib
 import json
 import os
 import re
 import signal
+import subprocess
+import threading
 import time
 from pathlib import Path
 
 import pandas as pd
 import pytest
+from conftest import EXAMPLES
 from nan_env import NaNAt
 from ray import tune
 
@@ -153,3 +157,54 @@ def test_a_lock_that_cannot_be_removed_is_a_warning_not_a_traceback(tmp_path, mo
     monkeypatch.undo()
     assert "experiment 'x': could not remove the lock" in capsys.readouterr().err
     assert (tmp_path / "run" / LOCK).is_file()  # left, and a later run takes it over: its pid is this live one's
+
+
+@contextlib.contextmanager
+def made_read_only_later(folder: Path):
+    """A folder, and a call that makes it read-only while a run writes in it: a tmpfs of its own remounted
+    read-only where this process may mount (root, to whom mode bits do not apply), else its mode bits."""
+    folder.mkdir()
+    if os.geteuid() != 0:
+        def read_only():
+            for path in [folder, *folder.rglob("*")]:
+                path.chmod(path.stat().st_mode & ~0o222)
+        yield read_only
+        for path in [folder, *folder.rglob("*")]:
+            path.chmod(path.stat().st_mode | 0o200)
+        return
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=256m", "rllib-factored-test", str(folder)]).returncode:
+        pytest.skip("root without the right to mount: no way here to make a folder read-only under it")
+    try:
+        yield lambda: subprocess.run(["mount", "-o", "remount,ro", str(folder)], check=True)
+    finally:
+        subprocess.run(["umount", "-l", str(folder)], check=True)
+
+
+def test_storage_gone_read_only_mid_run_is_a_failed_trial_and_exit_1(tmp_path, cli):
+    """Tune reads a trial's error back from the storage; when the storage goes read-only, the trial that errored
+    on it looked unfailed (exit 0, "0 failed"). The driver's own record names it, and the lock's release is a
+    warning, not a traceback. The storage goes read-only once the trial's folder has its first result row."""
+    store = tmp_path / "store"
+    with made_read_only_later(store) as make_read_only:
+        def when_the_first_result_is_written():
+            deadline = time.monotonic() + 600
+            while time.monotonic() < deadline:
+                if any(p.stat().st_size for p in store.glob("bitflip-dqn/*/result.json")):
+                    make_read_only()
+                    return
+                time.sleep(0.2)
+
+        watcher = threading.Thread(target=when_the_first_result_is_written, daemon=True)
+        watcher.start()
+        run = cli("train", "-f", EXAMPLES / "bitflip_dqn.yaml", "--storage-path", store,
+                  "--stop", '{"timesteps_total": 3000}', "--checkpoint-freq", "3",
+                  "--config", json.dumps({"env_config": {"n_bits": 3}, "seed": 0, "model_config": {"dense": False},
+                                          "min_sample_timesteps_per_iteration": 100,
+                                          "num_steps_sampled_before_learning_starts": 100}))
+        watcher.join(timeout=5)
+    assert run.returncode == 1, (run.stdout[-2000:], run.stderr[-2000:])
+    assert "bitflip-dqn: 1 trial(s), 1 failed" in run.stdout, run.stdout[-2000:]
+    failed = re.search(r"  failed: (\w+): (.*)", run.stderr)
+    assert failed and failed.group(1) in run.stdout and re.search("Read-only file system|Permission denied",
+                                                                   failed.group(2))
+    assert "could not remove the lock" in run.stderr and "Traceback" not in run.stderr[failed.start():]

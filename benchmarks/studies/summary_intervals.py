@@ -113,10 +113,6 @@ def main_report(args) -> None:
     for row, (baseline, tasks) in ROWS.items():
         improvements = []
         for task, mine, theirs in tasks:
-            if not (RESULTS / f"{mine[0]}.csv.gz").is_file():
-                continue
-            if theirs is not None and not (RESULTS / f"{theirs[0]}.csv.gz").is_file():
-                theirs = None
             x = scores(mine)
             y = scores(theirs) if theirs is not None else None
             p = seed_stats.probability_of_improvement([x], [y]) if y is not None else None

@@ -32,13 +32,13 @@ from rllib_factored.graphs.graph import FactoredGraph
 from rllib_factored.models.nn import FactoredMLP
 
 
-def variants(graph) -> dict[str, FactoredGraph]:
-    """The four graphs over the env's inputs (see the module docstring)."""
+def variants(graph) -> tuple[dict[str, FactoredGraph], int]:
+    """The four graphs over the env's inputs (see the module docstring), and the observation's size."""
     n_obs = graph.n_obs
     outputs = {g: list(idx) for g, idx in graph.outputs.items() if g != "done"}
     parents = {g: list(p) for g, p in graph.parents.items() if g != "done"}
     done = graph.outputs["done"][0]
-    carts = [g for g in graph.observation]
+    carts = list(graph.observation)
     split_outputs = {**outputs, **{f"done_{c}": [done + k] for k, c in enumerate(carts)}}
     split_parents = {**parents, **{f"done_{c}": [c, a] for c, a in zip(carts, graph.action)}}
     inputs = {g: list(idx) for g, idx in graph.inputs.items()}

@@ -98,7 +98,7 @@ DISCOVER_STEPS = {"discover-dqn-bitflip-8": 1000, "discover-ppo-multi-cartpole-4
                   "discover-mcts-cartpole-4": 1000, "discover-dqn-multi-cartpole-8": 5000}
 # the hand-written graph's twin of a discover experiment, run in the discover suite at the same code, where the
 # figure's own run at that budget is not at it (MCTS: mcts-cartpole's local run predates the search in waves)
-HAND_WRITTEN = {"hand-mcts-cartpole-4": "discover-mcts-cartpole-4"}
+HAND_WRITTEN = ["hand-mcts-cartpole-4"]  # discover-mcts-cartpole-4's
 SUITES = {
     "mcts": ["mcts-cartpole", "mcts-cartpole-8", "mcts-taxi"],
     "dqn": ["dqn-bitflip", "dqn-multi-cartpole"],

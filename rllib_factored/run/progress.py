@@ -31,9 +31,9 @@ class ProgressLines(Callback):
         self._start = time.time()
         self._stop = {k: v for k, v in (stop or {}).items() if k in PROGRESS_KEYS and isinstance(v, (int, float))}
         self._n_trials, self._done, self._base, self._missing = max(n_trials, 1), {}, {}, {}
-        #: trial id -> the last line of its error file, for each trial that errored for good in this process: the
+        #: trial id -> its local error file (or None), for each trial that errored for good in this process: the
         #: driver's own record, which holds where the storage could not take the error (gone read-only, say)
-        self.failed: dict[str, str] = {}
+        self.failed: dict[str, str | None] = {}
 
     def setup(self, **info):  # the run's start, also when a resumed run brings this callback back
         self._start, self._done, self._base = time.time(), {}, {}
@@ -85,14 +85,5 @@ class ProgressLines(Callback):
         return f"run {done:.0%}, ~{left / 60:.0f} min left" if left >= 60 else f"run {done:.0%}, ~{left:.0f} s left"
 
     def on_trial_error(self, iteration, trials, trial, **info):
-        self.failed[trial.trial_id] = last_line(trial.error_file)
+        self.failed[trial.trial_id] = trial.error_file
         print(f"{trial.trial_id} failed", flush=True)
-
-
-def last_line(path: str | None) -> str:
-    """An error file's last line (the exception and its message), or a note that there is none to read."""
-    try:
-        lines = [line for line in open(path).read().splitlines() if line.strip()] if path else []
-    except OSError:
-        lines = []
-    return lines[-1].strip() if lines else "its error file could not be read"

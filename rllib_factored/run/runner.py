@@ -151,7 +151,10 @@ def train(experiment: Experiment, resume: bool = False, save: Path | None = None
                 checkpoint_config=checkpoint_config(experiment)))
     results = tuner.fit()
     for r in results:  # Tune continues a restored trial's progress.csv with other fields, and repeats iterations
-        upstream.rewrite_progress_csv(r.path)
+        try:
+            upstream.rewrite_progress_csv(r.path)
+        except OSError as e:  # the storage gone read-only: the run's own outcome is what to report
+            print(f"rllib: warning: {r.path}: could not rewrite progress.csv ({e.strerror or e})", file=sys.stderr)
     lost = errors_not_stored(results, progress)
     left_out = unfinished(results, interruption, experiment.scheduler is not None) - set(lost)
     errors = [r for r in results if r.error and (r.metrics or {}).get("trial_id", "") not in left_out]
@@ -216,7 +219,13 @@ def errors_not_stored(results, progress: ProgressLines | None) -> dict[str, str]
     trial looks unfailed. The driver's own record (``progress``) names them; a restored run, which has none,
     gets them counted by Tune's trial states."""
     stored = {(r.metrics or {}).get("trial_id") for r in results if r.error is not None}
-    lost = {trial: cause for trial, cause in (progress.failed if progress else {}).items() if trial not in stored}
+    lost = {}
+    for trial, error_file in (progress.failed if progress else {}).items():
+        if trial not in stored:
+            try:
+                lost[trial] = raised_line(Path(error_file).read_text(errors="replace"))
+            except (OSError, TypeError):  # no error file (None), or none to read
+                lost[trial] = "its error file could not be read"
     uncounted = results.num_errors - len(stored) - len(lost)
     if uncounted > 0:
         lost[f"{uncounted} more trial(s)"] = "errored (Tune's trial states say so; the lines 'ID failed' above name them)"

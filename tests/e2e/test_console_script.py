@@ -1,9 +1,7 @@
 """The ``rllib`` console script in a process of its own, where the process is the point: its exit status, a
 signal that interrupts it, and the Ray cluster it attaches to by address."""
 
-import contextlib
 import json
-import os
 import re
 import signal
 import subprocess
@@ -70,50 +68,6 @@ def test_resume_goes_on_with_an_interrupted_run(tmp_path, capsys):
     capsys.readouterr()  # a wrong --storage-path: refused before Ray starts (in this process)
     assert main([*args[:3], "--storage-path", str(tmp_path / "elsewhere"), "--resume"]) == 2
     assert "no run to resume: experiment 'bitflip-dqn' has none in" in capsys.readouterr().err
-
-
-@contextlib.contextmanager
-def made_read_only_later(folder: Path):
-    """A folder, and a call that makes it read-only while a process writes in it: a tmpfs of its own remounted
-    read-only where this process may mount (root, to whom mode bits do not apply), else its mode bits."""
-    folder.mkdir()
-    if os.geteuid() != 0:
-        yield lambda: subprocess.run(["chmod", "-R", "a-w", str(folder)], check=True)
-        subprocess.run(["chmod", "-R", "u+w", str(folder)], check=True)
-        return
-    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=256m", "rllib-factored-test", str(folder)]).returncode:
-        pytest.skip("root without the right to mount: no way here to make a folder read-only under it")
-    try:
-        yield lambda: subprocess.run(["mount", "-o", "remount,ro", str(folder)], check=True)
-    finally:
-        subprocess.run(["umount", "-l", str(folder)], check=True)
-
-
-def test_storage_gone_read_only_mid_run_is_a_failed_trial_and_exit_1(tmp_path):
-    """Tune reads a trial's error back from the storage; when the storage goes read-only, the trial that errored
-    on it looked unfailed (exit 0, "0 failed"). The driver's own record names it, and the lock's release is a
-    warning, not a traceback."""
-    with made_read_only_later(tmp_path / "store") as make_read_only:
-        run = subprocess.Popen(
-            ["rllib", "train", "-f", str(EXAMPLES / "bitflip_dqn.yaml"), "--storage-path", str(tmp_path / "store"),
-             "--stop", '{"timesteps_total": 3000}', "--checkpoint-freq", "3",
-             "--config", json.dumps({"env_config": {"n_bits": 3}, "seed": 0, "model_config": {"dense": False},
-                                     "min_sample_timesteps_per_iteration": 100,
-                                     "num_steps_sampled_before_learning_starts": 100})],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        out = []
-        for line in run.stdout:
-            out.append(line)
-            if " iter    1 " in line:
-                make_read_only()
-                break
-        rest, err = run.communicate(timeout=300)
-    out = "".join(out) + rest
-    assert run.returncode == 1, (out[-2000:], err[-2000:])
-    assert "bitflip-dqn: 1 trial(s), 1 failed" in out, out[-2000:]
-    failed = re.search(r"  failed: (\w+): (.*)", err)
-    assert failed and failed.group(1) in out and re.search("Read-only file system|Permission denied", failed.group(2))
-    assert "could not remove the lock" in err and "Traceback" not in err[failed.start():], err[failed.start():]
 
 
 def test_errors_are_one_line_and_exit_2(tmp_path):
