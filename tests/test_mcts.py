@@ -105,6 +105,28 @@ def test_a_node_visited_again_is_expanded_once_and_returns_are_backed_up_exactly
     assert len(calls) < 60 * 2  # far fewer calls than rollouts times levels: a revisited node is not asked again
 
 
+def test_a_wave_wider_than_the_rollouts_after_it_asks_each_node_only_for_the_children_its_paths_take():
+    """GameOfLife-10's case: 50 rollouts over 31 actions leave 19 after the first wave, too few to visit each child
+    of a first-level node, so no node below the root is expanded, nor its unvisited children valued past the leaf."""
+    joint = JointActionCodec([2, 2, 2]).table().astype(np.float32)  # 8 actions
+    for rollouts, whole in ((10, False), (15, True)):  # 1 + 2 < 8 children; 1 + 7 = 8
+        calls = []
+        _, root = search(np.full(2, -100, np.float32), counting_model(calls, joint), len(joint),  # no termination
+                         rollouts=rollouts, depth=2, gamma=0.9, ucb_constant=1.0, rng=np.random.default_rng(0), leaf_steps=3)
+        assert root.visits == rollouts
+        below = list(root.children.values())
+        assert all((child.next_obs is not None) == whole for child in below)
+        if whole:
+            assert calls.count(("expand", 1)) == 1 + len(joint)
+        else:
+            # the root, then the wave's 8 second-level children and 3 leaf steps of 8 rows; then each later rollout
+            # one child and its 3 leaf steps, a row each
+            assert calls == [("expand", 1), ("step", 8)] + [("step", 8)] * 3 + [("step", 1)] * 4 * (rollouts - 8)
+            assert sum(len(child.known) for child in below) == rollouts
+            for child in below:  # each child asked for counted once per visit, and valued once past the leaf
+                assert set(child.leaf) == set(child.known) and child.visits == child.n.sum()
+
+
 def test_factored_model_beats_the_dense_one_on_held_out_multicartpole_4():
     graph, x, y = random_transitions("rllib_factored/MultiCartPole-v0", 1500, seed=0, num_cartpoles=4)
     train, test = slice(0, 500), slice(500, None)

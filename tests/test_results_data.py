@@ -105,12 +105,57 @@ def section(heading: str) -> str:
     return text[start:end if end > 0 else None]
 
 
+#: the variants a results file names, as a table's column or row names them
+VARIANTS = ("factored", "ordinary", "branching", "discovered", "true model")
+
+
+def table_rows(text: str) -> list[tuple[list[str], list[str]]]:
+    """(header cells, row cells) of every markdown table row in ``text``."""
+    rows, header = [], None
+    for line in text.splitlines():
+        if not line.startswith("|"):
+            header = None
+            continue
+        cells = [cell.strip() for cell in line.strip().strip("|").split("|")]
+        if header is None:
+            header = cells
+        elif not set("".join(cells)) <= set("-: "):
+            rows.append((header, cells))
+    return rows
+
+
+def named_variant(cell: str) -> str | None:
+    return next((v for v in VARIANTS if re.match(rf"{v}\b", cell)), None)
+
+
+def stands_for(header: list[str], cells: list[str], column: int, variant: str, env_config: str) -> bool:
+    """Whether a table cell may be this variant's and env's: its column or its row names no other variant, and its
+    row's first cell, where that is an env (a size, or an env_config), is this one."""
+    named = named_variant(header[column]) if column < len(header) else None
+    if named is None:
+        named = next((v for v in map(named_variant, cells[:column]) if v), None)
+    if named is not None and named != variant:
+        return False
+    first = cells[0]
+    if re.fullmatch(r"\d+", first):
+        return first in re.findall(r"=(\d+)", env_config)
+    return env_config == first if first.startswith("domain=") else True
+
+
 def assert_quoted(finals, text: str, decimals: int, what: str) -> None:
+    """Each final is in the section; where a table shows it, in a cell that stands for its variant and env (its
+    column, its row), not only in another's."""
+    rows = table_rows(text)
     for row in finals.itertuples():
         quoted = f"{row.mean:.{decimals}f}" + (f" ± {row.std:.{decimals}f}" if row.count > 1 else "")
-        assert re.search(rf"(?<![\d.]){re.escape(quoted)}(?!\d)", text), (
+        pattern = rf"(?<![\d.]){re.escape(quoted)}(?!\d)"
+        assert re.search(pattern, text), (
             f"{what}: {row.variant} {row.env_config} ends at {quoted} over {row.count} seeds; the section does "
             f"not say so")
+        cells = [(header, cells, k) for header, cells in rows for k, cell in enumerate(cells) if re.search(pattern, cell)]
+        assert not cells or any(stands_for(header, c, k, row.variant, row.env_config) for header, c, k in cells), (
+            f"{what}: {row.variant} {row.env_config}'s {quoted} stands in the section's tables only where another "
+            f"variant's or env's would: {[' | '.join(c) for _, c, _ in cells]}")
 
 
 def curves_files() -> list[str]:
@@ -129,6 +174,26 @@ def test_the_final_returns_results_md_quotes_are_the_committed_curves(name):
     finals = final_returns(load_results([RESULTS / f"{name}.csv.gz"]))
     assert len(finals) > 0
     assert_quoted(finals, section(heading), decimals, f"{name} ({heading!r})")
+
+
+def test_the_quoted_check_fails_on_a_swapped_variant_and_a_swapped_env():
+    """A value moved to another variant's column, or to another env's row, fails where it passed anywhere in the
+    section before."""
+    def swapped(text: str, a: str, b: str) -> str:  # a and b exchanged
+        assert a in text and b in text
+        return text.replace(a, "\0").replace(b, a).replace("\0", b)
+
+    finals = final_returns(load_results([RESULTS / "ppo-halfcheetah-local.csv.gz"]))
+    text = section("## PPO on HalfCheetah")
+    assert_quoted(finals, text, 1, "as committed")
+    with pytest.raises(AssertionError, match="stands in the section's tables only where another"):
+        assert_quoted(finals, swapped(text, "-871.5 ± 63.6", "-924.9 ± 82.8"), 1, "swapped variants")
+    finals = final_returns(load_results([RESULTS / "dqn-bitflip-local.csv.gz"]))
+    text = section("## DQN on BitFlip ")
+    assert_quoted(finals, text, 2, "as committed")
+    with pytest.raises(AssertionError, match="stands in the section's tables only where another"):
+        assert_quoted(finals, swapped(text, "2.01 ± 0.05 | 0.16 ± 0.12", "3.79 ± 0.15 | 0.22 ± 0.51"), 2,
+                      "swapped envs")
 
 
 @pytest.mark.parametrize("name", sorted(QUOTED_AT))

@@ -5,13 +5,17 @@ first iterations, with the learned factored model and the ordinary one, at the r
 
 The settings are tuned_examples/rddl_mcts.yaml's ``rddl-mcts`` (its first grid point's, the env replaced), so the
 first iteration is the random warmup and one search iteration short; the second is 200 searched real steps and
-100 model updates, what every later iteration costs. A 5,000-step trial is about 25 of them.
+100 model updates, what every later iteration costs. A 5,000-step trial is about 25 of them. It runs on one torch
+thread, as a 1-CPU Tune trial does (Ray sets its ``OMP_NUM_THREADS``); on two threads beside other work a one-row
+call of the factored model took 15 ms here instead of 0.4.
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+
+import torch
 
 import rllib_factored  # noqa: F401  (registers the envs)
 from rllib_factored.algorithms.factored_mcts import FactoredMCTS
@@ -24,6 +28,7 @@ def main() -> None:
     parser.add_argument("--instance", required=True)
     parser.add_argument("--iterations", type=int, default=2)
     args = parser.parse_args()
+    torch.set_num_threads(1)
     (experiment,) = experiments("rddl-mcts", "local")
     config = {k: v for k, v in experiment.config.items() if k not in ("env_config", "dense", "seed")}
     for dense in (False, True):

@@ -13,11 +13,13 @@ The search asks its :class:`SearchModel` for as little as it uses, in as few cal
   first action is a random untried one too: their paths do not depend on each other's returns, so they run
   together, one batched model call per level for the whole wave. Drawn at once, they are the same draws
   sequential UCT makes. Once every root action is tried, rollouts run one at a time, as UCB needs.
-- **A child on demand.** Where the wave is the whole search (no more rollouts than the root has actions, as in
-  Table 1's 200 rollouts over 8 cartpoles' 256), no node below the root is visited twice: each is asked for the
-  one child its path takes, in the wave's batch. Otherwise a node is expanded when first needed: every child in
-  one call (a learned model predicts them block by block, :meth:`TransitionModel.children`), kept for every later
-  visit. The root is expanded at once.
+- **A child on demand.** A node first reached in a wave is expanded, every child in one call (a learned model
+  predicts them block by block, :meth:`TransitionModel.children`) and kept for every later visit, only where the
+  rollouts after the wave could come back to it once per child. Otherwise it is asked for the one child its path
+  takes, in the wave's batch, and for each later child as a later path takes it: so where the wave is the whole
+  search (Table 1's 200 rollouts over 8 cartpoles' 256 actions), or most of it (50 rollouts over GameOfLife-10's
+  31), no node below the root predicts, or values past the leaf, children no rollout visits. A node first
+  reached in a rollout of its own is expanded. The root is expanded at once.
 """
 
 from __future__ import annotations
@@ -77,8 +79,9 @@ def search(obs: np.ndarray, model: SearchModel, n_actions: int, rollouts: int, d
         wave = min(left, max(1, n_actions - root.visits))
         if wave == 1:
             paths = [_rollout(root, model, depth, ucb_constant, rng)]
-        else:  # one child of each fresh node, where no later rollout will come back to it: the wave is the rest
-            paths = _descend(root, _untried(root, wave, rng), model, depth, ucb_constant, rng, one_child=wave == left)
+        else:  # a fresh node whole only where the rollouts after the wave could try each of its children
+            paths = _descend(root, _untried(root, wave, rng), model, depth, ucb_constant, rng,
+                             whole=left - wave + 1 >= n_actions)
         leaves = _leaf_values(paths, model, n_actions, depth, leaf_steps, gamma, rng)
         for path, ret in zip(paths, leaves):
             for parent, action in reversed(path):
@@ -123,28 +126,29 @@ def _leaf_values(paths: list[list], model: SearchModel, n_actions: int, depth: i
 
 
 def _rollout(root: Node, model: SearchModel, depth: int, c: float, rng) -> list:
-    """One rollout's path of (node, action), as sequential UCT makes it: each node expanded when first needed (a
-    wave of one path does the same, with a list per level that a hot loop of one path need not build)."""
+    """One rollout's path of (node, action), as sequential UCT makes it: each node expanded when first needed, or
+    asked for its one child where a wave asked it so before."""
     node, path = root, []
     for level in range(depth):
-        if node.next_obs is None:
-            node.next_obs, node.rewards, node.dones = model.expand(node.obs)
         action = _ucb(node, c, rng)
+        if node.next_obs is None and action not in node.known:
+            _ask(model, [(node, action)], whole=not node.known)
         path.append((node, action))
-        if node.dones[action] or level == depth - 1:
+        next_obs, _, done = node.outcome(action)
+        if done or level == depth - 1:
             break
-        node = node.children.get(action) or node.children.setdefault(action, Node(node.next_obs[action], len(node.n)))
+        node = node.children.get(action) or node.children.setdefault(action, Node(next_obs, len(node.n)))
     return path
 
 
 def _descend(root: Node, first: list[int], model: SearchModel, depth: int, c: float, rng,
-             one_child: bool) -> list[list]:
+             whole: bool) -> list[list]:
     """A wave: one path of (node, action) per first action, level by level, each level's missing children asked
-    for in one call: one child of each node first visited (``one_child``), or all of it."""
+    for in one call: all of each node first visited (``whole``), or the one child its path takes."""
     paths = [[(root, action)] for action in first]
     live = paths
     for level in range(depth):
-        _ask(model, [path[-1] for path in live], one_child)
+        _ask(model, [path[-1] for path in live], whole)
         if level == depth - 1:
             break
         going = []
@@ -159,16 +163,16 @@ def _descend(root: Node, first: list[int], model: SearchModel, depth: int, c: fl
     return paths
 
 
-def _ask(model: SearchModel, pairs: list[tuple[Node, int]], one_child: bool) -> None:
-    """Make each (node, action)'s outcome known: each node expanded, or (``one_child``: a wave no later rollout
-    comes back to, so every node but the root is fresh) its one child asked, all of them in one step."""
+def _ask(model: SearchModel, pairs: list[tuple[Node, int]], whole: bool) -> None:
+    """Make each (node, action)'s outcome known: a node not asked before expanded (``whole``), or its one child
+    asked, all of those in one step. A node once asked child by child goes on so, its known children kept."""
     ask = []
     for node, action in pairs:
         if node.next_obs is None and action not in node.known:
-            if one_child:
-                ask.append((node, action))
-            else:
+            if whole and not node.known:
                 node.next_obs, node.rewards, node.dones = model.expand(node.obs)
+            else:
+                ask.append((node, action))
     if ask:
         next_obs, rewards, dones = model.step(np.stack([node.obs for node, _ in ask]),
                                               np.array([action for _, action in ask]))
