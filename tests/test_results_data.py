@@ -221,9 +221,10 @@ def test_compare_refuses_a_budget_past_the_trials_end(capsys):
     assert "--steps 2000000" in err and "before 2,000,000" in err, err
 
 
-def report_rows_missing_from_results_md(script: str, header: str, n_rows: int) -> list[str]:
-    """The table rows ``benchmarks/studies/SCRIPT report`` prints (at least ``n_rows``) that RESULTS.md lacks."""
-    out = subprocess.run([sys.executable, str(REPO / "benchmarks" / "studies" / script), "report"],
+def report_rows_missing_from_results_md(script: str, header: str, n_rows: int, *args: str) -> list[str]:
+    """The table rows ``benchmarks/studies/SCRIPT report [ARGS]`` prints (at least ``n_rows``) that RESULTS.md
+    lacks."""
+    out = subprocess.run([sys.executable, str(REPO / "benchmarks" / "studies" / script), "report", *args],
                          capture_output=True, text=True, timeout=120, cwd=REPO)
     rows = [line for line in out.stdout.splitlines() if line.startswith("| ") and not line.startswith(header)]
     assert out.returncode == 0 and len(rows) >= n_rows, out.stderr[-2000:]
@@ -295,6 +296,17 @@ def test_the_summary_seed_statistics_are_the_committed_rows():
     """Each beyond-the-paper row's IQM, interval and probability of improvement, task by task, as
     benchmarks/studies/summary_intervals.py computes them from the curves files."""
     assert not report_rows_missing_from_results_md("summary_intervals.py", "| Summary row", 30)
+
+
+def test_the_rddl_score_tables_are_the_committed_rows():
+    """Each of the planning-domain sections' score tables, as its own command in RESULTS.md prints it (rddl_scores.py
+    report with its --results): every variant's return and its score against every method run on the instance."""
+    text = (REPO / "benchmarks" / "RESULTS.md").read_text().replace("\\\n", " ")
+    commands = re.findall(r"^python benchmarks/studies/rddl_scores.py report(.*)$", text, re.M)
+    assert len(commands) == 5
+    for args in commands:
+        rows = args.split()
+        assert not report_rows_missing_from_results_md("rddl_scores.py", "| instance", 4, *rows), args
 
 
 def test_the_graph_recovery_table_results_md_shows_is_the_committed_rows():

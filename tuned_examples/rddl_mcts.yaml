@@ -93,8 +93,6 @@ rddl-mcts-20k:
     seed: {grid_search: [0, 1, 2]}
 
 # A larger instance: SysAdmin-10 (50 computers, 51 valid joint actions), the same search and learning as rddl-mcts.
-# GameOfLife-10 is left out: one 200-step iteration of the factored model took 109.6 s there (the ordinary 5.6 s;
-# benchmarks/timings/rddl_mcts_iteration.py), so a 5,000-step trial is about 45 minutes.
 rddl-mcts-large:
   run: FactoredMCTS
   env: rllib_factored/RDDL-v0
@@ -125,6 +123,49 @@ rddl-mcts-true-large:
     timesteps_total: 200
   config:
     env_config: {domain: SysAdmin_MDP_ippc2011, instance: "10"}
+    model: simulator
+    rollouts: 50
+    search_depth: 2
+    leaf_steps: 5
+    gamma: 0.9
+    ucb_constant: 6.4
+    env_steps_per_iteration: 40
+    metrics_num_episodes_for_smoothing: 10
+    seed: {grid_search: [0, 1]}
+
+# GameOfLife-10 (30 cells, at most one set alive a step: 31 valid joint actions), the same search and learning as
+# rddl-mcts. 50 rollouts leave 19 after the first wave, too few to visit each child of a first-level node, so its
+# leaves are valued as rollouts reach them, not all 31 at once (rllib_factored/algorithms/uct.py).
+rddl-mcts-gol10:
+  run: FactoredMCTS
+  env: rllib_factored/RDDL-v0
+  stop:
+    timesteps_total: 5000
+  checkpoint_freq: 5
+  config:
+    env_config: {domain: GameOfLife_MDP_ippc2011, instance: "10"}
+    rollouts: 50
+    search_depth: 2
+    leaf_steps: 5
+    gamma: 0.9
+    ucb_constant: 6.4
+    batch_size: 64
+    lr: 0.0005
+    warmup_steps: 100
+    fcnet_hiddens: [100, 100]
+    env_steps_per_iteration: 200
+    updates_per_iteration: 100
+    metrics_num_episodes_for_smoothing: 10
+    dense: {grid_search: [false, true]}   # factored, ordinary
+    seed: {grid_search: [0, 1, 2]}
+
+rddl-mcts-true-gol10:
+  run: FactoredMCTS
+  env: rllib_factored/RDDL-v0
+  stop:
+    timesteps_total: 200
+  config:
+    env_config: {domain: GameOfLife_MDP_ippc2011, instance: "10"}
     model: simulator
     rollouts: 50
     search_depth: 2

@@ -43,7 +43,7 @@ def instances() -> list[dict]:
     """The rddl-planning suite's instances (tuned_examples/rddl_mcts.yaml, through rllib_factored.run.benchmark)."""
     from rllib_factored.run.benchmark import env_configs
 
-    return env_configs("rddl-mcts", "rddl-mcts-large")
+    return env_configs("rddl-mcts", "rddl-mcts-large", "rddl-mcts-gol10")
 
 
 def replan(domain: str, instance: str, seed: int, episodes: int, seconds: float, lookahead: int) -> float:

@@ -38,7 +38,7 @@ MCTS = [RESULTS / "rddl-mcts-local.csv.gz", RESULTS / "rddl-mcts-true-local.csv.
 #: the suite's other runs, each a report of its own (``--mcts``): the learned models at 20,000 steps on SysAdmin-1 and
 #: GameOfLife-1 (beside the same true-model runs), and SysAdmin-10 (``--budgets 1000 5000``)
 LONGER = [RESULTS / "rddl-mcts-20k-local.csv.gz", RESULTS / "rddl-mcts-true-local.csv.gz"]
-LARGE = [RESULTS / "rddl-mcts-large-local.csv.gz", RESULTS / "rddl-mcts-true-large-local.csv.gz"]
+LARGE = [RESULTS / f"rddl-mcts{part}-local.csv.gz" for part in ("-large", "-true-large", "-gol10", "-true-gol10")]
 DQN = [RESULTS / f"rddl-dqn{part}-local.csv.gz" for part in ("", "-game-of-life", "-wildfire", "-large")]
 BASELINES, JAXPLAN = RESULTS / "rddl-baselines.csv", RESULTS / "rddl-jaxplan.csv"
 #: The competitions' lower anchor, max(random, noop) over the horizon of 40, as PROST's benchmark files publish it
@@ -88,6 +88,22 @@ def _at(df, steps: int):
     returns = final_returns(cut)
     loss = final_returns(cut, value="model_loss") if cut["model_loss"].notna().any() else None
     return returns, loss
+
+
+def planning_finals() -> pd.DataFrame:
+    """Every planning method's return per instance, for another table's IPPC score (env_config, method, mean,
+    outside): each learned model's and the true model's final return in every file of this module's lists, and
+    JaxPlan's, the one outside reference."""
+    from rllib_factored.results.analysis import final_returns, load_results
+
+    files = sorted({p for p in MCTS + LONGER + LARGE if p.is_file()})
+    finals = final_returns(load_results(files)) if files else pd.DataFrame(columns=["env_config", "variant", "mean"])
+    rows = [(r.env_config, f"MCTS, {r.variant}" + ("" if r.variant == "true model" else " model"), r.mean, False)
+            for r in finals.itertuples()]
+    if JAXPLAN.is_file():
+        rows += [(env_config, "JaxPlan", g.mean_return.mean(), True)
+                 for env_config, g in pd.read_csv(JAXPLAN).groupby("env_config")]
+    return pd.DataFrame(rows, columns=["env_config", "method", "mean", "outside"])
 
 
 def _rollouts() -> int:

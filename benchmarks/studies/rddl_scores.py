@@ -10,8 +10,11 @@ max-nondef-actions as any invalid action is) and the noop policy (every componen
 of the rddl and rddl-planning suites (tuned_examples/rddl_dqn.yaml, rddl_ppo.yaml and rddl_mcts.yaml), ``--episodes`` episodes per seed, and adds one row
 per (instance, policy, seed) for each instance the file does not have yet. ``report`` prints, per instance and variant, the final training return (mean ± std over seeds) and
 the IPPC score max(0, (R - max(R_random, R_noop)) / (R_best - max(R_random, R_noop))), where R_best is the best
-variant's mean in the run: 1 for the best, 0 for the better of the two trivial policies or worse (as the
-competitions clip it); 0 for every variant where none beats that policy.
+return of every method run on the instance: the run's variants, and the planning suite's learned and true-model
+searches and JaxPlan where they ran (benchmarks/studies/rddl_planning.py); 0 for the better of the two trivial
+policies or worse (as the competitions clip it), 0 for every variant where no method beats that policy. Where
+JaxPlan, the one outside reference, did not run, the score says "no outside reference": its 1 is this project's own
+best.
 """
 
 from __future__ import annotations
@@ -83,10 +86,12 @@ def main_baselines(args) -> None:
 def main_report(args) -> None:
     import pandas as pd
 
+    from rddl_planning import planning_finals
     from rllib_factored.results.analysis import final_returns, load_results
 
     finals = final_returns(load_results(args.results))
     baselines = pd.read_csv(args.baselines).groupby(["env_config", "policy"]).mean_return.mean().unstack()
+    others = planning_finals()
     print("| instance | variant | final return (mean ± std, seeds) | IPPC score |")
     print("|---|---|---|---|")
     missing = sorted(set(finals.env_config) - set(baselines.index))
@@ -95,14 +100,19 @@ def main_report(args) -> None:
                          f"rddl_scores.py baselines first")
     for env_config, rows in finals.groupby("env_config", sort=False):
         floor = float(baselines.loc[env_config].max())
-        best = float(rows["mean"].max())
+        here = others[others.env_config == env_config]
+        candidates = [(float(r["mean"]), r.variant) for _, r in rows.iterrows()] + \
+                     [(float(r["mean"]), r.method) for _, r in here.iterrows()]
+        best, best_method = max(candidates)
+        note = "" if here.outside.any() else " (no outside reference)"
         for _, r in rows.sort_values("variant").iterrows():
             score = max(0.0, (r["mean"] - floor) / (best - floor)) if best > floor else 0.0
             spread = f" ± {r['std']:.1f}" if r["count"] > 1 else ""  # one seed has none
             print(f"| {env_config} | {r.variant} | {r['mean']:.1f}{spread} ({int(r['count'])}) | {score:.2f}"
-                  f"{'' if best > floor else ' (no variant beats the better trivial policy)'} |")
+                  f"{note if best > floor else ' (no method beats the better trivial policy)'} |")
         print(f"| {env_config} | random / noop | {baselines.loc[env_config, 'random']:.1f} / "
               f"{baselines.loc[env_config, 'noop']:.1f} | 0 (the better) |")
+        print(f"| {env_config} | the best of every method run here | {best:.1f} ({best_method}) | 1 |")
 
 
 def main() -> None:

@@ -8,6 +8,9 @@ first iteration is the random warmup and one search iteration short; the second 
 100 model updates, what every later iteration costs. A 5,000-step trial is about 25 of them. It runs on one torch
 thread, as a 1-CPU Tune trial does (Ray sets its ``OMP_NUM_THREADS``); on two threads beside other work a one-row
 call of the factored model took 15 ms here instead of 0.4.
+
+Measured on GameOfLife-10 (docs/guide.md, "Planning with a learned model on RDDL domains"): 221.0 s (factored) and
+4.6 s (ordinary) a 200-step iteration with every leaf of a node valued together, 26.1 s and 22.3 s child by child.
 """
 
 from __future__ import annotations

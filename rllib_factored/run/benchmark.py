@@ -81,6 +81,8 @@ EXPERIMENTS = {
     "rddl-mcts-20k": ("rddl_mcts.yaml", "rddl-mcts-20k", None, None),
     "rddl-mcts-large": ("rddl_mcts.yaml", "rddl-mcts-large", None, None),
     "rddl-mcts-true-large": ("rddl_mcts.yaml", "rddl-mcts-true-large", None, None),
+    "rddl-mcts-gol10": ("rddl_mcts.yaml", "rddl-mcts-gol10", None, None),
+    "rddl-mcts-true-gol10": ("rddl_mcts.yaml", "rddl-mcts-true-gol10", None, None),
     # beyond the paper: `graph: discover`, the figure's experiment at one size with the graph found in the trial
     "discover-dqn-bitflip-8": ("bitflip_dqn.yaml", "bitflip-dqn", [8], "n_bits"),
     "discover-ppo-multi-cartpole-4": ("multi_cartpole_ppo_table9.yaml", "multi-cartpole-ppo", [4], "num_cartpoles"),
@@ -111,7 +113,8 @@ SUITES = {
     "dqn-branching": ["dqn-bitflip-branching", "dqn-multi-cartpole-branching", "dqn-bitflip-large-branching",
                       "dqn-multi-cartpole-16-branching"],
     "discover": [*DISCOVER_STEPS, *HAND_WRITTEN],
-    "rddl-planning": ["rddl-mcts", "rddl-mcts-true", "rddl-mcts-20k", "rddl-mcts-large", "rddl-mcts-true-large"],
+    "rddl-planning": ["rddl-mcts", "rddl-mcts-true", "rddl-mcts-20k", "rddl-mcts-large", "rddl-mcts-true-large",
+                      "rddl-mcts-gol10", "rddl-mcts-true-gol10"],
     "dqn-ablation": ["dqn-bitflip-ablation", "dqn-bitflip-ablation-shared", "dqn-multi-cartpole-ablation",
                      "dqn-multi-cartpole-ablation-shared"],
 }
@@ -136,6 +139,7 @@ PRESETS["long"] = ({**PRESETS["local"][0], "PPO": 1_000_000, "FactoredMCTS": 50_
 # hours more; the ablation's 60 trials of 20,000
 # steps, 3 seeds each
 FEWER_SEEDS = {"rddl-mcts": 3, "rddl-mcts-true": 2, "rddl-mcts-20k": 3, "rddl-mcts-large": 3, "rddl-mcts-true-large": 2,
+               "rddl-mcts-gol10": 3, "rddl-mcts-true-gol10": 2,
                **dict.fromkeys(SUITES["dqn-ablation"], 3)}
 # preset -> checkpoint every this many iterations (the latest two kept), so that --resume goes on with a cut-off
 # trial from its last checkpoint instead of from its first iteration: a long PPO trial is up to an hour here
