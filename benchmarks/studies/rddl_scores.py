@@ -85,8 +85,8 @@ def main_baselines(args) -> None:
 
 def main_report(args) -> None:
     import pandas as pd
-
     from rddl_planning import planning_finals
+
     from rllib_factored.results.analysis import final_returns, load_results
 
     finals = final_returns(load_results(args.results))
