@@ -350,6 +350,81 @@ def test_the_peaks_and_trends_results_md_states_come_from_the_curves():
     assert f"the mean peaks at {value:.1f} at {steps:,.0f}" in text
 
 
+@pytest.mark.parametrize("name, heading, budgets", [
+    ("mcts-cartpole-long", "### At ten times the budget: 50,000 steps", [5000, 10000, 25000, 50000]),
+    ("mcts-cartpole-8-long", "### At ten times the budget: 8,000 steps", [2000, 4000, 6000, 8000])])
+def test_the_mcts_long_runs_per_seed_figures_and_counts_are_the_curves(name, heading, budgets):
+    """The long MCTS runs' per-seed finals and losses, each seed's loss ratio at each budget, the mean returns at
+    them and the count of seed-reports where the factored loss is lower, as the section states them."""
+    df, text = load_results([RESULTS / f"{name}.csv.gz"]), section(heading).replace("\n", " ")
+    last = df.sort_values("env_steps").groupby("trial").tail(1).sort_values("seed")
+
+    def listed(values, fmt=lambda x: f"{x:.1f}"):
+        return ", ".join(map(fmt, values))
+
+    by = {v: last[last.variant == v] for v in ("factored", "ordinary")}
+    assert (f"Per-seed final returns: factored {listed(by['factored'].episode_return)}; ordinary "
+            f"{listed(by['ordinary'].episode_return)}") in text
+    loss = lambda x: f"{x:.3f}" if x < 1 else f"{x:.1f}"
+    assert (f"| final held-out model loss (warmup units), per seed 0–4 | {listed(by['factored'].model_loss, loss)} | "
+            f"{listed(by['ordinary'].model_loss, loss)} |") in text
+    at = {b: stopped_at(df, b).sort_values("env_steps").groupby("trial").tail(1).set_index(["variant", "seed"])
+          for b in budgets}
+    ratios = "; ".join(f"{s}: " + ", ".join(f"{at[b].model_loss['factored', s] / at[b].model_loss['ordinary', s]:.2f}"
+                                             for b in budgets) for s in range(5))
+    assert f"at {' / '.join(f'{b:,}' for b in budgets)} steps | {ratios} |" in text
+    if name == "mcts-cartpole-long":
+        means = {v: " / ".join(f"{at[b].episode_return[v].mean():.1f}" for b in budgets) for v in by}
+        assert f"| {means['factored']} | {means['ordinary']} |" in text
+    pairs = df.pivot_table(index=["seed", "env_steps"], columns="variant", values="model_loss").dropna()
+    assert re.search(rf"lower in {int((pairs.factored < pairs.ordinary).sum()):,} of (the )?{len(pairs):,} seed-reports",
+                     text)
+
+
+#: the Summary's paper-panel rows: (the row's start, its curves file, the env_config where the file has several, the
+#: decimals, whether the row quotes mean ± std or means only, the steps and decimals of an "(at N: ...)" figure)
+SUMMARY_ROWS = [
+    ("| MCTS Multi-CartPole-4 (Fig. 3a) | 5,000", "mcts-cartpole-local", None, 1, False, None),
+    ("| MCTS Multi-CartPole-4 (Fig. 3a) | 50,000", "mcts-cartpole-long", None, 1, False, None),
+    ("| MCTS Multi-CartPole-8 (Fig. 3b) | 800", "mcts-cartpole-8-local", None, 1, False, None),
+    ("| MCTS Multi-CartPole-8 (Fig. 3b) | 8,000", "mcts-cartpole-8-long", None, 1, False, None),
+    ("| MCTS Taxi (Fig. 3c)", "mcts-taxi-local", None, 1, False, None),
+    *[(f"| DQN BitFlip-{n} (", "dqn-bitflip-local", f"n_bits={n}", 2, True, None) for n in (2, 4, 8)],
+    *[(f"| DQN Multi-CartPole-{n} (", "dqn-multi-cartpole-local", MC.format(n), 1, True, None) for n in (2, 4, 8)],
+    ("| PPO BitFlip-2 (", "ppo-bitflip-2-local", None, 2, True, None),
+    ("| PPO BitFlip-4 (", "ppo-bitflip-4-local", None, 2, True, None),
+    ("| PPO BitFlip-8 (", "ppo-bitflip-8-long", None, 2, True, (200_000, 2)),
+    ("| PPO Multi-CartPole-2 (", "ppo-multi-cartpole-2-local", None, 1, True, None),
+    ("| PPO Multi-CartPole-4 (", "ppo-multi-cartpole-4-long", None, 1, True, (200_000, 1)),
+    ("| PPO Multi-CartPole-8 (", "ppo-multi-cartpole-8-long", None, 1, True, (200_000, 2)),
+    ("| PPO Multi-CartPole-8 without a critic", "ppo-multi-cartpole-8-no-critic-local", None, 2, True, None),
+    ("| PPO Multi-CartPole-2 without a critic", "ppo-multi-cartpole-no-critic-2-local", None, 1, True, None),
+    ("| PPO Multi-CartPole-4 without a critic", "ppo-multi-cartpole-no-critic-4-local", None, 1, True, None),
+    *[(f"| PPO BitFlip-{n} without a critic", f"ppo-bitflip-no-critic-{n}-local", None, 2, True, None)
+      for n in (2, 4, 8)],
+    ("| PPO HalfCheetah", "ppo-halfcheetah-local", None, 1, True, None),
+    ("| PPO Ant", "ppo-ant-local", None, 1, True, None),
+    ("| PPO Humanoid", "ppo-humanoid-local", None, 1, True, None),
+]
+
+
+def test_the_summary_rows_of_the_papers_panels_are_the_curves():
+    """Each paper-panel row of the Summary quotes its own curves' factored and ordinary finals, in that order (a row
+    whose figures were moved, or copied from another row, fails)."""
+    text = section("## Summary")
+    for start, name, env_config, decimals, spread, also_at in SUMMARY_ROWS:
+        (row,) = [line for line in text.splitlines() if line.startswith(start)]
+        df = load_results([RESULTS / f"{name}.csv.gz"])
+        for steps, digits in [(None, decimals)] + ([also_at] if also_at else []):
+            finals = final_returns(df if steps is None else stopped_at(df, steps))
+            if env_config is not None:
+                finals = finals[finals.env_config == env_config]
+            cell = {r.variant: f"{r.mean:.{digits}f}" + (f" ± {r.std:.{digits}f}" if spread else "")
+                    for r in finals.itertuples()}
+            quoted = f"{cell['factored']} vs {cell['ordinary']}"
+            assert (quoted if steps is None else f"at {steps:,}: {quoted}") in row, (start, steps, quoted, row)
+
+
 #: curves files of fewer seeds than the suites' 5, on purpose (RESULTS.md says why)
 SEEDS = {"dqn-bitflip-large-seed0-20k": 1, "dqn-bitflip-8-factored-here": 3}
 
