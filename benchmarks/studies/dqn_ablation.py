@@ -38,6 +38,9 @@ ENVS = {
     "Multi-CartPole-4": ("max_episode_steps=200, num_cartpoles=4",
                          ["dqn-multi-cartpole-ablation-4-local", "dqn-multi-cartpole-ablation-shared-4-local"],
                          "dqn-multi-cartpole-local"),
+    "Multi-CartPole-8": ("max_episode_steps=200, num_cartpoles=8",
+                         ["dqn-multi-cartpole-ablation-8-local", "dqn-multi-cartpole-ablation-shared-8-local"],
+                         "dqn-multi-cartpole-local"),
 }
 #: (row label, action, graph, sharing, exploration) in the table's order
 ROWS = [("factored masked", "MultiDiscrete", "the env's", "none", "per component"),

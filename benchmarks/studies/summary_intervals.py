@@ -50,7 +50,8 @@ ROWS = {
                         None),
          (f"dqn-{name}-ablation-{n}-local", config, "branching", "model_config.exploration='per_component'", None))
         for env, name, n, config in (("BitFlip", "bitflip", 8, "n_bits=8"),
-                                     ("Multi-CartPole", "multi-cartpole", 4, MC.format(4)))]),
+                                     ("Multi-CartPole", "multi-cartpole", 4, MC.format(4)),
+                                     ("Multi-CartPole", "multi-cartpole", 8, MC.format(8)))]),
     "DQN on IPPC domains (RDDL)": ("branching", [
         (f"{domain.split('_')[0]}-{instance}", ("rddl-dqn-local", RDDL.format(domain, instance), "factored", None, None),
          ("rddl-dqn-local", RDDL.format(domain, instance), "branching", None, None))
