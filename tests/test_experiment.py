@@ -221,7 +221,9 @@ RDDL_MCTS = {"rddl-mcts": ("learned", (False, True), 3, RDDL_MCTS_DOMAINS),
              "rddl-mcts-true": ("simulator", (False,), 2, RDDL_MCTS_DOMAINS),
              "rddl-mcts-20k": ("learned", (False, True), 3, {"SysAdmin_MDP_ippc2011", "GameOfLife_MDP_ippc2011"}),
              "rddl-mcts-large": ("learned", (False, True), 3, {"SysAdmin_MDP_ippc2011"}),
-             "rddl-mcts-true-large": ("simulator", (False,), 2, {"SysAdmin_MDP_ippc2011"})}
+             "rddl-mcts-true-large": ("simulator", (False,), 2, {"SysAdmin_MDP_ippc2011"}),
+             "rddl-mcts-gol10": ("learned", (False, True), 3, {"GameOfLife_MDP_ippc2011"}),
+             "rddl-mcts-true-gol10": ("simulator", (False,), 2, {"GameOfLife_MDP_ippc2011"})}
 #: what a learned model's search learns with, the same at every budget
 RDDL_MCTS_LEARNING = ("batch_size", "lr", "warmup_steps", "fcnet_hiddens", "env_steps_per_iteration",
                       "updates_per_iteration")
@@ -262,7 +264,7 @@ def test_the_rddl_planning_examples_give_the_three_models_one_search(experiment)
     for t in trials:
         assert (t.model, t.rollouts, t.search_depth, t.leaf_steps, t.gamma, t.ucb_constant) == (model, 50, 2, 5, 0.9, 6.4)
         assert t.metrics_num_episodes_for_smoothing == 10
-        assert t.env_config["instance"] == ("10" if experiment.name.endswith("-large") else "1")
+        assert t.env_config["instance"] == ("10" if experiment.name.endswith(("-large", "-gol10")) else "1")
         if model == "learned":
             assert {tuple(getattr(t, key) for key in RDDL_MCTS_LEARNING)} == learning
     assert {t.env_config["domain"] for t in trials} == domains
