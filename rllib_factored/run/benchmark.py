@@ -48,6 +48,8 @@ EXPERIMENTS = {
     "ppo-multi-cartpole-8": ("multi_cartpole_ppo.yaml", "multi-cartpole-8-ppo", None, None),  # 5c, 12c
     "ppo-multi-cartpole-8-no-critic": ("multi_cartpole_ppo.yaml", "multi-cartpole-8-ppo-no-critic", None, None),
     "ppo-halfcheetah": ("halfcheetah.yaml", "halfcheetah-ppo", None, None),                   # Fig. 6a
+    # Fig. 6a decided: the same trials to 1,000,000 steps, 3 seeds (issue 53 §7: hours a trial here, across sessions)
+    "ppo-halfcheetah-1m": ("halfcheetah.yaml", "halfcheetah-ppo", None, None),
     "ppo-ant": ("ant.yaml", "ant-ppo", None, None),                                           # Fig. 6b
     "ppo-humanoid": ("humanoid.yaml", "humanoid-ppo-table5", None, None),                     # Fig. 6c
     # beyond the paper: factored DQN on MultiDiscrete actions too large to enumerate (benchmarks/studies/large_actions.py)
@@ -126,7 +128,7 @@ PRESETS = {
     "smoke": ({"FactoredMCTS": 200, "FastDQN": 400, "PPO": 400}, 2),
     "local": ({"FactoredMCTS": 5000, "FastDQN": 20000, "PPO": 200000, "mcts-taxi": 15000, "mcts-cartpole-8": 800,
                "dqn-bitflip-large": None, "dqn-bitflip-large-ordinary": None, "dqn-multi-cartpole-16": None,
-               "dqn-bitflip-large-branching": None, "dqn-multi-cartpole-16-branching": None,
+               "dqn-bitflip-large-branching": None, "dqn-multi-cartpole-16-branching": None, "ppo-halfcheetah-1m": 1_000_000,
                **dict.fromkeys(SUITES["rddl"] + SUITES["rddl-planning"])}, 5),
     "paper": (None, 5),
 }
@@ -139,11 +141,12 @@ PRESETS["long"] = ({**PRESETS["local"][0], "PPO": 1_000_000, "FactoredMCTS": 50_
 # hours more; the ablation's 60 trials of 20,000
 # steps, 3 seeds each
 FEWER_SEEDS = {"rddl-mcts": 3, "rddl-mcts-true": 2, "rddl-mcts-20k": 3, "rddl-mcts-large": 3, "rddl-mcts-true-large": 2,
-               "rddl-mcts-gol10": 3, "rddl-mcts-true-gol10": 2,
+               "rddl-mcts-gol10": 3, "rddl-mcts-true-gol10": 2, "ppo-halfcheetah-1m": 3,
                **dict.fromkeys(SUITES["dqn-ablation"], 3)}
-# preset -> checkpoint every this many iterations (the latest two kept), so that --resume goes on with a cut-off
-# trial from its last checkpoint instead of from its first iteration: a long PPO trial is up to an hour here
-CHECKPOINT_EVERY = {"long": 5}
+# preset, or experiment where it differs -> checkpoint every this many iterations (the latest two kept), so that
+# --resume goes on with a cut-off trial from its last checkpoint instead of from its first iteration: a long PPO
+# trial is up to an hour here, a HalfCheetah iteration 1.5-3 minutes
+CHECKPOINT_EVERY = {"long": 5, "ppo-halfcheetah-1m": 2}
 # a 2-core machine runs PPO on the learner's process (RLlib's default asks 2 more CPUs per trial)
 LOCAL_CONFIG = {"FactoredMCTS": {}, "FastDQN": {}, "PPO": {"num_env_runners": 0, "num_envs_per_env_runner": 8}}
 # smoke runs also shrink the per-iteration work so that each trial finishes in seconds
@@ -199,7 +202,7 @@ def experiments(suite: str, preset: str, storage_path: str | None = None, sizes:
                                             storage_path=storage_path, checkpoint_freq=checkpoint_freq)
                        if e.name == experiment]
         narrowed.name = f"{folder}-{preset}"
-        every = CHECKPOINT_EVERY.get(preset)
+        every = CHECKPOINT_EVERY.get(name, CHECKPOINT_EVERY.get(preset)) if preset != "smoke" else None
         if checkpoint_freq is None and every and not 0 < narrowed.checkpoint_freq <= every:
             # the tuned examples' own (50 for the robots) is for the paper's budget: more than a long trial has
             narrowed.checkpoint_freq, narrowed.keep_checkpoints_num = every, 2
