@@ -219,6 +219,7 @@ RDDL_MCTS_DOMAINS = {"SysAdmin_MDP_ippc2011", "GameOfLife_MDP_ippc2011", "Traffi
                      "AcademicAdvising_MDP_ippc2014", "Elevators_MDP_ippc2011", "Wildfire_MDP_ippc2014"}
 RDDL_MCTS = {"rddl-mcts": ("learned", (False, True), 3, RDDL_MCTS_DOMAINS),
              "rddl-mcts-true": ("simulator", (False,), 2, RDDL_MCTS_DOMAINS),
+             "rddl-mcts-true-drawn": ("simulator", (False,), 2, RDDL_MCTS_DOMAINS),
              "rddl-mcts-20k": ("learned", (False, True), 3, {"SysAdmin_MDP_ippc2011", "GameOfLife_MDP_ippc2011"}),
              "rddl-mcts-large": ("learned", (False, True), 3, {"SysAdmin_MDP_ippc2011"}),
              "rddl-mcts-true-large": ("simulator", (False,), 2, {"SysAdmin_MDP_ippc2011"}),

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 import rllib_factored  # noqa: F401
 from rllib_factored.algorithms.factored_mcts import FactoredMCTS, MCTSConfig
-from rllib_factored.algorithms.uct import Node, SearchModel, search, simulator
+from rllib_factored.algorithms.uct import Node, SearchModel, search, search_drawn, simulator
 from rllib_factored.envs.joint_action import JointActionCodec
 from rllib_factored.envs.multi_cartpole import MultiCartPoleEnv
 from rllib_factored.graphs.graph import transition_graph
@@ -127,6 +127,23 @@ def test_a_wave_wider_than_the_rollouts_after_it_asks_each_node_only_for_the_chi
                 assert set(child.leaf) == set(child.known) and child.visits == child.n.sum()
 
 
+def test_drawing_each_visit_anew_ranks_a_stochastic_simulators_actions_by_their_mean():
+    """Action 0 pays 1; action 1 pays 3 a quarter of the time (mean 0.75). Keeping each child's first draw ranks
+    action 1 by that one draw, so a quarter of the searches take it; drawing anew averages the draws."""
+    draws = np.random.default_rng(123)
+
+    def model(obs, actions):
+        lucky = draws.random(len(obs)) < 0.25
+        return obs, np.where(actions[:, 0] == 0, 1.0, 3.0 * lucky), np.zeros(len(obs), bool)
+
+    joint = np.array([[0], [1]], np.float32)
+    picks = {}
+    for name, searching in (("kept", search), ("drawn", search_drawn)):
+        picks[name] = sum(searching(np.zeros(1, np.float32), simulator(model, joint), 2, rollouts=100, depth=1, gamma=0.9,
+                                    ucb_constant=1.0, rng=np.random.default_rng(seed))[0] for seed in range(200))
+    assert picks["kept"] > 30 and picks["drawn"] < 10, picks  # of 200 searches, action 1 taken
+
+
 def test_factored_model_beats_the_dense_one_on_held_out_multicartpole_4():
     graph, x, y = random_transitions("rllib_factored/MultiCartPole-v0", 1500, seed=0, num_cartpoles=4)
     train, test = slice(0, 500), slice(500, None)
@@ -158,6 +175,8 @@ def test_config_errors_name_the_key():
         MCTSConfig.from_dict({"search_depth": 0})
     with pytest.raises(ValueError, match="key 'horizon' is now 'search_depth'"):
         MCTSConfig.from_dict({"horizon": 2})
+    with pytest.raises(ValueError, match="'draw_each_visit' draws a simulator's outcomes anew, and 'model' is learned"):
+        MCTSConfig.from_dict({"draw_each_visit": True})
 
 
 def test_a_users_graph_without_an_identity_edge_is_named_before_training():

@@ -63,6 +63,34 @@ rddl-mcts-true:
     metrics_num_episodes_for_smoothing: 10
     seed: {grid_search: [0, 1]}   # Traffic-1's search takes 3.6 s a step with the simulator (1.6 ms a step)
 
+# The true model again, each visit drawing its outcome anew (open-loop UCT, rllib_factored/algorithms/uct.py
+# search_drawn): rddl-mcts-true keeps each child's first draw, so its revisits rank an action by one draw, and the
+# ceiling it gives is low where the dynamics are noisy. The same search settings otherwise.
+rddl-mcts-true-drawn:
+  run: FactoredMCTS
+  env: rllib_factored/RDDL-v0
+  stop:
+    timesteps_total: 200
+  config:
+    env_config:
+      grid_search:
+        - {domain: SysAdmin_MDP_ippc2011, instance: "1"}
+        - {domain: GameOfLife_MDP_ippc2011, instance: "1"}
+        - {domain: Traffic_MDP_ippc2014, instance: "1"}
+        - {domain: AcademicAdvising_MDP_ippc2014, instance: "1"}
+        - {domain: Elevators_MDP_ippc2011, instance: "1"}
+        - {domain: Wildfire_MDP_ippc2014, instance: "1"}
+    model: simulator
+    draw_each_visit: true
+    rollouts: 50
+    search_depth: 2
+    leaf_steps: 5
+    gamma: 0.9
+    ucb_constant: 6.4
+    env_steps_per_iteration: 40
+    metrics_num_episodes_for_smoothing: 10
+    seed: {grid_search: [0, 1]}
+
 # The two learned models at four times the budget, on the two domains where issue 52 asks whether the learned model
 # reaches 0.8 of the true-model search: the same search and learning as rddl-mcts, 3 seeds (a factored trial of
 # 20,000 steps is about 13 minutes here).

@@ -34,10 +34,10 @@ import numpy as np
 import pandas as pd
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
-MCTS = [RESULTS / "rddl-mcts-local.csv.gz", RESULTS / "rddl-mcts-true-local.csv.gz"]
+MCTS = [RESULTS / f"rddl-mcts{part}-local.csv.gz" for part in ("", "-true", "-true-drawn")]
 #: the suite's other runs, each a report of its own (``--mcts``): the learned models at 20,000 steps on SysAdmin-1 and
 #: GameOfLife-1 (beside the same true-model runs), and SysAdmin-10 (``--budgets 1000 5000``)
-LONGER = [RESULTS / "rddl-mcts-20k-local.csv.gz", RESULTS / "rddl-mcts-true-local.csv.gz"]
+LONGER = [RESULTS / f"rddl-mcts{part}-local.csv.gz" for part in ("-20k", "-true", "-true-drawn")]
 LARGE = [RESULTS / f"rddl-mcts{part}-local.csv.gz" for part in ("-large", "-true-large", "-gol10", "-true-gol10")]
 DQN = [RESULTS / f"rddl-dqn{part}-local.csv.gz" for part in ("", "-game-of-life", "-wildfire", "-large")]
 BASELINES, JAXPLAN = RESULTS / "rddl-baselines.csv", RESULTS / "rddl-jaxplan.csv"
@@ -98,7 +98,8 @@ def planning_finals() -> pd.DataFrame:
 
     files = sorted({p for p in MCTS + LONGER + LARGE if p.is_file()})
     finals = final_returns(load_results(files)) if files else pd.DataFrame(columns=["env_config", "variant", "mean"])
-    rows = [(r.env_config, f"MCTS, {r.variant}" + ("" if r.variant == "true model" else " model"), r.mean, False)
+    rows = [(r.env_config, f"MCTS, {r.variant}" + ("" if r.variant.startswith("true model") else " model"), r.mean,
+             False)
             for r in finals.itertuples()]
     if JAXPLAN.is_file():
         rows += [(env_config, "JaxPlan", g.mean_return.mean(), True)
@@ -125,7 +126,8 @@ def main_report(args) -> None:
     searched = mcts[mcts.env_steps > mcts.groupby("trial").env_steps.transform("min")]  # past the warmup's report
     speed = (rollouts / searched.groupby(["env_config", "variant", "trial"]).search_time_s.mean()).groupby(
         ["env_config", "variant"]).mean()
-    learned, true = mcts[mcts.variant != "true model"], mcts[mcts.variant == "true model"]
+    simulated = mcts.variant.str.startswith("true model")
+    learned, true = mcts[~simulated], mcts[simulated]
     at = {b: _at(learned, b) for b in args.budgets}
     true_returns = final_returns(true) if len(true) else None  # no learning: the same at every budget
     dqn_at = {b: _at(dqn, b)[0] for b in args.budgets}
@@ -145,11 +147,10 @@ def main_report(args) -> None:
             if by_budget:
                 rows.append((f"MCTS, {variant} model", by_budget, loss, speed.get((env_config, variant))))
         if true_returns is not None:
-            r = true_returns[true_returns.env_config == env_config]
-            if len(r):
-                value = (float(r["mean"].iloc[0]), float(r["std"].iloc[0]), int(r["count"].iloc[0]))
-                rows.append(("MCTS, true model (no learning)", dict.fromkeys(args.budgets, value), None,
-                             speed.get((env_config, "true model"))))
+            for r in true_returns[true_returns.env_config == env_config].sort_values("variant").itertuples():
+                value = (float(r.mean), float(r.std), int(r.count))
+                rows.append((f"MCTS, {r.variant} (no learning)", dict.fromkeys(args.budgets, value), None,
+                             speed.get((env_config, r.variant))))
         for variant in ("factored", "branching"):
             by_budget = {}
             for b in args.budgets:

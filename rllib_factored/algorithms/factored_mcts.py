@@ -29,7 +29,7 @@ import numpy as np
 import torch
 from ray import tune
 
-from rllib_factored.algorithms.uct import SearchModel, search, simulator
+from rllib_factored.algorithms.uct import SearchModel, search, search_drawn, simulator
 from rllib_factored.core import schema
 from rllib_factored.discovery.discover_in_run import discover_from, most_graph, report, save_discovery, saved_discovery
 from rllib_factored.discovery.graph_check_in_run import check_metrics
@@ -70,6 +70,9 @@ class MCTSConfig(NetworkKeys):
     model: str = schema.key("learned", schema.one_of("learned", "simulator"), "the search's model: `learned`, the "
                             "Factored NN (or with `dense: true` the ordinary NN) fit to the real steps; `simulator`, "
                             "the true model: the env's own `simulate` (RDDL domains, Multi-CartPole), with no warmup and no learning")
+    draw_each_visit: bool = schema.key(False, schema.boolean, "with `model: simulator`, each visit draws its action's "
+                                       "outcome and leaf value anew (open-loop UCT), instead of keeping each child's "
+                                       "first draw for every later visit")
     rollouts: int = schema.key(50, schema.positive_int, "UCT rollouts per real step (Table 1: \"MCTS rollouts\")")
     search_depth: int = schema.key(2, schema.positive_int, "the depth of a rollout (the tables' \"horizon\")")
     leaf_steps: int = schema.key(0, schema.non_negative_int, "uniformly random joint actions the model steps from "
@@ -102,6 +105,9 @@ class MCTSConfig(NetworkKeys):
             if given:
                 raise ValueError(f"FactoredMCTS config {given[0]!r} shapes a learned model, and 'model' is "
                                  f"simulator (the env's own dynamics): leave {given[0]!r} out, or use model: learned")
+        if cfg.draw_each_visit and cfg.model != "simulator":
+            raise ValueError("FactoredMCTS config 'draw_each_visit' draws a simulator's outcomes anew, and 'model' is "
+                             "learned (a prediction, the same at every visit): leave it out, or use model: simulator")
         if cfg.discover is not None and not is_discover(cfg.graph):
             raise ValueError("FactoredMCTS config 'discover' says how graph: discover finds the graph, and 'graph' "
                              f"is {cfg.graph!r}: give graph: discover, or leave 'discover' out")
@@ -249,8 +255,9 @@ class FactoredMCTS(tune.Trainable):
 
     def plan(self, obs: np.ndarray) -> int:
         """The joint action the search picks at ``obs`` with its model."""
-        joint, _ = search(obs, self.search_model, len(self.joint_actions), self.cfg.rollouts, self.cfg.search_depth,
-                          self.cfg.gamma, self.cfg.ucb_constant, self.rng, self.cfg.leaf_steps)
+        searching = search_drawn if self.cfg.draw_each_visit else search
+        joint, _ = searching(obs, self.search_model, len(self.joint_actions), self.cfg.rollouts, self.cfg.search_depth,
+                             self.cfg.gamma, self.cfg.ucb_constant, self.rng, self.cfg.leaf_steps)
         return joint
 
     def env_action(self, joint: int):

@@ -94,6 +94,65 @@ def search(obs: np.ndarray, model: SearchModel, n_actions: int, rollouts: int, d
     return int(_random_argmax(np.where(root.n == root.n.max(), root.w / np.maximum(root.n, 1), -np.inf), rng)), root
 
 
+def search_drawn(obs: np.ndarray, model: SearchModel, n_actions: int, rollouts: int, depth: int, gamma: float,
+                 ucb_constant: float, rng: np.random.Generator, leaf_steps: int = 0) -> tuple[int, Node]:
+    """:func:`search` for a model whose outcome is a draw (a stochastic simulator), each visit drawing its action's
+    outcome and its leaf's value anew: a node stands for the actions that lead to it, not for one drawn state, and
+    its values average over the draws (open-loop UCT). :func:`search` keeps each child's first draw instead, so that
+    with a simulator every later visit ranks the action by that one draw. Rollouts run in the same waves, one
+    batched ``step`` a level; no node is expanded whole."""
+    root = Node(obs, n_actions)
+    left = rollouts
+    while left:
+        wave = min(left, max(1, n_actions - root.visits))
+        actions = _untried(root, wave, rng) if wave > 1 else [_ucb(root, ucb_constant, rng)]
+        paths = [[] for _ in actions]  # (node, action, reward) per level
+        nodes, states, live = [root] * wave, np.repeat(obs[None], wave, 0), list(range(wave))
+        ends = []  # (path index, the next state past its leaf) of the paths that reached the depth
+        for level in range(depth):
+            next_obs, rewards, dones = model.step(states, np.array([actions[k] for k in live]))
+            going = []
+            for row, k in enumerate(live):
+                paths[k].append((nodes[k], actions[k], float(rewards[row])))
+                if dones[row]:
+                    continue
+                if level == depth - 1:
+                    ends.append((k, next_obs[row]))
+                    continue
+                child = nodes[k].children.get(actions[k]) or nodes[k].children.setdefault(actions[k],
+                                                                                          Node(None, n_actions))
+                nodes[k], actions[k] = child, _ucb(child, ucb_constant, rng)
+                going.append((k, next_obs[row]))
+            live = [k for k, _ in going]
+            if not live:
+                break
+            states = np.stack([state for _, state in going])
+        values = np.zeros(wave)
+        if leaf_steps and ends:
+            value = _random_steps(model, np.stack([state for _, state in ends]), n_actions, leaf_steps, gamma, rng)
+            values[[k for k, _ in ends]] = value
+        for path, ret in zip(paths, values):
+            for node, action, reward in reversed(path):
+                ret = reward + gamma * ret
+                node.visits += 1
+                node.n[action] += 1
+                node.w[action] += ret
+        left -= wave
+    return int(_random_argmax(np.where(root.n == root.n.max(), root.w / np.maximum(root.n, 1), -np.inf), rng)), root
+
+
+def _random_steps(model: SearchModel, obs: np.ndarray, n_actions: int, steps: int, gamma: float, rng) -> np.ndarray:
+    """The discounted rewards of ``steps`` uniformly random joint actions from each row of ``obs``, to a predicted
+    termination: the value past a leaf."""
+    value, live, discount = np.zeros(len(obs)), np.ones(len(obs), bool), 1.0
+    for _ in range(steps):
+        obs, rewards, dones = model.step(obs, rng.integers(n_actions, size=len(obs)))
+        value += discount * np.where(live, rewards, 0.0)
+        live &= ~np.asarray(dones, bool)
+        discount *= gamma
+    return value
+
+
 def _leaf_values(paths: list[list], model: SearchModel, n_actions: int, depth: int, steps: int, gamma: float,
                  rng) -> np.ndarray:
     """Each path's value past its leaf: the discounted rewards of ``steps`` random joint actions from the leaf's
@@ -111,13 +170,7 @@ def _leaf_values(paths: list[list], model: SearchModel, n_actions: int, depth: i
             todo += [(node, a) for a in wanted if (id(node), a) not in seen]
             seen.update((id(node), a) for a in wanted)
     if todo:
-        obs = np.stack([node.outcome(a)[0] for node, a in todo])
-        value, live, discount = np.zeros(len(todo)), np.ones(len(todo), bool), 1.0
-        for _ in range(steps):
-            obs, rewards, dones = model.step(obs, rng.integers(n_actions, size=len(obs)))
-            value += discount * np.where(live, rewards, 0.0)
-            live &= ~np.asarray(dones, bool)
-            discount *= gamma
+        value = _random_steps(model, np.stack([node.outcome(a)[0] for node, a in todo]), n_actions, steps, gamma, rng)
         for (node, a), v in zip(todo, value):
             node.leaf[a] = float(v)
     for k, node, action in ends:

@@ -9,7 +9,7 @@
 Results are read with Tune's own ``ExperimentAnalysis``. A trial's variant is what it ran: this library's
 models (the factored RLModules, the ``factored_policy`` / ``factored_q`` ModelCatalog models, FactoredMCTS)
 are ``factored`` (``discovered`` with ``graph: discover``) or, with ``dense``, ``ordinary`` (``branching`` for a Q
-over a MultiDiscrete action); FactoredMCTS with ``model: simulator`` is ``true model``; any other RLlib model is ``rllib`` (RLlib's own network).
+over a MultiDiscrete action); FactoredMCTS with ``model: simulator`` is ``true model`` (``true model, drawn each visit`` with ``draw_each_visit``); any other RLlib model is ``rllib`` (RLlib's own network).
 ``mode``, ``critic`` and the env's config (``num_cartpoles``, ``n_bits``, ...) are columns too, so one folder
 with a grid over them splits by them.
 """
@@ -173,8 +173,10 @@ def trial_variant(config: dict) -> tuple[str, dict]:
     """``(variant, model_config)`` of a trial from its config: what network it actually trained."""
     model_config = upstream.result_model_config(config)
     if model_config is None:  # not an RLlib algorithm: FactoredMCTS's plain dict, whose keys are its own
-        return ("true model" if config.get("model") == "simulator" else "ordinary" if config.get("dense") else
-                "discovered" if is_discover(config.get("graph")) else "factored"), config
+        if config.get("model") == "simulator":
+            return ("true model, drawn each visit" if config.get("draw_each_visit") else "true model"), config
+        return ("ordinary" if config.get("dense") else "discovered" if is_discover(config.get("graph")) else
+                "factored"), config
     model = registry.module_model(upstream.result_module_class(config))
     if model is None:
         old_stack = config.get("model") or {}

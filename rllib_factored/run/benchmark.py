@@ -80,6 +80,7 @@ EXPERIMENTS = {
     # beyond the paper: Factored MCTS on the RDDL domains, learned (factored, ordinary) and true model
     "rddl-mcts": ("rddl_mcts.yaml", "rddl-mcts", None, None),
     "rddl-mcts-true": ("rddl_mcts.yaml", "rddl-mcts-true", None, None),
+    "rddl-mcts-true-drawn": ("rddl_mcts.yaml", "rddl-mcts-true-drawn", None, None),
     "rddl-mcts-20k": ("rddl_mcts.yaml", "rddl-mcts-20k", None, None),
     "rddl-mcts-large": ("rddl_mcts.yaml", "rddl-mcts-large", None, None),
     "rddl-mcts-true-large": ("rddl_mcts.yaml", "rddl-mcts-true-large", None, None),
@@ -115,7 +116,7 @@ SUITES = {
     "dqn-branching": ["dqn-bitflip-branching", "dqn-multi-cartpole-branching", "dqn-bitflip-large-branching",
                       "dqn-multi-cartpole-16-branching"],
     "discover": [*DISCOVER_STEPS, *HAND_WRITTEN],
-    "rddl-planning": ["rddl-mcts", "rddl-mcts-true", "rddl-mcts-20k", "rddl-mcts-large", "rddl-mcts-true-large",
+    "rddl-planning": ["rddl-mcts", "rddl-mcts-true", "rddl-mcts-true-drawn", "rddl-mcts-20k", "rddl-mcts-large", "rddl-mcts-true-large",
                       "rddl-mcts-gol10", "rddl-mcts-true-gol10"],
     "dqn-ablation": ["dqn-bitflip-ablation", "dqn-bitflip-ablation-shared", "dqn-multi-cartpole-ablation",
                      "dqn-multi-cartpole-ablation-shared"],
@@ -141,7 +142,7 @@ PRESETS["long"] = ({**PRESETS["local"][0], "PPO": 1_000_000, "FactoredMCTS": 50_
 # hours more; the ablation's 60 trials of 20,000
 # steps, 3 seeds each
 FEWER_SEEDS = {"rddl-mcts": 3, "rddl-mcts-true": 2, "rddl-mcts-20k": 3, "rddl-mcts-large": 3, "rddl-mcts-true-large": 2,
-               "rddl-mcts-gol10": 3, "rddl-mcts-true-gol10": 2, "ppo-halfcheetah-1m": 3,
+               "rddl-mcts-gol10": 3, "rddl-mcts-true-gol10": 2, "rddl-mcts-true-drawn": 2, "ppo-halfcheetah-1m": 3,
                **dict.fromkeys(SUITES["dqn-ablation"], 3)}
 # preset, or experiment where it differs -> checkpoint every this many iterations (the latest two kept), so that
 # --resume goes on with a cut-off trial from its last checkpoint instead of from its first iteration: a long PPO
