@@ -107,7 +107,7 @@ def section(heading: str) -> str:
 
 
 #: the variants a results file names, as a table's column or row names them
-VARIANTS = ("factored", "ordinary", "branching", "discovered", "true model")
+VARIANTS = ("factored", "ordinary", "branching", "discovered", "true model, drawn each visit", "true model")
 
 
 def table_rows(text: str) -> list[tuple[list[str], list[str]]]:
