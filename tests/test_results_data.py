@@ -62,8 +62,11 @@ QUOTED = {
     "rddl-mcts-local": ("## Beyond the paper: planning with a learned model on RDDL domains", 1),
     "rddl-mcts-true-local": ("## Beyond the paper: planning with a learned model on RDDL domains", 1),
     "rddl-mcts-20k-local": ("### At 20,000 steps: SysAdmin-1 and GameOfLife-1", 1),
-    "rddl-mcts-large-local": ("### A larger instance: SysAdmin-10", 1),
-    "rddl-mcts-true-large-local": ("### A larger instance: SysAdmin-10", 1),
+    "rddl-mcts-large-local": ("### Larger instances: SysAdmin-10 and GameOfLife-10", 1),
+    "rddl-mcts-true-large-local": ("### Larger instances: SysAdmin-10 and GameOfLife-10", 1),
+    "rddl-mcts-gol10-local": ("### Larger instances: SysAdmin-10 and GameOfLife-10", 1),
+    "rddl-mcts-true-gol10-local": ("### Larger instances: SysAdmin-10 and GameOfLife-10", 1),
+    "rddl-mcts-true-drawn-local": ("## Beyond the paper: planning with a learned model on RDDL domains", 1),
     "rddl-dqn-local": ("## Beyond the paper: planning domains (RDDL)", 1),
     "rddl-dqn-ordinary-local": ("## Beyond the paper: planning domains (RDDL)", 1),
     "rddl-ppo-local": ("## Beyond the paper: planning domains (RDDL)", 1),
@@ -476,7 +479,7 @@ def test_the_planning_tables_results_md_shows_are_the_committed_curves(capsys):
     text = section("## Beyond the paper: planning with a learned model on RDDL domains")
     for budgets, files, domains in (([1000, 5000], rddl_planning.MCTS, 6),
                                     ([1000, 5000, 20000], rddl_planning.LONGER, 2),
-                                    ([1000, 5000], rddl_planning.LARGE, 1)):
+                                    ([1000, 5000], rddl_planning.LARGE, 2)):
         rddl_planning.main_report(argparse.Namespace(budgets=budgets, mcts=files))
         lines = capsys.readouterr().out.splitlines()
         rows = [line for line in lines if line.startswith("| ") and not line.startswith("| method")]

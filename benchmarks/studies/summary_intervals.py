@@ -73,6 +73,9 @@ ROWS = {
     "Factored MCTS on SysAdmin-10": ("ordinary", [
         ("SysAdmin-10", ("rddl-mcts-large-local", RDDL.format("SysAdmin_MDP_ippc2011", 10), "factored", None, None),
          ("rddl-mcts-large-local", RDDL.format("SysAdmin_MDP_ippc2011", 10), "ordinary", None, None))]),
+    "Factored MCTS on GameOfLife-10": ("ordinary", [
+        ("GameOfLife-10", ("rddl-mcts-gol10-local", RDDL.format("GameOfLife_MDP_ippc2011", 10), "factored", None, None),
+         ("rddl-mcts-gol10-local", RDDL.format("GameOfLife_MDP_ippc2011", 10), "ordinary", None, None))]),
     "graph: discover inside the run, against the hand-written graph": ("hand-written", [
         ("DQN BitFlip-8", ("discover-dqn-bitflip-8-local", "n_bits=8", "discovered", None, None),
          ("dqn-bitflip-local", "n_bits=8", "factored", None, None)),
