@@ -4,7 +4,7 @@
                                                [--episodes 5] [--settings 50,2,0,0.9 50,2,5,0.9]
     python benchmarks/studies/rddl_planning.py report [--budgets 1000 5000]
     python benchmarks/studies/rddl_planning.py report --budgets 1000 5000 20000 --mcts LONGER   # rddl-mcts-20k
-    python benchmarks/studies/rddl_planning.py report --mcts LARGE                            # SysAdmin-10
+    python benchmarks/studies/rddl_planning.py report --mcts LARGE                  # SysAdmin-10, GameOfLife-10
 
 ``settings`` chooses the search: UCT with the true model (the RDDL simulator stepped from each node's state:
 ``RDDLEnv.simulate``), one line per setting ``rollouts,depth,leaf_steps,gamma`` (UCB constant 6.4, Table 1's), the
@@ -36,7 +36,7 @@ import pandas as pd
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 MCTS = [RESULTS / f"rddl-mcts{part}-local.csv.gz" for part in ("", "-true", "-true-drawn")]
 #: the suite's other runs, each a report of its own (``--mcts``): the learned models at 20,000 steps on SysAdmin-1 and
-#: GameOfLife-1 (beside the same true-model runs), and SysAdmin-10 (``--budgets 1000 5000``)
+#: GameOfLife-1 (beside the same true-model runs), and SysAdmin-10 and GameOfLife-10 (``--budgets 1000 5000``)
 LONGER = [RESULTS / f"rddl-mcts{part}-local.csv.gz" for part in ("-20k", "-true", "-true-drawn")]
 LARGE = [RESULTS / f"rddl-mcts{part}-local.csv.gz" for part in ("-large", "-true-large", "-gol10", "-true-gol10")]
 DQN = [RESULTS / f"rddl-dqn{part}-local.csv.gz" for part in ("", "-game-of-life", "-wildfire", "-large")]
