@@ -35,6 +35,8 @@ RESULTS = Path(__file__).resolve().parents[1] / "results"
 ENVS = {
     "BitFlip-8": ("n_bits=8", ["dqn-bitflip-ablation-8-local", "dqn-bitflip-ablation-shared-8-local"],
                   "dqn-bitflip-local"),
+    "BitFlip-16": ("n_bits=16", ["dqn-bitflip-ablation-16-local", "dqn-bitflip-ablation-shared-16-local"],
+                   "dqn-bitflip-local"),  # the paper's runs stop at 8 bits: no joint-action rows, no share
     "Multi-CartPole-4": ("max_episode_steps=200, num_cartpoles=4",
                          ["dqn-multi-cartpole-ablation-4-local", "dqn-multi-cartpole-ablation-shared-4-local"],
                          "dqn-multi-cartpole-local"),

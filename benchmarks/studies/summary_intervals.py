@@ -49,7 +49,7 @@ ROWS = {
         (f"{env}-{n}", (f"dqn-{name}-ablation-{n}-local", config, "factored", "model_config.exploration='per_component'",
                         None),
          (f"dqn-{name}-ablation-{n}-local", config, "branching", "model_config.exploration='per_component'", None))
-        for env, name, n, config in (("BitFlip", "bitflip", 8, "n_bits=8"),
+        for env, name, n, config in (("BitFlip", "bitflip", 8, "n_bits=8"), ("BitFlip", "bitflip", 16, "n_bits=16"),
                                      ("Multi-CartPole", "multi-cartpole", 4, MC.format(4)),
                                      ("Multi-CartPole", "multi-cartpole", 8, MC.format(8)))]),
     "DQN on IPPC domains (RDDL)": ("branching", [
