@@ -5,7 +5,7 @@ of the model's rewards to the search depth or a predicted termination, plus, whe
 discounted rewards of that many uniformly random joint actions from the leaf (a value at the leaf, as UCT's random
 default policy gives). A leaf's value is drawn once, as the child it starts from is, and kept for every later visit;
 an expanded node's leaves are valued together, one batched model call a step for all its children, and a wave's
-leaves likewise.
+leaves likewise. :func:`search_drawn` draws both anew at every visit instead, for a model whose outcome is a draw.
 
 The search asks its :class:`SearchModel` for as little as it uses, in as few calls as it can:
 
@@ -91,7 +91,7 @@ def search(obs: np.ndarray, model: SearchModel, n_actions: int, rollouts: int, d
                 parent.n[action] += 1
                 parent.w[action] += ret
         left -= wave
-    return int(_random_argmax(np.where(root.n == root.n.max(), root.w / np.maximum(root.n, 1), -np.inf), rng)), root
+    return _best(root, rng), root
 
 
 def search_drawn(obs: np.ndarray, model: SearchModel, n_actions: int, rollouts: int, depth: int, gamma: float,
@@ -138,7 +138,12 @@ def search_drawn(obs: np.ndarray, model: SearchModel, n_actions: int, rollouts: 
                 node.n[action] += 1
                 node.w[action] += ret
         left -= wave
-    return int(_random_argmax(np.where(root.n == root.n.max(), root.w / np.maximum(root.n, 1), -np.inf), rng)), root
+    return _best(root, rng), root
+
+
+def _best(root: Node, rng: np.random.Generator) -> int:
+    """The root's most visited action, ties broken by value, then at random."""
+    return int(_random_argmax(np.where(root.n == root.n.max(), root.w / np.maximum(root.n, 1), -np.inf), rng))
 
 
 def _random_steps(model: SearchModel, obs: np.ndarray, n_actions: int, steps: int, gamma: float, rng) -> np.ndarray:
