@@ -84,12 +84,7 @@ def search(obs: np.ndarray, model: SearchModel, n_actions: int, rollouts: int, d
                              whole=left - wave + 1 >= n_actions)
         leaves = _leaf_values(paths, model, n_actions, depth, leaf_steps, gamma, rng)
         for path, ret in zip(paths, leaves):
-            for parent, action in reversed(path):
-                reward = parent.rewards[action] if parent.rewards is not None else parent.known[action][1]
-                ret = reward + gamma * ret
-                parent.visits += 1
-                parent.n[action] += 1
-                parent.w[action] += ret
+            _back_up([(node, action, node.outcome(action)[1]) for node, action in path], ret, gamma)
         left -= wave
     return _best(root, rng), root
 
@@ -132,13 +127,19 @@ def search_drawn(obs: np.ndarray, model: SearchModel, n_actions: int, rollouts: 
             value = _random_steps(model, np.stack([state for _, state in ends]), n_actions, leaf_steps, gamma, rng)
             values[[k for k, _ in ends]] = value
         for path, ret in zip(paths, values):
-            for node, action, reward in reversed(path):
-                ret = reward + gamma * ret
-                node.visits += 1
-                node.n[action] += 1
-                node.w[action] += ret
+            _back_up(path, ret, gamma)
         left -= wave
     return _best(root, rng), root
+
+
+def _back_up(path: list[tuple[Node, int, float]], ret: float, gamma: float) -> None:
+    """A rollout's discounted return, from the value past its leaf ``ret``, into each (node, action, reward) of its
+    path."""
+    for node, action, reward in reversed(path):
+        ret = reward + gamma * ret
+        node.visits += 1
+        node.n[action] += 1
+        node.w[action] += ret
 
 
 def _best(root: Node, rng: np.random.Generator) -> int:
