@@ -55,6 +55,7 @@ QUOTED = {
     "dqn-multi-cartpole-ablation-4-local": ("## Beyond the paper: the ablation", 2),
     "dqn-multi-cartpole-ablation-shared-4-local": ("## Beyond the paper: the ablation", 2),
     "dqn-multi-cartpole-ablation-8-local": ("## Beyond the paper: the ablation", 2),
+    "dqn-multi-cartpole-ablation-shared-8-local": ("## Beyond the paper: the ablation", 2),
     "dqn-bitflip-ablation-16-local": ("## Beyond the paper: the ablation", 2),
     "dqn-bitflip-ablation-shared-16-local": ("## Beyond the paper: the ablation", 2),
     "dqn-bitflip-8-factored-here": ("## Beyond the paper: the ablation", 2),
@@ -244,7 +245,7 @@ def test_the_wrong_graph_tables_results_md_shows_are_the_committed_rows():
 
 def test_the_ablation_tables_results_md_shows_are_the_committed_rows():
     """Row by row: a swapped variant, a changed seed or a deleted row fails."""
-    assert not report_rows_missing_from_results_md("dqn_ablation.py", "| variant", 2 * 7 + 2 * 6 + 8 + 5 + 8 + 5)
+    assert not report_rows_missing_from_results_md("dqn_ablation.py", "| variant", 2 * 7 + 2 * 6 + 8 + 6 + 8 + 5)
 
 
 #: the action-branching table, row by row: its label, then (curves file, env_config, variant) per column it computes
