@@ -305,15 +305,24 @@ def test_the_summary_seed_statistics_are_the_committed_rows():
     assert not report_rows_missing_from_results_md("summary_intervals.py", "| Summary row", 30)
 
 
-def test_the_rddl_score_tables_are_the_committed_rows():
+def test_the_rddl_score_tables_are_the_committed_rows(capsys):
     """Each of the planning-domain sections' score tables, as its own command in RESULTS.md prints it (rddl_scores.py
-    report with its --results): every variant's return and its score against every method run on the instance."""
-    text = (REPO / "benchmarks" / "RESULTS.md").read_text().replace("\\\n", " ")
-    commands = re.findall(r"^python benchmarks/studies/rddl_scores.py report(.*)$", text, re.M)
+    report with its --results, in this process): every variant's return and its score against every method run on
+    the instance."""
+    import argparse
+
+    sys.path.insert(0, str(REPO / "benchmarks" / "studies"))
+    import rddl_scores
+
+    text = (REPO / "benchmarks" / "RESULTS.md").read_text()
+    commands = re.findall(r"^python benchmarks/studies/rddl_scores.py report(.*)$", text.replace("\\\n", " "), re.M)
     assert len(commands) == 5
     for args in commands:
-        rows = args.split()
-        assert not report_rows_missing_from_results_md("rddl_scores.py", "| instance", 4, *rows), args
+        files = args.split()[1:] if args.strip() else rddl_scores.SUITE  # "--results FILE ..." or the default
+        rddl_scores.main_report(argparse.Namespace(results=[REPO / f for f in files], baselines=rddl_scores.DEFAULT_CSV))
+        rows = [line for line in capsys.readouterr().out.splitlines()
+                if line.startswith("| ") and not line.startswith("| instance")]
+        assert len(rows) >= 4 and not [row for row in rows if row not in text], args
 
 
 def test_the_graph_recovery_table_results_md_shows_is_the_committed_rows():
