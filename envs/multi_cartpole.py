@@ -129,8 +129,13 @@ class MultiCartPoleEnv(FactoredEnv, gym.Env):
     def _transition_graph(self) -> FactoredGraph:
         obs, act = self._groups()
         d = range(self.num_cartpoles)
+        # the episode ends when every cartpole is down (a termination in parts, one a cartpole, all of them); a
+        # fallen one stays where it fell, past a threshold, so whether cartpole k is down after a step reads cartpole
+        # k and push k, as its next state does: the two are one block (one sharing class)
+        down = {f"down{k}": [f"cart{k}", f"push{k}"] for k in d} if len(d) > 1 else {}
         return transition_graph(obs, act,
                                 next_parents={f"cart{k}": [f"cart{k}", f"push{k}"] for k in d},
                                 reward_parents={f"reward{k}": [f"cart{k}"] for k in d},
-                                done_parents=[*obs, *act],
-                                sharing={"next_cart": [f"next_cart{k}" for k in d], "reward": [f"reward{k}" for k in d]})
+                                done_parents=down or ["cart0", "push0"], ends_when="all",
+                                sharing={"next_cart": [f"next_cart{k}" for k in d] + list(down),
+                                         "reward": [f"reward{k}" for k in d]})

@@ -314,8 +314,7 @@ def test_rllib_graph_discover_writes_a_graph_that_check_then_reads(tmp_path, cap
     assert (tmp_path / "g.png").is_file() and set(graph.inputs) == set(own.inputs)
     # check: the env's own graph with an edge taken away, against the same kind of data
     parents = dict(own.parents, next_cart1=["cart1"])
-    TransitionGraph(own.inputs, own.outputs, parents, observation=own.observation, action=own.action,
-                    rewards=own.rewards).save(tmp_path / "wrong.yaml")
+    dataclasses.replace(own, parents=parents).save(tmp_path / "wrong.yaml")  # its termination in parts, as the env's
     assert main(["graph", "check", *env, "--graph", str(tmp_path / "wrong.yaml"), "--steps", "2000",
                  "--fit-steps", "1500"]) == 0
     out = capsys.readouterr().out

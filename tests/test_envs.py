@@ -30,7 +30,8 @@ def test_check_env_and_graph_sizes(env_id, kwargs):
     _, _, _, _, info = env.step(env.action_space.sample())
     n_obs, n_act = env.observation_space.shape[0], components(env.action_space)
     env.unwrapped.factored_graph("policy").check_sizes(n_obs, n_act)
-    env.unwrapped.factored_graph("transition").check_sizes(n_obs + n_act, n_obs + len(info["reward_components"]) + 1)
+    env.unwrapped.factored_graph("transition").single_termination().check_sizes(
+        n_obs + n_act, n_obs + len(info["reward_components"]) + 1)
     with pytest.raises(ValueError, match="has no 'reward' factored graph; its kinds are"):
         env.unwrapped.factored_graph("reward")
 

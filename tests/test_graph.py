@@ -1,5 +1,6 @@
 """FactoredGraph: construction, round trips, masks, validation errors and pictures."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -153,6 +154,33 @@ def test_transition_graph_round_trips_with_its_roles_and_stays_one_under_dense()
         FactoredGraph.from_dict(bad)
     with pytest.raises(ValueError, match="value_graph needs a TransitionGraph"):
         value_graph(FactoredGraph.from_dict(TWO_CARTS))
+
+
+def test_a_termination_in_parts_lays_its_parts_out_in_order_and_merges_into_one_done():
+    g = transition_graph({"s0": [0], "s1": [1]}, {"a0": [0], "a1": [1]},
+                         next_parents={"s0": ["s0", "a0"], "s1": ["s1", "a1"]}, reward_parents={"r": ["s0"]},
+                         done_parents={"fell0": ["s0", "a0"], "fell1": ["a1", "s1"]})
+    assert g.terminations == ("fell0", "fell1") and g.ends_when == "any" and list(g.outputs)[-2:] == ["fell0", "fell1"]
+    assert g.outputs["fell1"] == (4,) and g.n_outputs == 5
+    one = g.single_termination()
+    assert one.terminations == ("done",) and one.outputs["done"] == (3,) and one.n_outputs == 4
+    assert one.parents["done"] == ("s0", "s1", "a0", "a1")  # every part's parents, in input order
+    assert one.single_termination() is one and g.dense() == one.dense()
+    for graph in (g, dataclasses.replace(g, ends_when="all")):
+        back = FactoredGraph.from_dict(yaml.safe_load(yaml.safe_dump(graph.to_dict())))
+        assert back == graph and back.terminations == graph.terminations and back.ends_when == graph.ends_when
+    with pytest.raises(ValueError, match="ends_when must be 'any' or 'all' .* got 'each'"):
+        dataclasses.replace(g, ends_when="each")
+    assert "terminations" not in one.to_dict()["transition"]  # a graph of one done is written as before
+    with pytest.raises(ValueError, match=r"terminations must be \['done'\], or two or more parts .* got \['fell0'\]"):
+        transition_graph({"s0": [0]}, {"a0": [0]}, {"s0": ["s0"]}, {"r": ["s0"]}, {"fell0": ["s0"]})
+    bad = g.to_dict()
+    bad["transition"]["terminations"] = ["fell1", "fell0"]
+    with pytest.raises(ValueError, match="output 'fell1' must be index 3"):
+        FactoredGraph.from_dict(bad)
+    bad["transition"]["ends"] = bad["transition"].pop("terminations")
+    with pytest.raises(ValueError, match=r"names its groups by role: .* \(and optionally \['terminations', 'ends_when'\]\), got .*'ends'"):
+        FactoredGraph.from_dict(bad)
 
 
 def test_blocks_merge_outputs_with_equal_parents():

@@ -306,7 +306,9 @@ def transition_graphs(draw):
     next_parents = {name: some() for name in obs}
     next_parents["s0"] = ["s0"]  # no action parent
     rewards = {f"r{k}": some() for k in range(draw(st.integers(1, 3)))}
-    return transition_graph(obs, act, next_parents, rewards, [*obs, *act])  # done reads every action
+    everything = [*obs, *act]  # done, or one of its parts, reads every action
+    return transition_graph(obs, act, next_parents, rewards,
+                            {"end0": some(), "end1": everything} if draw(st.booleans()) else everything)
 
 
 @pytest.mark.parametrize("mode", MODES)
@@ -318,7 +320,7 @@ def test_a_nodes_children_block_by_block_are_its_children_row_by_row(mode, graph
     n_act = graph.n_inputs - graph.n_obs
     rng = np.random.default_rng(seed)
     model.set_normalisation(rng.normal(size=(50, graph.n_inputs)).astype(np.float32),
-                            rng.normal(size=(50, graph.n_outputs)).astype(np.float32))
+                            rng.normal(size=(50, graph.single_termination().n_outputs)).astype(np.float32))
     joint = torch.as_tensor(JointActionCodec(nvec[:n_act]).table(), dtype=torch.float32)
     obs = torch.as_tensor(rng.normal(size=graph.n_obs), dtype=torch.float32)
     plan = model.expansion(joint)
@@ -339,7 +341,7 @@ def test_each_predicted_next_state_reads_its_graph_parents_and_no_other_input(gr
     model = TransitionModel(graph, (8,))
     rng = np.random.default_rng(seed)
     model.set_normalisation(rng.normal(size=(50, graph.n_inputs)).astype(np.float32),
-                            rng.normal(size=(50, graph.n_outputs)).astype(np.float32))
+                            rng.normal(size=(50, graph.single_termination().n_outputs)).astype(np.float32))
     x = torch.as_tensor(rng.normal(size=(5, graph.n_inputs)), dtype=torch.float32)
     jacobian = torch.autograd.functional.jacobian(lambda v: model._decode(v, model(v))[0], x)  # (5, n_obs, 5, in)
     reads = jacobian.abs().sum((0, 2)) > 0                                                      # (n_obs, n_inputs)
@@ -350,8 +352,62 @@ def test_each_predicted_next_state_reads_its_graph_parents_and_no_other_input(gr
         assert bool(reads[i, i]) == (g in graph.parents[graph.next(g)]) == bool(model.carried[i]), g
 
 
-def test_expanding_eight_cartpoles_evaluates_280_block_rows_and_the_dense_model_256():
+def test_expanding_eight_cartpoles_evaluates_24_block_rows_with_a_termination_per_cart_and_280_with_one():
     graph = MultiCartPoleEnv(8).factored_graph("transition")
     joint = torch.as_tensor(JointActionCodec([2] * 8).table(), dtype=torch.float32)
-    assert TransitionModel(graph).expansion(joint).evaluated == 8 * 2 + 8 * 1 + 1 * 256
+    # cart k's fall reads what its next state reads: one block of 2 rows (push k), a reward of 1, per cart
+    assert TransitionModel(graph).expansion(joint).evaluated == 8 * 2 + 8 * 1
+    # one done reading every cart and push runs on all 256 joint actions, as the dense model does
+    assert TransitionModel(graph.single_termination()).expansion(joint).evaluated == 8 * 2 + 8 * 1 + 1 * 256
     assert TransitionModel(graph.dense()).expansion(joint).evaluated == 256
+
+
+@pytest.mark.parametrize("ends_when", ["any", "all"])
+def test_a_termination_in_parts_combines_its_parts_each_reading_only_its_parents(ends_when):
+    """The made.py test for the termination's parts, and their combination checked by hand: P(end) is
+    1 - prod(1 - p_k) where any part ends an episode, prod(p_k) where all must."""
+    graph = transition_graph({"s0": [0], "s1": [1], "s2": [2]}, {"a0": [0], "a1": [1]},
+                             {"s0": ["s0", "a0"], "s1": ["s1", "a1"], "s2": ["s2"]}, {"r": ["s0", "s1"]},
+                             {"end0": ["s0", "a0"], "end1": ["s1"], "end2": ["s2", "a1"]}, ends_when=ends_when)
+    torch.manual_seed(0)
+    model = TransitionModel(graph, (8,))
+    x = torch.randn(6, graph.n_inputs)
+    p = torch.sigmoid(model(x)[:, model.n_values:])
+    ends = 1 - (1 - p).prod(1) if ends_when == "any" else p.prod(1)
+    torch.testing.assert_close(torch.sigmoid(model.termination_logit(model(x))), ends)
+    for k, part in enumerate(graph.terminations):
+        grad = torch.autograd.functional.jacobian(lambda v: model(v)[:, model.n_values + k], x).abs().sum((0, 1))
+        assert (grad > 0).tolist() == graph.mask()[graph.outputs[part][0]].astype(bool).tolist(), part
+    # a single termination output is its own logit, unchanged
+    single = TransitionModel(graph.single_termination(), (8,))
+    torch.testing.assert_close(single.termination_logit(single(x)), single(x)[:, -1])
+
+
+def test_a_termination_per_cartpole_learns_when_four_cartpoles_are_down_better_than_one_done():
+    """Multi-CartPole ends when every cartpole is down. Only that is observed; each cartpole's part trains through
+    the product, and it learns the end far better than one done reading everything (held-out cross-entropy
+    0.010 against 0.069 and recall 0.93 against 0.19 when this was written)."""
+    graph, x, y = random_transitions("rllib_factored/MultiCartPole-v0", 12000, seed=0, num_cartpoles=4)
+    assert graph.terminations == ("down0", "down1", "down2", "down3") and graph.ends_when == "all"
+    assert graph.n_outputs == y.shape[1] + 3  # four parts where the data has one done
+    train, test = slice(0, 10000), slice(10000, None)
+    ended = torch.as_tensor(y[test][:, -1])
+    assert 20 < int(ended.sum()) < 200  # random pushes bring all four down now and then
+    found = {}
+    for name, g in (("parts", graph), ("one done", graph.single_termination())):
+        torch.manual_seed(0)
+        model = TransitionModel(g, (32, 32))
+        model.set_normalisation(x[train], y[train])
+        opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+        gen = torch.Generator().manual_seed(0)
+        xt, yt = torch.as_tensor(x[train]), torch.as_tensor(y[train])
+        for _ in range(1500):
+            batch = torch.randint(0, 10000, (256,), generator=gen)
+            loss = model.loss(xt[batch], yt[batch])
+            opt.zero_grad(), loss.backward(), opt.step()
+        with torch.no_grad():
+            logit = model.termination_logit(model(torch.as_tensor(x[test])))
+        found[name] = (float(torch.nn.functional.binary_cross_entropy_with_logits(logit, ended)),
+                       float(((logit > 0) & (ended > 0.5)).sum() / ended.sum()), int(((logit > 0) & (ended < 0.5)).sum()))
+    (loss, recall, false), one = found["parts"], found["one done"]
+    assert loss < 0.5 * one[0] and recall > 0.8 and recall > one[1] + 0.3 and false < 0.01 * len(ended), found

@@ -186,7 +186,7 @@ class FactoredMCTS(tune.Trainable):
         self._discovery_report = {}
         if self.learns and not self.cfg.discovers:
             self._build(graph)
-        width_in, width_out = graph.n_inputs, graph.n_outputs
+        width_in, width_out = graph.n_inputs, graph.single_termination().n_outputs  # a transition's, one done
         self.train_data = _Buffer(self.cfg.buffer_size, width_in, width_out)
         self.held_out = _Buffer(max(self.cfg.buffer_size // self.cfg.held_out_every, 1), width_in, width_out)
         self.steps = 0

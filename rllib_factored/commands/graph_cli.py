@@ -108,7 +108,7 @@ def run(args) -> int:
         elif not isinstance(graph, TransitionGraph):  # before a single transition, as the check would after the fit
             discovery.derived_kind(graph, own)
     if isinstance(graph, TransitionGraph):
-        graph.check_sizes(probe.inputs.shape[1], probe.targets.shape[1], f"{args.env}'s transitions")
+        graph.single_termination().check_sizes(probe.inputs.shape[1], probe.targets.shape[1], f"{args.env}'s transitions")
     check_memory(args.steps, probe, "--steps")
     say = lambda line: print(f"  {line}", flush=True)
     data = _collect(args, env_config, say)

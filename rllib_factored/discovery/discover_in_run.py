@@ -67,9 +67,11 @@ def wanted_keys(model_config: Mapping) -> list[str]:
 
 
 def groups_of(env, env_config) -> TransitionGraph | None:
-    """The env's own transition graph (discovery uses its groups), or None where it states none."""
+    """The env's own transition graph as transitions show it (discovery uses its groups; a termination in parts is
+    one ``done``, :meth:`~rllib_factored.graphs.graph.TransitionGraph.single_termination`), or None where it states
+    none."""
     try:
-        return env_graph(env, env_config, "transition")
+        return env_graph(env, env_config, "transition").single_termination()
     except ValueError:
         return None
 

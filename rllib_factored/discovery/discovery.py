@@ -45,7 +45,7 @@ def transition_groups(groups, transitions: Transitions) -> TransitionGraph:
     """
     n_obs, n_act, n_rew = transitions.obs.shape[1], transitions.action.shape[1], transitions.rewards.shape[1]
     if isinstance(groups, TransitionGraph):
-        graph = groups
+        graph = groups.single_termination()
     else:
         if groups is not None and not isinstance(groups, Mapping):
             raise ValueError(f"discovery groups must be a TransitionGraph or a dict with 'observation', 'action', "
@@ -110,6 +110,7 @@ class Discovery:
         graph gives (:func:`~rllib_factored.graphs.graph.policy_graph`, :func:`~rllib_factored.graphs.graph.value_graph`)."""
         if not isinstance(graph, TransitionGraph):
             return self._check_derived(graph)
+        graph = graph.single_termination()  # the data shows only the OR of a termination's parts
         if list(graph.inputs) != list(self.graph.inputs) or list(graph.outputs) != list(self.graph.outputs):
             raise ValueError(f"check: the graph's groups {list(graph.inputs)} -> {list(graph.outputs)} are not the "
                              f"discovered ones {list(self.graph.inputs)} -> {list(self.graph.outputs)}")
@@ -309,6 +310,8 @@ def recovery(found, truth: FactoredGraph, without: Sequence[str] = ()) -> dict:
         found_edges = set(zip(kept.output, kept.input))
     else:
         found_edges = edges_of(found)
+    if isinstance(truth, TransitionGraph):  # discovered from data, which shows only a termination's OR
+        truth = truth.single_termination()
     found_edges = {e for e in found_edges if e[0] not in without}
     true_edges = {e for e in edges_of(truth) if e[0] not in without}
     hits = len(found_edges & true_edges)

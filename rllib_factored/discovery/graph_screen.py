@@ -120,6 +120,7 @@ def screen_graph(graph: TransitionGraph, transitions: Transitions, *, alpha: flo
     if not isinstance(graph, TransitionGraph):
         raise ValueError(f"screen_graph: the screen checks a transition graph, got a {type(graph).__name__} (check a "
                          f"policy or value graph with check_graph)")
+    graph = graph.single_termination()  # the data shows only the OR of a termination's parts
     check_rule("screen_graph", alpha, min_gain, 0.0)
     if int(decoys) < 2:
         raise ValueError(f"screen_graph: decoys must be >= 2 (the null's spread is estimated from them), got "

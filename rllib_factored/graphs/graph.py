@@ -125,9 +125,11 @@ class FactoredGraph:
         if "transition" not in data:
             return FactoredGraph(**fields)
         roles = data["transition"]
-        if not isinstance(roles, Mapping) or set(roles) != set(_ROLES):
-            raise ValueError(f"A transition graph's 'transition' entry names its groups by role: {list(_ROLES)}")
-        return TransitionGraph(**fields, **{k: roles[k] for k in _ROLES})
+        if not isinstance(roles, Mapping) or not set(_ROLES) <= set(roles) <= {*_ROLES, *_TERMINATION_ROLES}:
+            raise ValueError(f"A transition graph's 'transition' entry names its groups by role: {list(_ROLES)} "
+                             f"(and optionally {list(_TERMINATION_ROLES)}), got "
+                             f"{list(roles) if isinstance(roles, Mapping) else roles!r}")
+        return TransitionGraph(**fields, **{k: roles[k] for k in roles})
 
     @classmethod
     def from_matrix(cls, matrix, input_names: Sequence[str] | None = None,
@@ -305,6 +307,7 @@ class FactoredGraph:
 
 
 _ROLES = ("observation", "action", "rewards")
+_TERMINATION_ROLES = ("terminations", "ends_when")  # a termination in parts; absent: one done
 
 
 @dataclass(frozen=True, eq=False)
@@ -313,22 +316,37 @@ class TransitionGraph(FactoredGraph):
 
     Inputs are the ``observation`` groups, then the ``action`` groups; outputs are ``next_<group>`` for every
     observation group (same indices), one group per reward component (a term the env reports in
-    ``info["reward_components"]``), then ``done``. Build one with :func:`transition_graph`.
+    ``info["reward_components"]``), then the termination: ``done``, or, where an episode ends when any of its
+    parts does (``ends_when="any"``: any robot fell) or when all have (``"all"``: every cartpole of Multi-CartPole
+    is down), one output per part (``terminations``), each with its own parents, which a model combines
+    (:meth:`~rllib_factored.models.transition_model.TransitionModel.termination_logit`). Only the combination is
+    observed, so what reads termination from data (discovery, the ordinary NN) sees one ``done``
+    (:meth:`single_termination`). Build one with :func:`transition_graph`.
     """
 
     observation: tuple[str, ...] = ()
     action: tuple[str, ...] = ()
     rewards: tuple[str, ...] = ()
+    terminations: tuple[str, ...] = ("done",)
+    ends_when: str = "any"
 
     def __post_init__(self):
         super().__post_init__()
-        for role in _ROLES:
+        for role in (*_ROLES, "terminations"):
             value = getattr(self, role)
             if isinstance(value, str) or not isinstance(value, Sequence):
                 raise ValueError(f"TransitionGraph {role!r} must be a list of group names, got {value!r}")
             object.__setattr__(self, role, tuple(str(g) for g in value))
         want_in = [*self.observation, *self.action]
-        want_out = [*(self.next(g) for g in self.observation), *self.rewards, "done"]
+        if not self.terminations or (len(self.terminations) == 1 and self.terminations != ("done",)):
+            raise ValueError(f"TransitionGraph terminations must be ['done'], or two or more parts of which any or all "
+                             f"end an episode, got {list(self.terminations)}")
+        if self.ends_when not in ("any", "all"):
+            raise ValueError(f"TransitionGraph ends_when must be 'any' or 'all' (of the termination's parts), got "
+                             f"{self.ends_when!r}")
+        if self.terminations == ("done",):  # one done is its own any and all
+            object.__setattr__(self, "ends_when", "any")
+        want_out = [*(self.next(g) for g in self.observation), *self.rewards, *self.terminations]
         if set(self.inputs) != set(want_in) or set(self.outputs) != set(want_out) or not self.rewards:
             raise ValueError(f"TransitionGraph groups must be inputs {want_in} and outputs {want_out} (at least one "
                              f"reward), got inputs {list(self.inputs)} and outputs {list(self.outputs)}")
@@ -337,11 +355,12 @@ class TransitionGraph(FactoredGraph):
             if self.outputs[self.next(g)] != self.inputs[g] or max(self.inputs[g]) >= n_obs:
                 raise ValueError(f"TransitionGraph observation group {g!r} must be among the first {n_obs} inputs "
                                  f"and {self.next(g)!r} must have its indices")
-        tail = {**{r: (n_obs + k,) for k, r in enumerate(self.rewards)}, "done": (n_obs + len(self.rewards),)}
+        tail = {g: (n_obs + k,) for k, g in enumerate((*self.rewards, *self.terminations))}
         for g, idx in tail.items():
             if self.outputs[g] != idx:
                 raise ValueError(f"TransitionGraph output {g!r} must be index {idx[0]} (after the next observation, "
-                                 f"reward components in order, then done), got {list(self.outputs[g])}")
+                                 f"reward components in order, then the termination's parts in order), got "
+                                 f"{list(self.outputs[g])}")
         for side, order in (("inputs", want_in), ("outputs", want_out)):  # the roles' order, whatever the dict's
             object.__setattr__(self, side, {g: getattr(self, side)[g] for g in order})
         object.__setattr__(self, "parents", {g: self.parents[g] for g in want_out})
@@ -358,6 +377,28 @@ class TransitionGraph(FactoredGraph):
     @property
     def n_rewards(self) -> int:
         return len(self.rewards)
+
+    def single_termination(self) -> "TransitionGraph":
+        """The same graph with one ``done`` reading every part's parents: what data shows of a termination whose
+        parts are not observed (a discovery's, a check's view of this graph)."""
+        if self.terminations == ("done",):
+            return self
+        parts, n = set(self.terminations), self.n_obs + self.n_rewards
+        parents = set().union(*(self.parents[t] for t in self.terminations))
+        keep = [g for g in self.outputs if g not in parts]
+        sharing = None if self.sharing is None else {
+            name: kept for name, groups in self.sharing.items() if (kept := [g for g in groups if g not in parts])}
+        return TransitionGraph({g: list(v) for g, v in self.inputs.items()},
+                               {**{g: list(self.outputs[g]) for g in keep}, "done": [n]},
+                               {**{g: list(self.parents[g]) for g in keep},
+                                "done": [g for g in self.inputs if g in parents]},
+                               sharing, observation=self.observation, action=self.action, rewards=self.rewards,
+                               ends_when="any")
+
+    def dense(self) -> "TransitionGraph":
+        """The ordinary NN's graph: every output reads every input, and the termination is one ``done`` (a
+        termination's parts each reading everything would be one block anyway)."""
+        return FactoredGraph.dense(self.single_termination())
 
     def carried(self) -> np.ndarray:
         """Per observation entry, whether its next value is learned as a change from its current one: where the
@@ -391,7 +432,10 @@ class TransitionGraph(FactoredGraph):
         return [r for r in self.rewards if action in self.parents[r] or moves & self.ancestors(r)]
 
     def to_dict(self) -> dict:
-        return {**super().to_dict(), "transition": {role: list(getattr(self, role)) for role in _ROLES}}
+        roles = {role: list(getattr(self, role)) for role in _ROLES}
+        if self.terminations != ("done",):
+            roles.update(terminations=list(self.terminations), ends_when=self.ends_when)
+        return {**super().to_dict(), "transition": roles}
 
 
 def _indices(side: str, name, value) -> tuple[int, ...]:
@@ -452,23 +496,27 @@ def index_span(idx: Sequence[int]) -> str:
 
 def transition_graph(observation: Mapping[str, Sequence[int]], action: Mapping[str, Sequence[int]],
                      next_parents: Mapping[str, Sequence[str]], reward_parents: Mapping[str, Sequence[str]],
-                     done_parents: Sequence[str], sharing: Mapping[str, Sequence[str]] | None = None) -> TransitionGraph:
+                     done_parents: Sequence[str] | Mapping[str, Sequence[str]],
+                     sharing: Mapping[str, Sequence[str]] | None = None, ends_when: str = "any") -> TransitionGraph:
     """A :class:`TransitionGraph` from its parts. The action groups' indices count from 0 and are shifted past
     the observation; ``next_parents`` is keyed by observation group; parents name observation and action
-    groups; ``sharing`` (optional) names classes of output groups, as in :class:`FactoredGraph`."""
+    groups; ``done_parents`` is ``done``'s parents, or, for a termination in parts, a mapping of each part's output
+    group to its parents, and ``ends_when`` says whether ``"any"`` part or ``"all"`` of them end an episode;
+    ``sharing`` (optional) names classes of output groups, as in :class:`FactoredGraph`."""
     n_obs = sum(len(v) for v in observation.values())
     inputs = {**observation, **{name: [n_obs + i for i in idx] for name, idx in action.items()}}
     outputs = {TransitionGraph.next(name): list(idx) for name, idx in observation.items()}
     outputs.update({name: [n_obs + r] for r, name in enumerate(reward_parents)})
-    outputs["done"] = [n_obs + len(reward_parents)]
+    terminations = dict(done_parents) if isinstance(done_parents, Mapping) else {"done": done_parents}
+    outputs.update({name: [n_obs + len(reward_parents) + k] for k, name in enumerate(terminations)})
     missing = [name for name in observation if name not in next_parents]
     if missing:
         raise ValueError(f"transition_graph: observation groups {missing} have no entry in next_parents")
     parents = {TransitionGraph.next(name): list(next_parents[name]) for name in observation}
     parents.update({name: list(p) for name, p in reward_parents.items()})
-    parents["done"] = list(done_parents)
+    parents.update({name: list(p) for name, p in terminations.items()})
     return TransitionGraph(inputs, outputs, parents, sharing, observation=list(observation), action=list(action),
-                           rewards=list(reward_parents))
+                           rewards=list(reward_parents), terminations=list(terminations), ends_when=ends_when)
 
 
 def policy_graph(transition: TransitionGraph, unreached: str = "none") -> FactoredGraph:

@@ -1,7 +1,8 @@
 """A learned environment model: a FactoredMLP over the env's transition graph (paper §5, Fig. 2b).
 
 Input: observation ‖ action components. Output, in the :class:`~rllib_factored.graphs.graph.TransitionGraph`'s
-layout: the next observation, the reward components, and a termination logit. A next-state group is learned as a
+layout: the next observation, the reward components, and a termination logit, or one per part of a termination
+in parts (any or all of which end an episode, :meth:`TransitionModel.termination_logit`). A next-state group is learned as a
 change from the current one where the graph has its identity edge ``next_g <- g``, and as a level where it does
 not (:meth:`~rllib_factored.graphs.graph.TransitionGraph.carried`): a prediction then reads its graph parents only.
 Inputs and targets are standardised per entry with statistics of the training data, which keeps every output's
@@ -33,11 +34,12 @@ class TransitionModel(nn.Module):
         if not isinstance(graph, TransitionGraph):
             raise ValueError(f"A transition model needs a TransitionGraph (rllib_factored.graphs.graph.transition_graph), "
                              f"got {type(graph).__name__}")
-        self.n_obs = graph.n_obs
+        self.n_obs, self.n_values = graph.n_obs, graph.n_obs + graph.n_rewards  # the regressed outputs come first
+        self.ends_when = graph.ends_when
         self.net = FactoredMLP(graph, hidden_sizes, mode=mode, activation="relu")
         self.register_buffer("carried", torch.as_tensor(graph.carried(), dtype=torch.float32), persistent=False)
         for name, size in (("in_mean", graph.n_inputs), ("in_std", graph.n_inputs),
-                           ("out_mean", graph.n_outputs - 1), ("out_std", graph.n_outputs - 1)):
+                           ("out_mean", self.n_values), ("out_std", self.n_values)):
             self.register_buffer(name, torch.zeros(size) if "mean" in name else torch.ones(size))
 
     def set_normalisation(self, inputs: np.ndarray, targets: np.ndarray) -> None:
@@ -53,8 +55,20 @@ class TransitionModel(nn.Module):
         return t.mean(0), t.std(0).clamp_min(1e-3)
 
     def forward(self, inputs: torch.Tensor) -> torch.Tensor:
-        """Raw network outputs in normalised units: (next obs, as learned ‖ rewards) and the termination logit."""
+        """Raw network outputs in normalised units: (next obs, as learned ‖ rewards) and the termination logits."""
         return self.net((inputs - self.in_mean) / self.in_std)
+
+    def termination_logit(self, out: torch.Tensor) -> torch.Tensor:
+        """The logit of "the episode ends" from raw outputs ``(N, n_out)``: the one termination output, or, for a
+        termination in parts with logits l_k, the parts' noisy OR, P(end) = 1 - prod_k sigmoid(-l_k), whose logit is
+        log(expm1(sum_k softplus(l_k))); or their product, P(end) = prod_k sigmoid(l_k), the same by De Morgan
+        (not any part fails to end). Only the combination is observed: the parts train through it."""
+        logits = out[:, self.n_values:]
+        if logits.shape[1] == 1:
+            return logits[:, 0]
+        sign = 1.0 if self.ends_when == "any" else -1.0
+        survive = F.softplus(sign * logits).sum(1).clamp_min(1e-6)  # any: -log P(no part ends)
+        return sign * (survive + torch.log(-torch.expm1(-survive)))
 
     def loss(self, inputs: torch.Tensor, targets: torch.Tensor, scale=None) -> torch.Tensor:
         """MSE on the standardised next state (as learned) and rewards, plus BCE on termination.
@@ -63,13 +77,14 @@ class TransitionModel(nn.Module):
         iterations and trials; by default they are the model's current normalisation (what it trains on).
         """
         out, t = self(inputs), self._targets(inputs, targets)
+        values = out[:, :self.n_values]
         if scale is None:
-            regression = F.mse_loss(out[:, :-1], (t[:, :-1] - self.out_mean) / self.out_std)
+            regression = F.mse_loss(values, (t[:, :-1] - self.out_mean) / self.out_std)
         else:
             mean, std = scale
-            predicted = out[:, :-1] * self.out_std + self.out_mean
+            predicted = values * self.out_std + self.out_mean
             regression = F.mse_loss((predicted - mean) / std, (t[:, :-1] - mean) / std)
-        return regression + F.binary_cross_entropy_with_logits(out[:, -1], t[:, -1])
+        return regression + F.binary_cross_entropy_with_logits(self.termination_logit(out), t[:, -1])
 
     @torch.no_grad()
     def predict(self, inputs: torch.Tensor):
@@ -100,8 +115,9 @@ class TransitionModel(nn.Module):
         return next_obs, rewards.sum(1), logit > 0
 
     def _decode(self, inputs: torch.Tensor, out: torch.Tensor):
-        values = out[:, :-1] * self.out_std + self.out_mean
-        return inputs[:, :self.n_obs] * self.carried + values[:, :self.n_obs], values[:, self.n_obs:], out[:, -1]
+        values = out[:, :self.n_values] * self.out_std + self.out_mean
+        return (inputs[:, :self.n_obs] * self.carried + values[:, :self.n_obs], values[:, self.n_obs:],
+                self.termination_logit(out))
 
     def _targets(self, inputs: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
         learned = targets[:, :self.n_obs] - inputs[:, :self.n_obs] * self.carried
