@@ -2,6 +2,7 @@
 of search time spent in the network, in one run.
 
     python benchmarks/timings/mcts_speed.py [--steps 30] [--rollouts 200] [--depth 2] [--cartpoles 8]
+                                            [--factored-hidden 100 100] [--paths waves "every node" "whole network"]
 
 A FactoredMCTS trainer on Multi-CartPole fits its model on warm-up data, then searches ``--steps`` real steps
 from the same states. One simulation is one root-to-depth descent. Each model is timed with three searches:
@@ -17,6 +18,10 @@ from the same states. One simulation is one root-to-depth descent. Each model is
 For ``every node`` the line also gives the rows the network evaluates per expansion and the share of the
 network's time taken by the blocks that read every action (Multi-CartPole's ``done``): the network timed again
 with those blocks' action parents dropped, so that each runs on one row. Torch uses one thread.
+
+``--factored-hidden`` gives the factored models other hidden sizes (each block's), the ordinary model keeping the
+trainer's (Table 1's); ``benchmarks/studies/transition_model_fit.py --factored-hidden`` gives the same models'
+held-out losses. ``--paths`` times only the searches named.
 """
 
 from __future__ import annotations
@@ -108,20 +113,25 @@ def main():
     parser.add_argument("--rollouts", type=int, default=200)
     parser.add_argument("--depth", type=int, default=2)
     parser.add_argument("--cartpoles", type=int, default=8)
+    parser.add_argument("--factored-hidden", type=int, nargs="+")
+    parser.add_argument("--paths", nargs="+", choices=("waves", "every node", "whole network"),
+                        default=["waves", "every node", "whole network"])
     args = parser.parse_args()
     torch.set_num_threads(1)
     results = {}
     for dense, mode in [(False, "masked"), (False, "shared"), (False, "independent"), (True, "masked")]:
         trainer = FactoredMCTS(config={"env_config": {"num_cartpoles": args.cartpoles}, "rollouts": args.rollouts,
                                        "search_depth": args.depth, "dense": dense, "mode": mode,
-                                       "warmup_steps": 400, "env_steps_per_iteration": 400})
+                                       "warmup_steps": 400, "env_steps_per_iteration": 400,
+                                       **({"fcnet_hiddens": args.factored_hidden}
+                                          if args.factored_hidden and not dense else {})})
         trainer.train()  # warm-up data and a model fit
         states = trainer.train_data.arrays()[0][:args.steps, :trainer.n_obs]  # the same states for every model
         name = "ordinary" if dense else f"factored/{mode}"
         paths = [("waves", SearchModel, trainer.expand), ("every node", every_node_expanded, trainer.expand)]
         if not dense:
             paths.append(("whole network", every_node_expanded, whole_network(trainer)))
-        for path, searched, expand in paths:
+        for path, searched, expand in [p for p in paths if p[0] in args.paths]:
             total, in_model, expansions, calls = timed_search(trainer, searched, expand, args, states)
             results[(name, path)] = len(states) * args.rollouts / total
             line = (f"{name:>20} {path:>13}: {results[(name, path)]:8.0f} simulations/s, {total / len(states) * 1e3:6.1f}"
@@ -134,13 +144,13 @@ def main():
                          f"blocks that read every action")
             print(line, flush=True)
         trainer.stop()
-    for path in ("waves", "every node"):
+    for path in [p for p in ("waves", "every node") if p in args.paths]:
         ordinary = results[("ordinary", path)]
         for (name, p), value in results.items():
             if name != "ordinary" and p == path:
                 print(f"{path}: {name} at {value / ordinary:.2f}x the ordinary model's simulations/s")
     for (name, p), value in results.items():
-        if p == "waves":
+        if p == "waves" and "every node" in args.paths:
             print(f"{name}: waves at {value / results[(name, 'every node')]:.1f}x every node expanded"
                   + (f", {value / results[(name, 'whole network')]:.1f}x through the whole network"
                      if (name, "whole network") in results else ""))

@@ -268,38 +268,38 @@ class IndependentMLP(FactoredMLP):
         return h.t()
 
     def _block_index(self, firsts, whiches, n):
-        # the blocks' results laid end to end, block by block: each output's position there
-        gather, start = np.empty((n, self.n_outputs), np.int64), 0
-        for block, first, which in zip(self.blocks, firsts, whiches):
-            k = len(block.outputs)
-            gather[:, list(block.outputs)] = start + which[:, None] * k + np.arange(k)
-            start += len(first) * k
-        return {"gather": gather.reshape(-1)}
+        # the blocks with as many rows run fused, as in forward: per such group, its members, and one gather of their
+        # rows' parents from the batch with a zero appended, (S, d, rows); the outputs one gather from the groups'
+        # (S, k, rows) results laid end to end
+        n_in, (_, k, d) = self.n_inputs, self.layers[-1].weight.shape[:2] + (self.layers[0].weight.shape[2],)
+        by_count: dict[int, list[int]] = {}
+        for b, first in enumerate(firsts):
+            by_count.setdefault(len(first), []).append(b)
+        members, inputs, gather, start = [], [], np.empty((n, self.n_outputs), np.int64), 0
+        for rows, group in by_count.items():
+            index = np.full((len(group), d, rows), n * n_in)
+            for j, b in enumerate(group):
+                block = self.blocks[b]
+                index[j, :len(block.inputs)] = firsts[b][None, :] * n_in + np.asarray(block.inputs)[:, None]
+                gather[:, list(block.outputs)] = start + (j * k + np.arange(len(block.outputs))) * rows + whiches[b][:, None]
+            members.append(np.asarray(group))
+            inputs.append(index.reshape(-1))
+            start += len(group) * k * rows
+        return {"members": members, "inputs": inputs, "gather": gather.reshape(-1)}
 
     def forward_at(self, x, plan):
-        x = x.to(next(self.parameters()).dtype)
-        parts = self._forward_blocks([x.index_select(0, r) for r in plan.rows])
-        return torch.cat([p.reshape(-1) for p in parts]).index_select(0, plan.index["gather"]).view(len(x), -1)
-
-    def _forward_blocks(self, rows):
-        """Block b at its rows ``rows[b]`` ``(n_b, n_in)``: ``(n_b, len(block.outputs))``; the blocks with as
-        many rows run fused, as in forward."""
-        out = [None] * len(self.blocks)
-        width = self.layers[0].weight.shape[2]
-        by_count: dict[int, list[int]] = {}
-        for b, r in enumerate(rows):
-            by_count.setdefault(len(r), []).append(b)
-        for members in by_count.values():
-            h = torch.stack([F.pad(rows[b][:, list(self.blocks[b].inputs)], (0, width - len(self.blocks[b].inputs))).t()
-                             for b in members])  # (S, d, n)
-            which = torch.as_tensor(members, device=h.device)
+        flat = torch.cat([x.to(next(self.parameters()).dtype).reshape(-1), x.new_zeros(1)])
+        d, parts = self.layers[0].weight.shape[2], []
+        for members, index in zip(plan.index["members"], plan.index["inputs"]):
+            rows = len(plan.rows[int(members[0])])  # explicit: blocks of no parents read 0 columns
+            h = flat.index_select(0, index).view(len(members), d, rows)
             for k, layer in enumerate(self.layers):
-                h = torch.baddbmm(layer.bias.index_select(0, which), layer.weight.index_select(0, which), h)
+                h = torch.baddbmm(layer.bias.index_select(0, members), layer.weight.index_select(0, members), h)
                 if k < len(self.layers) - 1:
                     h = self._act(h)
-            for j, b in enumerate(members):
-                out[b] = h[j, :len(self.blocks[b].outputs)].t()
-        return out
+            parts.append(h.reshape(-1))
+        out = parts[0] if len(parts) == 1 else torch.cat(parts)
+        return out.index_select(0, plan.index["gather"]).view(len(x), self.n_outputs)
 
 
 class SharedMLP(FactoredMLP):
