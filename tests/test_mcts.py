@@ -144,21 +144,27 @@ def test_drawing_each_visit_anew_ranks_a_stochastic_simulators_actions_by_their_
     assert picks["kept"] > 30 and picks["drawn"] < 10, picks  # of 200 searches, action 1 taken
 
 
+def fitted(graph, x, y, hidden, steps, batch, lr) -> TransitionModel:
+    """A transition model over ``graph`` fit to transitions ``(x, y)`` by ``steps`` Adam steps, seeded."""
+    torch.manual_seed(0)
+    model = TransitionModel(graph, hidden)
+    model.set_normalisation(x, y)
+    opt = torch.optim.Adam(model.parameters(), lr=lr)
+    gen = torch.Generator().manual_seed(0)
+    xt, yt = torch.as_tensor(x), torch.as_tensor(y)
+    for _ in range(steps):
+        rows = torch.randint(0, len(x), (batch,), generator=gen)
+        loss = model.loss(xt[rows], yt[rows])
+        opt.zero_grad(), loss.backward(), opt.step()
+    return model
+
+
 def test_factored_model_beats_the_dense_one_on_held_out_multicartpole_4():
     graph, x, y = random_transitions("rllib_factored/MultiCartPole-v0", 1500, seed=0, num_cartpoles=4)
     train, test = slice(0, 500), slice(500, None)
     losses = {}
     for name, g in (("factored", graph), ("dense", graph.dense())):
-        torch.manual_seed(0)
-        model = TransitionModel(g, (100, 100))
-        model.set_normalisation(x[train], y[train])
-        opt = torch.optim.Adam(model.parameters(), lr=5e-4)
-        gen = torch.Generator().manual_seed(0)
-        xt, yt = torch.as_tensor(x[train]), torch.as_tensor(y[train])
-        for _ in range(600):
-            batch = torch.randint(0, 500, (64,), generator=gen)
-            loss = model.loss(xt[batch], yt[batch])
-            opt.zero_grad(), loss.backward(), opt.step()
+        model = fitted(g, x[train], y[train], (100, 100), steps=600, batch=64, lr=5e-4)
         with torch.no_grad():
             losses[name] = float(model.loss(torch.as_tensor(x[test]), torch.as_tensor(y[test])))
     assert losses["factored"] < 0.8 * losses["dense"], losses
@@ -395,16 +401,7 @@ def test_a_termination_per_cartpole_learns_when_four_cartpoles_are_down_better_t
     assert 20 < int(ended.sum()) < 200  # random pushes bring all four down now and then
     found = {}
     for name, g in (("parts", graph), ("one done", graph.single_termination())):
-        torch.manual_seed(0)
-        model = TransitionModel(g, (32, 32))
-        model.set_normalisation(x[train], y[train])
-        opt = torch.optim.Adam(model.parameters(), lr=3e-3)
-        gen = torch.Generator().manual_seed(0)
-        xt, yt = torch.as_tensor(x[train]), torch.as_tensor(y[train])
-        for _ in range(1500):
-            batch = torch.randint(0, 10000, (256,), generator=gen)
-            loss = model.loss(xt[batch], yt[batch])
-            opt.zero_grad(), loss.backward(), opt.step()
+        model = fitted(g, x[train], y[train], (32, 32), steps=1500, batch=256, lr=3e-3)
         with torch.no_grad():
             logit = model.termination_logit(model(torch.as_tensor(x[test])))
         found[name] = (float(torch.nn.functional.binary_cross_entropy_with_logits(logit, ended)),
