@@ -247,7 +247,14 @@ def test_trainer_reports_and_restores_from_its_checkpoint(tmp_path):
     for key, value in expected.items():
         torch.testing.assert_close(restored.model.state_dict()[key], value)
     assert restored.train()["num_env_steps_sampled_lifetime"] == 120
-    trainer.stop(), restored.stop()
+    # a checkpoint of a model of another shape (as one made before Multi-CartPole's termination in parts, one done)
+    # is named, not loaded
+    one_done = MultiCartPoleEnv(2).factored_graph("transition").single_termination().to_dict()
+    old = FactoredMCTS(config={**config, "graph": one_done})
+    old.train()
+    with pytest.raises(ValueError, match=r"factored_mcts.pt' holds a model of another shape .* not loaded \(size mis"):
+        restored.restore(old.save(str(tmp_path / "old")))
+    trainer.stop(), restored.stop(), old.stop()
 
 
 def test_a_run_interrupted_and_resumed_is_the_uninterrupted_run(tmp_path):

@@ -354,7 +354,13 @@ class FactoredMCTS(tune.Trainable):
             self.found = FactoredGraph.from_dict(state["graph"])
             self._build(self.found)
         if "model" in state:
-            self.model.load_state_dict(state["model"])
+            try:
+                self.model.load_state_dict(state["model"])
+            except RuntimeError as e:  # torch's "size mismatch for net...", many lines of it
+                raise ValueError(f"checkpoint file {str(file)!r} holds a model of another shape than this trainer's "
+                                 f"graph, mode and fcnet_hiddens build (a checkpoint of another config, or of "
+                                 f"Multi-CartPole before its termination in parts, one done where the graph now has "
+                                 f"a part per cartpole); it is not loaded ({str(e).splitlines()[1].strip()})") from None
             self.optimizer.load_state_dict(state["optimizer"])
         self.train_data.load(state["train"])
         self.held_out.load(state["held_out"])
