@@ -280,10 +280,10 @@ def test_the_action_branching_table_is_the_committed_curves_row_by_row():
         assert f"| {label} | " + " | ".join(cells) + " |" in text, (label, cells)
 
 
-def test_the_discover_table_is_the_committed_curves_row_by_row(capsys):
+def test_the_discover_table_is_the_committed_curves_row_by_row(capsys, monkeypatch):
     """Each setting's row: the discovered and hand-written returns in their columns and the ratio between them, as
     benchmarks/studies/discover_vs_hand.py computes them (the hand-written MCTS row from the suite's own twin)."""
-    sys.path.insert(0, str(REPO / "benchmarks" / "studies"))
+    monkeypatch.syspath_prepend(REPO / "benchmarks" / "studies")  # undone after the test
     import discover_vs_hand
 
     df = discover_vs_hand.table()
@@ -305,13 +305,13 @@ def test_the_summary_seed_statistics_are_the_committed_rows():
     assert not report_rows_missing_from_results_md("summary_intervals.py", "| Summary row", 30)
 
 
-def test_the_rddl_score_tables_are_the_committed_rows(capsys):
+def test_the_rddl_score_tables_are_the_committed_rows(capsys, monkeypatch):
     """Each of the planning-domain sections' score tables, as its own command in RESULTS.md prints it (rddl_scores.py
     report with its --results, in this process): every variant's return and its score against every method run on
     the instance."""
     import argparse
 
-    sys.path.insert(0, str(REPO / "benchmarks" / "studies"))
+    monkeypatch.syspath_prepend(REPO / "benchmarks" / "studies")  # undone after the test
     import rddl_scores
 
     text = (REPO / "benchmarks" / "RESULTS.md").read_text()
@@ -333,11 +333,11 @@ def test_the_graph_screen_table_results_md_shows_is_the_committed_rows():
     assert not report_rows_missing_from_results_md("graph_screen.py", "| env", 4)  # the four largest instances
 
 
-def test_the_every_ippc_domain_table_and_count_results_md_shows_are_the_committed_rows(capsys):
+def test_the_every_ippc_domain_table_and_count_results_md_shows_are_the_committed_rows(capsys, monkeypatch):
     """The study's report, in this process: its count line and a row per domain, each in RESULTS.md as printed."""
     import argparse
 
-    sys.path.insert(0, str(REPO / "benchmarks" / "studies"))
+    monkeypatch.syspath_prepend(REPO / "benchmarks" / "studies")  # undone after the test
     import rddl_domains
 
     rddl_domains.main_report(argparse.Namespace(csv=rddl_domains.DEFAULT_CSV))
@@ -480,12 +480,12 @@ def test_the_seed_and_budget_check_fails_on_a_trial_cut_short_and_a_seed_missing
     assert any(p.endswith(": 4 seeds") for p in budget_and_seed_problems(df[df["trial"] != trial], 5))
 
 
-def test_the_planning_tables_results_md_shows_are_the_committed_curves(capsys):
+def test_the_planning_tables_results_md_shows_are_the_committed_curves(capsys, monkeypatch):
     """benchmarks/studies/rddl_planning.py report, in this process: every row it prints for the six domains (the
     learned models at each budget, the true model, DQN, JaxPlan, random and noop) is in RESULTS.md as printed."""
     import argparse
 
-    sys.path.insert(0, str(REPO / "benchmarks" / "studies"))
+    monkeypatch.syspath_prepend(REPO / "benchmarks" / "studies")  # undone after the test
     import rddl_planning
 
     text = section("## Beyond the paper: planning with a learned model on RDDL domains")

@@ -356,11 +356,12 @@ class FactoredMCTS(tune.Trainable):
         if "model" in state:
             try:
                 self.model.load_state_dict(state["model"])
-            except RuntimeError as e:  # torch's "size mismatch for net...", many lines of it
+            except RuntimeError as e:  # torch's "Error(s) in loading state_dict ...", then one line a key
+                lines = str(e).splitlines()
                 raise ValueError(f"checkpoint file {str(file)!r} holds a model of another shape than this trainer's "
-                                 f"graph, mode and fcnet_hiddens build (a checkpoint of another config, or of "
-                                 f"Multi-CartPole before its termination in parts, one done where the graph now has "
-                                 f"a part per cartpole); it is not loaded ({str(e).splitlines()[1].strip()})") from None
+                                 f"graph, mode and fcnet_hiddens build (another config's, or a Multi-CartPole one "
+                                 f"from before its termination in parts); it is not loaded "
+                                 f"({lines[min(1, len(lines) - 1)].strip()})") from None
             self.optimizer.load_state_dict(state["optimizer"])
         self.train_data.load(state["train"])
         self.held_out.load(state["held_out"])

@@ -190,8 +190,7 @@ def _rollout(root: Node, model: SearchModel, depth: int, c: float, rng) -> list:
     node, path = root, []
     for level in range(depth):
         action = _ucb(node, c, rng)
-        if node.next_obs is None and action not in node.known:
-            _ask(model, [(node, action)], whole=True)  # _ask keeps a node asked child by child so
+        _ask(model, [(node, action)], whole=True)  # a no-op where known; a node asked child by child stays so
         path.append((node, action))
         next_obs, _, done = node.outcome(action)
         if done or level == depth - 1:

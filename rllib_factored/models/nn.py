@@ -269,9 +269,9 @@ class IndependentMLP(FactoredMLP):
 
     def _block_index(self, firsts, whiches, n):
         # the blocks with as many rows run fused, as in forward: per such group, its members, and one gather of their
-        # rows' parents from the batch with a zero appended, (S, d, rows); the outputs one gather from the groups'
-        # (S, k, rows) results laid end to end
-        n_in, (_, k, d) = self.n_inputs, self.layers[-1].weight.shape[:2] + (self.layers[0].weight.shape[2],)
+        # rows' parents from the batch with a zero appended, shaped (S, d, rows); the outputs one gather from the
+        # groups' (S, k, rows) results laid end to end
+        n_in, k, d = self.n_inputs, self.layers[-1].weight.shape[1], self.layers[0].weight.shape[2]
         by_count: dict[int, list[int]] = {}
         for b, first in enumerate(firsts):
             by_count.setdefault(len(first), []).append(b)
@@ -283,16 +283,15 @@ class IndependentMLP(FactoredMLP):
                 index[j, :len(block.inputs)] = firsts[b][None, :] * n_in + np.asarray(block.inputs)[:, None]
                 gather[:, list(block.outputs)] = start + (j * k + np.arange(len(block.outputs))) * rows + whiches[b][:, None]
             members.append(np.asarray(group))
-            inputs.append(index.reshape(-1))
+            inputs.append(index)
             start += len(group) * k * rows
         return {"members": members, "inputs": inputs, "gather": gather.reshape(-1)}
 
     def forward_at(self, x, plan):
         flat = torch.cat([x.to(next(self.parameters()).dtype).reshape(-1), x.new_zeros(1)])
-        d, parts = self.layers[0].weight.shape[2], []
+        parts = []
         for members, index in zip(plan.index["members"], plan.index["inputs"]):
-            rows = len(plan.rows[int(members[0])])  # explicit: blocks of no parents read 0 columns
-            h = flat.index_select(0, index).view(len(members), d, rows)
+            h = flat.index_select(0, index.reshape(-1)).view(index.shape)  # (S, d, rows)
             for k, layer in enumerate(self.layers):
                 h = torch.baddbmm(layer.bias.index_select(0, members), layer.weight.index_select(0, members), h)
                 if k < len(self.layers) - 1:
