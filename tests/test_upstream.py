@@ -118,6 +118,27 @@ def test_a_trial_goes_on_from_a_checkpoint_set_on_it_and_numbers_the_next_after_
     assert trial.storage.checkpoint_dir_name == "checkpoint_000007"
 
 
+def test_a_checkpoint_set_on_a_trial_whose_saved_state_names_folders_gone_since_registers(tmp_path):
+    """A run cut off between a checkpoint's save and the next experiment-state snapshot: the snapshot names
+    checkpoints that ``num_to_keep`` has deleted since. Registering the newest on disk must not fail on them
+    (Tune's manager would delete the oldest, which is not there), and must keep the folders that are."""
+    from ray.train._internal.session import _TrainingResult
+    from ray.train._internal.storage import StorageContext
+    from ray.tune import Checkpoint, CheckpointConfig
+    from ray.tune.experiment import Trial
+
+    storage = StorageContext(str(tmp_path), "exp", trial_dir_name="trial")
+    trial = Trial("PPO", stub=True, storage=storage, checkpoint_config=CheckpointConfig(num_to_keep=2))
+    folders = {i: tmp_path / "exp" / "trial" / f"checkpoint_{i:06d}" for i in (18, 19, 20, 21)}
+    for i in (18, 19):  # what the saved state knows
+        trial.on_checkpoint(_TrainingResult(checkpoint=Checkpoint(str(folders[i])), metrics={"training_iteration": i}))
+    for i in (20, 21):  # saved after it; 18 and 19 deleted by num_to_keep
+        folders[i].mkdir(parents=True)
+    upstream.set_trial_checkpoint(trial, str(folders[21]), {"training_iteration": 21}, last_index=21)
+    assert trial.checkpoint.path == str(folders[21])
+    assert folders[20].is_dir() and folders[21].is_dir()
+
+
 def _fast_dqn(n_bits=4):
     from rllib_factored import with_factored_model
     from rllib_factored.algorithms.fast_dqn import FastDQNConfig

@@ -129,10 +129,19 @@ def trial_checkpoint_counters(trial) -> dict | None:
 def set_trial_checkpoint(trial, folder: str, counters: dict, last_index: int) -> None:
     """Makes a Tune trial restore from the checkpoint at ``folder`` (registered as Tune registers one a trainable
     reports: ``Trial.on_checkpoint``, metrics and all) and write its next checkpoint after folder number
-    ``last_index`` (``StorageContext.current_checkpoint_index``, which Tune increments before each save)."""
+    ``last_index`` (``StorageContext.current_checkpoint_index``, which Tune increments before each save).
+
+    Checkpoints the trial's saved state names but ``num_to_keep`` has deleted since (a run cut off between a
+    save and the next state snapshot) are forgotten first: Tune's manager would delete the oldest of them on
+    registering, and fails on a folder that is not there (``_delete_fs_path`` checks it is a directory first)."""
+    from pyarrow.fs import FileType
     from ray.train._internal.session import _TrainingResult
     from ray.tune import Checkpoint
 
+    manager = trial.run_metadata.checkpoint_manager
+    manager._checkpoint_results = [
+        r for r in manager._checkpoint_results
+        if r.checkpoint.filesystem.get_file_info(r.checkpoint.path).type != FileType.NotFound]
     trial.on_checkpoint(_TrainingResult(checkpoint=Checkpoint(folder, trial.storage.storage_filesystem),
                                         metrics=dict(counters)))
     trial.storage.current_checkpoint_index = last_index
