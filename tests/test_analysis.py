@@ -193,3 +193,24 @@ def test_the_report_of_one_seed_prints_no_spread():
     text = report(one, "one seed")
     assert "(1 seed)" in text and "nan" not in text and "±" not in text.split("over seeds):", 1)[1]
     assert "± " in report(df, "all seeds") and "seeds)" in report(df, "all seeds")
+
+
+def test_more_seeds_run_later_merge_into_one_results_file_and_a_run_held_twice_is_refused(tmp_path, capsys):
+    """rllib benchmark --seeds 3 4 after a 3-seed run, then rllib compare --merge: one file whose report counts
+    every seed once, and whose versions record says what made each part."""
+    df = load_results([RESULTS / "dqn-multi-cartpole-ablation-4-local.csv.gz"])
+    first = save_results(df[df["seed"] < 2], tmp_path / "first.csv.gz")
+    later = save_results(df[df["seed"] >= 2].assign(experiment="later"), tmp_path / "later-seeds-2.csv.gz")
+    merged = tmp_path / "merged" / "all.csv.gz"
+    assert main(["compare", str(first), str(later), "--merge", str(merged)]) == 0
+    assert "## all\n" in capsys.readouterr().out
+    back = load_results([merged])
+    assert set(back["experiment"]) == {"all"} and len(back) == len(df)
+    pd.testing.assert_frame_equal(final_returns(back).drop(columns="experiment"),
+                                  final_returns(df).drop(columns="experiment"), rtol=1e-5)
+    assert set(json.loads((tmp_path / "merged" / "all.versions.json").read_text())["merged from"]) == \
+        {"first", "later-seeds-2"}
+    assert main(["compare", str(first), str(merged), "--merge", str(tmp_path / "twice.csv.gz")]) == 2
+    err = capsys.readouterr().err
+    assert "seed 0 is in both" in err and "first.csv.gz" in err and "all.csv.gz" in err, err
+    assert not (tmp_path / "twice.csv.gz").exists()

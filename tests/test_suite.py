@@ -61,6 +61,18 @@ def test_one_experiment_narrowed_to_sizes():
     assert [e.name for e in suite.experiments("dqn-bitflip", "local")] == ["dqn-bitflip-local"]
 
 
+def test_more_seeds_for_a_finished_run_go_to_a_folder_of_their_own(capsys):
+    """--seeds 3 4 after the ablation's 3 seeds: those two seeds only, in a folder the first run's never is."""
+    (run,) = suite.experiments("dqn-multi-cartpole-ablation", "local", sizes=[4], seeds=[4, 3])
+    assert run.name == "dqn-multi-cartpole-ablation-4-seeds-3-4-local"
+    assert {t.seed for t in run.trial_configs()} == {3, 4}
+    (first,) = suite.experiments("dqn-multi-cartpole-ablation", "local", sizes=[4])
+    assert {t.seed for t in first.trial_configs()} == {0, 1, 2} and first.name != run.name
+    for bad in (["3", "3"], ["-1"]):
+        assert main(["benchmark", "dqn-bitflip", "--seeds", *bad]) == 2
+        assert f"--seeds {' '.join(bad)}: give distinct seeds, each 0 or more" in capsys.readouterr().err
+
+
 def test_long_trials_checkpoint_as_they_go_so_resume_continues_them():
     """An hour-long trial cut off at iteration 37 goes on from iteration 35, not from 1: Tune restores a trial
     from its latest checkpoint (tests/test_resume.py checks that restore); other presets keep the tuned example's

@@ -1,6 +1,6 @@
 """``rllib compare``: did factored beat ordinary? Final returns, sample efficiency and model loss of runs.
 
-    rllib compare RESULTS [RESULTS ...] [--steps N] [--plot out.png] [--plots DIR] [--save DIR]
+    rllib compare RESULTS [RESULTS ...] [--steps N] [--plot out.png] [--plots DIR] [--save DIR] [--merge FILE]
 
 RESULTS is a Tune experiment folder (``rllib train`` / ``rllib benchmark`` wrote it) or a ``.csv.gz`` that
 ``--save`` wrote from one (``rllib_factored.results.analysis.save_results``: variant, seed, env config, steps, return,
@@ -15,12 +15,14 @@ run evaluated (``rllib train --eval-interval``), and for MCTS the final held-out
 ``--plots DIR`` saves one per result (``<name>.png``, MCTS also ``<name>-loss.png``). ``--steps N`` reports, plots
 and saves every result as if its trials had been stopped at N env steps (``analysis.stopped_at``): a ``long``
 run's curves re-check the ``local`` preset's figures, since a trial's first N steps do not depend on its budget.
-``rllib train`` prints the same report for the run it just finished.
+``--merge FILE.csv.gz`` joins runs of one experiment (more seeds, run later with ``rllib benchmark --seeds``) into
+one table, refusing a run that two of them hold. ``rllib train`` prints the same report for the run it just finished.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 import pandas as pd
@@ -35,6 +37,8 @@ from rllib_factored.results.analysis import (
     sample_efficiency,
     save_results,
     stopped_at,
+    versions,
+    versions_file,
 )
 from rllib_factored.results.plots import plot_learning_curves
 
@@ -143,10 +147,38 @@ def plots(df: pd.DataFrame, folder: Path, name: str) -> list[Path]:
     return written
 
 
+def merge(paths: list[Path], target: Path) -> Path:
+    """One results table of several runs of one experiment (more seeds run later, ``rllib benchmark --seeds``), as
+    ``target`` (a ``.csv.gz``; it may be one of ``paths``), its rows named after it. A ValueError where two results
+    hold the same run (variant, env config, setting, seed), which the merged table would count twice; beside it,
+    ``NAME.versions.json`` records each source's versions (a source's own record where it has one)."""
+    target = Path(target)
+    if not target.name.endswith(".csv.gz"):
+        raise ValueError(f"--merge {str(target)!r}: name a .csv.gz file")
+    tables, made_by, seen = [], {}, {}
+    for path in paths:
+        df = load(path)
+        for key in df[["env_config", "setting", "variant", "mode", "critic", "seed"]].drop_duplicates().itertuples(
+                index=False):
+            if key in seen:
+                raise ValueError(f"--merge: {key.variant} {key.env_config} seed {key.seed} is in both {seen[key]} "
+                                 f"and {str(path)!r}")
+            seen[key] = repr(str(path))
+        recorded = versions_file(Path(path))
+        made_by[name_of(path)] = json.loads(recorded.read_text()) if recorded.is_file() else versions()
+        tables.append(df.assign(experiment=name_of(target)))
+    written = save_results(pd.concat(tables, ignore_index=True), target)
+    versions_file(written).write_text(json.dumps({"merged from": made_by}, indent=1, sort_keys=True) + "\n")
+    return written
+
+
 def main(paths: list[Path], plot: Path | None = None, plots_dir: Path | None = None, save: Path | None = None,
-         steps: int | None = None) -> str:
+         steps: int | None = None, merged: Path | None = None) -> str:
     """The report of every result (cut at ``steps`` env steps if given), with the plots and saved tables asked
-    for; a ValueError names a bad path, or a result whose trials end before ``steps``."""
+    for; with ``merged``, the results are first joined into that one file (:func:`merge`) and it is reported. A
+    ValueError names a bad path, or a result whose trials end before ``steps``."""
+    if merged is not None:
+        paths = [merge(paths, merged)]
     out, tables = [], []
     for path in paths:
         df, name = load(path), name_of(path)
@@ -179,11 +211,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plot", type=Path, help="one figure of every result's curves (a .png path)")
     parser.add_argument("--plots", type=Path, help="a figure per result in this folder")
     parser.add_argument("--save", type=Path, help="write each result's curves here as <name>.csv.gz")
+    parser.add_argument("--merge", type=Path, metavar="FILE.csv.gz",
+                        help="join the results (runs of one experiment: more seeds, rllib benchmark --seeds) into "
+                             "this one file first, and report it")
 
 
 HELP = "factored vs ordinary: final returns, sample efficiency, model loss, plots"
 
 
 def run(args) -> int:
-    print(main(args.results, plot=args.plot, plots_dir=args.plots, save=args.save, steps=args.steps), flush=True)
+    print(main(args.results, plot=args.plot, plots_dir=args.plots, save=args.save, steps=args.steps,
+               merged=args.merge), flush=True)
     return 0

@@ -160,11 +160,14 @@ SMOKE_CONFIG = {
 
 
 def experiments(suite: str, preset: str, storage_path: str | None = None, sizes: list[int] | None = None,
-                checkpoint_freq: int | None = None, overrides: dict | None = None):
+                checkpoint_freq: int | None = None, overrides: dict | None = None, seeds: list[int] | None = None):
     """The suite's (or one experiment's) runs at the preset's budget, as rllib_factored.run.experiment.Experiment
     objects; ``sizes`` keeps only those env sizes of the figures that have several; ``checkpoint_freq`` (given:
     not None) stands over the preset's and the tuned example's; ``overrides``: config keys over every
-    experiment's (``--eval-interval``'s)."""
+    experiment's (``--eval-interval``'s); ``seeds`` runs those seeds instead of the preset's, in a folder of its
+    own (``NAME-seeds-3-4-PRESET``), so that more seeds of a finished run add to it (``rllib compare --merge``)."""
+    if seeds is not None and (not seeds or len(set(seeds)) != len(seeds) or min(seeds) < 0):
+        raise ValueError(f"--seeds {' '.join(map(str, seeds))}: give distinct seeds, each 0 or more")
     if suite not in SUITES and suite not in EXPERIMENTS:
         raise ValueError(f"Unknown suite {suite!r}; the suites are {sorted(SUITES)}, the experiments "
                          f"{sorted(EXPERIMENTS)}")
@@ -176,18 +179,19 @@ def experiments(suite: str, preset: str, storage_path: str | None = None, sizes:
             offered = EXPERIMENTS[name][2]
             if offered and not set(sizes) <= set(offered):
                 raise ValueError(f"--sizes {sizes}: experiment {name!r} has the env sizes {offered}")
-    budgets, seeds = PRESETS[preset]
+    budgets, preset_seeds = PRESETS[preset]
     out = []
     for name in names:
         filename, experiment, figure_sizes, size_key = EXPERIMENTS[name]
         (spec,) = [e for e in load_file(EXAMPLES / filename) if e.name == experiment]
-        kept = min(seeds, FEWER_SEEDS.get(name, seeds)) if preset in ("local", "long") else seeds
-        narrowing: dict = {**(overrides or {}), "seed": {"grid_search": list(range(kept))}}
-        folder = name  # narrowed runs get a folder per choice of sizes, so that they never overwrite each other
+        kept = min(preset_seeds, FEWER_SEEDS.get(name, preset_seeds)) if preset in ("local", "long") else preset_seeds
+        narrowing: dict = {**(overrides or {}), "seed": {"grid_search": sorted(seeds) if seeds else list(range(kept))}}
+        folder = name  # narrowed runs get a folder per choice of sizes and seeds, so that they never overwrite each other
         if figure_sizes:
             chosen = sorted(sizes) if sizes else figure_sizes[:1] if preset == "smoke" else figure_sizes
             narrowing["env_config"] = {size_key: {"grid_search": chosen}}
             folder += "".join(f"-{n}" for n in chosen) if sizes else ""
+        folder += "-seeds" + "".join(f"-{n}" for n in sorted(seeds)) if seeds else ""
         if name in HAND_WRITTEN:
             narrowing["dense"] = False
         if name in DISCOVER_STEPS:
