@@ -18,7 +18,8 @@ reward's components are the terms of its top-level sum, reported in ``info["rewa
 pyRDDLGym's grounder cannot ground a domain that its simulator runs (PushYourLuck, Tamarisk, and the IPPC 2018
 domains that sample a ``Discrete``), the graph is read from the lifted CPFs instead, a superset that is safe for a
 mask, with the reward as one component (and a warning that says so). A ``done`` without a terminal condition
-(most IPPC MDPs end only at their horizon) has no parents.
+(most IPPC MDPs end only at their horizon) has no parents; several conditions are a termination in parts
+(``done0``, ``done1``, ..., any of them ending the episode), each read on the next state, as pyRDDLGym checks it.
 
 ``max-nondef-actions`` below the number of action fluents is the env's ``action_constraint``. Factored DQN's
 greedy and exploration keep to it, and the ordinary NN's joint action lists only the valid joint actions. An
@@ -380,21 +381,24 @@ class RDDLEnv(FactoredEnv, gym.Env):
             found = set().union(*(reads.get(n, {n}) for n in found))
             return [n for n in order if n in found]
 
+        def checked_after(found):  # a terminal condition is checked after the step: its state is the next one
+            return parents({f"{n}'" if n in self.state_names else n for n in found})
+
         next_parents = {n: parents(reads[f"{n}'"]) or [n] for n in self.state_names}
         return transition_graph(dict(self.state_columns), {n: [i] for i, n in enumerate(self.action_names)},
                                 next_parents, {"reward0": parents(named([model.reward], {}))},
-                                parents(named(model.terminations, {})))
+                                _termination(model.terminations, lambda t: checked_after(named([t], {}))))
 
     def _graph_from_grounded_file(self) -> TransitionGraph:
         """Each next-state fluent's parents from its CPF, each reward component's from its terms, done's from
-        the terminal conditions (where these read the next state, through its parents). An instance without one
+        the terminal conditions (read after the step, so through the next state's parents). An instance without one
         (most IPPC MDPs end only at the horizon, a truncation) never terminates: its done has no parents, a learned
         constant, so a model spends no block reading the state for it."""
         g, nf = self._grounded, self._non_fluents
         order = [*self.state_names, *self.action_names]
 
-        def parents(*exprs, lookup=self._parents_of):
-            found = frozenset().union(*(rddl_graph.term_parents(e, nf, lookup) for e in exprs))
+        def parents(*exprs, lookup=self._parents_of, found=frozenset()):
+            found = found.union(*(rddl_graph.term_parents(e, nf, lookup) for e in exprs))
             unknown = found - set(order)
             if unknown:
                 raise ValueError(f"RDDL {self.domain}: the graph reads {sorted(unknown)[:3]}, which are neither "
@@ -405,15 +409,35 @@ class RDDLEnv(FactoredEnv, gym.Env):
         act = {n: [i] for i, n in enumerate(self.action_names)}
         # a fluent whose next value reads nothing (a constant, a coin of fixed odds) keeps itself as its parent:
         # a graph output needs one, and it adds no information
-        next_parents = {n: parents(g.cpfs[f"{n}'"][1]) or [n] for n in self.state_names}
-        # a reward or terminal condition that reads the next state reads that state's parents
+        # a CPF that reads another's next value (MountainCar's pos' reads vel') reads that one's parents
+        reads = {n: rddl_graph.term_parents(g.cpfs[f"{n}'"][1], nf, self._parents_of) for n in self.state_names}
+        while True:
+            resolved = {n: frozenset().union(*(reads.get(m[:-1], {m}) if m.endswith("'") else {m} for m in r))
+                        for n, r in reads.items()}
+            if resolved == reads:
+                break
+            reads = resolved
+        next_parents = {n: parents(found=reads[n]) or [n] for n in self.state_names}
+        # a reward or terminal condition that reads the next state reads that state's parents; a terminal
+        # condition is checked after the step (pyRDDLGym's RDDLSimulator.step), so its state fluents are the next
+        # state's too
         after = {**self._parents_of, **{f"{n}'": frozenset(p) for n, p in next_parents.items()}}
+        checked_after = {**after, **{n: frozenset(p) for n, p in next_parents.items()}}
         rewards = {f"reward{k}": parents(*terms, lookup=after) for k, terms in enumerate(self._components)}
-        done = parents(*g.terminations, lookup=after) if g.terminations else []
+        done = _termination(g.terminations, lambda t: parents(t, lookup=checked_after))
         return transition_graph(obs, act, next_parents, rewards, done)
 
     def _policy_graph(self) -> FactoredGraph:
         return policy_graph(self._transition_graph())
+
+
+def _termination(conditions, parents) -> list[str] | dict[str, list[str]]:
+    """``done``'s parents for :func:`transition_graph`: none where there is no terminal condition, those of the one
+    there is, and for several (pyRDDLGym ends an episode when any holds) a part per condition with its own
+    parents, ``done0``, ``done1``, ..., combined as ``"any"``: each is a block that reads only its condition's."""
+    if len(conditions) < 2:
+        return parents(conditions[0]) if conditions else []
+    return {f"done{k}": parents(c) for k, c in enumerate(conditions)}
 
 
 def _plain(value):

@@ -274,6 +274,34 @@ def test_done_reads_the_terminal_condition_where_the_domain_has_one():
     assert "pos" in car.parents["done"] or any(p.startswith("pos") for p in car.parents["done"])
 
 
+def test_several_terminal_conditions_are_a_termination_in_parts_each_read_after_the_step():
+    """CartPole's two conditions (the cart off the track, the pole past its angle) are two parts, either ending the
+    episode; pyRDDLGym checks them on the next state, so each reads that state's parents, the velocity with the
+    position. Random steps show it: every step that ends starts inside both limits and lands past one."""
+    env = rddl(domain="CartPole_Discrete_gym", instance=0)
+    graph = env.factored_graph("transition")
+    assert (graph.terminations, graph.ends_when) == (("done0", "done1"), "any")
+    assert graph.parents["done0"] == graph.parents["next_pos"] == ("pos", "vel")
+    assert graph.parents["done1"] == graph.parents["next_ang-pos"] == ("ang-pos", "ang-vel")
+    limits = env.observation_space.high[:2]
+    obs, _ = env.reset(seed=0)
+    env.action_space.seed(0)
+    ends = 0
+    for _ in range(1500):
+        next_obs, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        if terminated:
+            assert (np.abs(obs[:2]) <= limits).all() and (np.abs(next_obs[:2]) > limits).any(), (obs, next_obs)
+            ends += 1
+        obs = env.reset()[0] if terminated or truncated else next_obs
+    assert ends >= 20
+
+
+def test_a_next_value_read_by_another_cpf_stands_for_its_parents():
+    """MountainCar's pos' = pos + vel': the position's next value reads the action, through the velocity's."""
+    graph = rddl(domain="MountainCar_Discrete_gym", instance=0).factored_graph("transition")
+    assert graph.parents["next_pos"] == graph.parents["next_vel"] == ("pos", "vel", "action")
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("domain", ippc_domains())
 def test_every_ippc_mdp_domain_runs_end_to_end_at_instance_1(domain):
