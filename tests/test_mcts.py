@@ -42,7 +42,7 @@ def test_search_with_the_true_simulator_balances_multicartpole_2():
     assert planned > 4 * random and planned > 150, (planned, random)
 
 
-def counting_model(calls, joint):
+def counting_model(calls, joint, per_call=False):
     """A deterministic model of 3 binary pushes, as the search asks it, that records each call (its kind, its
     rows): the reward is the number of pushes (and a tenth of the state's first entry), the obs moves by it, and
     terminates past 4."""
@@ -59,7 +59,7 @@ def counting_model(calls, joint):
     def step(obs, joints):
         calls.append(("step", len(obs)))
         return inner.step(obs, joints)
-    return SearchModel(expand, step)
+    return SearchModel(expand, step, per_call=per_call)
 
 
 def test_rollouts_that_try_the_roots_untried_actions_run_as_one_wave():
@@ -125,6 +125,41 @@ def test_a_wave_wider_than_the_rollouts_after_it_asks_each_node_only_for_the_chi
             assert sum(len(child.known) for child in below) == rollouts
             for child in below:  # each child asked for counted once per visit, and valued once past the leaf
                 assert set(child.leaf) == set(child.known) and child.visits == child.n.sum()
+
+
+def test_a_model_that_costs_per_call_expands_a_node_a_later_rollout_comes_back_to():
+    """The ordinary NN's case on GameOfLife-10 (a row costs what a node's 31 do): after the wave asked each node for
+    one child, a rollout that comes back to one expands it and values its other 7 leaves, 4 calls, after which the
+    node costs nothing; asked child by child, each later visit made 4 calls of a row. The children and leaf values
+    drawn before stay as drawn."""
+    joint = JointActionCodec([2, 2, 2]).table().astype(np.float32)
+    wave = [("expand", 1), ("step", 8)] + [("step", 8)] * 3
+    kept = {}
+    for per_call in (False, True):
+        calls = []
+        _, root = search(np.full(2, -100, np.float32), counting_model(calls, joint, per_call=per_call), len(joint),
+                         rollouts=14, depth=2, gamma=0.9, ucb_constant=1.0, rng=np.random.default_rng(0),
+                         leaf_steps=3)
+        assert root.visits == 14 and calls[:5] == wave
+        expanded = [child for child in root.children.values() if child.next_obs is not None]
+        if per_call:
+            assert calls[5:] == ([("expand", 1)] + [("step", 7)] * 3) * len(expanded) and 0 < len(expanded) < 8
+            assert all(set(child.leaf) == set(range(8)) for child in expanded)
+            assert all(child.visits == 1 for child in root.children.values() if child.next_obs is None)
+        else:
+            assert not expanded and calls[5:] == [("step", 1)] * 4 * 6
+        kept[per_call] = len(calls)
+    assert kept[True] < kept[False]
+    # a model whose draws differ call to call (a step pays half a point more than an expansion): each child's
+    # reward is the one its rollouts backed up, the child asked for in the wave's draw included
+    base = counting_model([], joint, per_call=True)
+    drawing = SearchModel(base.expand, lambda obs, joints: (lambda o, r, d: (o, r + 0.5, d))(*base.step(obs, joints)),
+                          per_call=True)
+    _, root = search(np.full(2, -100, np.float32), drawing, len(joint), rollouts=14, depth=2, gamma=0.9,
+                     ucb_constant=1.0, rng=np.random.default_rng(0), leaf_steps=3)
+    for child in (c for c in root.children.values() if c.next_obs is not None):
+        for a in np.flatnonzero(child.n):
+            assert child.w[a] == pytest.approx(child.n[a] * (child.rewards[a] + 0.9 * child.leaf[a]))
 
 
 def test_drawing_each_visit_anew_ranks_a_stochastic_simulators_actions_by_their_mean():

@@ -11,11 +11,14 @@ call of the factored model took 15 ms here instead of 0.4.
 
 Measured on GameOfLife-10 (docs/guide.md, "Planning with a learned model on RDDL domains"): 221.0 s (factored) and
 4.6 s (ordinary) a 200-step iteration with every leaf of a node valued together, 26.1 s and 22.3 s child by child.
+The ordinary NN costs per call, not per row, so its search expands every node it reaches
+(``uct.SearchModel.per_call``); the third row times it asked child by child, as the factored model is.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 import torch
@@ -34,13 +37,15 @@ def main() -> None:
     torch.set_num_threads(1)
     (experiment,) = experiments("rddl-mcts", "local")
     config = {k: v for k, v in experiment.config.items() if k not in ("env_config", "dense", "seed")}
-    for dense in (False, True):
+    for name, dense, per_call in (("factored", False, False), ("ordinary", True, True),
+                                  ("ordinary, asked child by child", True, False)):
         trainer = FactoredMCTS(config={**config, "env_config": {"domain": args.domain, "instance": args.instance},
                                        "dense": dense, "seed": 0})
+        trainer.search_model = dataclasses.replace(trainer.search_model, per_call=per_call)
         for i in range(args.iterations):
             start = time.perf_counter()
             result = trainer.train()
-            print(f"{args.domain} {args.instance} {'ordinary' if dense else 'factored'}: iteration {i + 1} "
+            print(f"{args.domain} {args.instance} {name}: iteration {i + 1} "
                   f"{time.perf_counter() - start:.1f} s, {int(result['num_env_steps_sampled_lifetime']):,} env steps",
                   flush=True)
         trainer.stop()

@@ -179,8 +179,10 @@ class FactoredMCTS(tune.Trainable):
         self.n_obs = self.env.observation_space.shape[0]
         self._children = torch.as_tensor(self.joint_actions)
         self.learns = self.cfg.model == "learned"
-        # the simulator is looked up at each call: a restored episode brings its own env
-        self.search_model = (SearchModel(expand=self.expand, step=self.predict) if self.learns else
+        # the simulator is looked up at each call: a restored episode brings its own env; the ordinary NN, one
+        # dense network, costs per call, not per row (uct.SearchModel.per_call)
+        self.search_model = (SearchModel(expand=self.expand, step=self.predict, per_call=self.cfg.dense)
+                             if self.learns else
                              simulator(lambda obs, actions: self.env.unwrapped.simulate(obs, actions), codec.table()))
         self.model = self.found = None  # with graph: discover, built once the warmup's transitions give the graph
         self._discovery_report = {}

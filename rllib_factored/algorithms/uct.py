@@ -19,7 +19,9 @@ The search asks its :class:`SearchModel` for as little as it uses, in as few cal
   takes, in the wave's batch, and for each later child as a later path takes it: so where the wave is the whole
   search (Table 1's 200 rollouts over 8 cartpoles' 256 actions), or most of it (50 rollouts over GameOfLife-10's
   31), no node below the root predicts, or values past the leaf, children no rollout visits. A node first
-  reached in a rollout of its own is expanded. The root is expanded at once.
+  reached in a rollout of its own is expanded. The root is expanded at once. A model that costs per call, not per
+  row (``SearchModel.per_call``: the ordinary NN), has a node asked child by child expanded when a rollout after
+  the wave comes back to it.
 """
 
 from __future__ import annotations
@@ -39,10 +41,16 @@ class SearchModel:
 
     ``expand(obs (n_obs,))``: every joint action's (next obs ``(A, n_obs)``, reward ``(A,)``, terminated ``(A,)``).
     ``step(obs (B, n_obs), joints (B,))``: one child each of B nodes, joint actions given by index.
+    ``per_call``: the model costs about the same for a row as for a node's every child (one dense network on a
+    CPU), so a node that a rollout comes back to after a wave asked it child by child is expanded then, and all
+    its leaves valued, in one call a step: asked child by child, each later visit would cost the same calls again.
+    Otherwise (a factored model, whose blocks run on each row; a simulator) such a node goes on child by child.
+    Either way every child and leaf value is drawn once and kept, so the search is the same, in distribution.
     """
 
     expand: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
     step: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
+    per_call: bool = False
 
 
 def simulator(model: Model, joint_actions: np.ndarray) -> SearchModel:
@@ -172,7 +180,8 @@ def _leaf_values(paths: list[list], model: SearchModel, n_actions: int, depth: i
     todo, seen = [], set()  # (node, action) pairs to value now, each once
     for _, node, action in ends:
         if action not in node.leaf:
-            wanted = [a for a in range(n_actions) if not node.dones[a]] if node.next_obs is not None else [action]
+            wanted = ([a for a in range(n_actions) if not node.dones[a] and a not in node.leaf]
+                      if node.next_obs is not None else [action])
             todo += [(node, a) for a in wanted if (id(node), a) not in seen]
             seen.update((id(node), a) for a in wanted)
     if todo:
@@ -223,12 +232,20 @@ def _descend(root: Node, first: list[int], model: SearchModel, depth: int, c: fl
 
 def _ask(model: SearchModel, pairs: list[tuple[Node, int]], whole: bool) -> None:
     """Make each (node, action)'s outcome known: a node not asked before expanded (``whole``), or its one child
-    asked, all of those in one step. A node once asked child by child goes on so, its known children kept."""
+    asked, all of those in one step. A node once asked child by child goes on so, its known children kept, but for
+    a model that costs per call (``SearchModel.per_call``), which expands it, keeping them."""
     ask = []
     for node, action in pairs:
         if node.next_obs is None and action not in node.known:
-            if whole and not node.known:
-                node.next_obs, node.rewards, node.dones = model.expand(node.obs)
+            if whole and (not node.known or model.per_call):
+                expanded = model.expand(node.obs)
+                if node.known:  # the children drawn before stay as drawn
+                    expanded = tuple(np.array(v) for v in expanded)
+                    for a, outcome in node.known.items():
+                        for values, value in zip(expanded, outcome):
+                            values[a] = value
+                node.next_obs, node.rewards, node.dones = expanded
+                node.known = {}
             else:
                 ask.append((node, action))
     if ask:
