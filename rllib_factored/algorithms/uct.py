@@ -199,7 +199,7 @@ def _rollout(root: Node, model: SearchModel, depth: int, c: float, rng) -> list:
     node, path = root, []
     for level in range(depth):
         action = _ucb(node, c, rng)
-        _ask(model, [(node, action)], whole=True)  # a no-op where known; _ask says when a node asked child by child expands
+        _ask(model, [(node, action)], whole=True)  # a no-op where known (_ask: when a node asked singly expands)
         path.append((node, action))
         next_obs, _, done = node.outcome(action)
         if done or level == depth - 1:
