@@ -283,6 +283,8 @@ def test_several_terminal_conditions_are_a_termination_in_parts_each_read_after_
     assert (graph.terminations, graph.ends_when) == (("done0", "done1"), "any")
     assert graph.parents["done0"] == graph.parents["next_pos"] == ("pos", "vel")
     assert graph.parents["done1"] == graph.parents["next_ang-pos"] == ("ang-pos", "ang-vel")
+    lifted = env._graph_from_lifted_file()  # what a domain the grounder cannot ground gets: the same here
+    assert lifted.terminations == graph.terminations and lifted.parents == graph.parents
     limits = env.observation_space.high[:2]
     obs, _ = env.reset(seed=0)
     env.action_space.seed(0)
@@ -298,8 +300,10 @@ def test_several_terminal_conditions_are_a_termination_in_parts_each_read_after_
 
 def test_a_next_value_read_by_another_cpf_stands_for_its_parents():
     """MountainCar's pos' = pos + vel': the position's next value reads the action, through the velocity's."""
-    graph = rddl(domain="MountainCar_Discrete_gym", instance=0).factored_graph("transition")
+    env = rddl(domain="MountainCar_Discrete_gym", instance=0)
+    graph = env.factored_graph("transition")
     assert graph.parents["next_pos"] == graph.parents["next_vel"] == ("pos", "vel", "action")
+    assert env._graph_from_lifted_file().parents == graph.parents
 
 
 @pytest.mark.slow
