@@ -40,6 +40,7 @@ QUOTED = {
     "ppo-bitflip-no-critic-4-local": ("## PPO without a critic on BitFlip-4", 2),
     "ppo-bitflip-no-critic-8-local": ("## PPO without a critic on BitFlip-8", 2),
     "ppo-halfcheetah-local": ("## PPO on HalfCheetah", 1),
+    "ppo-halfcheetah-1m-local": ("## PPO on HalfCheetah", 1),
     "ppo-ant-local": ("## PPO on Ant", 1),
     "ppo-humanoid-local": ("## PPO on Humanoid", 1),
     "dqn-bitflip-large-seed0-20k": ("## Beyond the paper: large joint actions", 2),
@@ -213,6 +214,35 @@ def test_the_rows_at_a_step_results_md_quotes_are_the_committed_curves(name):
     reached = f"at {row.fraction:.0%}" if row.reached else "not within the budget"
     assert re.search(rf"factored reaches the ordinary final \| [^|\n]*\b{reached}", text), (
         f"{name} at {LOCAL_PPO_BUDGET:,} steps: the factored NN reaches the ordinary final {reached}")
+
+
+def test_the_halfcheetah_1m_table_is_the_committed_curves_row_by_row():
+    """Fig. 6a to 1,000,000 steps: each row's factored and ordinary cells in their columns (the returns at each
+    step, every seed's final in seed order, the IQM and its interval), the probability of improvement, and the
+    sample-efficiency verdict, computed from the curves."""
+    from rllib_factored.results import seed_stats
+
+    df = load_results([RESULTS / "ppo-halfcheetah-1m-local.csv.gz"])
+    text = section("### At 1,000,000 steps (3 seeds)")
+    rows = {r.split(" | ")[0].removeprefix("| "): r for r in text.splitlines() if r.startswith("| ")}
+
+    def cells(finals):
+        by = finals.set_index("variant")
+        return " | ".join(f"{by.loc[v, 'mean']:.1f} ± {by.loc[v, 'std']:.1f}" for v in ("factored", "ordinary"))
+
+    for steps in (212_992, 507_904, 638_976):
+        assert rows[f"{steps:,} steps"].endswith(f" | {cells(final_returns(stopped_at(df, steps)))} |")
+    assert rows["final return (1,015,808 steps)"].endswith(f" | {cells(final_returns(df))} |")
+    last = df.sort_values("env_steps").groupby("trial").tail(1).sort_values("seed")
+    scores = {v: g["episode_return"].to_numpy(float) for v, g in last.groupby("variant")}
+    assert rows["each seed's final (0, 1, 2)"].endswith(
+        " | " + " | ".join(", ".join(f"{x:.1f}" for x in scores[v]) for v in ("factored", "ordinary")) + " |")
+    iqm = {v: "{:.1f} [{:.1f}, {:.1f}]".format(*seed_stats.iqm_interval([scores[v]])) for v in scores}
+    assert rows["IQM [95% interval]"].endswith(f" | {iqm['factored']} | {iqm['ordinary']} |")
+    p = seed_stats.probability_of_improvement([scores["factored"]], [scores["ordinary"]])
+    assert f"P(factored > ordinary) = {p:.2f} over the 9 pairs of runs" in text
+    (row,) = sample_efficiency(learning_curves(df)).itertuples()
+    assert not row.reached and "| factored reaches the ordinary final | not within the budget |" in text
 
 
 def test_a_table_saved_before_q_max_existed_reads_back_without_it():
