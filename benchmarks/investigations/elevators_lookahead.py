@@ -4,6 +4,10 @@ settings with the search depth, the random leaf steps and gamma replaced; 200 re
     python benchmarks/investigations/elevators_lookahead.py DEPTH LEAF_STEPS GAMMA SEED
 
 The suite's own setting is ``2 5 0.9``. Torch uses one thread, as a 1-CPU Tune trial does.
+
+Measured at seed 0 (benchmarks/RESULTS.md, "Planning with a learned model on RDDL domains"): ``2 5 0.9`` -53.75,
+``3 5 0.95`` -56.30; ``2 15 0.97``, ``3 0 0.95``, ``4 0 0.95``, ``3 5 0.9`` and ``4 2 0.95`` -60.60, the noop's
+return on the same episodes; ``4 10 0.95`` stopped past 20 minutes.
 """
 
 import sys
