@@ -214,3 +214,6 @@ def test_more_seeds_run_later_merge_into_one_results_file_and_a_run_held_twice_i
     err = capsys.readouterr().err
     assert "seed 0 is in both" in err and "first.csv.gz" in err and "all.csv.gz" in err, err
     assert not (tmp_path / "twice.csv.gz").exists()
+    assert main(["compare", str(first), str(later), "--merge", str(merged)]) == 2  # another file: not overwritten
+    assert "exists and is none of the results merged" in capsys.readouterr().err
+    assert set(load_results([merged])["experiment"]) == {"all"} and len(load_results([merged])) == len(df)

@@ -149,12 +149,16 @@ def plots(df: pd.DataFrame, folder: Path, name: str) -> list[Path]:
 
 def merge(paths: list[Path], target: Path) -> Path:
     """One results table of several runs of one experiment (more seeds run later, ``rllib benchmark --seeds``), as
-    ``target`` (a ``.csv.gz``; it may be one of ``paths``), its rows named after it. A ValueError where two results
+    ``target`` (a new ``.csv.gz``, or one of ``paths``: never another file, which it would overwrite), its rows
+    named after it. A ValueError where two results
     hold the same run (variant, env config, setting, seed), which the merged table would count twice; beside it,
     ``NAME.versions.json`` records each source's versions (a source's own record where it has one)."""
     target = Path(target)
     if not target.name.endswith(".csv.gz"):
         raise ValueError(f"--merge {str(target)!r}: name a .csv.gz file")
+    if target.exists() and target.resolve() not in {Path(p).resolve() for p in paths}:
+        raise ValueError(f"--merge {str(target)!r} exists and is none of the results merged: name a new file, or one "
+                         f"of them to extend it")
     tables, made_by, seen = [], {}, {}
     for path in paths:
         df = load(path)
