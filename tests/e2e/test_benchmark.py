@@ -69,3 +69,23 @@ def test_smoke_dqn_suite_runs_and_reads_back(tmp_path, capsys, cli):
     tables = [o["data"]["text/plain"] for cell in nb.cells for o in cell.get("outputs", []) if "data" in o
               and "text/plain" in o["data"]]
     assert any("fraction" in t and "dqn-bitflip-smoke" in t for t in tables)
+
+
+def test_more_seeds_run_later_give_the_curves_they_give_beside_the_others_and_merge_into_one_file(tmp_path, cli):
+    """What rllib benchmark --seeds and rllib compare --merge rest on: a seed's trial does not depend on the other
+    seeds of its grid, so seeds 1 and 2 run later repeat seed 1 of the first run to the digit; merging the two is
+    refused, since seed 1 is in both."""
+    data = tmp_path / "data"
+    for seeds in ([], ["--seeds", "1", "2"]):
+        out = cli("benchmark", "dqn-bitflip", "--preset", "smoke", "--storage-path", tmp_path, "--save", data, *seeds)
+        assert out.returncode == 0, out.stderr[-3000:]
+    first, later = data / "dqn-bitflip-smoke.csv.gz", data / "dqn-bitflip-seeds-1-2-smoke.csv.gz"
+    a, b = load_results([first]), load_results([later])
+    assert set(a["seed"]) == {0, 1} and set(b["seed"]) == {1, 2}
+    for variant in ("factored", "ordinary"):
+        curve = [df[(df["seed"] == 1) & (df["variant"] == variant)].sort_values("env_steps")["episode_return"].tolist()
+                 for df in (a, b)]
+        assert len(curve[0]) >= 2 and curve[0] == curve[1], (variant, curve)
+    twice = cli("compare", first, later, "--merge", tmp_path / "all.csv.gz")
+    assert twice.returncode == 2 and "seed 1 is in both" in twice.stderr
+    assert not (tmp_path / "all.csv.gz").exists()
