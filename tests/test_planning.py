@@ -110,6 +110,22 @@ def test_factored_mcts_searches_with_the_simulator_from_its_first_step_and_learn
     assert result["env_runners"]["episode_return_mean"] == trainer.returns[-1]
 
 
+def test_a_domain_of_one_action_fluent_is_searched_and_its_search_balances_cartpole():
+    """CartPole's RDDL file has one action fluent, so a MultiDiscrete([2]) action, not Discrete: the search's joint
+    action reaches it as one component (it reached it as an int, which the env could not take). With the
+    simulator, 16 rollouts to depth 6 keep the pole up for all of the first episode's 200 steps (random: about 22)."""
+    trainer = FactoredMCTS(config={"env": "rllib_factored/RDDL-v0",
+                                   "env_config": {"domain": "CartPole_Discrete_gym", "instance": "0"},
+                                   "model": "simulator", "env_steps_per_iteration": 200, "rollouts": 16,
+                                   "search_depth": 6, "seed": 0})
+    try:
+        assert isinstance(trainer.env.action_space, gym.spaces.MultiDiscrete) and len(trainer.nvec) == 1
+        result = trainer.train()
+        assert result["env_runners"]["num_episodes"] == 1 and result["env_runners"]["episode_return_mean"] == 200
+    finally:
+        trainer.stop()
+
+
 def test_the_true_model_refuses_a_learned_models_keys_and_an_env_without_simulate():
     with pytest.raises(ValueError, match="'dense' shapes a learned model, and 'model' is simulator"):
         MCTSConfig.from_dict({"model": "simulator", "dense": True})

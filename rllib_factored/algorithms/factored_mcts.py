@@ -263,9 +263,11 @@ class FactoredMCTS(tune.Trainable):
         return joint
 
     def env_action(self, joint: int):
-        """Joint action ``joint`` as the env takes it: its components, or one int for a Discrete action."""
+        """Joint action ``joint`` as the env takes it: its components (a MultiDiscrete action, of one component
+        too: an RDDL domain with one action fluent), or one int for a Discrete action."""
         components = self.joint_actions[joint]
-        return components.astype(np.int64) if len(self.nvec) > 1 else int(components[0])
+        discrete = isinstance(self.env.action_space, gym.spaces.Discrete)
+        return int(components[0]) if discrete else components.astype(np.int64)
 
     def _act(self, joint: int) -> None:
         components = self.joint_actions[joint]
