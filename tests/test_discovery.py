@@ -261,7 +261,7 @@ def test_policy_graph_follows_the_dynamics_to_the_rewards():
     assert graph.rewards_reached("a1") == []
     # a1 has nothing it should see: no parents (a learned constant), or every observation for a graph from data;
     # one warning names it either way
-    with pytest.warns(UnreachedActionWarning, match=r"1 action group\(s\) reach no reward.*no parents.*: 'a1'$"):
+    with pytest.warns(UnreachedActionWarning, match=r"1 action group\(s\) reach neither a reward.*no parents.*: 'a1'$"):
         none = policy_graph(graph)
     assert none.parents["a1"] == () and none.parents["a0"] == derived.parents["a0"]
     with pytest.warns(UnreachedActionWarning, match=r"each sees every observation group: 'a1'$"):

@@ -6,6 +6,7 @@ import itertools
 import math
 import re
 import sys
+import warnings
 from pathlib import Path
 
 import gymnasium as gym
@@ -285,6 +286,13 @@ def test_several_terminal_conditions_are_a_termination_in_parts_each_read_after_
     assert graph.parents["done1"] == graph.parents["next_ang-pos"] == ("ang-pos", "ang-vel")
     lifted = env._graph_from_lifted_file()  # what a domain the grounder cannot ground gets: the same here
     assert lifted.terminations == graph.terminations and lifted.parents == graph.parents
+    # the reward is 1 a step, so the force reaches the return only through when the episode ends: the policy sees
+    # what the termination's parts read, not nothing
+    assert not graph.parents["reward0"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UnreachedActionWarning)
+        policy = env.factored_graph("policy")
+    assert policy.parents["force-side"] == ("pos", "ang-pos", "vel", "ang-vel")
     limits = env.observation_space.high[:2]
     obs, _ = env.reset(seed=0)
     env.action_space.seed(0)

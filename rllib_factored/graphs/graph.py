@@ -524,7 +524,9 @@ def policy_graph(transition: TransitionGraph, unreached: str = "none") -> Factor
 
     Action component a sees the observation groups that are ancestors (:meth:`TransitionGraph.ancestors`) of the
     reward components a reaches (:meth:`TransitionGraph.rewards_reached`). For BitFlip that is bit i and target i
-    for flip i. An action that reaches no reward has nothing it should see: by default (``unreached="none"``) it
+    for flip i. An action that reaches no reward but the termination (RDDL CartPole's force: its reward is 1 a step,
+    so the return is how long the episode lasts) sees the termination's ancestors instead. An action that reaches
+    neither has nothing it should see: by default (``unreached="none"``) it
     gets no parents, a learned constant (Wildfire's ``cut-out`` on a cell the CPF masks out). With
     ``unreached="all"`` it sees every observation group instead: what a graph found from data says there is that
     the data showed no path, not that there is none. Either way one :class:`UnreachedActionWarning` names them.
@@ -537,11 +539,20 @@ def policy_graph(transition: TransitionGraph, unreached: str = "none") -> Factor
     # read it or move one of its ancestors (RecSim-3: 9,000 actions, 90 rewards, 2,411 observation groups)
     actions = set(transition.action)
     movers = {g: {p for p in transition.parents[transition.next(g)] if p in actions} for g in transition.observation}
-    ancestors = {r: transition.ancestors(r) for r in transition.rewards}
-    reaches: dict[str, list[str]] = {a: [] for a in transition.action}
-    for r in transition.rewards:
-        for a in {p for p in transition.parents[r] if p in actions}.union(*(movers[g] for g in ancestors[r])):
-            reaches[a].append(r)
+    ancestors = {r: transition.ancestors(r) for r in (*transition.rewards, *transition.terminations)}
+
+    def reached_by(outputs) -> dict[str, list[str]]:
+        reaches: dict[str, list[str]] = {a: [] for a in transition.action}
+        for r in outputs:
+            for a in {p for p in transition.parents[r] if p in actions}.union(*(movers[g] for g in ancestors[r])):
+                reaches[a].append(r)
+        return reaches
+
+    reaches = reached_by(transition.rewards)
+    # an action that reaches no reward but moves when the episode ends reaches the return through it (CartPole's
+    # force, where the reward is 1 a step): it sees the termination's ancestors
+    ends = reached_by(transition.terminations)
+    reaches = {a: r or ends[a] for a, r in reaches.items()}
     seen: dict[tuple, list[str]] = {}  # the observation groups seen, once per set of rewards reached
     for rewards in map(tuple, reaches.values()):
         if rewards not in seen:
@@ -553,8 +564,9 @@ def policy_graph(transition: TransitionGraph, unreached: str = "none") -> Factor
     if lost:
         what = "sees every observation group" if unreached == "all" else "gets no parents (a learned constant)"
         shown = ", ".join(map(repr, lost[:6])) + (f" and {len(lost) - 6} more" if len(lost) > 6 else "")
-        warnings.warn(f"policy_graph: {len(lost)} action group(s) reach no reward component, so no observation "
-                      f"matters to them; each {what}: {shown}", UnreachedActionWarning, stacklevel=2)
+        warnings.warn(f"policy_graph: {len(lost)} action group(s) reach neither a reward component nor the "
+                      f"termination, so no observation matters to them; each {what}: {shown}",
+                      UnreachedActionWarning, stacklevel=2)
     n_obs = transition.n_obs
     return FactoredGraph({g: list(transition.inputs[g]) for g in transition.observation},
                          {a: [i - n_obs for i in transition.inputs[a]] for a in transition.action}, parents)
