@@ -293,6 +293,7 @@ def test_several_terminal_conditions_are_a_termination_in_parts_each_read_after_
         warnings.simplefilter("error", UnreachedActionWarning)
         policy = env.factored_graph("policy")
     assert policy.parents["force-side"] == ("pos", "ang-pos", "vel", "ang-vel")
+    assert env.factored_graph("value").parents["reward0"] == ("pos", "ang-pos", "vel", "ang-vel")  # its length
     limits = env.observation_space.high[:2]
     obs, _ = env.reset(seed=0)
     env.action_space.seed(0)

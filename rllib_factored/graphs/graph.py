@@ -581,14 +581,16 @@ def value_graph(transition: TransitionGraph) -> FactoredGraph:
 
     The value of reward component r depends on its ancestors (:meth:`TransitionGraph.ancestors`: every
     observation group that can reach r's parents through the dynamics); actions drop out, since a value is
-    a function of the state alone. For Multi-CartPole that is cartpole k for reward k.
+    a function of the state alone. For Multi-CartPole that is cartpole k for reward k. A reward that reads nothing
+    (RDDL CartPole's 1 a step) sums to the episode's length: its value reads what the termination does.
     """
     if not isinstance(transition, TransitionGraph):
         raise ValueError(f"value_graph needs a TransitionGraph (observation, action, rewards named), got "
                          f"{type(transition).__name__}")
     parents = {}
+    ending = set().union(*(transition.ancestors(t) for t in transition.terminations))
     for r in transition.rewards:
-        reach = transition.ancestors(r)
+        reach = transition.ancestors(r) or ending
         parents[r] = [g for g in transition.observation if g in reach]
     inputs = {name: list(transition.inputs[name]) for name in transition.observation}
     return FactoredGraph(inputs, {r: [k] for k, r in enumerate(transition.rewards)}, parents)
