@@ -371,11 +371,7 @@ class RDDLEnv(FactoredEnv, gym.Env):
             lifted, objects = model.parse_grounded(n)
             params, expr = model.cpfs[f"{lifted}'"]
             reads[f"{n}'"] = named([expr], {v: o for (v, _), o in zip(params, objects)})
-        while True:  # a next-state fluent read by another CPF stands for its own parents
-            resolved = {k: set().union(*(reads.get(n, {n}) for n in v)) - {k} for k, v in reads.items()}
-            if resolved == reads:
-                break
-            reads = resolved
+        reads = _through_next_values(reads)
 
         def parents(found):
             found = set().union(*(reads.get(n, {n}) for n in found))
@@ -407,17 +403,11 @@ class RDDLEnv(FactoredEnv, gym.Env):
 
         obs = dict(self.state_columns)
         act = {n: [i] for i, n in enumerate(self.action_names)}
+        reads = _through_next_values({f"{n}'": rddl_graph.term_parents(g.cpfs[f"{n}'"][1], nf, self._parents_of)
+                                      for n in self.state_names})
         # a fluent whose next value reads nothing (a constant, a coin of fixed odds) keeps itself as its parent:
         # a graph output needs one, and it adds no information
-        # a CPF that reads another's next value (MountainCar's pos' reads vel') reads that one's parents
-        reads = {n: rddl_graph.term_parents(g.cpfs[f"{n}'"][1], nf, self._parents_of) for n in self.state_names}
-        while True:
-            resolved = {n: frozenset().union(*(reads.get(m[:-1], {m}) if m.endswith("'") else {m} for m in r))
-                        for n, r in reads.items()}
-            if resolved == reads:
-                break
-            reads = resolved
-        next_parents = {n: parents(found=reads[n]) or [n] for n in self.state_names}
+        next_parents = {n: parents(found=frozenset(reads[f"{n}'"])) or [n] for n in self.state_names}
         # a reward or terminal condition that reads the next state reads that state's parents; a terminal
         # condition is checked after the step (pyRDDLGym's RDDLSimulator.step), so its state fluents are the next
         # state's too
@@ -429,6 +419,16 @@ class RDDLEnv(FactoredEnv, gym.Env):
 
     def _policy_graph(self) -> FactoredGraph:
         return policy_graph(self._transition_graph())
+
+
+def _through_next_values(reads: dict) -> dict:
+    """Each next-state fluent's (``name'``) fluents read, where a next value another CPF reads (MountainCar's
+    ``pos' = pos + vel'``) stands for what that one reads."""
+    while True:
+        resolved = {k: set().union(*(reads.get(n, {n}) for n in v)) - {k} for k, v in reads.items()}
+        if resolved == reads:
+            return reads
+        reads = resolved
 
 
 def _termination(conditions, parents) -> list[str] | dict[str, list[str]]:

@@ -175,6 +175,7 @@ class FactoredMCTS(tune.Trainable):
         torch.manual_seed(self.cfg.seed)
         self.env, codec, graph = self.env_and_graph(self.cfg)
         self.nvec = codec.nvec
+        self._discrete_action = isinstance(self.env.action_space, gym.spaces.Discrete)  # else MultiDiscrete
         self.joint_actions = codec.table().astype(np.float32)  # row j: joint action j
         self.n_obs = self.env.observation_space.shape[0]
         self._children = torch.as_tensor(self.joint_actions)
@@ -266,8 +267,7 @@ class FactoredMCTS(tune.Trainable):
         """Joint action ``joint`` as the env takes it: its components (a MultiDiscrete action, of one component
         too: an RDDL domain with one action fluent), or one int for a Discrete action."""
         components = self.joint_actions[joint]
-        discrete = isinstance(self.env.action_space, gym.spaces.Discrete)
-        return int(components[0]) if discrete else components.astype(np.int64)
+        return int(components[0]) if self._discrete_action else components.astype(np.int64)
 
     def _act(self, joint: int) -> None:
         components = self.joint_actions[joint]

@@ -553,7 +553,7 @@ def policy_graph(transition: TransitionGraph, unreached: str = "none") -> Factor
     # force, where the reward is 1 a step): it sees the termination's ancestors
     ends = reached_by(transition.terminations)
     reaches = {a: r or ends[a] for a, r in reaches.items()}
-    seen: dict[tuple, list[str]] = {}  # the observation groups seen, once per set of rewards reached
+    seen: dict[tuple, list[str]] = {}  # the observation groups seen, once per set of outputs reached
     for rewards in map(tuple, reaches.values()):
         if rewards not in seen:
             union = set().union(*(ancestors[r] for r in rewards))

@@ -29,6 +29,7 @@ import pandas as pd
 
 from rllib_factored.results import seed_stats
 from rllib_factored.results.analysis import (
+    VARIANT_KEYS,
     final_returns,
     last_reports,
     learning_curves,
@@ -150,20 +151,20 @@ def plots(df: pd.DataFrame, folder: Path, name: str) -> list[Path]:
 def merge(paths: list[Path], target: Path) -> Path:
     """One results table of several runs of one experiment (more seeds run later, ``rllib benchmark --seeds``), as
     ``target`` (a new ``.csv.gz``, or one of ``paths``: never another file, which it would overwrite), its rows
-    named after it. A ValueError where two results
-    hold the same run (variant, env config, setting, seed), which the merged table would count twice; beside it,
-    ``NAME.versions.json`` records each source's versions (a source's own record where it has one)."""
+    named after it. A ValueError where two results hold the same run (variant, env config, setting, seed), which
+    the merged table would count twice; beside it, ``NAME.versions.json`` records each source's versions (a
+    source's own record where it has one)."""
     target = Path(target)
     if not target.name.endswith(".csv.gz"):
         raise ValueError(f"--merge {str(target)!r}: name a .csv.gz file")
     if target.exists() and target.resolve() not in {Path(p).resolve() for p in paths}:
         raise ValueError(f"--merge {str(target)!r} exists and is none of the results merged: name a new file, or one "
                          f"of them to extend it")
+    run_keys = [k for k in VARIANT_KEYS if k != "experiment"] + ["seed"]  # the merged rows share the experiment
     tables, made_by, seen = [], {}, {}
     for path in paths:
         df = load(path)
-        for key in df[["env_config", "setting", "variant", "mode", "critic", "seed"]].drop_duplicates().itertuples(
-                index=False):
+        for key in df[run_keys].drop_duplicates().itertuples(index=False):
             if key in seen:
                 raise ValueError(f"--merge: {key.variant} {key.env_config} seed {key.seed} is in both {seen[key]} "
                                  f"and {str(path)!r}")

@@ -185,8 +185,8 @@ def experiments(suite: str, preset: str, storage_path: str | None = None, sizes:
         filename, experiment, figure_sizes, size_key = EXPERIMENTS[name]
         (spec,) = [e for e in load_file(EXAMPLES / filename) if e.name == experiment]
         kept = min(preset_seeds, FEWER_SEEDS.get(name, preset_seeds)) if preset in ("local", "long") else preset_seeds
-        narrowing: dict = {**(overrides or {}), "seed": {"grid_search": sorted(seeds) if seeds else list(range(kept))}}
-        folder = name  # narrowed runs get a folder per choice of sizes and seeds, so that they never overwrite each other
+        narrowing: dict = {**(overrides or {}), "seed": {"grid_search": sorted(seeds or range(kept))}}
+        folder = name  # narrowed runs get a folder per choice of sizes and seeds, so that none overwrites another
         if figure_sizes:
             chosen = sorted(sizes) if sizes else figure_sizes[:1] if preset == "smoke" else figure_sizes
             narrowing["env_config"] = {size_key: {"grid_search": chosen}}
