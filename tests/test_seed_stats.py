@@ -43,3 +43,8 @@ def test_rllib_compares_report_gives_each_variants_iqm_and_the_probability_of_im
     assert "n_bits=4                         factored  IQM     4.500 [" in text
     assert "n_bits=4                         ordinary  IQM     4.500 [" in text
     assert "n_bits=4: P(factored > ordinary) = 0.50" in text  # 1-4 beat four 0s, 5-8 four 0s: 32 of 64
+    # Tune's trial ids do not sort in seed order, and a merged file holds seeds 3-4 after 0-2: the bootstrap still
+    # sees each variant's runs in seed order, as the studies feed it, so that both print one interval
+    uneven = pd.DataFrame(rows).assign(episode_return=lambda d: d["episode_return"] * 1.37 + d["seed"] ** 1.5)
+    renamed = uneven.assign(trial=lambda d: d["variant"] + (9 - d["seed"]).astype(str))
+    assert report(renamed.sample(frac=1.0, random_state=3), "x") == report(uneven, "x")
