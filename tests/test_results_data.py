@@ -150,13 +150,21 @@ def stands_for(header: list[str], cells: list[str], column: int, variant: str, e
     return env_config == first if first.startswith("domain=") else True
 
 
+def roundings(value: float) -> tuple[float, float]:
+    """A value and its neighbours a hair away: a mean of 122.555 sums to 122.55500000000002 one way and to
+    122.55499999999999 another, so either printed rounding is the same figure."""
+    return value * (1 - 1e-12), value * (1 + 1e-12)
+
+
 def assert_quoted(finals, text: str, decimals: int, what: str) -> None:
     """Each final is in the section; where a table shows it, in a cell that stands for its variant and env (its
     column, its row), not only in another's."""
     rows = table_rows(text)
     for row in finals.itertuples():
         quoted = f"{row.mean:.{decimals}f}" + (f" ± {row.std:.{decimals}f}" if row.count > 1 else "")
-        pattern = rf"(?<![\d.]){re.escape(quoted)}(?!\d)"
+        either = {f"{m:.{decimals}f}" + (f" ± {s:.{decimals}f}" if row.count > 1 else "")
+                  for m in roundings(row.mean) for s in roundings(row.std)}
+        pattern = rf"(?<![\d.])(?:{'|'.join(map(re.escape, sorted(either)))})(?!\d)"
         assert re.search(pattern, text), (
             f"{what}: {row.variant} {row.env_config} ends at {quoted} over {row.count} seeds; the section does "
             f"not say so")
@@ -472,7 +480,7 @@ def test_the_summary_rows_of_the_papers_panels_are_the_curves():
 
 
 #: curves files of fewer seeds than the suites' 5, on purpose (RESULTS.md says why)
-SEEDS = {"dqn-bitflip-large-seed0-20k": 1, "dqn-bitflip-8-factored-here": 3}
+SEEDS = {"dqn-bitflip-large-seed0-20k": 1}
 
 
 def seeds_of(name: str) -> int:

@@ -7,8 +7,10 @@ the action explores, one at a time.
 
 ``report`` prints, per env, each variant's final return (each seed's last report: the mean of RLlib's last 100
 episodes; mean ± std over seeds), its median and each seed's, and its interquartile mean with the 95%
-stratified-bootstrap interval (``rllib_factored.results.seed_stats``), then what each factor buys, as differences of
-the final means and of the medians (with 3 seeds one diverging seed moves a mean by a third of its fall):
+stratified-bootstrap interval (``rllib_factored.results.seed_stats``), the seeds that fall back (end below half their
+own peak, with the largest Q value each of them reached: a diverged Q is in the hundreds where the returns are at most
+8), then what each factor buys, as differences of the final means and of the medians (one diverging seed moves a
+mean by a fifth of its fall):
 
 - the graph: factored masked against branching (a Q head per component over the whole state), both on the env's
   MultiDiscrete action and exploring alike (per component; then both jointly);
@@ -29,6 +31,7 @@ import argparse
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 #: env -> (its env_config as the results files write it, the ablation's two files, the paper's DQN file)
@@ -79,8 +82,9 @@ def row_label(variant: str, mode: str, setting: str, joint_action: bool) -> str:
     return f"{name}, joint exploration" if joint else name
 
 
-def finals(env: str, seeds: list[int] | None) -> dict[str, np.ndarray]:
-    """Row label -> the seeds' final returns (each trial's last report), at ``seeds`` (None: the ablation's)."""
+def finals(env: str, seeds: list[int] | None) -> dict[str, pd.DataFrame]:
+    """Row label -> its trials in seed order: each one's final return (its last report), its peak return and the
+    largest Q value it reached, at ``seeds`` (None: the ablation's)."""
     from rllib_factored.results.analysis import last_reports, load_results
 
     env_config, ablation, paper = ENVS[env]
@@ -94,14 +98,14 @@ def finals(env: str, seeds: list[int] | None) -> dict[str, np.ndarray]:
             continue
         df = load_results([path])
         df = df[df["env_config"] == env_config]
-        last = last_reports(df)
-        last = last.assign(row=[row_label(v, m, s, joint_action) + suffix
-                                for v, m, s in zip(last["variant"], last["mode"], last["setting"])])
+        last = last_reports(df).set_index("trial")
+        by_trial = df.groupby("trial")
+        last = last.assign(peak=by_trial["episode_return"].max(), q_max=by_trial["q_max"].max(),
+                           row=[row_label(v, m, s, joint_action) + suffix
+                                for v, m, s in zip(last["variant"], last["mode"], last["setting"])]).reset_index()
         parts.append(last)
     if not parts:
         return {}
-    import pandas as pd
-
     table = pd.concat(parts, ignore_index=True)
     if seeds is None:  # the ablation's seeds
         ablation_rows = table[~table["row"].str.startswith(("factored (the paper's)", "ordinary"))]
@@ -109,31 +113,40 @@ def finals(env: str, seeds: list[int] | None) -> dict[str, np.ndarray]:
     if seeds is not None:
         table = table[table["seed"].isin(seeds)]
     table = table.sort_values("seed")
-    return {row: table.loc[table["row"] == row, "episode_return"].to_numpy(float) for row, *_ in ROWS
-            if (table["row"] == row).any()}
+    return {row: table.loc[table["row"] == row, ["seed", "episode_return", "peak", "q_max"]].reset_index(drop=True)
+            for row, *_ in ROWS if (table["row"] == row).any()}
+
+
+def fallen_back(trials: pd.DataFrame) -> str:
+    """How many seeds end below half their own peak, and the largest Q value each of those reached."""
+    fell = trials[trials["episode_return"] < trials["peak"] / 2]
+    q = f" (largest Q {', '.join(f'{v:,.0f}' if v >= 100 else f'{v:.3g}' for v in fell['q_max'])})" if len(fell) else ""
+    return f"{len(fell)} of {len(trials)}{q}"
 
 
 def report(seeds: list[int] | None) -> None:
     from rllib_factored.results.seed_stats import iqm_interval
 
     for env in ENVS:
-        scores = finals(env, seeds)
+        trials = finals(env, seeds)
+        scores = {row: t["episode_return"].to_numpy(float) for row, t in trials.items()}
         if not scores:
             print(f"## {env}: no results yet\n")
             continue
         print(f"## {env} (20,000 steps)\n")
         print("| variant | action | graph | sharing | exploration | final return | median | each seed (0, 1, ...) | "
-              "IQM [95% interval] |")
-        print("|---|---|---|---|---|---|---|---|---|")
+              "IQM [95% interval] | fall back below half their peak |")
+        print("|---|---|---|---|---|---|---|---|---|---|")
         for label, action, graph, sharing, exploration in ROWS:
             if label not in scores:
-                print(f"| {label} | {action} | {graph} | {sharing} | {exploration} | not run | | | |")
+                print(f"| {label} | {action} | {graph} | {sharing} | {exploration} | not run | | | | |")
                 continue
             x = scores[label]
             point, low, high = iqm_interval([x])
             spread = f" ± {x.std(ddof=1):.2f}" if len(x) > 1 else ""
             print(f"| {label} | {action} | {graph} | {sharing} | {exploration} | {x.mean():.2f}{spread} | "
-                  f"{np.median(x):.2f} | {', '.join(f'{v:.2f}' for v in x)} | {point:.2f} [{low:.2f}, {high:.2f}] |")
+                  f"{np.median(x):.2f} | {', '.join(f'{v:.2f}' for v in x)} | {point:.2f} [{low:.2f}, {high:.2f}] | "
+                  f"{fallen_back(trials[label])} |")
         print()
         both = {"factored (the paper's)", "ordinary"} <= scores.keys()
         gain = scores["factored (the paper's)"].mean() - scores["ordinary"].mean() if both else None

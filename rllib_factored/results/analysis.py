@@ -268,8 +268,10 @@ def final_returns(df: pd.DataFrame, value: str = "episode_return") -> pd.DataFra
 
 
 def last_reports(df: pd.DataFrame, value: str = "episode_return") -> pd.DataFrame:
-    """Each trial's last report of ``value``: the rows :func:`final_returns` and the seed statistics start from."""
-    return _with_setting(df).dropna(subset=[value]).sort_values("env_steps").groupby("trial").tail(1)
+    """Each trial's last report of ``value``, in seed order: the rows :func:`final_returns` and the seed statistics
+    start from (the bootstrap's interval depends on the order of its runs, so every report gives it this one)."""
+    last = _with_setting(df).dropna(subset=[value]).sort_values("env_steps").groupby("trial").tail(1)
+    return last.sort_values([c for c in ("seed", "trial") if c in last], kind="stable")
 
 
 def _with_setting(df: pd.DataFrame) -> pd.DataFrame:

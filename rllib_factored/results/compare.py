@@ -102,7 +102,7 @@ def seed_statistics(df: pd.DataFrame) -> list[str]:
     """The report's lines of :mod:`rllib_factored.results.seed_stats` over the trials' final returns: each variant's IQM and
     its 95% stratified-bootstrap interval over seeds, and per task (an env config and setting) the probability that
     a factored run beats a run of each other variant, then averaged over the tasks that have both."""
-    last = last_reports(df).sort_values("seed", kind="stable")  # in seed order, as every report feeds the bootstrap
+    last = last_reports(df)
     lines = ["seed statistics (interquartile mean [95% stratified-bootstrap interval] over seeds; P(factored > "
              "other) over pairs of runs):"]
     improvement: dict[str, list[float]] = {}
