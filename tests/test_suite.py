@@ -62,11 +62,14 @@ def test_one_experiment_narrowed_to_sizes():
 
 
 def test_more_seeds_for_a_finished_run_go_to_a_folder_of_their_own(capsys):
-    """--seeds 3 4 after the ablation's 3 seeds: those two seeds only, in a folder the first run's never is."""
+    """--seeds 3 4 after a run cut to 3 seeds: those two seeds only, in a folder the first run's never is."""
     (run,) = suite.experiments("dqn-multi-cartpole-ablation", "local", sizes=[4], seeds=[4, 3])
     assert run.name == "dqn-multi-cartpole-ablation-4-seeds-3-4-local"
     assert {t.seed for t in run.trial_configs()} == {3, 4}
-    (first,) = suite.experiments("dqn-multi-cartpole-ablation", "local", sizes=[4])
+    (run,) = suite.experiments("ppo-halfcheetah-1m", "local", seeds=[4, 3])
+    assert run.name == "ppo-halfcheetah-1m-seeds-3-4-local"
+    assert {t.seed for t in run.trial_configs()} == {3, 4}
+    (first,) = suite.experiments("ppo-halfcheetah-1m", "local")  # FEWER_SEEDS cuts it to 3
     assert {t.seed for t in first.trial_configs()} == {0, 1, 2} and first.name != run.name
     for bad in (["3", "3"], ["-1"]):
         assert main(["benchmark", "dqn-bitflip", "--seeds", *bad]) == 2
