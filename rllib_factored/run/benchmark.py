@@ -140,8 +140,8 @@ PRESETS["long"] = ({**PRESETS["local"][0], "PPO": 1_000_000, "FactoredMCTS": 50_
 # steps and 12 of the true model (Traffic-1's search with the simulator: 3.6 s a step) take about an hour and a half
 # here (benchmarks/RESULTS.md, "Planning with a learned model on RDDL domains"), the 12 of 20,000 steps about two
 # hours more; HalfCheetah to 1,000,000 steps 1.1-2.3 h a trial (its time_s), two at a time
-FEWER_SEEDS = {"rddl-mcts": 3, "rddl-mcts-true": 2, "rddl-mcts-20k": 3, "rddl-mcts-large": 3, "rddl-mcts-true-large": 2,
-               "rddl-mcts-gol10": 3, "rddl-mcts-true-gol10": 2, "rddl-mcts-true-drawn": 2, "ppo-halfcheetah-1m": 3}
+FEWER_SEEDS = {"rddl-mcts-true": 3, "rddl-mcts-20k": 3, "rddl-mcts-large": 3, "rddl-mcts-true-large": 2,
+               "rddl-mcts-gol10": 3, "rddl-mcts-true-gol10": 2, "rddl-mcts-true-drawn": 3, "ppo-halfcheetah-1m": 3}
 # preset, or experiment where it differs -> checkpoint every this many iterations (the latest two kept), so that
 # --resume goes on with a cut-off trial from its last checkpoint instead of from its first iteration: a long PPO
 # trial is up to an hour here, a HalfCheetah iteration 1.5-3 minutes
