@@ -136,12 +136,12 @@ PRESETS = {
 # local, but PPO long enough to decide Fig. 5a-c, and Factored MCTS at ten times the local budget (the search in
 # waves is 12-27x faster than the search of the local budgets: benchmarks/RESULTS-mcts-search.md)
 PRESETS["long"] = ({**PRESETS["local"][0], "PPO": 1_000_000, "FactoredMCTS": 50_000, "mcts-cartpole-8": 8_000}, 5)
-# experiments whose seeds this machine's budget cuts below a preset's (local, long): 36 learned-model trials of 5,000
-# steps and 12 of the true model (Traffic-1's search with the simulator: 3.6 s a step) take about an hour and a half
-# here (benchmarks/RESULTS.md, "Planning with a learned model on RDDL domains"), the 12 of 20,000 steps about two
-# hours more; HalfCheetah to 1,000,000 steps 1.1-2.3 h a trial (its time_s), two at a time
-FEWER_SEEDS = {"rddl-mcts-true": 3, "rddl-mcts-20k": 3, "rddl-mcts-large": 3, "rddl-mcts-true-large": 2,
-               "rddl-mcts-gol10": 3, "rddl-mcts-true-gol10": 2, "rddl-mcts-true-drawn": 3, "ppo-halfcheetah-1m": 3}
+# experiments with fewer seeds than a preset's (local, long): the true model's searches 3, as issue 52 asks (no
+# learning: a seed is only the simulator's draws); the learned models at 20,000 steps 3, as it allows where its grid does
+# not fit (12 trials of 20,000 steps took about two hours here; benchmarks/RESULTS.md, "Planning with a learned model
+# on RDDL domains"), GameOfLife-10's until its seeds 3-4 land; HalfCheetah to 1,000,000 steps 3, 1.1-2.3 h a trial
+FEWER_SEEDS = {"rddl-mcts-true": 3, "rddl-mcts-20k": 3, "rddl-mcts-true-large": 3, "rddl-mcts-gol10": 3,
+               "rddl-mcts-true-gol10": 3, "rddl-mcts-true-drawn": 3, "ppo-halfcheetah-1m": 3}
 # preset, or experiment where it differs -> checkpoint every this many iterations (the latest two kept), so that
 # --resume goes on with a cut-off trial from its last checkpoint instead of from its first iteration: a long PPO
 # trial is up to an hour here, a HalfCheetah iteration 1.5-3 minutes
