@@ -139,9 +139,9 @@ PRESETS["long"] = ({**PRESETS["local"][0], "PPO": 1_000_000, "FactoredMCTS": 50_
 # experiments with fewer seeds than a preset's (local, long): the true model's searches 3, as issue 52 asks (no
 # learning: a seed is only the simulator's draws); the learned models at 20,000 steps 3, as it allows where its grid does
 # not fit (12 trials of 20,000 steps took about two hours here; benchmarks/RESULTS.md, "Planning with a learned model
-# on RDDL domains"), GameOfLife-10's until its seeds 3-4 land; HalfCheetah to 1,000,000 steps 3, 1.1-2.3 h a trial
-FEWER_SEEDS = {"rddl-mcts-true": 3, "rddl-mcts-20k": 3, "rddl-mcts-true-large": 3, "rddl-mcts-gol10": 3,
-               "rddl-mcts-true-gol10": 3, "rddl-mcts-true-drawn": 3, "ppo-halfcheetah-1m": 3}
+# on RDDL domains"); HalfCheetah to 1,000,000 steps 3, 1.1-2.3 h a trial
+FEWER_SEEDS = {"rddl-mcts-true": 3, "rddl-mcts-20k": 3, "rddl-mcts-true-large": 3, "rddl-mcts-true-gol10": 3,
+               "rddl-mcts-true-drawn": 3, "ppo-halfcheetah-1m": 3}
 # preset, or experiment where it differs -> checkpoint every this many iterations (the latest two kept), so that
 # --resume goes on with a cut-off trial from its last checkpoint instead of from its first iteration: a long PPO
 # trial is up to an hour here, a HalfCheetah iteration 1.5-3 minutes
