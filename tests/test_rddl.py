@@ -145,8 +145,10 @@ def test_a_policy_gradient_module_is_refused_where_the_env_limits_concurrent_act
 
 @pytest.mark.parametrize("instance, dense", [("1", False), ("1-half", False), ("1-half", True)])
 def test_the_dqn_modules_acting_keeps_to_the_constraint(instance, dense):
-    """The module with_factored_model builds for SysAdmin: 10,000 exploring and greedy actions, every one valid, and
-    exploration does move components off their defaults."""
+    """The module with_factored_model builds for SysAdmin: 40,000 exploring and greedy actions, every one valid, and
+    exploration moves from none to the most components allowed off their defaults. At epsilon 1 each of the 10
+    components is random, so an exploring action is all defaults once in 1,024: 20,000 draws miss it with a chance
+    of 3e-9 (5,000 did with 0.8%). The draws are seeded, in a forked RNG that leaves the suite's as it was."""
     from ray.rllib.core.columns import Columns
 
     from rllib_factored import with_factored_model
@@ -161,8 +163,11 @@ def test_the_dqn_modules_acting_keeps_to_the_constraint(instance, dense):
     module = spec.build()
     constraint = env.unwrapped.action_constraint
     assert module.action_values.constraint == constraint
-    obs = torch.as_tensor(np.stack([env.observation_space.sample() for _ in range(5_000)]))
-    explored = module.forward_exploration({Columns.OBS: obs}, t=0)[Columns.ACTIONS].numpy()
+    env.observation_space.seed(0)
+    obs = torch.as_tensor(np.stack([env.observation_space.sample() for _ in range(20_000)]))
+    with torch.random.fork_rng():
+        torch.manual_seed(0)
+        explored = module.forward_exploration({Columns.OBS: obs}, t=0)[Columns.ACTIONS].numpy()
     greedy = module.forward_inference({Columns.OBS: obs})[Columns.ACTIONS].numpy()
     assert all(constraint.allows(a) for a in np.concatenate([explored, greedy]))
     moved = (explored != np.array(constraint.default)).sum(1)
