@@ -6,6 +6,7 @@ import re
 import subprocess
 import sys
 
+import pandas as pd
 import pytest
 from conftest import REPO, RESULTS
 
@@ -279,6 +280,17 @@ def report_rows_missing_from_results_md(script: str, header: str, n_rows: int, *
 
 def test_the_wrong_graph_tables_results_md_shows_are_the_committed_rows():
     assert not report_rows_missing_from_results_md("wrong_graph.py", "| variant", 18)  # 9 variants x 2 experiments
+
+
+def test_a_seed_falls_back_when_it_ends_below_half_its_peak(monkeypatch):
+    """The ablation's "fall back" column, on trials made by hand: the one that ends at 1.9 of a 4.0 peak is counted,
+    with its largest Q; the one at 2.1 and the one that never rose above zero are not."""
+    monkeypatch.syspath_prepend(REPO / "benchmarks" / "studies")  # undone after the test
+    from dqn_ablation import fallen_back
+
+    trials = pd.DataFrame({"episode_return": [1.9, 2.1, -0.5], "peak": [4.0, 4.0, -0.2], "q_max": [262.4, 20.0, 9.0]})
+    assert fallen_back(trials) == "1 of 3 (largest Q 262)"
+    assert fallen_back(trials.iloc[1:]) == "0 of 2"
 
 
 def test_the_ablation_tables_results_md_shows_are_the_committed_rows():

@@ -8,8 +8,8 @@ the action explores, one at a time.
 ``report`` prints, per env, each variant's final return (each seed's last report: the mean of RLlib's last 100
 episodes; mean ± std over seeds), its median and each seed's, and its interquartile mean with the 95%
 stratified-bootstrap interval (``rllib_factored.results.seed_stats``), the seeds that fall back (end below half their
-own peak, with the largest Q value each of them reached: a diverged Q is in the hundreds where the returns are at most
-8), then what each factor buys, as differences of the final means and of the medians (one diverging seed moves a
+own peak, with the largest Q value each of them reached: on BitFlip, whose returns are at most 8, a diverged Q is in
+the hundreds), then what each factor buys, as differences of the final means and of the medians (one diverging seed moves a
 mean by a fifth of its fall):
 
 - the graph: factored masked against branching (a Q head per component over the whole state), both on the env's
@@ -118,8 +118,9 @@ def finals(env: str, seeds: list[int] | None) -> dict[str, pd.DataFrame]:
 
 
 def fallen_back(trials: pd.DataFrame) -> str:
-    """How many seeds end below half their own peak, and the largest Q value each of those reached."""
-    fell = trials[trials["episode_return"] < trials["peak"] / 2]
+    """How many seeds end below half their own peak (a peak above zero: one that never rose cannot fall back), and
+    the largest Q value each of those reached."""
+    fell = trials[(trials["peak"] > 0) & (trials["episode_return"] < trials["peak"] / 2)]
     q = f" (largest Q {', '.join(f'{v:,.0f}' if v >= 100 else f'{v:.3g}' for v in fell['q_max'])})" if len(fell) else ""
     return f"{len(fell)} of {len(trials)}{q}"
 
